@@ -1,0 +1,145 @@
+"""Controller FMU: required torque (controller I or II) and VSCMG steering (SPEC §7-8).
+
+Direct feedthrough: every output is computed from the current inputs whenever it
+is read, so a master can propagate the commands at a communication point before
+stepping.  The step itself has no state to advance.
+"""
+
+import numpy as np
+from pythonfmu import Fmi2Slave
+from vscmg_fmu.core.attitude import check_unit_quaternion
+from vscmg_fmu.core.control import ControlGains
+from vscmg_fmu.core.controller import controller_commands
+from vscmg_fmu.core.errors import ParameterError
+from vscmg_fmu.core.scenarios import Table51
+from vscmg_fmu.core.steering import SteeringGains
+from vscmg_fmu.support import (
+    BODY_AXES,
+    QUATERNION,
+    VariableTable,
+    build_config,
+    check_finite,
+    declare_spacecraft,
+    labels,
+    matrix_labels,
+    spacecraft_from,
+    unit_labels,
+)
+
+MODEL = "Controller"
+
+REFERENCE = ("beta_r", "omega_r", "omega_r_dot", "P_ref")
+MEASURED = ("beta_m", "omega_m", "gamma_m", "gamma_dot_m", "Omega_m")
+ALL_INPUTS = REFERENCE + MEASURED
+# Which inputs each output depends on (union over both laws; see tests/test_fmu_dependencies.py).
+TORQUE_INPUTS = ("beta_r", "omega_r", "omega_r_dot", "beta_m", "omega_m", "gamma_m")
+SINGULARITY_INPUTS = ("beta_r", "omega_r", "beta_m", "omega_m", "gamma_m", "Omega_m")
+STEERING_INPUTS = tuple(name for name in ALL_INPUTS if name != "gamma_dot_m")
+
+
+class Controller(Fmi2Slave):
+    author = "VSCMG Workbench"
+    description = "Lyapunov attitude controller I/II with weighted VSCMG steering and power tracking"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.modelName = MODEL
+        n = self.n = int(build_config(kwargs.get("resources"), MODEL)["n"])
+        io = self.io = VariableTable(self, configure=self._configure, compute=self._compute)
+        units, axes, quat = unit_labels(n), labels(BODY_AXES), labels(QUATERNION)
+        t51 = Table51()
+
+        io.integer("law", "parameter", "Attitude control law: 1 = controller I (thesis 3.32), 2 = controller II "
+                   "(thesis 3.35)", start=1)
+        io.real("K", "parameter", matrix_labels(3, 3), "N.m.s/rad", "Rate gain matrix K, element {label} "
+                "(symmetric positive definite) [N m s/rad]", start=t51.K.ravel())
+        io.real("k", "parameter", [""], "N.m", "Attitude gain k > 0 [N m]", start=t51.k)
+        io.real("W_s0", "parameter", [""], "1", "Wheel-mode weight W_s0 > 0 (W_s = W_s0 exp(-mu delta))",
+                start=t51.W_s0)
+        io.real("W_g0", "parameter", [""], "1", "Gimbal-mode weight W_g0 > 0", start=t51.W_g0)
+        io.real("mu", "parameter", [""], "1/(N.m.s)", "Singularity weighting exponent mu >= 0 [1/(N m s)]",
+                start=t51.mu)
+        io.real("lambda", "parameter", [""], "1/s", "Gimbal rate loop gain lambda > 0 (thesis 3.36) [1/s]",
+                start=t51.lam)
+        declare_spacecraft(io, n)
+
+        io.real("beta_r", "input", quat, "1", "Reference attitude quaternion N->R, element {i} (scalar first)",
+                start=t51.beta_r)
+        io.real("omega_r", "input", axes, "rad/s", "Reference rate of R relative to N, R component {i} [rad/s]")
+        io.real("omega_r_dot", "input", axes, "rad/s2", "Time derivative of omega_r, R component {i} [rad/s^2]")
+        io.real("P_ref", "input", [""], "W", "Reference wheel power [W], > 0 charging the wheels")
+        init = Table51().initial
+        io.real("beta_m", "input", quat, "1", "Measured attitude quaternion N->B, element {i} (scalar first)",
+                start=init.beta)
+        io.real("omega_m", "input", axes, "rad/s", "Measured body rate relative to N, B component {i} [rad/s]")
+        io.real("gamma_m", "input", units, "rad", "Measured gimbal angle of unit {i} [rad]",
+                start=np.resize(init.gamma, n), display_unit="deg")
+        io.real("gamma_dot_m", "input", units, "rad/s", "Measured gimbal rate of unit {i} [rad/s]")
+        io.real("Omega_m", "input", units, "rad/s", "Measured wheel speed of unit {i} [rad/s]",
+                start=np.resize(init.Omega, n), display_unit="rpm")
+
+        out = self.out = {}
+        for name, lab, unit, text, deps in (
+            ("gamma_ddot_c", units, "rad/s2", "Commanded gimbal acceleration of unit {i} [rad/s^2]", ALL_INPUTS),
+            ("Omega_dot_c", units, "rad/s2", "Commanded wheel acceleration of unit {i} [rad/s^2]", STEERING_INPUTS),
+            ("gamma_dot_d", units, "rad/s", "Desired gimbal rate of unit {i} from velocity steering [rad/s]",
+             STEERING_INPUTS),
+            ("tau_r", axes, "N.m", "Required torque, B component {i} [N m]", TORQUE_INPUTS),
+            ("delta", [""], "N.m.s", "Singularity measure: smallest singular value of C1 = [E D] [N m s]",
+             SINGULARITY_INPUTS),
+            ("W_s", [""], "1", "Wheel-mode weight W_s0 exp(-mu delta)", SINGULARITY_INPUTS),
+            ("beta_err", quat, "1", "Attitude error element {i}: beta - beta_r (law 1) or delta_beta of L_BR "
+             "(law 2)", ("beta_r", "beta_m")),
+            ("omega_err", axes, "rad/s", "Rate error, B component {i}: omega - omega_r (law 1) or "
+             "omega - L_BR omega_r (law 2) [rad/s]", ("beta_r", "omega_r", "beta_m", "omega_m")),
+        ):
+            out[name] = io.real(name, "output", lab, unit, text, depends_on=deps)
+        self.robust = io.integer("robust_inverse", "output", "Steering inverses that were damped: 0 none, "
+                                 "1 C1 W C1^T, 2 C2 P_N C2^T, 3 both", depends_on=STEERING_INPUTS)
+
+    def to_xml(self, model_options=dict()):
+        return self.io.complete_model_description(super().to_xml(model_options))
+
+    def exit_initialization_mode(self):
+        self.io.params_stale = True
+        self.io.refresh()
+
+    def _configure(self):
+        io, v = self.io, self.io.value
+        try:
+            check_finite(io, *(s for s in io.signals if io.signals[s].causality == "parameter" and
+                               io.signals[s].kind == "real"))
+            self.sc = spacecraft_from(io, self.n)
+            self.gains = ControlGains(K=v("K").reshape(3, 3), k=float(v("k")[0]), law=int(v("law")[0]))
+            self.steering = SteeringGains(W_s0=float(v("W_s0")[0]), W_g0=float(v("W_g0")[0]),
+                                          mu=float(v("mu")[0]), lam=float(v("lambda")[0]))
+        except ParameterError as exc:
+            raise exc.in_component(MODEL) from None
+
+    def _compute(self):
+        v = self.io.value
+        for name in ALL_INPUTS:
+            if not np.all(np.isfinite(v(name))):
+                raise ValueError(f"{MODEL}: input {name} is not finite: {list(v(name))}")
+        try:
+            beta_r = check_unit_quaternion(v("beta_r"), "beta_r")
+            beta_m = check_unit_quaternion(v("beta_m"), "beta_m")
+        except ParameterError as exc:
+            raise ValueError(f"{MODEL}: input {exc.variable}: {exc.rule}") from None
+        result = controller_commands(
+            self.sc, self.gains, self.steering, beta_m, v("omega_m"), v("gamma_m"), v("gamma_dot_m"),
+            v("Omega_m"), beta_r, v("omega_r"), v("omega_r_dot"), float(v("P_ref")[0]),
+        )
+        s, out = result.steering, self.out
+        out["gamma_ddot_c"][:] = s.gamma_ddot_c
+        out["Omega_dot_c"][:] = s.Omega_dot_c
+        out["gamma_dot_d"][:] = s.gamma_dot_d
+        out["tau_r"][:] = result.tau_r
+        out["delta"][:] = s.delta
+        out["W_s"][:] = s.W_s
+        out["beta_err"][:] = result.error.beta_error
+        out["omega_err"][:] = result.error.omega_error
+        self.robust[0] = s.robust
+
+    def do_step(self, current_time, step_size):
+        return True

@@ -1,0 +1,371 @@
+"""FMI plumbing shared by the VSCMG Workbench slaves (bundled as ``vscmg_fmu.support``).
+
+A slave declares its variables through a :class:`VariableTable`; each vector signal
+is a numpy array whose elements are FMI scalar variables with structured names
+(``omega[1]``, ``I_sc[2,3]``).  The table also knows each variable's unit and which
+inputs each output depends on, and completes the modelDescription.xml that
+pythonfmu writes: ``UnitDefinitions``, ``unit``/``displayUnit`` attributes,
+``ModelStructure/Outputs`` dependencies and ``InitialUnknowns``.
+
+Outputs with direct feedthrough are recomputed lazily: setting an input or a
+parameter marks the table stale, and the next read of an output first calls the
+slave's ``compute`` callback, so outputs always reflect the current inputs.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from xml.etree.ElementTree import Element, SubElement
+
+import numpy as np
+from pythonfmu import Fmi2Causality, Fmi2Variability, Integer, Real, String
+
+# unit name -> (SI base-unit exponents, display units {name: factor})
+UNITS: dict[str, tuple[dict[str, int], dict[str, float]]] = {
+    "1": ({}, {}),
+    "s": ({"s": 1}, {}),
+    "rad": ({"rad": 1}, {"deg": 180.0 / np.pi}),
+    "rad/s": ({"rad": 1, "s": -1}, {"deg/s": 180.0 / np.pi, "rpm": 60.0 / (2.0 * np.pi)}),
+    "rad/s2": ({"rad": 1, "s": -2}, {"deg/s2": 180.0 / np.pi}),
+    "N.m": ({"kg": 1, "m": 2, "s": -2}, {}),
+    "N.m.s": ({"kg": 1, "m": 2, "s": -1}, {}),
+    "N.m.s/rad": ({"kg": 1, "m": 2, "s": -1, "rad": -1}, {}),
+    "1/(N.m.s)": ({"kg": -1, "m": -2, "s": 1}, {}),
+    "kg.m2": ({"kg": 1, "m": 2}, {}),
+    "J": ({"kg": 1, "m": 2, "s": -2}, {}),
+    "W": ({"kg": 1, "m": 2, "s": -3}, {}),
+    "1/s": ({"s": -1}, {}),
+    "Hz": ({"s": -1}, {}),
+}
+
+BODY_AXES = (1, 2, 3)
+QUATERNION = (0, 1, 2, 3)
+
+
+@dataclass
+class Signal:
+    """One named vector (or scalar) of FMI variables backed by a numpy array."""
+
+    name: str
+    causality: str  # "input", "output", "parameter"
+    kind: str  # "real", "integer", "string"
+    unit: str | None
+    labels: list[str]  # the index part of each element's name, e.g. "[1]" or ""
+    values: np.ndarray | list
+    description: str
+    depends_on: tuple[str, ...] = ()
+    display_unit: str | None = None
+    element_deps: Callable[[int], Sequence[tuple[str, int]]] | None = None
+    initial_depends_on: tuple[str, ...] = ()  # inputs used at initialisation only (see Plant)
+    vrs: list[int] = field(default_factory=list)
+
+
+class VariableTable:
+    """The variables of one slave and the metadata pythonfmu does not write."""
+
+    def __init__(
+        self,
+        slave,
+        configure: Callable[[], None] | None = None,
+        compute: Callable[[], None] | None = None,
+    ):
+        self._slave = slave
+        self._configure = configure
+        self._compute = compute
+        self.signals: dict[str, Signal] = {}
+        self.stale = True  # an input or parameter changed since the outputs were computed
+        self.params_stale = True  # a parameter changed since ``configure`` ran
+
+    def refresh(self) -> None:
+        """Re-validate parameters and recompute feedthrough outputs if anything changed."""
+        if self.params_stale and self._configure is not None:
+            self._configure()
+            self.params_stale = False
+        if self.stale and self._compute is not None:
+            self._compute()
+        self.stale = False
+
+    def value(self, name: str):
+        """Backing array (or list) of a declared signal."""
+        return self.signals[name].values
+
+    # -- declaration -------------------------------------------------------------
+    def _add(self, signal: Signal) -> np.ndarray | list:
+        if signal.name in self.signals:
+            raise ValueError(f"signal '{signal.name}' declared twice")
+        if signal.unit is not None and signal.unit not in UNITS:
+            raise ValueError(f"unit '{signal.unit}' of '{signal.name}' is not in UNITS")
+        self.signals[signal.name] = signal
+        for i, label in enumerate(signal.labels):
+            self._register(signal, i, label)
+        return signal.values
+
+    def _register(self, signal: Signal, i: int, label: str) -> None:
+        values = signal.values
+        causality = getattr(Fmi2Causality, signal.causality)
+        text = signal.description.format(i=label.strip("[]"), label=label)
+        kwargs: dict = {"causality": causality, "description": text}
+        if signal.causality == "parameter":
+            kwargs["variability"] = Fmi2Variability.fixed
+        elif signal.kind != "real":
+            kwargs["variability"] = Fmi2Variability.discrete
+
+        is_parameter = signal.causality == "parameter"
+        if signal.causality == "output":
+            def getter(i=i):
+                if self.stale or self.params_stale:
+                    self.refresh()
+                return values[i]
+            setter = None
+        else:
+            def getter(i=i):
+                return values[i]
+
+            def setter(v, i=i):
+                values[i] = v
+                self.stale = True
+                if is_parameter:
+                    self.params_stale = True
+
+        var_type = {"real": Real, "integer": Integer, "string": String}[signal.kind]
+        var = var_type(signal.name + label, getter=getter, setter=setter, **kwargs)
+        self._slave.register_variable(var)
+        signal.vrs.append(var.value_reference)
+
+    def real(self, name, causality, labels, unit, description, start=0.0, depends_on=(), display_unit=None,
+             element_deps=None, initial_depends_on=()) -> np.ndarray:
+        """Declare a Real vector; returns its backing array (write outputs into it in place).
+
+        ``depends_on``: inputs this output depends on (direct feedthrough);
+        ``element_deps(i)``: instead, the (input, element) pairs of element i;
+        ``initial_depends_on``: further inputs it depends on at initialisation only.
+        """
+        values = np.array(np.broadcast_to(np.asarray(start, dtype=float), (len(labels),)), dtype=float)
+        return self._add(Signal(name, causality, "real", unit, list(labels), values, description,
+                                tuple(depends_on), display_unit, element_deps, tuple(initial_depends_on)))
+
+    def integer(self, name, causality, description, start=0, depends_on=()) -> np.ndarray:
+        """Declare a scalar Integer; returns its one-element backing array."""
+        values = np.array([int(start)], dtype=np.int64)
+        return self._add(Signal(name, causality, "integer", None, [""], values, description, tuple(depends_on)))
+
+    def string(self, name, causality, description, start="") -> list:
+        """Declare a scalar String; returns its one-element backing list."""
+        return self._add(Signal(name, causality, "string", None, [""], [str(start)], description))
+
+    # -- model description --------------------------------------------------------
+    def complete_model_description(self, root: Element) -> Element:
+        """Add units, output dependencies and InitialUnknowns to pythonfmu's XML."""
+        variables = root.find("ModelVariables")
+        scalars = list(variables)
+        index_of_vr = {int(sv.get("valueReference")): k + 1 for k, sv in enumerate(scalars)}
+        used_units: set[str] = set()
+        for signal in self.signals.values():
+            if signal.kind != "real" or signal.unit is None:
+                continue
+            used_units.add(signal.unit)
+            for vr in signal.vrs:
+                real = scalars[index_of_vr[vr] - 1].find("Real")
+                real.set("unit", signal.unit)
+                if signal.display_unit:
+                    real.set("displayUnit", signal.display_unit)
+        self._insert_unit_definitions(root, sorted(used_units))
+
+        structure = root.find("ModelStructure")
+        for child in list(structure):
+            structure.remove(child)
+        outputs = [(s, i) for s in self.signals.values() if s.causality == "output" for i in range(len(s.vrs))]
+        outputs.sort(key=lambda si: index_of_vr[si[0].vrs[si[1]]])
+        parameters = [index_of_vr[vr] for s in self.signals.values() if s.causality == "parameter" for vr in s.vrs]
+        if outputs:
+            out_node = SubElement(structure, "Outputs")
+            init_node = SubElement(structure, "InitialUnknowns")
+            for signal, i in outputs:
+                deps = sorted(index_of_vr[vr] for vr in self.input_dependencies(signal, i))
+                index = str(index_of_vr[signal.vrs[i]])
+                SubElement(out_node, "Unknown", index=index, dependencies=" ".join(map(str, deps)))
+                init_inputs = [index_of_vr[vr] for nm in signal.initial_depends_on for vr in self.signals[nm].vrs]
+                init_deps = sorted(set(deps) | set(init_inputs) | set(parameters))
+                SubElement(init_node, "Unknown", index=index, dependencies=" ".join(map(str, init_deps)))
+        return root
+
+    def input_dependencies(self, signal: Signal, i: int) -> list[int]:
+        """Value references of the inputs that output element i of ``signal`` depends on."""
+        if signal.element_deps is not None:
+            return [self.signals[name].vrs[j] for name, j in signal.element_deps(i)]
+        return [vr for name in signal.depends_on for vr in self.signals[name].vrs]
+
+    @staticmethod
+    def _insert_unit_definitions(root: Element, names: list[str]) -> None:
+        if not names:
+            return
+        units = Element("UnitDefinitions")
+        for name in names:
+            exponents, displays = UNITS[name]
+            unit = SubElement(units, "Unit", name=name)
+            SubElement(unit, "BaseUnit", {k: str(v) for k, v in exponents.items()})
+            for display, factor in displays.items():
+                SubElement(unit, "DisplayUnit", name=display, factor=repr(float(factor)))
+        # FMI 2.0 order: ModelExchange?, CoSimulation?, UnitDefinitions?, TypeDefinitions?, ...
+        position = [child.tag for child in root].index("CoSimulation") + 1
+        root.insert(position, units)
+
+    def dependency_map(self) -> dict[str, list[str]]:
+        """Output variable name -> names of the inputs it depends on (for tests and tools)."""
+        names = {vr: s.name + s.labels[k] for s in self.signals.values() for k, vr in enumerate(s.vrs)}
+        return {
+            signal.name + signal.labels[i]: [names[vr] for vr in self.input_dependencies(signal, i)]
+            for signal in self.signals.values()
+            if signal.causality == "output"
+            for i in range(len(signal.vrs))
+        }
+
+
+def labels(indices: Sequence[int]) -> list[str]:
+    """Structured-name index labels: ``[1]``, ``[2]``, ..."""
+    return [f"[{i}]" for i in indices]
+
+
+def matrix_labels(rows: int, cols: int) -> list[str]:
+    """Row-major labels ``[1,1]``, ``[1,2]``, ... of a rows x cols matrix."""
+    return [f"[{r},{c}]" for r in range(1, rows + 1) for c in range(1, cols + 1)]
+
+
+def unit_labels(n: int) -> list[str]:
+    """Labels ``[1]`` ... ``[n]`` of the actuator units."""
+    return labels(range(1, n + 1))
+
+
+def build_config(resources: str | None, model: str) -> dict:
+    """This FMU's build configuration (``n``, ``bundle_id``) from its own resources.
+
+    Read from the FMU's resource folder, not from the loaded bundle, so that FMUs
+    built for different n can share one interpreter.  Also fails clearly when the
+    ``vscmg_fmu`` code already loaded in this interpreter comes from another build
+    (pythonfmu slaves share the host's interpreter, so the first bundle imported
+    serves every FMU; bundles of the same code are interchangeable).
+    """
+    from . import BUNDLE_ID  # the bundle already imported in this interpreter
+
+    if not resources:
+        return json.loads((Path(__file__).resolve().parent / "build_config.json").read_text())
+    path = Path(resources) / "vscmg_fmu" / "build_config.json"
+    try:
+        own = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise RuntimeError(f"{model}: cannot read its build configuration '{path}': {exc}") from None
+    if own.get("bundle_id") != BUNDLE_ID:
+        raise RuntimeError(
+            f"{model}: this FMU carries VSCMG code bundle {own.get('bundle_id')}, but bundle "
+            f"{BUNDLE_ID} of another build is already loaded in this process; "
+            "load FMUs built from the same source together (rebuild them with build_fmus.py)"
+        )
+    return own
+
+
+# -- parameter groups shared by several slaves ---------------------------------------
+def declare_spacecraft(io: VariableTable, n: int) -> None:
+    """Geometry and mass-property parameters (SPEC §15 names), Table 5.1 defaults."""
+    from .core.spacecraft import default_geometry, table_5_1_spacecraft
+
+    g_g, g_s0 = default_geometry(n)
+    sc = table_5_1_spacecraft(g_g, g_s0)
+    io.real("I_sc", "parameter", matrix_labels(3, 3), "kg.m2",
+            "Spacecraft inertia about O (platform + unit point masses), element {label} in B [kg m^2]",
+            start=sc.I_sc.ravel())
+    for name, what in (
+        ("I_Ws", "wheel inertia about the spin axis"),
+        ("I_Wt", "wheel inertia about the transverse axis"),
+        ("I_Wg", "wheel inertia about the gimbal axis"),
+        ("I_Gs", "gimbal structure inertia about the spin axis"),
+        ("I_Gt", "gimbal structure inertia about the transverse axis"),
+        ("I_Gg", "gimbal structure inertia about the gimbal axis"),
+    ):
+        io.real(name, "parameter", unit_labels(n), "kg.m2", f"Unit {{i}} {what} [kg m^2]",
+                start=getattr(sc, name))
+    io.real("g_g", "parameter", matrix_labels(n, 3), "1",
+            "Gimbal axis g_g of unit [j,k] = {label}: component k in B (unit vector)", start=g_g.ravel())
+    io.real("g_s0", "parameter", matrix_labels(n, 3), "1",
+            "Spin axis at zero gimbal angle g_s0 of unit [j,k] = {label}: component k in B (unit vector)",
+            start=g_s0.ravel())
+
+
+def spacecraft_from(io: VariableTable, n: int):
+    """The core Spacecraft described by the parameters of ``declare_spacecraft``."""
+    from .core.spacecraft import Spacecraft
+
+    v = io.value
+    return Spacecraft(
+        g_g=v("g_g").reshape(n, 3), g_s0=v("g_s0").reshape(n, 3), I_sc=v("I_sc").reshape(3, 3),
+        I_Ws=v("I_Ws"), I_Wt=v("I_Wt"), I_Wg=v("I_Wg"), I_Gs=v("I_Gs"), I_Gt=v("I_Gt"), I_Gg=v("I_Gg"),
+    )
+
+
+def check_finite(io: VariableTable, *names: str) -> None:
+    """Raise ParameterError naming the first non-finite element among the given signals."""
+    from .core.errors import ParameterError
+
+    for name in names:
+        signal = io.signals[name]
+        for label, value in zip(signal.labels, signal.values):
+            if not np.isfinite(value):
+                raise ParameterError(name + label, f"must be finite; got {value}")
+
+
+@dataclass
+class MotorSignals:
+    """Names of one motor set's FMI signals (wheels or gimbals)."""
+
+    command: str  # input: commanded acceleration
+    speed: str  # input: axis speed used by the limits
+    delivered: str  # output: delivered acceleration
+    torque: str  # output: motor torque
+    inertia: str  # parameter: axis inertia
+    what: str  # "wheel" or "gimbal"
+
+
+def declare_motor(io: VariableTable, n: int, names: MotorSignals, inertia_default: float,
+                  speed_limits: tuple[tuple[str, str], ...]) -> None:
+    """Parameters, inputs and outputs of a motor set (SPEC §9, §15).
+
+    ``speed_limits``: (parameter name, description) of the speed limits; all default 0,
+    which means no limit.  Each unit's outputs depend on its own command and speed.
+    """
+    units = unit_labels(n)
+    io.string("model", "parameter", "Motor model: 'ideal' (delivered = command) or 'gain' "
+              "(delivered = gain x command)", start="ideal")
+    io.real("gain", "parameter", [""], "1", "Acceleration gain of the 'gain' model (e.g. 0.9)", start=1.0)
+    io.real("torque_max", "parameter", [""], "N.m", f"Largest {names.what} motor torque [N m]; 0 = no limit",
+            start=0.0)
+    for name, text in speed_limits:
+        io.real(name, "parameter", [""], "rad/s", text, start=0.0)
+    io.real(names.inertia, "parameter", units, "kg.m2", f"Unit {{i}} {names.what} axis inertia [kg m^2]",
+            start=inertia_default)
+    io.real(names.command, "input", units, "rad/s2", f"Commanded {names.what} acceleration of unit {{i}} [rad/s^2]")
+    io.real(names.speed, "input", units, "rad/s", f"{names.what.capitalize()} speed of unit {{i}} [rad/s] "
+            "(used by the speed limits)")
+
+    def own_unit(i: int) -> list[tuple[str, int]]:
+        return [(names.command, i), (names.speed, i)]
+
+    io.real(names.delivered, "output", units, "rad/s2", f"Delivered {names.what} acceleration of unit {{i}} "
+            "[rad/s^2]", element_deps=own_unit)
+    io.real(names.torque, "output", units, "N.m", f"{names.what.capitalize()} motor torque of unit {{i}}: axis "
+            "inertia x delivered acceleration [N m]", element_deps=own_unit)
+
+
+def motor_from(io: VariableTable, names: MotorSignals, speed_min: float, speed_max: float):
+    """The core MotorModel of a motor set; (0, 0) speed limits mean none."""
+    from .core.actuators import MotorModel
+
+    torque_max = float(io.value("torque_max")[0])
+    if speed_min == 0.0 and speed_max == 0.0:
+        speed_min, speed_max = -np.inf, np.inf
+    return MotorModel(
+        model=str(io.value("model")[0]), inertia=np.array(io.value(names.inertia), dtype=float),
+        gain=float(io.value("gain")[0]), torque_max=np.inf if torque_max == 0.0 else torque_max,
+        speed_min=speed_min, speed_max=speed_max,
+    )

@@ -1,0 +1,159 @@
+"""Plant FMU: rigid spacecraft with n VSCMGs (SPEC §4-6).
+
+Inputs are held over each ``do_step`` and the exact dynamics are integrated with
+RK4 sub-steps.  No output depends on the current inputs: the state outputs are
+the state at the current time, and the acceleration-level diagnostics
+(omega_dot, P_W, u_s, u_g, P_shaft) are evaluated at the current state with the
+inputs held over the step that just ended (before the first step: the inputs'
+values at initialisation).
+"""
+
+import numpy as np
+from pythonfmu import Fmi2Slave
+from vscmg_fmu.core.attitude import check_unit_quaternion, dcm_from_quaternion
+from vscmg_fmu.core.dynamics import (
+    StateLayout,
+    angular_momentum_body,
+    body_acceleration,
+    kinetic_energy,
+    motor_torques,
+    shaft_power,
+    state_derivative,
+    wheel_energy,
+    wheel_power,
+)
+from vscmg_fmu.core.errors import ParameterError
+from vscmg_fmu.core.integrator import MAX_ANGLE_PER_SUBSTEP, rk4, substeps_for
+from vscmg_fmu.core.scenarios import table_5_1_initial_state
+from vscmg_fmu.support import (
+    BODY_AXES,
+    QUATERNION,
+    VariableTable,
+    build_config,
+    check_finite,
+    declare_spacecraft,
+    labels,
+    spacecraft_from,
+    unit_labels,
+)
+
+MODEL = "Plant"
+
+
+class Plant(Fmi2Slave):
+    author = "VSCMG Workbench"
+    description = "Rigid spacecraft with n VSCMGs: exact nonlinear dynamics (Richie 2001, ch. 3)"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.modelName = MODEL
+        n = self.n = int(build_config(kwargs.get("resources"), MODEL)["n"])
+        self.layout = StateLayout(n)
+        io = self.io = VariableTable(self)
+        units, axes, quat = unit_labels(n), labels(BODY_AXES), labels(QUATERNION)
+        init = table_5_1_initial_state(n)
+
+        declare_spacecraft(io, n)
+        io.real("beta_init", "parameter", quat, "1", "Initial attitude quaternion N->B, element {i} (scalar first)",
+                start=init.beta)
+        io.real("omega_init", "parameter", axes, "rad/s", "Initial body rate relative to N, B component {i} [rad/s]",
+                start=init.omega)
+        io.real("gamma_init", "parameter", units, "rad", "Initial gimbal angle of unit {i} [rad]", start=init.gamma,
+                display_unit="deg")
+        io.real("gamma_dot_init", "parameter", units, "rad/s", "Initial gimbal rate of unit {i} [rad/s]",
+                start=init.gamma_dot)
+        io.real("Omega_init", "parameter", units, "rad/s", "Initial wheel speed of unit {i} relative to its gimbal "
+                "[rad/s]", start=init.Omega, display_unit="rpm")
+        io.real("max_substep_angle", "parameter", [""], "rad", "Largest body or gimbal rotation in one RK4 "
+                "sub-step [rad]", start=MAX_ANGLE_PER_SUBSTEP)
+
+        self.gamma_ddot = io.real("gamma_ddot", "input", units, "rad/s2", "Gimbal acceleration of unit {i} "
+                                  "[rad/s^2], held over each step")
+        self.Omega_dot = io.real("Omega_dot", "input", units, "rad/s2", "Wheel acceleration of unit {i} relative "
+                                 "to its gimbal [rad/s^2], held over each step")
+        self.tau_d = io.real("tau_d", "input", axes, "N.m", "External disturbance torque, B component {i} [N m]")
+
+        out = {}
+        for name, lab, unit, text, disp in (
+            ("beta", quat, "1", "Attitude quaternion N->B, element {i} (scalar first)", None),
+            ("omega", axes, "rad/s", "Body rate relative to N, B component {i} [rad/s]", None),
+            ("gamma", units, "rad", "Gimbal angle of unit {i} [rad]", "deg"),
+            ("gamma_dot", units, "rad/s", "Gimbal rate of unit {i} [rad/s]", None),
+            ("Omega", units, "rad/s", "Wheel speed of unit {i} relative to its gimbal [rad/s]", "rpm"),
+            ("omega_dot", axes, "rad/s2", "Body angular acceleration, B component {i} [rad/s^2] (inputs of the "
+             "last step)", None),
+            ("H_B", axes, "N.m.s", "Total angular momentum about O, B component {i} [N m s]", None),
+            ("H_N", axes, "N.m.s", "Total angular momentum about O, N component {i} [N m s]", None),
+            ("H_norm", [""], "N.m.s", "Magnitude of the total angular momentum [N m s]", None),
+            ("T_W", [""], "J", "Wheel kinetic energy 1/2 sum I_Ws Omega^2 [J]", None),
+            ("P_W", [""], "W", "Wheel power sum I_Ws Omega Omega_dot [W], > 0 charging (inputs of the last step)",
+             None),
+            ("T_total", [""], "J", "Total rotational kinetic energy of the spacecraft [J]", None),
+            ("P_shaft", [""], "W", "Summed motor shaft power sum u_s Omega + u_g gamma_dot [W] (inputs of the last "
+             "step)", None),
+            ("u_s", units, "N.m", "Wheel motor torque of unit {i} about its spin axis [N m] (inputs of the last "
+             "step)", None),
+            ("u_g", units, "N.m", "Gimbal motor torque of unit {i} about its gimbal axis [N m] (inputs of the last "
+             "step)", None),
+        ):
+            held = ("gamma_ddot", "Omega_dot", "tau_d") if "last step" in text else ()
+            out[name] = io.real(name, "output", lab, unit, text, display_unit=disp, initial_depends_on=held)
+        self.out = out
+        self.x = None
+        self.sc = None
+
+    def to_xml(self, model_options=dict()):
+        return self.io.complete_model_description(super().to_xml(model_options))
+
+    def exit_initialization_mode(self):
+        io = self.io
+        try:
+            check_finite(io, *(s for s in io.signals if io.signals[s].causality == "parameter"))
+            self.sc = spacecraft_from(io, self.n)
+            beta = check_unit_quaternion(io.value("beta_init"), "beta_init[0..3]")
+            if not io.value("max_substep_angle")[0] > 0.0:
+                raise ParameterError("max_substep_angle", "must be positive")
+        except ParameterError as exc:
+            raise exc.in_component(MODEL) from None
+        self.max_angle = float(io.value("max_substep_angle")[0])
+        v = io.value
+        self.x = self.layout.pack(beta, v("omega_init"), v("gamma_init"), v("gamma_dot_init"), v("Omega_init"))
+        self._publish(*self._held_inputs(0.0))
+
+    def _held_inputs(self, time):
+        for name, values in (("gamma_ddot", self.gamma_ddot), ("Omega_dot", self.Omega_dot), ("tau_d", self.tau_d)):
+            if not np.all(np.isfinite(values)):
+                j = int(np.argmin(np.isfinite(values)))
+                label = self.io.signals[name].labels[j]
+                raise ValueError(f"{MODEL}: input {name}{label} is not finite ({values[j]}) at t = {time:.9g} s")
+        return self.gamma_ddot.copy(), self.Omega_dot.copy(), self.tau_d.copy()
+
+    def do_step(self, current_time, step_size):
+        gamma_ddot, Omega_dot, tau_d = self._held_inputs(current_time)
+        sc, x = self.sc, self.x
+        lay = self.layout
+        gamma_dot = x[lay.gamma_dot]
+        rates = np.concatenate([x[lay.omega], gamma_dot, gamma_dot + gamma_ddot * step_size])
+        substeps = substeps_for(step_size, rates, self.max_angle)
+        x = rk4(lambda y: state_derivative(sc, y, gamma_ddot, Omega_dot, tau_d), x, step_size, substeps)
+        x[lay.beta] /= np.linalg.norm(x[lay.beta])
+        if not np.all(np.isfinite(x)):
+            raise ValueError(f"{MODEL}: the state became non-finite in the step from t = {current_time:.9g} s")
+        self.x = x
+        self._publish(gamma_ddot, Omega_dot, tau_d)
+        return True
+
+    def _publish(self, gamma_ddot, Omega_dot, tau_d):
+        sc, out = self.sc, self.out
+        beta, omega, gamma, gamma_dot, Omega = self.layout.unpack(self.x)
+        omega_dot = body_acceleration(sc, omega, gamma, gamma_dot, Omega, gamma_ddot, Omega_dot, tau_d)
+        H_B = angular_momentum_body(sc, omega, gamma, gamma_dot, Omega)
+        u_s, u_g = motor_torques(sc, omega, gamma, gamma_dot, Omega, omega_dot, gamma_ddot, Omega_dot)
+        for name, value in (
+            ("beta", beta), ("omega", omega), ("gamma", gamma), ("gamma_dot", gamma_dot), ("Omega", Omega),
+            ("omega_dot", omega_dot), ("H_B", H_B), ("H_N", dcm_from_quaternion(beta).T @ H_B),
+            ("H_norm", np.linalg.norm(H_B)), ("T_W", wheel_energy(sc, Omega)),
+            ("P_W", wheel_power(sc, Omega, Omega_dot)), ("T_total", kinetic_energy(sc, self.x)),
+            ("P_shaft", shaft_power(u_s, u_g, gamma_dot, Omega)), ("u_s", u_s), ("u_g", u_g),
+        ):
+            out[name][:] = value

@@ -1,0 +1,13 @@
+"""Pure-numpy physics and control core of the VSCMG Workbench (no FMI here).
+
+Modules mirror the thesis' block diagram: ``spacecraft`` (geometry, mass
+properties), ``dynamics`` (plant equations), ``integrator``, ``control``
+(controllers I and II), ``steering`` (velocity steering + power tracking),
+``controller`` (the Controller block), ``actuators``, ``sensors``,
+``disturbances``, ``reference`` and ``scenarios`` (Table 5.1).  Only relative
+imports are used, so the package can be bundled into FMUs under another name.
+"""
+
+from .errors import ParameterError
+
+__all__ = ["ParameterError"]

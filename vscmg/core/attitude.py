@@ -1,0 +1,109 @@
+"""Attitude kinematics with Euler parameters (unit quaternion, scalar first).
+
+Conventions (SPEC §1): ``beta = [b0, b1, b2, b3]`` is the rotation from N to B,
+``L_BN(beta)`` maps N components to B components and ``beta_dot = 1/2 Q(beta) omega``
+with ``omega`` the body rate relative to N in B components.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import ParameterError
+
+UNIT_TOLERANCE = 1e-6
+"""Largest accepted deviation of |beta| from one for a user-given quaternion."""
+
+
+def skew(x: np.ndarray) -> np.ndarray:
+    """Skew matrix ``x~`` such that ``x~ @ y == cross(x, y)``."""
+    return np.array(
+        [[0.0, -x[2], x[1]], [x[2], 0.0, -x[0]], [-x[1], x[0], 0.0]]
+    )
+
+
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross product of two 3-vectors (faster than ``np.cross`` for one pair)."""
+    return np.array(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    )
+
+
+def q_matrix(beta: np.ndarray) -> np.ndarray:
+    """The 4x3 matrix Q(beta) of ``beta_dot = 1/2 Q(beta) omega`` (thesis 3.23-3.24)."""
+    b0, b1, b2, b3 = beta
+    return np.array(
+        [[-b1, -b2, -b3], [b0, -b3, b2], [b3, b0, -b1], [-b2, b1, b0]]
+    )
+
+
+def dcm_from_quaternion(beta: np.ndarray) -> np.ndarray:
+    """Direction cosine matrix L_BN(beta): N components -> B components."""
+    b0 = beta[0]
+    bv = np.asarray(beta[1:4])
+    return (b0 * b0 - bv @ bv) * np.eye(3) + 2.0 * np.outer(bv, bv) - 2.0 * b0 * skew(bv)
+
+
+def quaternion_from_dcm(dcm: np.ndarray) -> np.ndarray:
+    """Euler parameters of a rotation matrix (Shepperd's method), with b0 >= 0."""
+    c = np.asarray(dcm, dtype=float)
+    trace = np.trace(c)
+    squares = np.array(
+        [
+            (1.0 + trace) / 4.0,
+            (1.0 + 2.0 * c[0, 0] - trace) / 4.0,
+            (1.0 + 2.0 * c[1, 1] - trace) / 4.0,
+            (1.0 + 2.0 * c[2, 2] - trace) / 4.0,
+        ]
+    )
+    i = int(np.argmax(squares))
+    b = np.empty(4)
+    b[i] = np.sqrt(squares[i])
+    # Off-diagonal combinations of L_BN (transposed sign convention of SPEC §1).
+    p01 = (c[1, 2] - c[2, 1]) / 4.0
+    p02 = (c[2, 0] - c[0, 2]) / 4.0
+    p03 = (c[0, 1] - c[1, 0]) / 4.0
+    p12 = (c[0, 1] + c[1, 0]) / 4.0
+    p13 = (c[2, 0] + c[0, 2]) / 4.0
+    p23 = (c[1, 2] + c[2, 1]) / 4.0
+    if i == 0:
+        b[1], b[2], b[3] = p01 / b[0], p02 / b[0], p03 / b[0]
+    elif i == 1:
+        b[0], b[2], b[3] = p01 / b[1], p12 / b[1], p13 / b[1]
+    elif i == 2:
+        b[0], b[1], b[3] = p02 / b[2], p12 / b[2], p23 / b[2]
+    else:
+        b[0], b[1], b[2] = p03 / b[3], p13 / b[3], p23 / b[3]
+    if b[0] < 0.0:
+        b = -b
+    return b / np.linalg.norm(b)
+
+
+def relative_quaternion(beta: np.ndarray, beta_r: np.ndarray) -> np.ndarray:
+    """Quaternion of L_BR = L_BN L_RN^T (SPEC §7), sign chosen so that db0 >= 0."""
+    bv = np.asarray(beta[1:4])
+    rv = np.asarray(beta_r[1:4])
+    d = np.empty(4)
+    d[0] = float(np.dot(beta, beta_r))
+    d[1:4] = beta_r[0] * bv - beta[0] * rv + cross(bv, rv)
+    if d[0] < 0.0:
+        d = -d
+    return d
+
+
+def check_unit_quaternion(beta: np.ndarray, name: str) -> np.ndarray:
+    """Return ``beta`` normalised; raise ParameterError when |beta| is not one."""
+    beta = np.asarray(beta, dtype=float)
+    if beta.shape != (4,) or not np.all(np.isfinite(beta)):
+        raise ParameterError(name, "must be 4 finite numbers [b0, b1, b2, b3]")
+    norm = float(np.linalg.norm(beta))
+    if abs(norm - 1.0) > UNIT_TOLERANCE:
+        raise ParameterError(
+            name, f"must be a unit quaternion (|beta| = 1 within {UNIT_TOLERANCE:g}); got |beta| = {norm:.9g}"
+        )
+    return beta / norm
+
+
+def rotation_angle(beta_error: np.ndarray) -> float:
+    """Principal rotation angle [rad] of an error quaternion, in [0, pi]."""
+    return 2.0 * float(np.arccos(np.clip(abs(beta_error[0]), 0.0, 1.0)))

@@ -1,0 +1,168 @@
+"""Exact nonlinear dynamics of a rigid spacecraft with n VSCMGs (SPEC §4-6).
+
+State ``x = [beta(4), omega(3), gamma(n), gamma_dot(n), Omega(n)]`` with beta the
+N->B quaternion, omega [rad/s] in B, gimbal angles gamma [rad], gimbal rates
+gamma_dot [rad/s] and wheel speeds Omega [rad/s].  Inputs: gimbal accelerations
+gamma_ddot [rad/s^2], wheel accelerations Omega_dot [rad/s^2] and the external
+torque tau_d [N m] in B.
+
+Total angular momentum about O in B:
+
+    H = I_T omega + sum_j (J_g,j gamma_dot_j g_g,j + I_Ws,j Omega_j g_s,j)
+
+and Euler's law dH/dt|_N = tau_d gives
+
+    I_T omega_dot = tau_d - omega x H
+        - sum_j [ (J_s - J_t) gamma_dot (g_t (g_s.omega) + g_s (g_t.omega))
+                  + J_g gamma_ddot g_g + I_Ws Omega_dot g_s + I_Ws Omega gamma_dot g_t ]
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .attitude import cross, dcm_from_quaternion, q_matrix
+from .spacecraft import Spacecraft
+
+
+@dataclass(frozen=True)
+class StateLayout:
+    """Index slices of the flat state vector for n units."""
+
+    n: int
+
+    @property
+    def size(self) -> int:
+        return 7 + 3 * self.n
+
+    @property
+    def beta(self) -> slice:
+        return slice(0, 4)
+
+    @property
+    def omega(self) -> slice:
+        return slice(4, 7)
+
+    @property
+    def gamma(self) -> slice:
+        return slice(7, 7 + self.n)
+
+    @property
+    def gamma_dot(self) -> slice:
+        return slice(7 + self.n, 7 + 2 * self.n)
+
+    @property
+    def Omega(self) -> slice:
+        return slice(7 + 2 * self.n, 7 + 3 * self.n)
+
+    def pack(self, beta, omega, gamma, gamma_dot, Omega) -> np.ndarray:
+        """Flat state vector from its parts."""
+        return np.concatenate([beta, omega, gamma, gamma_dot, Omega]).astype(float)
+
+    def unpack(self, x: np.ndarray) -> tuple[np.ndarray, ...]:
+        """``(beta, omega, gamma, gamma_dot, Omega)`` views of a flat state vector."""
+        return x[self.beta], x[self.omega], x[self.gamma], x[self.gamma_dot], x[self.Omega]
+
+
+def angular_momentum_body(sc: Spacecraft, omega, gamma, gamma_dot, Omega) -> np.ndarray:
+    """Total angular momentum H [N m s] about O in B components."""
+    G_s, G_t = sc.spin_transverse_axes(gamma)
+    I_T = sc.total_inertia(G_s, G_t)
+    return I_T @ omega + sc.G_g @ (sc.J_g * gamma_dot) + G_s @ (sc.I_Ws * Omega)
+
+
+def angular_momentum_inertial(sc: Spacecraft, x: np.ndarray) -> np.ndarray:
+    """Total angular momentum H_N [N m s] in N components (constant when tau_d = 0)."""
+    beta, omega, gamma, gamma_dot, Omega = StateLayout(sc.n).unpack(x)
+    return dcm_from_quaternion(beta).T @ angular_momentum_body(sc, omega, gamma, gamma_dot, Omega)
+
+
+def body_acceleration(
+    sc: Spacecraft, omega, gamma, gamma_dot, Omega, gamma_ddot, Omega_dot, tau_d
+) -> np.ndarray:
+    """Body angular acceleration omega_dot [rad/s^2] in B (SPEC §4)."""
+    G_s, G_t = sc.spin_transverse_axes(gamma)
+    I_T = sc.total_inertia(G_s, G_t)
+    return _omega_dot(sc, G_s, G_t, I_T, omega, gamma_dot, Omega, gamma_ddot, Omega_dot, tau_d)
+
+
+def _omega_dot(sc, G_s, G_t, I_T, omega, gamma_dot, Omega, gamma_ddot, Omega_dot, tau_d):
+    h_wheel = sc.I_Ws * Omega
+    H = I_T @ omega + sc.G_g @ (sc.J_g * gamma_dot) + G_s @ h_wheel
+    w_s = omega @ G_s
+    w_t = omega @ G_t
+    dJ_rate = (sc.J_s - sc.J_t) * gamma_dot
+    internal = (
+        G_t @ (dJ_rate * w_s + h_wheel * gamma_dot)
+        + G_s @ (dJ_rate * w_t + sc.I_Ws * Omega_dot)
+        + sc.G_g @ (sc.J_g * gamma_ddot)
+    )
+    return np.linalg.solve(I_T, tau_d - cross(omega, H) - internal)
+
+
+def state_derivative(
+    sc: Spacecraft, x: np.ndarray, gamma_ddot: np.ndarray, Omega_dot: np.ndarray, tau_d: np.ndarray
+) -> np.ndarray:
+    """dx/dt for state x and inputs (gamma_ddot, Omega_dot [rad/s^2], tau_d [N m] in B)."""
+    n = sc.n
+    beta = x[0:4]
+    omega = x[4:7]
+    gamma = x[7 : 7 + n]
+    gamma_dot = x[7 + n : 7 + 2 * n]
+    Omega = x[7 + 2 * n :]
+    G_s, G_t = sc.spin_transverse_axes(gamma)
+    I_T = sc.total_inertia(G_s, G_t)
+    dx = np.empty_like(x)
+    dx[0:4] = 0.5 * (q_matrix(beta) @ omega)
+    dx[4:7] = _omega_dot(sc, G_s, G_t, I_T, omega, gamma_dot, Omega, gamma_ddot, Omega_dot, tau_d)
+    dx[7 : 7 + n] = gamma_dot
+    dx[7 + n : 7 + 2 * n] = gamma_ddot
+    dx[7 + 2 * n :] = Omega_dot
+    return dx
+
+
+def wheel_energy(sc: Spacecraft, Omega: np.ndarray) -> float:
+    """Wheel kinetic energy T_W = 1/2 sum I_Ws Omega^2 [J] (thesis 3.37-3.39)."""
+    return 0.5 * float(sc.I_Ws @ (Omega * Omega))
+
+
+def wheel_power(sc: Spacecraft, Omega: np.ndarray, Omega_dot: np.ndarray) -> float:
+    """Wheel power P_W = sum I_Ws Omega Omega_dot [W] (thesis 3.40); > 0 charges the wheels."""
+    return float(sc.I_Ws @ (Omega * Omega_dot))
+
+
+def kinetic_energy(sc: Spacecraft, x: np.ndarray) -> float:
+    """Total rotational kinetic energy [J] of platform, gimbal structures and wheels.
+
+    Each unit's body (gimbal + wheel) turns at omega + gamma_dot g_g; the wheel
+    also spins at Omega about g_s.
+    """
+    _, omega, gamma, gamma_dot, Omega = StateLayout(sc.n).unpack(x)
+    G_s, G_t = sc.spin_transverse_axes(gamma)
+    w_s, w_t, w_g = omega @ G_s, omega @ G_t, omega @ sc.G_g
+    platform = 0.5 * omega @ sc.I_sc @ omega
+    gimbal = 0.5 * np.sum(sc.I_Gs * w_s**2 + sc.I_Gt * w_t**2 + sc.I_Gg * (w_g + gamma_dot) ** 2)
+    wheel = 0.5 * np.sum(sc.I_Ws * (w_s + Omega) ** 2 + sc.I_Wt * w_t**2 + sc.I_Wg * (w_g + gamma_dot) ** 2)
+    return float(platform + gimbal + wheel)
+
+
+def motor_torques(
+    sc: Spacecraft, omega, gamma, gamma_dot, Omega, omega_dot, gamma_ddot, Omega_dot
+) -> tuple[np.ndarray, np.ndarray]:
+    """Wheel and gimbal motor torques (u_s, u_g) [N m] that realise the accelerations (SPEC §5).
+
+        u_s = I_Ws (Omega_dot + g_s.omega_dot + gamma_dot omega_t)
+        u_g = J_g (g_g.omega_dot + gamma_ddot) - (J_s - J_t) omega_s omega_t - I_Ws Omega omega_t
+    """
+    G_s, G_t = sc.spin_transverse_axes(gamma)
+    w_s, w_t = omega @ G_s, omega @ G_t
+    u_s = sc.I_Ws * (Omega_dot + omega_dot @ G_s + gamma_dot * w_t)
+    u_g = sc.J_g * (omega_dot @ sc.G_g + gamma_ddot) - (sc.J_s - sc.J_t) * w_s * w_t - sc.I_Ws * Omega * w_t
+    return u_s, u_g
+
+
+def shaft_power(u_s, u_g, gamma_dot, Omega) -> float:
+    """Summed electrical (shaft) power of all motors [W]: sum u_s Omega + u_g gamma_dot."""
+    return float(np.sum(u_s * Omega + u_g * gamma_dot))

@@ -1,0 +1,155 @@
+"""Weighted velocity steering with null-motion power tracking (SPEC §8, thesis 3.34-3.52).
+
+Unknowns u = [Omega_dot; gamma_dot_d] (2n).  Attitude row block and power row:
+
+    C1 u = F_pv,   C1 = [E  D],   F_pv = tau_r - F Omega          (3 equations)
+    C2 u = P_ref,  C2 = [Omega^T diag(I_Ws), 0_n]                  (1 equation)
+
+    delta = sigma_min(C1)                      singularity measure [N m s]
+    W = diag(W_s0 exp(-mu delta) (n times), W_g0 (n times))
+    C1^+ = W C1^T (C1 W C1^T)^-1,  u0 = C1^+ F_pv
+    P_N = I - C1^+ C1,  u_n = P_N C2^T (C2 P_N C2^T)^-1 (P_ref - C2 u0),  u = u0 + u_n
+    gamma_ddot_c = lambda (gamma_dot_d - gamma_dot),  Omega_dot_c = u[:n]
+
+Both inverses are guarded: when a matrix is too ill-conditioned a damped
+(singularity-robust) inverse is used instead and reported; the result is never NaN.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .attitude import cross
+from .errors import ParameterError
+from .spacecraft import Spacecraft
+
+CONDITION_LIMIT = 1e10
+"""Largest condition number of C1 W C1^T that is inverted exactly."""
+
+POWER_PIVOT_LIMIT = 1e-12
+"""Smallest C2 P_N C2^T, relative to |C2|^2, that is inverted exactly."""
+
+ROBUST_NONE = 0
+ROBUST_ATTITUDE = 1  # C1 W C1^T was damped
+ROBUST_POWER = 2  # C2 P_N C2^T was damped
+
+
+@dataclass(frozen=True)
+class SteeringGains:
+    """Mode weights and loop gain (Table 5.1): W_s0, W_g0 > 0, mu >= 0 [1/(N m s)], lambda > 0 [1/s]."""
+
+    W_s0: float = 40.0
+    W_g0: float = 1.0
+    mu: float = 1e-4
+    lam: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name, value, strict in (
+            ("W_s0", self.W_s0, True),
+            ("W_g0", self.W_g0, True),
+            ("mu", self.mu, False),
+            ("lambda", self.lam, True),
+        ):
+            if not np.isfinite(value) or value < 0.0 or (strict and value == 0.0):
+                rule = "must be positive" if strict else "must not be negative"
+                raise ParameterError(name, f"{rule}; got {value:g}")
+
+
+@dataclass(frozen=True)
+class SteeringResult:
+    """Actuator commands and diagnostics of one steering solution."""
+
+    gamma_ddot_c: np.ndarray  # [rad/s^2]
+    Omega_dot_c: np.ndarray  # [rad/s^2]
+    gamma_dot_d: np.ndarray  # desired gimbal rates [rad/s]
+    delta: float  # singularity measure sigma_min(C1) [N m s]
+    W_s: float  # wheel-mode weight
+    robust: int  # bit mask: ROBUST_ATTITUDE | ROBUST_POWER
+    C1: np.ndarray
+    F_pv: np.ndarray
+    C2: np.ndarray
+
+
+def steering_matrices(
+    sc: Spacecraft, G_s, G_t, omega, Omega, R: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """C1 = [E  D_s + R] (3 x 2n) and F Omega = omega x (E Omega) [N m]."""
+    E = G_s * sc.I_Ws
+    w_s, w_t = omega @ G_s, omega @ G_t
+    dJ = sc.J_s - sc.J_t
+    G_g = sc.G_g
+    w_x_gg = np.array(
+        [
+            omega[1] * G_g[2] - omega[2] * G_g[1],
+            omega[2] * G_g[0] - omega[0] * G_g[2],
+            omega[0] * G_g[1] - omega[1] * G_g[0],
+        ]
+    )
+    D_s = G_t * (sc.I_Ws * Omega) + G_t * (dJ * w_s) + G_s * (dJ * w_t) + w_x_gg * sc.J_g
+    return np.hstack([E, D_s + R]), cross(omega, E @ Omega)
+
+
+def _damped_solve(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, bool]:
+    """Solve A y = b for symmetric positive semi-definite A; damp it when ill-conditioned."""
+    eig = np.linalg.eigvalsh(A)
+    top = max(float(eig[-1]), 1e-300)
+    if eig[0] > top / CONDITION_LIMIT:
+        return np.linalg.solve(A, b), False
+    damping = top / CONDITION_LIMIT
+    return np.linalg.solve(A + damping * np.eye(A.shape[0]), b), True
+
+
+def steer(
+    sc: Spacecraft,
+    gains: SteeringGains,
+    G_s: np.ndarray,
+    G_t: np.ndarray,
+    omega: np.ndarray,
+    gamma_dot: np.ndarray,
+    Omega: np.ndarray,
+    R: np.ndarray,
+    tau_r: np.ndarray,
+    P_ref: float,
+) -> SteeringResult:
+    """Solve the steering law for tau_r [N m] and P_ref [W] (see module docstring)."""
+    n = sc.n
+    C1, F_Omega = steering_matrices(sc, G_s, G_t, omega, Omega, R)
+    F_pv = tau_r - F_Omega
+    delta = float(np.linalg.svd(C1, compute_uv=False)[-1])
+    W_s = gains.W_s0 * float(np.exp(-gains.mu * delta))
+    w = np.concatenate([np.full(n, W_s), np.full(n, gains.W_g0)])
+    C1W = C1 * w  # C1 diag(w)
+    robust = ROBUST_NONE
+    y, damped = _damped_solve(C1W @ C1.T, np.column_stack([F_pv, C1]))
+    if damped:
+        robust |= ROBUST_ATTITUDE
+    # C1^+ = W C1^T (C1 W C1^T)^-1, applied to F_pv and to C1 in one solve.
+    u0 = C1W.T @ y[:, 0]
+    P_N = np.eye(2 * n) - C1W.T @ y[:, 1:]
+    C2 = np.concatenate([sc.I_Ws * Omega, np.zeros(n)])
+    v = P_N @ C2
+    pivot = float(C2 @ v)
+    scale = float(C2 @ C2)
+    P_m = P_ref - float(C2 @ u0)
+    if scale == 0.0:
+        u = u0  # wheels at rest: no power can be exchanged
+        robust |= ROBUST_POWER if P_m != 0.0 else 0
+    elif pivot > POWER_PIVOT_LIMIT * scale:
+        u = u0 + v * (P_m / pivot)
+    else:
+        u = u0 + v * (P_m / (pivot + POWER_PIVOT_LIMIT * scale))
+        robust |= ROBUST_POWER
+    gamma_dot_d = u[n:]
+    return SteeringResult(
+        gamma_ddot_c=gains.lam * (gamma_dot_d - gamma_dot),
+        Omega_dot_c=u[:n].copy(),
+        gamma_dot_d=gamma_dot_d.copy(),
+        delta=delta,
+        W_s=W_s,
+        robust=robust,
+        C1=C1,
+        F_pv=F_pv,
+        C2=C2,
+    )

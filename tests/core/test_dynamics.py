@@ -1,0 +1,169 @@
+"""Invariants and independent checks of the plant equations (SPEC §4-6)."""
+
+import numpy as np
+import pytest
+
+from vscmg.core.attitude import dcm_from_quaternion
+from vscmg.core.dynamics import (
+    StateLayout,
+    angular_momentum_body,
+    angular_momentum_inertial,
+    body_acceleration,
+    kinetic_energy,
+    motor_torques,
+    shaft_power,
+    state_derivative,
+    wheel_energy,
+    wheel_power,
+)
+from vscmg.core.integrator import rk4, substeps_for
+
+from .helpers import random_spacecraft, random_state
+
+
+def _trajectory(sc, x0, inputs, h, tau_d=np.zeros(3), max_angle=0.001):
+    """Integrate with piecewise-constant (gamma_ddot, Omega_dot) inputs; returns the states."""
+    lay = StateLayout(sc.n)
+    xs = [x0]
+    x = x0
+    for gdd, Od in inputs:
+        gd = x[lay.gamma_dot]
+        m = substeps_for(h, np.concatenate([x[lay.omega], gd, gd + gdd * h]), max_angle)
+        x = rk4(lambda y: state_derivative(sc, y, gdd, Od, tau_d), x, h, m)
+        xs.append(x)
+    return np.array(xs)
+
+
+@pytest.mark.parametrize("n", [3, 4, 6])
+def test_inertial_momentum_is_conserved_for_any_motor_inputs(n):
+    rng = np.random.default_rng(10 + n)
+    sc = random_spacecraft(rng, n)
+    x0 = StateLayout(n).pack(*random_state(rng, n))
+    inputs = [(rng.normal(scale=0.5, size=n), rng.normal(scale=2.0, size=n)) for _ in range(50)]
+    xs = _trajectory(sc, x0, inputs, h=0.1)
+    H = np.array([angular_momentum_inertial(sc, x) for x in xs])
+    drift = np.max(np.linalg.norm(H - H[0], axis=1)) / np.linalg.norm(H[0])
+    assert drift < 1e-12
+    # ... while the body-frame momentum does change (the test is not vacuous)
+    HB = [angular_momentum_body(sc, *StateLayout(n).unpack(x)[1:]) for x in (xs[0], xs[-1])]
+    assert np.linalg.norm(HB[1] - HB[0]) > 1.0
+
+
+def test_quaternion_stays_unit_without_renormalisation():
+    rng = np.random.default_rng(11)
+    sc = random_spacecraft(rng)
+    xs = _trajectory(sc, StateLayout(4).pack(*random_state(rng)), [(rng.normal(size=4), rng.normal(size=4))] * 20, 0.1)
+    norms = np.linalg.norm(xs[:, :4], axis=1)
+    assert np.max(np.abs(norms - 1.0)) < 1e-10
+
+
+def test_inertial_momentum_rate_equals_external_torque():
+    """dH_N/dt by central differences of H_N(x(t)) equals L_NB tau_d."""
+    rng = np.random.default_rng(12)
+    sc = random_spacecraft(rng)
+    lay = StateLayout(4)
+    x = lay.pack(*random_state(rng))
+    gdd, Od, tau = rng.normal(size=4), rng.normal(size=4), np.array([3.0, -2.0, 5.0])
+    h = 1e-3
+    f = lambda y: state_derivative(sc, y, gdd, Od, tau)  # noqa: E731
+    H_plus = angular_momentum_inertial(sc, rk4(f, x, h, 4))
+    H_minus = angular_momentum_inertial(sc, rk4(f, x, -h, 4))
+    expected = dcm_from_quaternion(x[:4]).T @ tau
+    np.testing.assert_allclose((H_plus - H_minus) / (2 * h), expected, atol=1e-6)
+
+
+def test_wheel_energy_rate_is_wheel_power():
+    rng = np.random.default_rng(13)
+    sc = random_spacecraft(rng)
+    lay = StateLayout(4)
+    x = lay.pack(*random_state(rng))
+    gdd, Od = rng.normal(size=4), rng.normal(size=4)
+    h = 1e-2
+    f = lambda y: state_derivative(sc, y, gdd, Od, np.zeros(3))  # noqa: E731
+    dT = wheel_energy(sc, rk4(f, x, h, 4)[lay.Omega]) - wheel_energy(sc, rk4(f, x, -h, 4)[lay.Omega])
+    # T_W is quadratic in time for constant Omega_dot: the central difference is exact up to round-off
+    assert dT / (2 * h) == pytest.approx(wheel_power(sc, x[lay.Omega], Od), rel=1e-9)
+
+
+def test_kinetic_energy_rate_equals_shaft_power_plus_external_work():
+    """dT/dt = sum(u_s Omega + u_g gamma_dot) + omega . tau_d (SPEC §6), in joules over a short interval."""
+    rng = np.random.default_rng(14)
+    sc = random_spacecraft(rng)
+    lay = StateLayout(4)
+    x = lay.pack(*random_state(rng))
+    gdd, Od, tau = rng.normal(size=4), rng.normal(size=4), np.array([20.0, -10.0, 15.0])
+    f = lambda y: state_derivative(sc, y, gdd, Od, tau)  # noqa: E731
+
+    def power(y):
+        _, w, g, gd, Om = lay.unpack(y)
+        wd = body_acceleration(sc, w, g, gd, Om, gdd, Od, tau)
+        u_s, u_g = motor_torques(sc, w, g, gd, Om, wd, gdd, Od)
+        return shaft_power(u_s, u_g, gd, Om) + w @ tau
+
+    # energy change over [0, T] versus Simpson's rule on the power along the same trajectory
+    T, m = 0.2, 40
+    xs = [x]
+    for _ in range(m):
+        xs.append(rk4(f, xs[-1], T / m, 10))
+    p = np.array([power(y) for y in xs])
+    work = T / m / 3 * (p[0] + p[-1] + 4 * p[1:-1:2].sum() + 2 * p[2:-1:2].sum())
+    dE = kinetic_energy(sc, xs[-1]) - kinetic_energy(sc, xs[0])
+    assert abs(p).max() > 100.0  # a real energy exchange
+    assert dE == pytest.approx(work, abs=1e-6 * abs(p).max() * T + 1e-6)
+
+
+def test_motor_torques_are_the_axis_momentum_rates():
+    """u_s = g_s . dh_wheel/dt and u_g = g_g . dh_assembly/dt (inertial derivatives, central differences)."""
+    rng = np.random.default_rng(15)
+    sc = random_spacecraft(rng)
+    lay = StateLayout(4)
+    x = lay.pack(*random_state(rng))
+    gdd, Od = rng.normal(size=4), rng.normal(size=4)
+    f = lambda y: state_derivative(sc, y, gdd, Od, np.zeros(3))  # noqa: E731
+
+    def momenta_N(y):
+        """Inertial momentum of each wheel and of each gimbal+wheel assembly (N components, 3 x n)."""
+        beta, w, g, gd, Om = lay.unpack(y)
+        G_s, G_t = sc.spin_transverse_axes(g)
+        ws, wt, wg = w @ G_s, w @ G_t, w @ sc.G_g
+        wheel = G_s * (sc.I_Ws * (ws + Om)) + G_t * (sc.I_Wt * wt) + sc.G_g * (sc.I_Wg * (wg + gd))
+        assembly = wheel + G_s * (sc.I_Gs * ws) + G_t * (sc.I_Gt * wt) + sc.G_g * (sc.I_Gg * (wg + gd))
+        L_NB = dcm_from_quaternion(beta).T
+        return L_NB @ wheel, L_NB @ assembly, L_NB @ G_s, L_NB @ sc.G_g
+
+    h = 1e-5
+    wp, ap, _, _ = momenta_N(rk4(f, x, h, 2))
+    wm, am, _, _ = momenta_N(rk4(f, x, -h, 2))
+    _, _, gs_N, gg_N = momenta_N(x)
+    beta, w, g, gd, Om = lay.unpack(x)
+    wd = body_acceleration(sc, w, g, gd, Om, gdd, Od, np.zeros(3))
+    u_s, u_g = motor_torques(sc, w, g, gd, Om, wd, gdd, Od)
+    np.testing.assert_allclose(np.sum(gs_N * (wp - wm), axis=0) / (2 * h), u_s, atol=1e-6)
+    np.testing.assert_allclose(np.sum(gg_N * (ap - am), axis=0) / (2 * h), u_g, atol=1e-6)
+
+
+def test_thesis_matrix_form_equals_euler_form():
+    """tau = I_T omega_dot + omega~ I_T omega + B gdd + D_s gd + E Od + F Omega (thesis 3.12)."""
+    rng = np.random.default_rng(16)
+    sc = random_spacecraft(rng)
+    beta, w, g, gd, Om = random_state(rng)
+    gdd, Od, tau = rng.normal(size=4), rng.normal(size=4), rng.normal(size=3)
+    wd = body_acceleration(sc, w, g, gd, Om, gdd, Od, tau)
+    G_s, G_t = sc.spin_transverse_axes(g)
+    I_T = sc.total_inertia(G_s, G_t)
+    B = sc.G_g * sc.J_g
+    E = G_s * sc.I_Ws
+    dJ = sc.J_s - sc.J_t
+    D_s = np.column_stack([
+        sc.I_Ws[j] * Om[j] * G_t[:, j] + dJ[j] * (G_t[:, j] * (G_s[:, j] @ w) + G_s[:, j] * (G_t[:, j] @ w))
+        + sc.J_g[j] * np.cross(w, sc.G_g[:, j]) for j in range(4)
+    ])
+    F = np.cross(w, E.T).T
+    rhs = I_T @ wd + np.cross(w, I_T @ w) + B @ gdd + D_s @ gd + E @ Od + F @ Om
+    np.testing.assert_allclose(rhs, tau, atol=1e-9)
+
+
+def test_substeps_follow_the_fastest_rate():
+    assert substeps_for(0.1, np.array([0.01, 0.02])) == 1
+    assert substeps_for(0.1, np.array([0.0, 1.0]), max_angle=0.005) == 20
+    assert substeps_for(0.1, np.array([])) == 1

@@ -34,7 +34,7 @@ ALL_INPUTS = REFERENCE + MEASURED
 # Which inputs each output depends on (union over both laws; see tests/test_fmu_dependencies.py).
 TORQUE_INPUTS = ("beta_r", "omega_r", "omega_r_dot", "beta_m", "omega_m", "gamma_m")
 SINGULARITY_INPUTS = ("beta_r", "omega_r", "beta_m", "omega_m", "gamma_m", "Omega_m")
-STEERING_INPUTS = tuple(name for name in ALL_INPUTS if name != "gamma_dot_m")
+STEERING_INPUTS = tuple(name for name in ALL_INPUTS if name != "gamma_dot_m")  # u does not involve gamma_dot
 
 
 class Controller(Fmi2Slave):
@@ -79,8 +79,11 @@ class Controller(Fmi2Slave):
                 start=np.resize(init.Omega, n), display_unit="rpm")
 
         out = self.out = {}
+        # gamma_ddot_c[j] = lambda (gamma_dot_d[j] - gamma_dot_m[j]): its own measured rate only
+        out["gamma_ddot_c"] = io.real("gamma_ddot_c", "output", units, "rad/s2", "Commanded gimbal acceleration of "
+                                      "unit {i} [rad/s^2]",
+                                      element_deps=lambda j: [*STEERING_INPUTS, ("gamma_dot_m", j)])
         for name, lab, unit, text, deps in (
-            ("gamma_ddot_c", units, "rad/s2", "Commanded gimbal acceleration of unit {i} [rad/s^2]", ALL_INPUTS),
             ("Omega_dot_c", units, "rad/s2", "Commanded wheel acceleration of unit {i} [rad/s^2]", STEERING_INPUTS),
             ("gamma_dot_d", units, "rad/s", "Desired gimbal rate of unit {i} from velocity steering [rad/s]",
              STEERING_INPUTS),
@@ -90,10 +93,11 @@ class Controller(Fmi2Slave):
             ("W_s", [""], "1", "Wheel-mode weight W_s0 exp(-mu delta)", SINGULARITY_INPUTS),
             ("beta_err", quat, "1", "Attitude error element {i}: beta - beta_r (law 1) or delta_beta of L_BR "
              "(law 2)", ("beta_r", "beta_m")),
-            ("omega_err", axes, "rad/s", "Rate error, B component {i}: omega - omega_r (law 1) or "
-             "omega - L_BR omega_r (law 2) [rad/s]", ("beta_r", "omega_r", "beta_m", "omega_m")),
         ):
             out[name] = io.real(name, "output", lab, unit, text, depends_on=deps)
+        out["omega_err"] = io.real("omega_err", "output", axes, "rad/s", "Rate error, B component {i}: omega - "
+                                   "omega_r (law 1) or omega - L_BR omega_r (law 2) [rad/s]",
+                                   element_deps=lambda i: ["beta_r", "omega_r", "beta_m", ("omega_m", i)])
         self.robust = io.integer("robust_inverse", "output", "Steering inverses that were damped: 0 none, "
                                  "1 C1 W C1^T, 2 C2 P_N C2^T, 3 both", depends_on=STEERING_INPUTS)
 

@@ -58,7 +58,7 @@ class Signal:
     description: str
     depends_on: tuple[str, ...] = ()
     display_unit: str | None = None
-    element_deps: Callable[[int], Sequence[tuple[str, int]]] | None = None
+    element_deps: Callable[[int], Sequence[str | tuple[str, int]]] | None = None
     initial_depends_on: tuple[str, ...] = ()  # inputs used at initialisation only (see Plant)
     vrs: list[int] = field(default_factory=list)
 
@@ -195,7 +195,13 @@ class VariableTable:
     def input_dependencies(self, signal: Signal, i: int) -> list[int]:
         """Value references of the inputs that output element i of ``signal`` depends on."""
         if signal.element_deps is not None:
-            return [self.signals[name].vrs[j] for name, j in signal.element_deps(i)]
+            vrs = []
+            for item in signal.element_deps(i):  # "name" (every element) or ("name", element index)
+                if isinstance(item, str):
+                    vrs.extend(self.signals[item].vrs)
+                else:
+                    vrs.append(self.signals[item[0]].vrs[item[1]])
+            return vrs
         return [vr for name in signal.depends_on for vr in self.signals[name].vrs]
 
     @staticmethod
@@ -310,7 +316,7 @@ def check_finite(io: VariableTable, *names: str) -> None:
 
     for name in names:
         signal = io.signals[name]
-        for label, value in zip(signal.labels, signal.values):
+        for label, value in zip(signal.labels, signal.values, strict=False):
             if not np.isfinite(value):
                 raise ParameterError(name + label, f"must be finite; got {value}")
 

@@ -57,7 +57,7 @@ class Sensors(Fmi2Slave):
     def _compute(self):
         v = self.io.value
         measured = sensors.measure(self.model, *(v(name) for name in CHANNELS))
-        for name, value in zip(CHANNELS, measured):
+        for name, value in zip(CHANNELS, measured, strict=False):
             v(name + "_m")[:] = value
 
     def do_step(self, current_time, step_size):

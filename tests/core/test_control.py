@@ -31,6 +31,16 @@ def _reference_at(t, beta_r, omega_r, omega_r_dot):
     return b / np.linalg.norm(b), omega_r + t * omega_r_dot
 
 
+def _lyapunov_at(t, sc, gains, x, gdd, Od, ref):
+    """V at time t along the plant driven by (gdd, Od) and the reference through ref at t = 0."""
+    lay = StateLayout(sc.n)
+    y = rk4(lambda z: state_derivative(sc, z, gdd, Od, np.zeros(3)), x, t, 2)
+    I_T = sc.total_inertia(*sc.spin_transverse_axes(y[lay.gamma]))
+    b_r, w_r = _reference_at(t, *ref)
+    err = tracking_error(gains.law, y[lay.beta], y[lay.omega], b_r, w_r, ref[2])
+    return lyapunov_function(gains, I_T, err)
+
+
 @pytest.mark.parametrize("law", [1, 2])
 def test_lyapunov_rate_is_minus_delta_omega_K_delta_omega(law):
     """With actuators that realise tau_r exactly, dV/dt along the true plant = -dw^T K dw <= 0."""
@@ -51,18 +61,8 @@ def test_lyapunov_rate_is_minus_delta_omega_K_delta_omega(law):
         sol = np.linalg.lstsq(np.hstack([B, C1[:, :4]]), rhs, rcond=None)[0]
         gdd, Od = sol[:4], sol[4:]
         x = StateLayout(4).pack(beta, w, g, gd, Om)
-        f = lambda y: state_derivative(sc, y, gdd, Od, np.zeros(3))  # noqa: E731
-
-        def V(t):
-            y = rk4(f, x, t, 2) if t else x
-            lay = StateLayout(4)
-            I = sc.total_inertia(*sc.spin_transverse_axes(y[lay.gamma]))
-            b_r, w_r = _reference_at(t, *ref)
-            e = tracking_error(law, y[lay.beta], y[lay.omega], b_r, w_r, ref[2])
-            return lyapunov_function(gains, I, e)
-
         h = 1e-6  # the accelerations that realise tau_r exactly are large: keep h small
-        V_dot = (V(h) - V(-h)) / (2 * h)
+        V_dot = (_lyapunov_at(h, sc, gains, x, gdd, Od, ref) - _lyapunov_at(-h, sc, gains, x, gdd, Od, ref)) / (2 * h)
         expected = -err.omega_error @ K @ err.omega_error
         assert expected <= 0.0
         assert V_dot == pytest.approx(expected, rel=1e-5, abs=1e-9)

@@ -29,7 +29,7 @@ def _trajectory(sc, x0, inputs, h, tau_d=np.zeros(3), max_angle=0.001):
     for gdd, Od in inputs:
         gd = x[lay.gamma_dot]
         m = substeps_for(h, np.concatenate([x[lay.omega], gd, gd + gdd * h]), max_angle)
-        x = rk4(lambda y: state_derivative(sc, y, gdd, Od, tau_d), x, h, m)
+        x = rk4(lambda y, gdd=gdd, Od=Od: state_derivative(sc, y, gdd, Od, tau_d), x, h, m)
         xs.append(x)
     return np.array(xs)
 

@@ -43,7 +43,7 @@ def test_bad_motor_parameters(kwargs, name):
 
 def test_ideal_sensors_copy_the_state():
     state = (np.array([1.0, 0, 0, 0]), np.ones(3), np.zeros(4), np.ones(4), np.arange(4.0))
-    for got, want in zip(measure("ideal", *state), state):
+    for got, want in zip(measure("ideal", *state), state, strict=False):
         np.testing.assert_array_equal(got, want)
     with pytest.raises(ParameterError, match="'model'"):
         measure("noisy", *state)

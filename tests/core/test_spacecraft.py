@@ -8,8 +8,8 @@ from vscmg.core.spacecraft import (
     Spacecraft,
     default_geometry,
     pyramid_geometry,
-    three_axis_geometry,
     table_5_1_spacecraft,
+    three_axis_geometry,
 )
 
 from .helpers import random_spacecraft

@@ -20,6 +20,6 @@ class ParameterError(ValueError):
         where = f"{self.component}: " if self.component else ""
         return f"{where}parameter '{self.variable}': {self.rule}"
 
-    def in_component(self, component: str) -> "ParameterError":
+    def in_component(self, component: str) -> ParameterError:
         """Return the same error, attributed to ``component``."""
         return ParameterError(self.variable, self.rule, component)

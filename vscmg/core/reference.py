@@ -42,12 +42,12 @@ class PowerProfile:
         object.__setattr__(self, "power", p)
 
     @classmethod
-    def default(cls) -> "PowerProfile":
+    def default(cls) -> PowerProfile:
         """The SPEC §12.3 profile: +1000 W sunlight, -680 W eclipse, -1500 W peak."""
         return cls(np.array(DEFAULT_POWER_TIMES), np.array(DEFAULT_POWER_LEVELS))
 
     @classmethod
-    def from_csv(cls, path: str) -> "PowerProfile":
+    def from_csv(cls, path: str) -> PowerProfile:
         """Read a two-column CSV (time [s], power [W]); a header line is allowed."""
         try:
             data = np.genfromtxt(path, delimiter=",", comments="#", dtype=float)

@@ -1,0 +1,24 @@
+"""Shared fixtures: FMUs built once per test session into a temporary folder."""
+
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+import build_fmus  # noqa: E402
+
+
+@pytest.fixture(scope="session")
+def fmus(tmp_path_factory) -> dict[str, Path]:
+    """The seven 4-unit FMUs, built from the working tree."""
+    return build_fmus.build_all(tmp_path_factory.mktemp("fmus4"), n=4, quiet=True)
+
+
+@pytest.fixture(scope="session")
+def fmus3(tmp_path_factory) -> dict[str, Path]:
+    """Plant and Controller built for n = 3 (the three-axis variant)."""
+    return build_fmus.build_all(tmp_path_factory.mktemp("fmus3"), n=3, models=["Plant", "Controller"], quiet=True)

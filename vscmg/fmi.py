@@ -1,0 +1,205 @@
+"""A thin, name-based wrapper around one FMI 2.0 co-simulation instance (fmpy).
+
+It resolves variable names to value references, applies typed start values,
+captures the FMU's log so that a failing call raises :class:`FmuError` naming the
+component, the FMI call, the simulation time and the FMU's own message, and owns
+the folder the FMU was extracted to.
+"""
+
+from __future__ import annotations
+
+import re
+import shutil
+from collections.abc import Iterable, Mapping
+from ctypes import byref
+from pathlib import Path
+
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import (
+    FMU2Slave,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+)
+
+_INNER_MESSAGE = re.compile(r"""\n\w+\((['"])(.*)\1\)\s*$""", re.S)
+
+
+class FmuError(RuntimeError):
+    """An FMU call failed; ``component``, ``call``, ``time`` and the FMU's ``detail``."""
+
+    def __init__(self, component: str, call: str, time: float | None, detail: str):
+        self.component, self.call, self.time, self.detail = component, call, time, detail
+        when = f" at t = {time:.9g} s" if time is not None else ""
+        super().__init__(f"{component}: {call} failed{when}: {detail}")
+
+
+def _clean(message: str) -> str:
+    """The Python exception text inside a pythonfmu 'Fatal py exception' log line."""
+    match = _INNER_MESSAGE.search(message)
+    text = match.group(2) if match else message
+    return text.replace("\\'", "'").replace('\\"', '"').strip()
+
+
+class Slave:
+    """One instance of an FMI 2.0 co-simulation FMU, addressed by variable names."""
+
+    def __init__(self, path: str | Path, instance_name: str | None = None):
+        self.path = Path(path)
+        if not self.path.is_file():
+            raise FileNotFoundError(f"FMU '{self.path}' does not exist")
+        try:
+            self.model_description = read_model_description(str(self.path), validate=False)
+        except Exception as exc:  # fmpy raises several types for a corrupt archive
+            raise ValueError(f"FMU '{self.path}' cannot be read: {exc}") from None
+        md = self.model_description
+        if md.coSimulation is None:
+            raise ValueError(f"FMU '{self.path}' ({md.modelName}) does not support co-simulation")
+        self.name = instance_name or md.modelName
+        self.variables = {v.name: v for v in md.modelVariables}
+        self.messages: list[tuple[int, str]] = []
+        self._unzip_dir = extract(str(self.path))
+        self._callbacks = self._make_callbacks()
+        self._fmu = FMU2Slave(
+            guid=md.guid,
+            unzipDirectory=self._unzip_dir,
+            modelIdentifier=md.coSimulation.modelIdentifier,
+            instanceName=self.name,
+        )
+        try:
+            self._fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
+        except Exception as exc:
+            detail = self._last_message() or str(exc)
+            self._fmu.freeLibrary()
+            shutil.rmtree(self._unzip_dir, ignore_errors=True)
+            raise FmuError(self.name, "fmi2Instantiate", None, detail) from None
+        self.time: float | None = None
+        self._failed = False
+
+    # -- logging -----------------------------------------------------------------
+    def _make_callbacks(self) -> fmi2CallbackFunctions:
+        from fmpy import calloc, free
+
+        def log(_env, _instance, status, _category, message):
+            self.messages.append((int(status), (message or b"").decode("utf-8", "replace")))
+
+        callbacks = fmi2CallbackFunctions()
+        callbacks.logger = fmi2CallbackLoggerTYPE(log)
+        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        try:
+            from fmpy.logging import addLoggerProxy
+
+            addLoggerProxy(byref(callbacks))
+        except Exception:  # the proxy only formats variadic messages; plain ones still arrive
+            pass
+        return callbacks
+
+    def _last_message(self) -> str:
+        for status, text in reversed(self.messages):
+            if status >= 3:
+                return _clean(text)
+        return ""
+
+    def _call(self, call: str, fn, *args):
+        try:
+            return fn(*args)
+        except Exception as exc:
+            # FMI 2.0: after fmi2Error/fmi2Fatal the instance may not be called again
+            # (pythonfmu reports every Python exception as fatal and frees its objects).
+            self._failed = True
+            detail = self._last_message() or str(exc)
+            raise FmuError(self.name, call, self.time, detail) from None
+
+    # -- variables ---------------------------------------------------------------
+    def variable(self, name: str):
+        """The fmpy ScalarVariable ``name``; KeyError names the FMU and the variable."""
+        try:
+            return self.variables[name]
+        except KeyError:
+            raise KeyError(f"{self.name} has no variable '{name}'") from None
+
+    def value_references(self, names: Iterable[str]) -> list[int]:
+        return [self.variable(n).valueReference for n in names]
+
+    def names(self, causality: str) -> list[str]:
+        """Variable names of one causality, in modelDescription order."""
+        return [v.name for v in self.model_description.modelVariables if v.causality == causality]
+
+    def set_values(self, values: Mapping[str, float | int | bool | str]) -> None:
+        """Set variables of any type by name (parameters, inputs)."""
+        by_type: dict[str, tuple[list[int], list]] = {}
+        for name, value in values.items():
+            var = self.variable(name)
+            vrs, vals = by_type.setdefault(var.type, ([], []))
+            vrs.append(var.valueReference)
+            vals.append(value)
+        setters = {"Real": self._fmu.setReal, "Integer": self._fmu.setInteger,
+                   "Boolean": self._fmu.setBoolean, "String": self._fmu.setString}
+        for kind, (vrs, vals) in by_type.items():
+            if kind == "Real":
+                vals = [float(v) for v in vals]
+            elif kind in ("Integer", "Enumeration"):
+                kind, vals = "Integer", [int(v) for v in vals]
+            elif kind == "Boolean":
+                vals = [bool(v) for v in vals]
+            else:
+                vals = [str(v) for v in vals]
+            self._call(f"fmi2Set{kind}", setters[kind], vrs, vals)
+
+    def get_values(self, names: Iterable[str]) -> dict[str, float | int | bool | str]:
+        """Read variables of any type by name."""
+        result = {}
+        getters = {"Real": self._fmu.getReal, "Integer": self._fmu.getInteger,
+                   "Enumeration": self._fmu.getInteger, "Boolean": self._fmu.getBoolean,
+                   "String": self._fmu.getString}
+        for name in names:
+            var = self.variable(name)
+            value = self._call(f"fmi2Get{var.type}", getters[var.type], [var.valueReference])[0]
+            result[name] = value.decode() if isinstance(value, bytes) else value
+        return result
+
+    def get_real(self, vrs: list[int]) -> list[float]:
+        return self._call("fmi2GetReal", self._fmu.getReal, vrs)
+
+    def set_real(self, vrs: list[int], values: list[float]) -> None:
+        self._call("fmi2SetReal", self._fmu.setReal, vrs, values)
+
+    # -- life cycle ----------------------------------------------------------------
+    def initialize(self, start_time: float, stop_time: float | None = None,
+                   parameters: Mapping[str, float | int | bool | str] | None = None) -> None:
+        """setupExperiment, enter init, apply parameters/start values, exit init."""
+        self.time = start_time
+        self._call("fmi2SetupExperiment", self._fmu.setupExperiment, None, start_time, stop_time)
+        self._call("fmi2EnterInitializationMode", self._fmu.enterInitializationMode)
+        if parameters:
+            self.set_values(parameters)
+        self._call("fmi2ExitInitializationMode", self._fmu.exitInitializationMode)
+
+    def do_step(self, time: float, step: float) -> None:
+        self.time = time
+        self._call("fmi2DoStep", self._fmu.doStep, time, step)
+
+    def close(self) -> None:
+        """Terminate, free the instance and delete the extracted folder.
+
+        An instance whose call failed is not called again (FMI 2.0 forbids it after
+        fmi2Fatal, and pythonfmu crashes the process when it is): it is abandoned.
+        """
+        if self._fmu is None:
+            return
+        if not self._failed:
+            try:
+                self._fmu.terminate()
+                self._fmu.freeInstance()
+            except Exception:
+                pass
+        self._fmu = None
+        shutil.rmtree(self._unzip_dir, ignore_errors=True)
+
+    def __enter__(self) -> Slave:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

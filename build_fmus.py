@@ -140,14 +140,35 @@ def build_all(out: Path, n: int = 4, models: list[str] | None = None, force: boo
     return result
 
 
+def build_ssp(fmus: dict[str, Path], target: Path, n: int = 4, quiet: bool = False) -> Path:
+    """Write system.ssp: the block diagram of vscmg.workbench with its parameter sets."""
+    sys.path.insert(0, str(ROOT))
+    from vscmg import workbench
+    from vscmg.ssp import ParameterSetSpec, write_ssp
+
+    sets = [ParameterSetSpec(name, text, workbench.parameter_set(name, n))
+            for name, text in workbench.PARAMETER_SETS.items()]
+    path = write_ssp(target, fmus, workbench.CONNECTIONS, sets, workbench.DEFAULT_PARAMETER_SET,
+                     workbench.DEFAULT_STOP_TIME, workbench.DEFAULT_STEP,
+                     description="VSCMG Workbench (Richie 2001, Fig. 4.2) as FMI 2.0 co-simulation components")
+    if not quiet:
+        print(f"system: wrote {path}")
+    return path
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--vscmgs", type=int, default=4, metavar="N", help="number of VSCMG units n (default 4)")
     parser.add_argument("--out", type=Path, default=ROOT / "fmus", help="output folder (default fmus/)")
     parser.add_argument("--only", nargs="+", metavar="FMU", help=f"build only these ({', '.join(FMUS)})")
     parser.add_argument("--force", action="store_true", help="rebuild even when up to date")
+    parser.add_argument("--ssp", type=Path, default=None,
+                        help="system archive to write (default system.ssp; with --out or --vscmgs: <out>/system.ssp)")
     args = parser.parse_args(argv)
-    build_all(args.out, args.vscmgs, args.only, args.force)
+    fmus = build_all(args.out, args.vscmgs, args.only, args.force)
+    if args.only is None:
+        default = ROOT / "system.ssp" if args.out == ROOT / "fmus" and args.vscmgs == 4 else args.out / "system.ssp"
+        build_ssp(fmus, args.ssp or default, args.vscmgs)
     return 0
 
 

@@ -5,6 +5,8 @@ is read, so a master can propagate the commands at a communication point before
 stepping.  The step itself has no state to advance.
 """
 
+import math
+
 import numpy as np
 from pythonfmu import Fmi2Slave
 from vscmg_fmu.core.attitude import check_unit_quaternion
@@ -122,9 +124,9 @@ class Controller(Fmi2Slave):
 
     def _compute(self):
         v = self.io.value
-        for name in ALL_INPUTS:
-            if not np.all(np.isfinite(v(name))):
-                raise ValueError(f"{MODEL}: input {name} is not finite: {list(v(name))}")
+        if not math.isfinite(sum(float(v(name).sum()) for name in ALL_INPUTS)):
+            bad = [name for name in ALL_INPUTS if not np.all(np.isfinite(v(name)))]
+            raise ValueError(f"{MODEL}: input {bad[0]} is not finite: {list(v(bad[0]))}")
         try:
             beta_r = check_unit_quaternion(v("beta_r"), "beta_r")
             beta_m = check_unit_quaternion(v("beta_m"), "beta_m")

@@ -41,6 +41,9 @@ UNITS: dict[str, tuple[dict[str, int], dict[str, float]]] = {
     "Hz": ({"s": -1}, {}),
 }
 
+REAL_CAPACITY = 16384
+"""Real variables one slave can declare (the flat buffer's size)."""
+
 BODY_AXES = (1, 2, 3)
 QUATERNION = (0, 1, 2, 3)
 
@@ -78,6 +81,16 @@ class VariableTable:
         self.signals: dict[str, Signal] = {}
         self.stale = True  # an input or parameter changed since the outputs were computed
         self.params_stale = True  # a parameter changed since ``configure`` ran
+        # Every Real variable lives in one flat buffer (signals are views into it), so
+        # that a batched get/set is one fancy-indexing operation.
+        self._buffer = np.zeros(REAL_CAPACITY)
+        self._used = 0
+        self._reals: dict[int, tuple[int, str]] = {}  # value reference -> (buffer position, causality)
+        self._gather: dict[tuple[int, ...], tuple[np.ndarray, bool, bool]] = {}
+        # Fast paths for the two calls a master makes every step.  pythonfmu looks the
+        # methods up on the instance, so binding them here serves every slave at once.
+        slave.get_real = self.get_real
+        slave.set_real = self.set_real
 
     def refresh(self) -> None:
         """Re-validate parameters and recompute feedthrough outputs if anything changed."""
@@ -134,6 +147,50 @@ class VariableTable:
         var = var_type(signal.name + label, getter=getter, setter=setter, **kwargs)
         self._slave.register_variable(var)
         signal.vrs.append(var.value_reference)
+        if signal.kind == "real":
+            self._reals[var.value_reference] = (self._position_of(values) + i, signal.causality)
+
+    def _position_of(self, array: np.ndarray) -> int:
+        return (array.__array_interface__["data"][0] - self._buffer.__array_interface__["data"][0]) // 8
+
+    def _allocate(self, size: int) -> np.ndarray:
+        if self._used + size > REAL_CAPACITY:
+            raise ValueError(f"more than {REAL_CAPACITY} Real variables in one FMU")
+        view = self._buffer[self._used:self._used + size]
+        self._used += size
+        return view
+
+    def _lookup(self, vrs: Sequence[int]) -> tuple[np.ndarray, bool, bool]:
+        """(buffer positions, any output, any parameter) of a list of value references, cached."""
+        key = tuple(vrs)
+        found = self._gather.get(key)
+        if found is None:
+            try:
+                entries = [self._reals[vr] for vr in key]
+            except KeyError as exc:
+                raise TypeError(f"Variable with valueReference={exc.args[0]} is not of type Real!") from None
+            found = (np.array([p for p, _ in entries], dtype=np.intp), any(c == "output" for _, c in entries),
+                     any(c == "parameter" for _, c in entries))
+            if len(self._gather) < 64:
+                self._gather[key] = found
+        return found
+
+    def get_real(self, vrs: Sequence[int]) -> list[float]:
+        """fmi2GetReal: outputs are brought up to date first (lazy feedthrough)."""
+        positions, has_output, _ = self._lookup(vrs)
+        if has_output and (self.stale or self.params_stale):
+            self.refresh()
+        return self._buffer[positions].tolist()
+
+    def set_real(self, vrs: Sequence[int], values: Sequence[float]) -> None:
+        """fmi2SetReal on inputs and parameters; marks the outputs (and parameters) stale."""
+        positions, has_output, has_parameter = self._lookup(vrs)
+        if has_output:
+            raise TypeError("outputs cannot be set")
+        self._buffer[positions] = values
+        self.stale = True
+        if has_parameter:
+            self.params_stale = True
 
     def real(self, name, causality, labels, unit, description, start=0.0, depends_on=(), display_unit=None,
              element_deps=None, initial_depends_on=()) -> np.ndarray:
@@ -143,7 +200,8 @@ class VariableTable:
         ``element_deps(i)``: instead, the (input, element) pairs of element i;
         ``initial_depends_on``: further inputs it depends on at initialisation only.
         """
-        values = np.array(np.broadcast_to(np.asarray(start, dtype=float), (len(labels),)), dtype=float)
+        values = self._allocate(len(labels))
+        values[:] = np.broadcast_to(np.asarray(start, dtype=float), (len(labels),))
         return self._add(Signal(name, causality, "real", unit, list(labels), values, description,
                                 tuple(depends_on), display_unit, element_deps, tuple(initial_depends_on)))
 

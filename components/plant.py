@@ -8,22 +8,14 @@ inputs held over the step that just ended (before the first step: the inputs'
 values at initialisation).
 """
 
+import math
+
 import numpy as np
 from pythonfmu import Fmi2Slave
-from vscmg_fmu.core.attitude import check_unit_quaternion, dcm_from_quaternion
-from vscmg_fmu.core.dynamics import (
-    StateLayout,
-    angular_momentum_body,
-    body_acceleration,
-    kinetic_energy,
-    motor_torques,
-    shaft_power,
-    state_derivative,
-    wheel_energy,
-    wheel_power,
-)
+from vscmg_fmu.core.attitude import check_unit_quaternion
+from vscmg_fmu.core.dynamics import StateLayout, advance, diagnostics
 from vscmg_fmu.core.errors import ParameterError
-from vscmg_fmu.core.integrator import MAX_ANGLE_PER_SUBSTEP, rk4, substeps_for
+from vscmg_fmu.core.integrator import MAX_ANGLE_PER_SUBSTEP
 from vscmg_fmu.core.scenarios import table_5_1_initial_state
 from vscmg_fmu.support import (
     BODY_AXES,
@@ -121,6 +113,9 @@ class Plant(Fmi2Slave):
         self._publish(*self._held_inputs(0.0))
 
     def _held_inputs(self, time):
+        total = float(self.gamma_ddot.sum() + self.Omega_dot.sum() + self.tau_d.sum())
+        if math.isfinite(total):  # one check for the common case; name the culprit otherwise
+            return self.gamma_ddot.copy(), self.Omega_dot.copy(), self.tau_d.copy()
         for name, values in (("gamma_ddot", self.gamma_ddot), ("Omega_dot", self.Omega_dot), ("tau_d", self.tau_d)):
             if not np.all(np.isfinite(values)):
                 j = int(np.argmin(np.isfinite(values)))
@@ -130,30 +125,13 @@ class Plant(Fmi2Slave):
 
     def do_step(self, current_time, step_size):
         gamma_ddot, Omega_dot, tau_d = self._held_inputs(current_time)
-        sc, x = self.sc, self.x
-        lay = self.layout
-        gamma_dot = x[lay.gamma_dot]
-        rates = np.concatenate([x[lay.omega], gamma_dot, gamma_dot + gamma_ddot * step_size])
-        substeps = substeps_for(step_size, rates, self.max_angle)
-        x = rk4(lambda y: state_derivative(sc, y, gamma_ddot, Omega_dot, tau_d), x, step_size, substeps)
-        x[lay.beta] /= np.linalg.norm(x[lay.beta])
-        if not np.all(np.isfinite(x)):
+        x = advance(self.sc, self.x, gamma_ddot, Omega_dot, tau_d, step_size, self.max_angle)
+        if not math.isfinite(float(x.sum())):
             raise ValueError(f"{MODEL}: the state became non-finite in the step from t = {current_time:.9g} s")
         self.x = x
         self._publish(gamma_ddot, Omega_dot, tau_d)
         return True
 
     def _publish(self, gamma_ddot, Omega_dot, tau_d):
-        sc, out = self.sc, self.out
-        beta, omega, gamma, gamma_dot, Omega = self.layout.unpack(self.x)
-        omega_dot = body_acceleration(sc, omega, gamma, gamma_dot, Omega, gamma_ddot, Omega_dot, tau_d)
-        H_B = angular_momentum_body(sc, omega, gamma, gamma_dot, Omega)
-        u_s, u_g = motor_torques(sc, omega, gamma, gamma_dot, Omega, omega_dot, gamma_ddot, Omega_dot)
-        for name, value in (
-            ("beta", beta), ("omega", omega), ("gamma", gamma), ("gamma_dot", gamma_dot), ("Omega", Omega),
-            ("omega_dot", omega_dot), ("H_B", H_B), ("H_N", dcm_from_quaternion(beta).T @ H_B),
-            ("H_norm", np.linalg.norm(H_B)), ("T_W", wheel_energy(sc, Omega)),
-            ("P_W", wheel_power(sc, Omega, Omega_dot)), ("T_total", kinetic_energy(sc, self.x)),
-            ("P_shaft", shaft_power(u_s, u_g, gamma_dot, Omega)), ("u_s", u_s), ("u_g", u_g),
-        ):
-            out[name][:] = value
+        for name, value in diagnostics(self.sc, self.x, gamma_ddot, Omega_dot, tau_d).items():
+            self.out[name][:] = value

@@ -167,3 +167,25 @@ def test_substeps_follow_the_fastest_rate():
     assert substeps_for(0.1, np.array([0.01, 0.02])) == 1
     assert substeps_for(0.1, np.array([0.0, 1.0]), max_angle=0.005) == 20
     assert substeps_for(0.1, np.array([])) == 1
+
+
+def test_diagnostics_agree_with_the_separate_definitions():
+    from vscmg.core.dynamics import diagnostics
+
+    rng = np.random.default_rng(17)
+    sc = random_spacecraft(rng)
+    lay = StateLayout(4)
+    x = lay.pack(*random_state(rng))
+    gdd, Od, tau = rng.normal(size=4), rng.normal(size=4), rng.normal(size=3)
+    d = diagnostics(sc, x, gdd, Od, tau)
+    _, w, g, gd, Om = lay.unpack(x)
+    wd = body_acceleration(sc, w, g, gd, Om, gdd, Od, tau)
+    u_s, u_g = motor_torques(sc, w, g, gd, Om, wd, gdd, Od)
+    np.testing.assert_allclose(d["omega_dot"], wd, rtol=1e-13)
+    np.testing.assert_allclose(d["u_s"], u_s, rtol=1e-12)
+    np.testing.assert_allclose(d["u_g"], u_g, rtol=1e-12)
+    np.testing.assert_allclose(d["H_N"], angular_momentum_inertial(sc, x), rtol=1e-13)
+    assert d["T_total"] == pytest.approx(kinetic_energy(sc, x), rel=1e-14)
+    assert d["T_W"] == pytest.approx(wheel_energy(sc, Om), rel=1e-15)
+    assert d["P_W"] == pytest.approx(wheel_power(sc, Om, Od), rel=1e-14)
+    assert d["P_shaft"] == pytest.approx(shaft_power(u_s, u_g, gd, Om), rel=1e-12)

@@ -19,11 +19,13 @@ and Euler's law dH/dt|_N = tau_d gives
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from .attitude import cross, dcm_from_quaternion, q_matrix
+from .linalg3 import solve3
 from .spacecraft import Spacecraft
 
 
@@ -99,7 +101,7 @@ def _omega_dot(sc, G_s, G_t, I_T, omega, gamma_dot, Omega, gamma_ddot, Omega_dot
         + G_s @ (dJ_rate * w_t + sc.I_Ws * Omega_dot)
         + sc.G_g @ (sc.J_g * gamma_ddot)
     )
-    return np.linalg.solve(I_T, tau_d - cross(omega, H) - internal)
+    return solve3(I_T, tau_d - cross(omega, H) - internal)
 
 
 def state_derivative(
@@ -166,3 +168,57 @@ def motor_torques(
 def shaft_power(u_s, u_g, gamma_dot, Omega) -> float:
     """Summed electrical (shaft) power of all motors [W]: sum u_s Omega + u_g gamma_dot."""
     return float(np.sum(u_s * Omega + u_g * gamma_dot))
+
+
+def advance(
+    sc: Spacecraft,
+    x: np.ndarray,
+    gamma_ddot: np.ndarray,
+    Omega_dot: np.ndarray,
+    tau_d: np.ndarray,
+    h: float,
+    max_angle: float,
+) -> np.ndarray:
+    """State after h [s] with the inputs held (RK4 sub-steps, quaternion renormalised).
+
+    The sub-step count keeps every body and gimbal rotation within ``max_angle``
+    [rad] per sub-step, counting the gimbal rate at both ends of the step.
+    """
+    from .integrator import rk4, substeps_for
+
+    n = sc.n
+    gamma_dot = x[7 + n : 7 + 2 * n]
+    rates = np.concatenate([x[4:7], gamma_dot, gamma_dot + gamma_ddot * h])
+    y = rk4(lambda z: state_derivative(sc, z, gamma_ddot, Omega_dot, tau_d), x, h, substeps_for(h, rates, max_angle))
+    y[0:4] /= np.linalg.norm(y[0:4])
+    return y
+
+
+def diagnostics(sc: Spacecraft, x: np.ndarray, gamma_ddot, Omega_dot, tau_d) -> dict[str, np.ndarray | float]:
+    """Plant outputs of SPEC §4-5 at state x for the given inputs (names as in SPEC §15).
+
+    Shares the gimbal axes and I_T between the outputs; the total kinetic energy
+    uses T = 1/2 w.I_T w + w.h_rel + 1/2 sum(J_g gamma_dot^2 + I_Ws Omega^2), which a
+    test checks against the body-by-body sum of ``kinetic_energy``.
+    """
+    n = sc.n
+    beta, omega = x[0:4], x[4:7]
+    gamma_dot, Omega = x[7 + n : 7 + 2 * n], x[7 + 2 * n :]
+    G_s, G_t = sc.spin_transverse_axes(x[7 : 7 + n])
+    I_T = sc.total_inertia(G_s, G_t)
+    omega_dot = _omega_dot(sc, G_s, G_t, I_T, omega, gamma_dot, Omega, gamma_ddot, Omega_dot, tau_d)
+    h_rel = sc.G_g @ (sc.J_g * gamma_dot) + G_s @ (sc.I_Ws * Omega)
+    I_w = I_T @ omega
+    H_B = I_w + h_rel
+    w_s, w_t = omega @ G_s, omega @ G_t
+    u_s = sc.I_Ws * (Omega_dot + omega_dot @ G_s + gamma_dot * w_t)
+    u_g = sc.J_g * (omega_dot @ sc.G_g + gamma_ddot) - (sc.J_s - sc.J_t) * w_s * w_t - sc.I_Ws * Omega * w_t
+    T_W = 0.5 * float(sc.I_Ws @ (Omega * Omega))
+    T_total = 0.5 * float(omega @ I_w) + float(omega @ h_rel) + 0.5 * float(sc.J_g @ (gamma_dot * gamma_dot)) + T_W
+    return {
+        "beta": beta, "omega": omega, "gamma": x[7 : 7 + n], "gamma_dot": gamma_dot, "Omega": Omega,
+        "omega_dot": omega_dot, "H_B": H_B, "H_N": dcm_from_quaternion(beta).T @ H_B,
+        "H_norm": math.sqrt(float(H_B @ H_B)), "T_W": T_W,
+        "P_W": float(sc.I_Ws @ (Omega * Omega_dot)), "T_total": T_total,
+        "P_shaft": float(u_s @ Omega + u_g @ gamma_dot), "u_s": u_s, "u_g": u_g,
+    }

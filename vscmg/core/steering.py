@@ -17,12 +17,14 @@ Both inverses are guarded: when a matrix is too ill-conditioned a damped
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from .attitude import cross
 from .errors import ParameterError
+from .linalg3 import inverse3, symmetric_eigenvalues3
 from .spacecraft import Spacecraft
 
 CONDITION_LIMIT = 1e10
@@ -91,14 +93,21 @@ def steering_matrices(
     return np.hstack([E, D_s + R]), cross(omega, E @ Omega)
 
 
-def _damped_solve(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, bool]:
-    """Solve A y = b for symmetric positive semi-definite A; damp it when ill-conditioned."""
-    eig = np.linalg.eigvalsh(A)
-    top = max(float(eig[-1]), 1e-300)
-    if eig[0] > top / CONDITION_LIMIT:
-        return np.linalg.solve(A, b), False
-    damping = top / CONDITION_LIMIT
-    return np.linalg.solve(A + damping * np.eye(A.shape[0]), b), True
+def singularity_measure(C1: np.ndarray) -> float:
+    """delta = sigma_min(C1) [N m s] (from the 3x3 Gram matrix; an SVD where that loses digits)."""
+    low, _, high = symmetric_eigenvalues3(C1 @ C1.T)
+    if low > 1e-8 * high:
+        return math.sqrt(low)
+    return float(np.linalg.svd(C1, compute_uv=False)[-1])
+
+
+def _guarded_inverse(A: np.ndarray) -> tuple[np.ndarray, bool]:
+    """Inverse of the symmetric positive semi-definite 3x3 A, damped when ill-conditioned."""
+    low, _, high = symmetric_eigenvalues3(A)
+    high = max(high, 1e-300)
+    if low > high / CONDITION_LIMIT:
+        return inverse3(A), False
+    return inverse3(A + (high / CONDITION_LIMIT) * np.eye(3)), True
 
 
 def steer(
@@ -117,19 +126,18 @@ def steer(
     n = sc.n
     C1, F_Omega = steering_matrices(sc, G_s, G_t, omega, Omega, R)
     F_pv = tau_r - F_Omega
-    delta = float(np.linalg.svd(C1, compute_uv=False)[-1])
-    W_s = gains.W_s0 * float(np.exp(-gains.mu * delta))
+    delta = singularity_measure(C1)
+    W_s = gains.W_s0 * math.exp(-gains.mu * delta)
     w = np.concatenate([np.full(n, W_s), np.full(n, gains.W_g0)])
     C1W = C1 * w  # C1 diag(w)
     robust = ROBUST_NONE
-    y, damped = _damped_solve(C1W @ C1.T, np.column_stack([F_pv, C1]))
+    A_inv, damped = _guarded_inverse(C1W @ C1.T)
     if damped:
         robust |= ROBUST_ATTITUDE
-    # C1^+ = W C1^T (C1 W C1^T)^-1, applied to F_pv and to C1 in one solve.
-    u0 = C1W.T @ y[:, 0]
-    P_N = np.eye(2 * n) - C1W.T @ y[:, 1:]
+    # C1^+ = W C1^T (C1 W C1^T)^-1;  P_N C2^T = C2^T - C1^+ (C1 C2^T)  (P_N itself is never formed)
+    u0 = C1W.T @ (A_inv @ F_pv)
     C2 = np.concatenate([sc.I_Ws * Omega, np.zeros(n)])
-    v = P_N @ C2
+    v = C2 - C1W.T @ (A_inv @ (C1 @ C2))
     pivot = float(C2 @ v)
     scale = float(C2 @ C2)
     P_m = P_ref - float(C2 @ u0)

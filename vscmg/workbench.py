@@ -1,0 +1,92 @@
+"""The VSCMG Workbench block diagram (thesis Fig. 4.2) and its scenario parameter sets.
+
+Blocks are FMUs (SPEC §15 names); each connection joins an output and an input
+of the same name (every element of a vector signal):
+
+    Reference --beta_r, omega_r, omega_r_dot, P_ref--> Controller
+    Sensors   --beta_m, omega_m, gamma_m, gamma_dot_m, Omega_m--> Controller
+    Controller --Omega_dot_c--> WheelMotors --Omega_dot--> Plant
+    Controller --gamma_ddot_c--> GimbalMotors --gamma_ddot--> Plant
+    Disturbance --tau_d--> Plant
+    Plant --beta, omega, gamma, gamma_dot, Omega--> Sensors
+    Plant --Omega--> WheelMotors,  Plant --gamma_dot--> GimbalMotors  (speeds for the motor limits)
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .core.scenarios import Table51, table_5_1_initial_state
+from .core.spacecraft import default_geometry, table_5_1_spacecraft
+
+COMPONENTS = ("Reference", "Controller", "WheelMotors", "GimbalMotors", "Plant", "Sensors", "Disturbance")
+
+# (source component, destination component, signal base names)
+CONNECTIONS: tuple[tuple[str, str, tuple[str, ...]], ...] = (
+    ("Reference", "Controller", ("beta_r", "omega_r", "omega_r_dot", "P_ref")),
+    ("Sensors", "Controller", ("beta_m", "omega_m", "gamma_m", "gamma_dot_m", "Omega_m")),
+    ("Controller", "WheelMotors", ("Omega_dot_c",)),
+    ("Controller", "GimbalMotors", ("gamma_ddot_c",)),
+    ("WheelMotors", "Plant", ("Omega_dot",)),
+    ("GimbalMotors", "Plant", ("gamma_ddot",)),
+    ("Disturbance", "Plant", ("tau_d",)),
+    ("Plant", "Sensors", ("beta", "omega", "gamma", "gamma_dot", "Omega")),
+    ("Plant", "WheelMotors", ("Omega",)),
+    ("Plant", "GimbalMotors", ("gamma_dot",)),
+)
+
+DEFAULT_STOP_TIME = 1000.0
+DEFAULT_STEP = 0.1
+DEFAULT_PARAMETER_SET = "regulation-controller1"
+
+
+def base_name(variable: str) -> str:
+    """``'omega[2]' -> 'omega'``."""
+    return variable.split("[", 1)[0]
+
+
+def _vector(prefix: str, values, first: int = 1) -> dict[str, float]:
+    return {f"{prefix}[{i + first}]": float(v) for i, v in enumerate(np.ravel(values))}
+
+
+def _matrix(prefix: str, values) -> dict[str, float]:
+    m = np.asarray(values)
+    return {f"{prefix}[{r + 1},{c + 1}]": float(m[r, c]) for r in range(m.shape[0]) for c in range(m.shape[1])}
+
+
+def table_5_1_parameters(n: int = 4, law: int = 1) -> dict[str, float | int]:
+    """The regulation scenario (Table 5.1, SPEC §12.1) as SSP parameters ``Component.variable``."""
+    t51 = Table51()
+    g_g, g_s0 = default_geometry(n)
+    sc = table_5_1_spacecraft(g_g, g_s0)
+    init = table_5_1_initial_state(n)
+    spacecraft = {**_matrix("I_sc", sc.I_sc), **_matrix("g_g", g_g), **_matrix("g_s0", g_s0)}
+    for name in ("I_Ws", "I_Wt", "I_Wg", "I_Gs", "I_Gt", "I_Gg"):
+        spacecraft.update(_vector(name, getattr(sc, name)))
+    params: dict[str, float | int] = {}
+    plant = {**spacecraft, **_vector("beta_init", init.beta, 0), **_vector("omega_init", init.omega),
+             **_vector("gamma_init", init.gamma), **_vector("gamma_dot_init", init.gamma_dot),
+             **_vector("Omega_init", init.Omega)}
+    controller = {**spacecraft, **_matrix("K", t51.K), "k": t51.k, "W_s0": t51.W_s0, "W_g0": t51.W_g0,
+                  "mu": t51.mu, "lambda": t51.lam}
+    reference = _vector("beta_r_fixed", t51.beta_r, 0)
+    for component, values in (("Plant", plant), ("Controller", controller), ("Reference", reference),
+                              ("WheelMotors", _vector("I_Ws", sc.I_Ws)), ("GimbalMotors", _vector("J_g", sc.J_g))):
+        params.update({f"{component}.{name}": value for name, value in values.items()})
+    params["Controller.law"] = int(law)
+    return params
+
+
+PARAMETER_SETS = {
+    "regulation-controller1": "Regulation, Table 5.1, controller I (thesis 3.32): the thesis baseline",
+    "regulation-controller2": "Regulation, Table 5.1, controller II (thesis 3.35)",
+}
+
+
+def parameter_set(name: str, n: int = 4) -> dict[str, float | int]:
+    """Values of a named scenario parameter set."""
+    if name == "regulation-controller1":
+        return table_5_1_parameters(n, law=1)
+    if name == "regulation-controller2":
+        return table_5_1_parameters(n, law=2)
+    raise KeyError(f"unknown parameter set '{name}'; known: {', '.join(PARAMETER_SETS)}")

@@ -9,7 +9,6 @@ import math
 
 import numpy as np
 from pythonfmu import Fmi2Slave
-from vscmg_fmu.core.attitude import check_unit_quaternion
 from vscmg_fmu.core.control import ControlGains
 from vscmg_fmu.core.controller import controller_commands
 from vscmg_fmu.core.errors import ParameterError
@@ -29,6 +28,8 @@ from vscmg_fmu.support import (
 )
 
 MODEL = "Controller"
+MIN_QUATERNION_NORM = 1e-3
+"""Quaternion inputs shorter than this mean 'no attitude available'; others are normalised."""
 
 REFERENCE = ("beta_r", "omega_r", "omega_r_dot", "P_ref")
 MEASURED = ("beta_m", "omega_m", "gamma_m", "gamma_dot_m", "Omega_m")
@@ -102,6 +103,9 @@ class Controller(Fmi2Slave):
                                    element_deps=lambda i: ["beta_r", "omega_r", "beta_m", ("omega_m", i)])
         self.robust = io.integer("robust_inverse", "output", "Steering inverses that were damped: 0 none, "
                                  "1 C1 W C1^T, 2 C2 P_N C2^T, 3 both", depends_on=STEERING_INPUTS)
+        self.valid = io.integer("inputs_valid", "output", "1 when both quaternion inputs are usable (they are "
+                                f"normalised); 0 when one has a norm below {MIN_QUATERNION_NORM:g} and all "
+                                "commands are zero", depends_on=("beta_r", "beta_m"))
 
     def to_xml(self, model_options=dict()):
         return self.io.complete_model_description(super().to_xml(model_options))
@@ -127,11 +131,17 @@ class Controller(Fmi2Slave):
         if not math.isfinite(sum(float(v(name).sum()) for name in ALL_INPUTS)):
             bad = [name for name in ALL_INPUTS if not np.all(np.isfinite(v(name)))]
             raise ValueError(f"{MODEL}: input {bad[0]} is not finite: {list(v(bad[0]))}")
-        try:
-            beta_r = check_unit_quaternion(v("beta_r"), "beta_r")
-            beta_m = check_unit_quaternion(v("beta_m"), "beta_m")
-        except ParameterError as exc:
-            raise ValueError(f"{MODEL}: input {exc.variable}: {exc.rule}") from None
+        beta_r, beta_m = np.array(v("beta_r")), np.array(v("beta_m"))
+        norms = (float(np.linalg.norm(beta_r)), float(np.linalg.norm(beta_m)))
+        if min(norms) < MIN_QUATERNION_NORM:
+            # No attitude yet (e.g. a Jacobi master whose connections start at 0): command nothing.
+            for values in self.out.values():
+                values[:] = 0.0
+            self.robust[0] = 0
+            self.valid[0] = 0
+            return
+        beta_r, beta_m = beta_r / norms[0], beta_m / norms[1]
+        self.valid[0] = 1
         result = controller_commands(
             self.sc, self.gains, self.steering, beta_m, v("omega_m"), v("gamma_m"), v("gamma_dot_m"),
             v("Omega_m"), beta_r, v("omega_r"), v("omega_r_dot"), float(v("P_ref")[0]),

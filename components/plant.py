@@ -125,7 +125,8 @@ class Plant(Fmi2Slave):
 
     def do_step(self, current_time, step_size):
         gamma_ddot, Omega_dot, tau_d = self._held_inputs(current_time)
-        x = advance(self.sc, self.x, gamma_ddot, Omega_dot, tau_d, step_size, self.max_angle)
+        with np.errstate(over="ignore", invalid="ignore"):  # a blow-up is reported below, by name
+            x = advance(self.sc, self.x, gamma_ddot, Omega_dot, tau_d, step_size, self.max_angle)
         if not math.isfinite(float(x.sum())):
             raise ValueError(f"{MODEL}: the state became non-finite in the step from t = {current_time:.9g} s")
         self.x = x

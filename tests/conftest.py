@@ -22,3 +22,17 @@ def fmus(tmp_path_factory) -> dict[str, Path]:
 def fmus3(tmp_path_factory) -> dict[str, Path]:
     """Plant and Controller built for n = 3 (the three-axis variant)."""
     return build_fmus.build_all(tmp_path_factory.mktemp("fmus3"), n=3, models=["Plant", "Controller"], quiet=True)
+
+
+@pytest.fixture(scope="session")
+def system_ssp(fmus, tmp_path_factory) -> Path:
+    """system.ssp built from the session's 4-unit FMUs."""
+    return build_fmus.build_ssp(fmus, tmp_path_factory.mktemp("ssp") / "system.ssp", n=4, quiet=True)
+
+
+@pytest.fixture(scope="session")
+def regulation_runs(system_ssp):
+    """The 1000 s regulation scenario at h = 0.1 s with controllers I and II (run once per session)."""
+    from vscmg.master import run
+
+    return {law: run(system_ssp, parameters=f"regulation-controller{law}") for law in (1, 2)}

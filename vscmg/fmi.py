@@ -23,6 +23,38 @@ from fmpy.fmi2 import (
     fmi2CallbackLoggerTYPE,
 )
 
+# fmpy's logger proxy (which formats variadic messages) keeps one callback per process, so
+# all instances share one logger that routes each message by its instance name.
+_LOG_ROUTES: dict[str, list[tuple[int, str]]] = {}
+_CALLBACKS: fmi2CallbackFunctions | None = None
+
+
+def _route_log(_env, instance, status, _category, message) -> None:
+    name = (instance or b"").decode("utf-8", "replace")
+    target = _LOG_ROUTES.get(name)
+    if target is not None:
+        target.append((int(status), (message or b"").decode("utf-8", "replace")))
+
+
+def _shared_callbacks() -> fmi2CallbackFunctions:
+    global _CALLBACKS
+    if _CALLBACKS is None:
+        from fmpy import calloc, free
+
+        callbacks = fmi2CallbackFunctions()
+        callbacks.logger = fmi2CallbackLoggerTYPE(_route_log)
+        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        try:
+            from fmpy.logging import addLoggerProxy
+
+            addLoggerProxy(byref(callbacks))
+        except Exception:  # the proxy only formats variadic messages; plain ones still arrive
+            pass
+        _CALLBACKS = callbacks
+    return _CALLBACKS
+
+
 _INNER_MESSAGE = re.compile(r"""\n\w+\((['"])(.*)\1\)\s*$""", re.S)
 
 
@@ -71,6 +103,7 @@ class Slave:
             self._fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
         except Exception as exc:
             detail = self._last_message() or str(exc)
+            _LOG_ROUTES.pop(self.name, None)
             self._fmu.freeLibrary()
             shutil.rmtree(self._unzip_dir, ignore_errors=True)
             raise FmuError(self.name, "fmi2Instantiate", None, detail) from None
@@ -79,22 +112,8 @@ class Slave:
 
     # -- logging -----------------------------------------------------------------
     def _make_callbacks(self) -> fmi2CallbackFunctions:
-        from fmpy import calloc, free
-
-        def log(_env, _instance, status, _category, message):
-            self.messages.append((int(status), (message or b"").decode("utf-8", "replace")))
-
-        callbacks = fmi2CallbackFunctions()
-        callbacks.logger = fmi2CallbackLoggerTYPE(log)
-        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        try:
-            from fmpy.logging import addLoggerProxy
-
-            addLoggerProxy(byref(callbacks))
-        except Exception:  # the proxy only formats variadic messages; plain ones still arrive
-            pass
-        return callbacks
+        _LOG_ROUTES[self.name] = self.messages
+        return _shared_callbacks()
 
     def _last_message(self) -> str:
         for status, text in reversed(self.messages):
@@ -199,6 +218,8 @@ class Slave:
             except Exception:
                 pass
         self._fmu = None
+        if _LOG_ROUTES.get(self.name) is self.messages:
+            del _LOG_ROUTES[self.name]
         shutil.rmtree(self._unzip_dir, ignore_errors=True)
 
     def __enter__(self) -> Slave:

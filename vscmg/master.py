@@ -164,7 +164,9 @@ class Master:
         variables = {v.name: v for v in md.modelVariables}
         expected_types = self._declared_types(name)
         problems = []
-        for connector, (kind, _) in self.system.components[name].connectors.items():
+        connectors = sorted(self.system.components[name].connectors.items(),
+                            key=lambda item: item[1][0] == "parameter")  # signals first, then parameters
+        for connector, (kind, _) in connectors:
             v = variables.get(connector)
             if v is None:
                 problems.append(f"missing {kind} '{connector}'")

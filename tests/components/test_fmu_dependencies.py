@@ -73,6 +73,9 @@ def test_controller_dependencies(fmus):
         if out == "robust_inverse":  # a flag: declared like the steering outputs, constant here
             assert inputs == decl["Omega_dot_c[1]"]
             continue
+        if out == "inputs_valid":  # a flag on the quaternion norms
+            assert inputs == {f"beta_{x}[{i}]" for x in "rm" for i in range(4)}
+            continue
         assert inputs == union[out], f"{out}: declared but never seen {inputs - union[out]}"
     # spot checks of the structure
     assert "gamma_dot_m[1]" in decl["gamma_ddot_c[1]"] and "gamma_dot_m[1]" not in decl["Omega_dot_c[1]"]

@@ -1,0 +1,118 @@
+"""system.ssp as other SSP tools see it."""
+
+import zipfile
+
+import pytest
+import xmlschema
+from fmpy import read_model_description
+from fmpy.ssp.ssd import read_ssd, read_ssv
+from lxml import etree
+
+from vscmg import workbench
+from vscmg.ssp import NS, SspError, read_parameter_set, read_system
+
+SCHEMA_DIR = __import__("fmpy.ssp", fromlist=["x"]).__path__[0] + "/schema"
+
+
+def test_validates_against_both_ssp_schemas(system_ssp, tmp_path):
+    with zipfile.ZipFile(system_ssp) as z:
+        z.extractall(tmp_path)
+    ssd = tmp_path / "SystemStructure.ssd"
+    schema10 = etree.XMLSchema(file=f"{SCHEMA_DIR}/SystemStructureDescription.xsd")
+    assert schema10.validate(etree.parse(str(ssd))), schema10.error_log
+    xmlschema.XMLSchema11(f"{SCHEMA_DIR}/SystemStructureDescription11.xsd").validate(str(ssd))
+    schema_ssv = etree.XMLSchema(file=f"{SCHEMA_DIR}/SystemStructureParameterValues.xsd")
+    for ssv in (tmp_path / "resources").glob("*.ssv"):
+        assert schema_ssv.validate(etree.parse(str(ssv))), (ssv, schema_ssv.error_log)
+
+
+def test_fmpy_reads_it_and_it_mirrors_the_schematic(system_ssp):
+    ssd = read_ssd(str(system_ssp))
+    system = ssd.system
+    assert [e.name for e in system.elements] == list(workbench.COMPONENTS)
+    links = {(c.startElement, c.endElement) for c in system.connections}
+    assert links == {(src, dst) for src, dst, _ in workbench.CONNECTIONS}
+    pairs = {(c.startElement, c.startConnector, c.endElement, c.endConnector) for c in system.connections}
+    assert ("Plant", "beta[0]", "Sensors", "beta[0]") in pairs
+    assert ("Controller", "gamma_ddot_c[4]", "GimbalMotors", "gamma_ddot_c[4]") in pairs
+    assert ("Reference", "P_ref", "Controller", "P_ref") in pairs
+    # every input of every component is driven by exactly one connection
+    ends = [(c.endElement, c.endConnector) for c in system.connections]
+    assert len(ends) == len(set(ends))
+    for element in system.elements:
+        for connector in element.connectors:
+            if connector.kind == "input":
+                assert (element.name, connector.name) in ends
+
+
+def test_every_connector_is_declared_with_type_and_unit(system_ssp, fmus):
+    root = etree.fromstring(zipfile.ZipFile(system_ssp).read("SystemStructure.ssd"))
+    for comp in workbench.COMPONENTS:
+        md = read_model_description(str(fmus[comp]))
+        element = root.find(f"ssd:System/ssd:Elements/ssd:Component[@name='{comp}']", namespaces=NS)
+        declared = {c.get("name"): c for c in element.findall("ssd:Connectors/ssd:Connector", namespaces=NS)}
+        expected = {v.name: v for v in md.modelVariables if v.causality in ("input", "output", "parameter")}
+        assert set(declared) == set(expected), comp
+        for name, v in expected.items():
+            c = declared[name]
+            assert c.get("kind") == v.causality
+            typed = c[0] if c[0].tag.startswith("{" + NS["ssc"]) else c[1]
+            assert typed.tag.endswith(v.type if v.type != "Enumeration" else "Integer")
+            if v.type == "Real":
+                assert typed.get("unit") == v.unit
+    units = {u.get("name") for u in root.findall("ssd:Units/ssc:Unit", namespaces=NS)}
+    assert {"rad/s", "N.m", "kg.m2", "W"} <= units
+
+
+def test_parameter_sets_are_bound_with_the_default_last(system_ssp, fmus):
+    root = etree.fromstring(zipfile.ZipFile(system_ssp).read("SystemStructure.ssd"))
+    sources = [b.get("source") for b in root.findall("ssd:System/ssd:ParameterBindings/ssd:ParameterBinding",
+                                                     namespaces=NS)]
+    assert sources == ["resources/regulation-controller2.ssv", "resources/regulation-controller1.ssv"]
+    info = read_system(system_ssp)
+    assert info.default_parameter_set == "regulation-controller1"
+    variables = {c: {v.name: v for v in read_model_description(str(fmus[c])).modelVariables} for c in fmus}
+    for name in info.parameter_sets:
+        entries = read_parameter_set(info, name)
+        assert len(entries) > 100
+        for full, kind, _value in entries:
+            comp, var = full.split(".", 1)
+            assert variables[comp][var].causality == "parameter", full
+            assert kind == variables[comp][var].type
+    laws = {name: dict((n, v) for n, _, v in read_parameter_set(info, name))["Controller.law"]
+            for name in info.parameter_sets}
+    assert laws == {"regulation-controller1": "1", "regulation-controller2": "2"}
+    # fmpy's own reader gives the same values
+    ps = read_ssv(str(system_ssp), resource="resources/regulation-controller1.ssv")
+    assert {p.name: p.value for p in ps.parameters}["Controller.k"] == "35.0"
+
+
+def test_default_experiment_and_omsimulator_step(system_ssp):
+    root = etree.fromstring(zipfile.ZipFile(system_ssp).read("SystemStructure.ssd"))
+    de = root.find("ssd:DefaultExperiment", namespaces=NS)
+    assert float(de.get("stopTime")) == 1000.0 and float(de.get("startTime")) == 0.0
+    annotation = root.find("ssd:System/ssd:Annotations/ssc:Annotation", namespaces=NS)
+    assert annotation.get("type") == "org.openmodelica"
+    fsm = annotation.find("oms:Annotations/oms:SimulationInformation/oms:FixedStepMaster", namespaces=NS)
+    assert float(fsm.get("stepSize")) == 0.1
+    info = read_system(system_ssp)
+    assert (info.stop_time, info.step) == (1000.0, 0.1)
+
+
+def test_bad_archives_are_named(tmp_path):
+    with pytest.raises(SspError, match="not found"):
+        read_system(tmp_path / "missing.ssp")
+    bad = tmp_path / "corrupt.ssp"
+    bad.write_bytes(b"this is not a zip file")
+    with pytest.raises(SspError, match="corrupt.ssp.*not an SSP archive"):
+        read_system(bad)
+    empty = tmp_path / "empty.ssp"
+    with zipfile.ZipFile(empty, "w") as z:
+        z.writestr("readme.txt", "hello")
+    with pytest.raises(SspError, match="no SystemStructure.ssd"):
+        read_system(empty)
+    broken = tmp_path / "broken.ssp"
+    with zipfile.ZipFile(broken, "w") as z:
+        z.writestr("SystemStructure.ssd", "<ssd:SystemStructureDescription/>")
+    with pytest.raises(SspError, match="broken.ssp.*not a valid SSP 1.0 archive"):
+        read_system(broken)

@@ -1,0 +1,135 @@
+"""Figures in the layout of the thesis' chapter 6 (matplotlib, written as PNG)."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .master import Result  # noqa: E402
+from .results import unit_count  # noqa: E402
+
+RPM_PER_RAD_S = 60.0 / (2.0 * np.pi)
+
+
+def _save(fig, path: Path) -> Path:
+    """Write the figure under a temporary name, then rename (never a half-written PNG)."""
+    tmp = path.with_name(f".{path.name}.part")
+    fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+    os.replace(tmp, path)
+    return path
+
+
+def _columns(data, prefix, indices):
+    return [(i, data[f"{prefix}[{i}]"]) for i in indices if f"{prefix}[{i}]" in data.dtype.names]
+
+
+def _panel(ax, t, series, title, ylabel, scale=1.0, label_fmt="{}"):
+    for i, y in series:
+        ax.plot(t, y * scale, lw=1.0, label=label_fmt.format(i))
+    ax.set_title(title, fontsize=9)
+    ax.set_ylabel(ylabel, fontsize=8)
+    ax.grid(True, alpha=0.3)
+    ax.tick_params(labelsize=7)
+    if len(series) > 1:
+        ax.legend(fontsize=6, loc="best", ncol=2)
+
+
+def response_figure(result: Result, path: Path, title: str = "") -> Path:
+    """Fig. 6.1/6.2: beta, beta error, omega, omega error, Omega, gamma, gamma_dot, delta."""
+    d, t = result.data, result.data["time"]
+    n = unit_count(d)
+    units = range(1, n + 1)
+    fig, axes = plt.subplots(4, 2, figsize=(11, 10), sharex=True)
+    law = result.meta.get("overrides", {}).get("Controller.law")
+    err_title = "attitude error " + ("δβ (L_BR)" if law == 2 else "β − β_r")
+    _panel(axes[0, 0], t, _columns(d, "Plant.beta", range(4)), "attitude β (N→B)", "[-]", label_fmt="β{}")
+    _panel(axes[0, 1], t, _columns(d, "Controller.beta_err", range(4)), err_title, "[-]", label_fmt="{}")
+    _panel(axes[1, 0], t, _columns(d, "Plant.omega", range(1, 4)), "body rate ω", "[rad/s]", label_fmt="ω{}")
+    _panel(axes[1, 1], t, _columns(d, "Controller.omega_err", range(1, 4)), "rate error δω", "[rad/s]",
+           label_fmt="δω{}")
+    _panel(axes[2, 0], t, _columns(d, "Plant.Omega", units), "wheel speed Ω", "[rpm]", RPM_PER_RAD_S, "Ω{}")
+    _panel(axes[2, 1], t, _columns(d, "Plant.gamma", units), "gimbal angle γ", "[deg]", np.degrees(1.0), "γ{}")
+    _panel(axes[3, 0], t, _columns(d, "Plant.gamma_dot", units), "gimbal rate γ̇", "[rad/s]", label_fmt="γ̇{}")
+    if "Controller.delta" in d.dtype.names:
+        _panel(axes[3, 1], t, [("", d["Controller.delta"])], "singularity measure δ = σ_min(C1)", "[N m s]")
+    for ax in axes[-1]:
+        ax.set_xlabel("time [s]", fontsize=8)
+    fig.suptitle(title or "VSCMG Workbench response", fontsize=11)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def power_figure(result: Result, path: Path, title: str = "") -> Path:
+    """Fig. 6.5: wheel power against the reference profile, and the difference."""
+    d, t = result.data, result.data["time"]
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(9, 6), sharex=True, height_ratios=(3, 1))
+    top.plot(t, d["Reference.P_ref"], "k--", lw=1.2, label="P_ref (profile)")
+    top.plot(t, d["Plant.P_W"], lw=1.0, label="P_W (wheels)")
+    top.set_ylabel("power [W]")
+    top.grid(True, alpha=0.3)
+    top.legend(fontsize=8)
+    # P_W(t_k) is the power over the step that ended at t_k, commanded for P_ref(t_{k-1})
+    bottom.plot(t[1:], d["Plant.P_W"][1:] - d["Reference.P_ref"][:-1], lw=0.8)
+    bottom.set_ylabel("P_W(t_k) − P_ref(t_k−1) [W]", fontsize=8)
+    bottom.set_xlabel("time [s]")
+    bottom.grid(True, alpha=0.3)
+    fig.suptitle(title or "Power tracking", fontsize=11)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def compare_figures(results: list[Result], labels: list[str], out_dir: Path) -> list[Path]:
+    """Figs. 6.3/6.4: channel-by-channel overlays of several runs."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = []
+    channels = [("Controller.omega_err", range(1, 4), "δω{} [rad/s]"),
+                ("Controller.beta_err", range(4), "δβ{} [-]")]
+    fig, axes = plt.subplots(4, 2, figsize=(11, 10), sharex=True)
+    slots = [(0, 0), (1, 0), (2, 0), (0, 1), (1, 1), (2, 1), (3, 1)]
+    k = 0
+    for prefix, indices, label in channels:
+        for i in indices:
+            ax = axes[slots[k]]
+            k += 1
+            for res, name in zip(results, labels, strict=True):
+                col = f"{prefix}[{i}]"
+                if col in res.data.dtype.names:
+                    ax.plot(res.data["time"], res.data[col], lw=1.0, label=name)
+            ax.set_ylabel(label.format(i), fontsize=8)
+            ax.grid(True, alpha=0.3)
+            ax.tick_params(labelsize=7)
+    axes[0, 0].legend(fontsize=7)
+    axes[3, 0].set_visible(False)
+    for ax in axes[-1]:
+        ax.set_xlabel("time [s]", fontsize=8)
+    fig.suptitle("Vehicle response: rate error (left) and attitude error (right)", fontsize=11)
+    fig.tight_layout()
+    paths.append(_save(fig, out_dir / "compare_response.png"))
+
+    n = max(unit_count(r.data) for r in results)
+    fig, axes = plt.subplots(n, 2, figsize=(11, 2.2 * n + 1), sharex=True, squeeze=False)
+    for j in range(1, n + 1):
+        for col_i, (prefix, label) in enumerate((("Controller.Omega_dot_c", "Ω̇_c{} [rad/s²]"),
+                                                 ("Controller.gamma_dot_d", "γ̇_d{} [rad/s]"))):
+            ax = axes[j - 1, col_i]
+            for res, name in zip(results, labels, strict=True):
+                col = f"{prefix}[{j}]"
+                if col in res.data.dtype.names:
+                    ax.plot(res.data["time"], res.data[col], lw=1.0, label=name)
+            ax.set_ylabel(label.format(j), fontsize=8)
+            ax.grid(True, alpha=0.3)
+            ax.tick_params(labelsize=7)
+    axes[0, 0].legend(fontsize=7)
+    for ax in axes[-1]:
+        ax.set_xlabel("time [s]", fontsize=8)
+    fig.suptitle("Control inputs: wheel accelerations (left) and gimbal rates (right)", fontsize=11)
+    fig.tight_layout()
+    paths.append(_save(fig, out_dir / "compare_inputs.png"))
+    return paths

@@ -37,6 +37,7 @@ ALL_INPUTS = REFERENCE + MEASURED
 # Which inputs each output depends on (union over both laws; see tests/test_fmu_dependencies.py).
 TORQUE_INPUTS = ("beta_r", "omega_r", "omega_r_dot", "beta_m", "omega_m", "gamma_m")
 SINGULARITY_INPUTS = ("beta_r", "omega_r", "beta_m", "omega_m", "gamma_m", "Omega_m")
+OUTPUTS = ("gamma_ddot_c", "Omega_dot_c", "gamma_dot_d", "tau_r", "delta", "W_s", "beta_err", "omega_err")
 STEERING_INPUTS = tuple(name for name in ALL_INPUTS if name != "gamma_dot_m")  # u does not involve gamma_dot
 
 
@@ -101,6 +102,8 @@ class Controller(Fmi2Slave):
         out["omega_err"] = io.real("omega_err", "output", axes, "rad/s", "Rate error, B component {i}: omega - "
                                    "omega_r (law 1) or omega - L_BR omega_r (law 2) [rad/s]",
                                    element_deps=lambda i: ["beta_r", "omega_r", "beta_m", ("omega_m", i)])
+        self.inputs = io.block(ALL_INPUTS)
+        self.outputs = io.block(OUTPUTS)  # written at once, in this order, by _compute
         self.robust = io.integer("robust_inverse", "output", "Steering inverses that were damped: 0 none, "
                                  "1 C1 W C1^T, 2 C2 P_N C2^T, 3 both", depends_on=STEERING_INPUTS)
         self.valid = io.integer("inputs_valid", "output", "1 when both quaternion inputs are usable (they are "
@@ -128,7 +131,7 @@ class Controller(Fmi2Slave):
 
     def _compute(self):
         v = self.io.value
-        if not math.isfinite(sum(float(v(name).sum()) for name in ALL_INPUTS)):
+        if not math.isfinite(float(self.inputs.sum())):
             bad = [name for name in ALL_INPUTS if not np.all(np.isfinite(v(name)))]
             raise ValueError(f"{MODEL}: input {bad[0]} is not finite: {list(v(bad[0]))}")
         beta_r, beta_m = np.array(v("beta_r")), np.array(v("beta_m"))
@@ -146,15 +149,9 @@ class Controller(Fmi2Slave):
             self.sc, self.gains, self.steering, beta_m, v("omega_m"), v("gamma_m"), v("gamma_dot_m"),
             v("Omega_m"), beta_r, v("omega_r"), v("omega_r_dot"), float(v("P_ref")[0]),
         )
-        s, out = result.steering, self.out
-        out["gamma_ddot_c"][:] = s.gamma_ddot_c
-        out["Omega_dot_c"][:] = s.Omega_dot_c
-        out["gamma_dot_d"][:] = s.gamma_dot_d
-        out["tau_r"][:] = result.tau_r
-        out["delta"][:] = s.delta
-        out["W_s"][:] = s.W_s
-        out["beta_err"][:] = result.error.beta_error
-        out["omega_err"][:] = result.error.omega_error
+        s, e = result.steering, result.error
+        self.outputs[:] = np.concatenate([s.gamma_ddot_c, s.Omega_dot_c, s.gamma_dot_d, result.tau_r,
+                                          (s.delta, s.W_s), e.beta_error, e.omega_error])
         self.robust[0] = s.robust
 
     def do_step(self, current_time, step_size):

@@ -105,6 +105,17 @@ class VariableTable:
         """Backing array (or list) of a declared signal."""
         return self.signals[name].values
 
+    def block(self, names: Sequence[str]) -> np.ndarray:
+        """One view over Real signals declared one after another (read or write them at once)."""
+        start = self._position_of(self.signals[names[0]].values)
+        end = start
+        for name in names:
+            values = self.signals[name].values
+            if self._position_of(values) != end:
+                raise ValueError(f"signals {list(names)} are not declared one after another")
+            end += len(values)
+        return self._buffer[start:end]
+
     # -- declaration -------------------------------------------------------------
     def _add(self, signal: Signal) -> np.ndarray | list:
         if signal.name in self.signals:

@@ -91,6 +91,7 @@ class Plant(Fmi2Slave):
             held = ("gamma_ddot", "Omega_dot", "tau_d") if "last step" in text else ()
             out[name] = io.real(name, "output", lab, unit, text, display_unit=disp, initial_depends_on=held)
         self.out = out
+        self.outputs = io.block(list(out))  # every output, written at once by _publish
         self.x = None
         self.sc = None
 
@@ -134,5 +135,5 @@ class Plant(Fmi2Slave):
         return True
 
     def _publish(self, gamma_ddot, Omega_dot, tau_d):
-        for name, value in diagnostics(self.sc, self.x, gamma_ddot, Omega_dot, tau_d).items():
-            self.out[name][:] = value
+        d = diagnostics(self.sc, self.x, gamma_ddot, Omega_dot, tau_d)
+        self.outputs[:] = np.concatenate([np.atleast_1d(d[name]) for name in self.out])

@@ -24,8 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .attitude import cross, dcm_from_quaternion, q_matrix
-from .linalg3 import solve3
+from .attitude import dcm_from_quaternion
 from .spacecraft import Spacecraft
 
 
@@ -85,44 +84,82 @@ def body_acceleration(
     sc: Spacecraft, omega, gamma, gamma_dot, Omega, gamma_ddot, Omega_dot, tau_d
 ) -> np.ndarray:
     """Body angular acceleration omega_dot [rad/s^2] in B (SPEC §4)."""
-    G_s, G_t = sc.spin_transverse_axes(gamma)
-    I_T = sc.total_inertia(G_s, G_t)
-    return _omega_dot(sc, G_s, G_t, I_T, omega, gamma_dot, Omega, gamma_ddot, Omega_dot, tau_d)
+    w = _omega_dot(sc, np.asarray(omega, float).tolist(), np.asarray(gamma, float).tolist(),
+                   np.asarray(gamma_dot, float).tolist(), np.asarray(Omega, float).tolist(),
+                   np.asarray(gamma_ddot, float).tolist(), np.asarray(Omega_dot, float).tolist(),
+                   np.asarray(tau_d, float).tolist())
+    return np.array(w)
 
 
-def _omega_dot(sc, G_s, G_t, I_T, omega, gamma_dot, Omega, gamma_ddot, Omega_dot, tau_d):
-    h_wheel = sc.I_Ws * Omega
-    H = I_T @ omega + sc.G_g @ (sc.J_g * gamma_dot) + G_s @ h_wheel
-    w_s = omega @ G_s
-    w_t = omega @ G_t
-    dJ_rate = (sc.J_s - sc.J_t) * gamma_dot
-    internal = (
-        G_t @ (dJ_rate * w_s + h_wheel * gamma_dot)
-        + G_s @ (dJ_rate * w_t + sc.I_Ws * Omega_dot)
-        + sc.G_g @ (sc.J_g * gamma_ddot)
-    )
-    return solve3(I_T, tau_d - cross(omega, H) - internal)
+def _omega_dot(sc: Spacecraft, omega, gamma, gamma_dot, Omega, gamma_ddot, Omega_dot, tau_d) -> list[float]:
+    """Euler's equation of SPEC §4 solved for omega_dot; plain-float kernel (lists in, list out).
+
+    Unit by unit it accumulates I_T (the constant I_sc + sum J_g g_g g_g^T comes
+    precomputed), the relative momentum h = sum (J_g gamma_dot g_g + I_Ws Omega g_s) and
+    the internal torque m = sum [(J_s - J_t) gamma_dot (g_t w_s + g_s w_t)
+    + J_g gamma_ddot g_g + I_Ws Omega_dot g_s + I_Ws Omega gamma_dot g_t]; then
+    I_T omega_dot = tau_d - omega x (I_T omega + h) - m is solved by cofactors.
+    For the small n of VSCMG clusters this is several times faster than numpy.
+    """
+    w1, w2, w3 = omega
+    k = sc.kernel_constants
+    (a11, a12, a13), (_, a22, a23), (_, _, a33) = k.I_fixed
+    h1 = h2 = h3 = m1 = m2 = m3 = 0.0
+    for j, (s0, t0, g, J_s, J_t, J_g, I_Ws) in enumerate(k.units):
+        c, s = math.cos(gamma[j]), math.sin(gamma[j])
+        gs1, gs2, gs3 = c * s0[0] + s * t0[0], c * s0[1] + s * t0[1], c * s0[2] + s * t0[2]
+        gt1, gt2, gt3 = c * t0[0] - s * s0[0], c * t0[1] - s * s0[1], c * t0[2] - s * s0[2]
+        a11 += J_s * gs1 * gs1 + J_t * gt1 * gt1
+        a12 += J_s * gs1 * gs2 + J_t * gt1 * gt2
+        a13 += J_s * gs1 * gs3 + J_t * gt1 * gt3
+        a22 += J_s * gs2 * gs2 + J_t * gt2 * gt2
+        a23 += J_s * gs2 * gs3 + J_t * gt2 * gt3
+        a33 += J_s * gs3 * gs3 + J_t * gt3 * gt3
+        gd = gamma_dot[j]
+        h_wheel = I_Ws * Omega[j]
+        h_gimbal = J_g * gd
+        h1 += h_gimbal * g[0] + h_wheel * gs1
+        h2 += h_gimbal * g[1] + h_wheel * gs2
+        h3 += h_gimbal * g[2] + h_wheel * gs3
+        w_s = w1 * gs1 + w2 * gs2 + w3 * gs3
+        w_t = w1 * gt1 + w2 * gt2 + w3 * gt3
+        rate = (J_s - J_t) * gd
+        along_t = rate * w_s + h_wheel * gd
+        along_s = rate * w_t + I_Ws * Omega_dot[j]
+        along_g = J_g * gamma_ddot[j]
+        m1 += along_t * gt1 + along_s * gs1 + along_g * g[0]
+        m2 += along_t * gt2 + along_s * gs2 + along_g * g[1]
+        m3 += along_t * gt3 + along_s * gs3 + along_g * g[2]
+    H1 = a11 * w1 + a12 * w2 + a13 * w3 + h1
+    H2 = a12 * w1 + a22 * w2 + a23 * w3 + h2
+    H3 = a13 * w1 + a23 * w2 + a33 * w3 + h3
+    r1 = tau_d[0] - (w2 * H3 - w3 * H2) - m1
+    r2 = tau_d[1] - (w3 * H1 - w1 * H3) - m2
+    r3 = tau_d[2] - (w1 * H2 - w2 * H1) - m3
+    c11, c12, c13 = a22 * a33 - a23 * a23, a13 * a23 - a12 * a33, a12 * a23 - a13 * a22
+    c22, c23, c33 = a11 * a33 - a13 * a13, a12 * a13 - a11 * a23, a11 * a22 - a12 * a12
+    inv = 1.0 / (a11 * c11 + a12 * c12 + a13 * c13)
+    return [(c11 * r1 + c12 * r2 + c13 * r3) * inv, (c12 * r1 + c22 * r2 + c23 * r3) * inv,
+            (c13 * r1 + c23 * r2 + c33 * r3) * inv]
 
 
 def state_derivative(
     sc: Spacecraft, x: np.ndarray, gamma_ddot: np.ndarray, Omega_dot: np.ndarray, tau_d: np.ndarray
 ) -> np.ndarray:
-    """dx/dt for state x and inputs (gamma_ddot, Omega_dot [rad/s^2], tau_d [N m] in B)."""
+    """dx/dt for state x and inputs (gamma_ddot, Omega_dot [rad/s^2], tau_d [N m] in B).
+
+    beta_dot = 1/2 Q(beta) omega, omega_dot from Euler's equation, then
+    gamma_dot, gamma_ddot and Omega_dot as given.
+    """
     n = sc.n
-    beta = x[0:4]
-    omega = x[4:7]
-    gamma = x[7 : 7 + n]
-    gamma_dot = x[7 + n : 7 + 2 * n]
-    Omega = x[7 + 2 * n :]
-    G_s, G_t = sc.spin_transverse_axes(gamma)
-    I_T = sc.total_inertia(G_s, G_t)
-    dx = np.empty_like(x)
-    dx[0:4] = 0.5 * (q_matrix(beta) @ omega)
-    dx[4:7] = _omega_dot(sc, G_s, G_t, I_T, omega, gamma_dot, Omega, gamma_ddot, Omega_dot, tau_d)
-    dx[7 : 7 + n] = gamma_dot
-    dx[7 + n : 7 + 2 * n] = gamma_ddot
-    dx[7 + 2 * n :] = Omega_dot
-    return dx
+    xs = x.tolist()
+    b0, b1, b2, b3, w1, w2, w3 = xs[:7]
+    gamma_dot = xs[7 + n : 7 + 2 * n]
+    gdd, Od = gamma_ddot.tolist(), Omega_dot.tolist()
+    w_dot = _omega_dot(sc, xs[4:7], xs[7 : 7 + n], gamma_dot, xs[7 + 2 * n :], gdd, Od, tau_d.tolist())
+    beta_dot = [0.5 * (-b1 * w1 - b2 * w2 - b3 * w3), 0.5 * (b0 * w1 - b3 * w2 + b2 * w3),
+                0.5 * (b3 * w1 + b0 * w2 - b1 * w3), 0.5 * (-b2 * w1 + b1 * w2 + b0 * w3)]
+    return np.array(beta_dot + w_dot + gamma_dot + gdd + Od)
 
 
 def wheel_energy(sc: Spacecraft, Omega: np.ndarray) -> float:
@@ -206,7 +243,7 @@ def diagnostics(sc: Spacecraft, x: np.ndarray, gamma_ddot, Omega_dot, tau_d) -> 
     gamma_dot, Omega = x[7 + n : 7 + 2 * n], x[7 + 2 * n :]
     G_s, G_t = sc.spin_transverse_axes(x[7 : 7 + n])
     I_T = sc.total_inertia(G_s, G_t)
-    omega_dot = _omega_dot(sc, G_s, G_t, I_T, omega, gamma_dot, Omega, gamma_ddot, Omega_dot, tau_d)
+    omega_dot = body_acceleration(sc, omega, x[7 : 7 + n], gamma_dot, Omega, gamma_ddot, Omega_dot, tau_d)
     h_rel = sc.G_g @ (sc.J_g * gamma_dot) + G_s @ (sc.I_Ws * Omega)
     I_w = I_T @ omega
     H_B = I_w + h_rel

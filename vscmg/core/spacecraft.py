@@ -18,6 +18,7 @@ in B.  Total inertia (thesis 3.13):
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -63,6 +64,14 @@ def check_inertia(matrix, name: str) -> np.ndarray:
     if eig[0] <= 0.0:
         raise ParameterError(name, f"must be positive definite; smallest eigenvalue {eig[0]:.6g}")
     return 0.5 * (m + m.T)
+
+
+@dataclass(frozen=True)
+class KernelConstants:
+    """I_sc + sum J_g g_g g_g^T (3x3 nested tuples) and per unit (g_s0, g_t0, g_g, J_s, J_t, J_g, I_Ws)."""
+
+    I_fixed: tuple
+    units: tuple
 
 
 @dataclass(frozen=True)
@@ -137,6 +146,16 @@ class Spacecraft:
         set_(self, "J_t", self.I_Wt + self.I_Gt)
         set_(self, "J_g", self.I_Wg + self.I_Gg)
         set_(self, "gimbal_inertia_B", (self.G_g * self.J_g) @ self.G_g.T)
+
+    @cached_property
+    def kernel_constants(self) -> KernelConstants:
+        """Plain-float copies of the constants the dynamics kernel needs (computed once)."""
+        units = tuple(
+            (tuple(self.G_s0[:, j].tolist()), tuple(self.G_t0[:, j].tolist()), tuple(self.G_g[:, j].tolist()),
+             float(self.J_s[j]), float(self.J_t[j]), float(self.J_g[j]), float(self.I_Ws[j]))
+            for j in range(self.n)
+        )
+        return KernelConstants(tuple(map(tuple, (self.I_sc + self.gimbal_inertia_B).tolist())), units)
 
     @property
     def n(self) -> int:

@@ -1,0 +1,104 @@
+"""The vscmg command line, run as a user would (subprocess)."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from scipy.io import loadmat
+
+
+def vscmg(*args, cwd):
+    return subprocess.run([sys.executable, "-m", "vscmg", *map(str, args)], cwd=cwd, capture_output=True,
+                          text=True, timeout=300)
+
+
+def test_run_writes_every_output(system_ssp, tmp_path):
+    done = vscmg("run", system_ssp, "--stop", "30", "--set", "Controller.k=50", cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    out = tmp_path / "results" / "regulation-controller1"
+    for name in ("results.csv", "results.mat", "results.npz", "summary.json", "response.png", "power.png"):
+        assert (out / name).stat().st_size > 0, name
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["completed"] and summary["rows"] == 301 and summary["end_time_s"] == 30.0
+    for key in ("attitude_error_final_deg", "settling_time_s", "peak_gimbal_rate_rad_s", "power_tracking_error_max_W",
+                "momentum_drift_rel", "wall_time_s", "time_share"):
+        assert key in summary
+    header = (out / "results.csv").read_text().splitlines()[0].split(",")
+    assert header[0] == "time" and "Plant.beta[0]" in header and "Controller.delta" in header
+    csv = np.loadtxt(out / "results.csv", delimiter=",", skiprows=1)
+    mat = loadmat(out / "results.mat")
+    npz = np.load(out / "results.npz")["data"]
+    column = header.index("Plant.omega[2]")
+    np.testing.assert_array_equal(csv[:, column], npz["Plant.omega[2]"])
+    np.testing.assert_array_equal(mat["Plant_omega_2"].ravel(), npz["Plant.omega[2]"])
+    assert "Plant.omega[2]" in [str(np.ravel(s)[0]) for s in mat["column_names"].ravel()]
+    # a second run never overwrites the first
+    again = vscmg("run", system_ssp, "--stop", "1", "--no-plots", cwd=tmp_path)
+    assert again.returncode == 0, again.stderr
+    assert (tmp_path / "results" / "regulation-controller1-2" / "summary.json").exists()
+    assert json.loads((out / "summary.json").read_text())["rows"] == 301
+
+
+def test_compare_overlays_runs(system_ssp, tmp_path):
+    for law in (1, 2):
+        done = vscmg("run", system_ssp, "-p", f"regulation-controller{law}", "--stop", "20", "--no-plots",
+                     "--out", f"law{law}", cwd=tmp_path)
+        assert done.returncode == 0, done.stderr
+    done = vscmg("compare", "law1", "law2", "--labels", "controller I", "controller II", "--out", "cmp",
+                 cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert (tmp_path / "cmp" / "compare_response.png").stat().st_size > 10000
+    assert (tmp_path / "cmp" / "compare_inputs.png").stat().st_size > 10000
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["run", "missing.ssp"], "SSP file 'missing.ssp' not found"),
+        (["run", "{ssp}", "-p", "nope"], "no parameter set 'nope'"),
+        (["run", "{ssp}", "--set", "Plant.nope=1"], "Plant has no variable 'nope'"),
+        (["run", "{ssp}", "--set", "k=1"], "expected Component.variable=value"),
+        (["run", "{ssp}", "--step", "-0.1"], "--step must be positive"),
+        (["run", "{ssp}", "--start", "10", "--stop", "5"], "--stop 5 must be after the start time 10"),
+        (["run", "{ssp}", "--replace", "Plant=nope.fmu"], "file not found"),
+        (["compare", "nowhere"], "no results at 'nowhere'"),
+    ],
+)
+def test_bad_input_is_one_line_and_leaves_nothing(system_ssp, tmp_path, args, message):
+    (tmp_path / "corrupt.ssp").write_text("garbage")
+    done = vscmg(*[a.format(ssp=system_ssp) for a in args], cwd=tmp_path)
+    assert done.returncode == 2
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("vscmg: error: ") and message in lines[0], done.stderr
+    assert not (tmp_path / "results").exists()
+
+
+def test_corrupt_ssp_is_reported(tmp_path):
+    (tmp_path / "corrupt.ssp").write_text("garbage")
+    done = vscmg("run", "corrupt.ssp", cwd=tmp_path)
+    assert done.returncode == 2 and "not an SSP archive" in done.stderr
+
+
+def test_failed_run_keeps_partial_results_marked_incomplete(system_ssp, tmp_path):
+    done = vscmg("run", system_ssp, "--stop", "5", "--out", "boom", "--set", "Disturbance.model=sinusoidal",
+                 "--set", "Disturbance.amplitude[2]=1e300", "--set", "Disturbance.frequency[2]=1", cwd=tmp_path)
+    assert done.returncode == 1
+    assert "Plant: fmi2DoStep failed at t = 0.1 s" in done.stderr and "marked incomplete" in done.stderr
+    summary = json.loads((tmp_path / "boom" / "summary.json").read_text())
+    assert summary["completed"] is False and "non-finite" in summary["error"] and summary["rows"] == 2
+
+
+def test_explicit_output_folder_is_not_overwritten_silently(system_ssp, tmp_path):
+    assert vscmg("run", system_ssp, "--stop", "1", "--no-plots", "--out", "o", cwd=tmp_path).returncode == 0
+    done = vscmg("run", system_ssp, "--stop", "1", "--no-plots", "--out", "o", cwd=tmp_path)
+    assert done.returncode == 2 and "already holds results" in done.stderr
+    assert vscmg("run", system_ssp, "--stop", "1", "--no-plots", "--out", "o", "--overwrite",
+                 cwd=tmp_path).returncode == 0
+
+
+def test_info_lists_the_system(system_ssp, tmp_path):
+    done = vscmg("info", system_ssp, cwd=tmp_path)
+    info = json.loads(done.stdout)
+    assert info["default_parameter_set"] == "regulation-controller1" and len(info["components"]) == 7

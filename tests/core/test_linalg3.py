@@ -1,15 +1,13 @@
 import numpy as np
 import pytest
 
-from vscmg.core.linalg3 import inverse3, solve3, symmetric_eigenvalues3
+from vscmg.core.linalg3 import inverse3, symmetric_eigenvalues3
 
 
-def test_solve_and_inverse_match_numpy():
+def test_inverse_matches_numpy():
     rng = np.random.default_rng(50)
     for _ in range(200):
         A = rng.normal(size=(3, 3)) + 3 * np.eye(3)
-        b = rng.normal(size=3)
-        np.testing.assert_allclose(solve3(A, b), np.linalg.solve(A, b), rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(inverse3(A), np.linalg.inv(A), rtol=1e-12, atol=1e-12)
 
 

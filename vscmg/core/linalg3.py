@@ -11,22 +11,6 @@ import math
 import numpy as np
 
 
-def solve3(A: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """x with A x = b for a non-singular 3x3 A (Cramer's rule with cofactors)."""
-    (a, b_, c), (d, e, f), (g, h, i) = A.tolist()
-    x, y, z = b.tolist()
-    c00 = e * i - f * h
-    c01 = f * g - d * i
-    c02 = d * h - e * g
-    det = a * c00 + b_ * c01 + c * c02
-    inv = 1.0 / det
-    return np.array([
-        (c00 * x + (c * h - b_ * i) * y + (b_ * f - c * e) * z) * inv,
-        (c01 * x + (a * i - c * g) * y + (c * d - a * f) * z) * inv,
-        (c02 * x + (b_ * g - a * h) * y + (a * e - b_ * d) * z) * inv,
-    ])
-
-
 def inverse3(A: np.ndarray) -> np.ndarray:
     """Inverse of a non-singular 3x3 matrix."""
     (a, b, c), (d, e, f), (g, h, i) = A.tolist()

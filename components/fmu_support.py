@@ -28,7 +28,8 @@ UNITS: dict[str, tuple[dict[str, int], dict[str, float]]] = {
     "1": ({}, {}),
     "s": ({"s": 1}, {}),
     "rad": ({"rad": 1}, {"deg": 180.0 / np.pi}),
-    "rad/s": ({"rad": 1, "s": -1}, {"deg/s": 180.0 / np.pi, "rpm": 60.0 / (2.0 * np.pi)}),
+    "rad/s": ({"rad": 1, "s": -1}, {"deg/s": 180.0 / np.pi, "rpm": 60.0 / (2.0 * np.pi),
+                                    "rev/d": 86400.0 / (2.0 * np.pi)}),
     "rad/s2": ({"rad": 1, "s": -2}, {"deg/s2": 180.0 / np.pi}),
     "N.m": ({"kg": 1, "m": 2, "s": -2}, {}),
     "N.m.s": ({"kg": 1, "m": 2, "s": -1}, {}),
@@ -39,6 +40,8 @@ UNITS: dict[str, tuple[dict[str, int], dict[str, float]]] = {
     "W": ({"kg": 1, "m": 2, "s": -3}, {}),
     "1/s": ({"s": -1}, {}),
     "Hz": ({"s": -1}, {}),
+    "m": ({"m": 1}, {"km": 1e-3}),
+    "m3/s2": ({"m": 3, "s": -2}, {}),
 }
 
 REAL_CAPACITY = 16384

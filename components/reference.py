@@ -1,10 +1,15 @@
 """Reference FMU: attitude reference (beta_r, omega_r, omega_r_dot) and power profile P_ref.
 
-Mode 'regulation' (SPEC §12.1): a fixed attitude ``beta_r_fixed`` with zero rates.
-Power (SPEC §12.3): piecewise linear through ``power_time``/``power_level`` (the
-default profile), or through a two-column CSV file (time [s], power [W]) named by
-``power_table``.  Outputs depend only on time: after ``do_step(t, h)`` they hold
-the values at t + h.
+Attitude ``mode``:
+* 'regulation' (SPEC §12.1): the fixed attitude ``beta_r_fixed``, zero rates;
+* 'orbit' (SPEC §12.4): a two-body orbit points z_R at a rotating ground target with
+  the sun in the R x-z plane; exact omega_r and omega_r_dot (R components);
+* 'table' (thesis §4.1): a CSV file of time, beta_r, omega_r, omega_r_dot (and P_ref).
+``power_mode``: 'profile' (piecewise linear power_time/power_level or the CSV
+``power_table``), 'orbit' (P_sunlight in sunlight, P_eclipse in the cylindrical
+shadow) or 'table' (the P_ref column of the reference table).
+Outputs depend only on time: after ``do_step(t, h)`` they hold the values at t + h,
+with the sign of beta_r kept continuous along the run.
 """
 
 from pathlib import Path
@@ -12,21 +17,36 @@ from pathlib import Path
 import numpy as np
 from pythonfmu import Fmi2Slave
 from vscmg_fmu.core.errors import ParameterError
+from vscmg_fmu.core.orbit import (
+    CAPE_CANAVERAL,
+    EARTH_RADIUS,
+    EARTH_RATE,
+    IRIDIUM_ELEMENTS,
+    IRIDIUM_EPOCH,
+    MU_EARTH,
+    KeplerOrbit,
+    julian_date,
+    sun_direction,
+)
+from vscmg_fmu.core.pointing import TargetPointing, continue_sign
 from vscmg_fmu.core.reference import (
     DEFAULT_POWER_LEVELS,
     DEFAULT_POWER_TIMES,
     ConstantAttitudeReference,
+    EclipsePower,
     PowerProfile,
+    TableReference,
 )
 from vscmg_fmu.support import BODY_AXES, QUATERNION, VariableTable, build_config, labels
 
 MODEL = "Reference"
-MODES = ("regulation",)
+MODES = ("regulation", "orbit", "table")
+POWER_MODES = ("profile", "orbit", "table")
 
 
 class Reference(Fmi2Slave):
     author = "VSCMG Workbench"
-    description = "Reference attitude, rates and wheel power profile for the VSCMG controller"
+    description = "Reference attitude, rates and wheel power profile: regulation, orbit pointing or table"
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -36,17 +56,40 @@ class Reference(Fmi2Slave):
         io = self.io = VariableTable(self)
         axes, quat = labels(BODY_AXES), labels(QUATERNION)
         points = labels(range(1, len(DEFAULT_POWER_TIMES) + 1))
-        io.string("mode", "parameter", "Attitude reference mode: 'regulation' (fixed beta_r_fixed, zero rates)",
-                  start="regulation")
+        io.string("mode", "parameter", "Attitude reference: 'regulation' (fixed beta_r_fixed), 'orbit' (target "
+                  "pointing from a Kepler orbit) or 'table' (the CSV file 'table')", start="regulation")
         io.real("beta_r_fixed", "parameter", quat, "1", "Regulation target quaternion N->R, element {i}",
                 start=np.array([1.0, 0.0, 0.0, 0.0]))
+        el = IRIDIUM_ELEMENTS
+        io.real("mean_motion", "parameter", [""], "rad/s", "Orbit mean motion [rad/s] (Iridium 25578: "
+                "14.57788549 rev/day)", start=el["mean_motion"], display_unit="rev/d")
+        io.real("eccentricity", "parameter", [""], "1", "Orbit eccentricity, 0 <= e < 1", start=el["eccentricity"])
+        for name, what in (("inclination", "inclination"), ("raan", "right ascension of the ascending node"),
+                           ("arg_perigee", "argument of perigee"), ("mean_anomaly", "mean anomaly at the epoch")):
+            io.real(name, "parameter", [""], "rad", f"Orbit {what} [rad]", start=el[name], display_unit="deg")
+        io.string("epoch", "parameter", "Epoch of t = 0 and of the orbit elements, ISO 8601 UTC", start=IRIDIUM_EPOCH)
+        io.real("mu_earth", "parameter", [""], "m3/s2", "Earth gravitational parameter [m^3/s^2]", start=MU_EARTH)
+        io.real("earth_rate", "parameter", [""], "rad/s", "Earth rotation rate about N z [rad/s]", start=EARTH_RATE)
+        io.real("earth_radius", "parameter", [""], "m", "Earth radius for the cylindrical shadow [m]",
+                start=EARTH_RADIUS)
+        io.real("target_position", "parameter", axes, "m", "Ground target position at t = 0, N component {i} [m] "
+                "(default Cape Canaveral)", start=np.array(CAPE_CANAVERAL), display_unit="km")
+        io.real("sun_direction", "parameter", axes, "1", "Sun direction, N component {i}; all zero = low-precision "
+                "solar ephemeris at the epoch (held fixed)", start=np.zeros(3))
+        io.string("table", "parameter", "Reference table CSV for mode 'table' (columns time, beta_r[0..3], "
+                  "omega_r[1..3], omega_r_dot[1..3], optional P_ref); relative paths: working directory, then "
+                  "the FMU resources", start="")
+        io.string("power_mode", "parameter", "P_ref source: 'profile' (power_time/power_level or power_table), "
+                  "'orbit' (P_sunlight / P_eclipse by the cylindrical shadow) or 'table' (P_ref column)",
+                  start="profile")
         io.real("power_time", "parameter", points, "s", "Power profile breakpoint {i}: time [s]",
                 start=np.array(DEFAULT_POWER_TIMES))
         io.real("power_level", "parameter", points, "W", "Power profile breakpoint {i}: power [W], > 0 charging",
                 start=np.array(DEFAULT_POWER_LEVELS))
         io.string("power_table", "parameter", "Optional CSV file (time [s], power [W]) replacing power_time/"
-                  "power_level; relative paths are tried from the working directory, then the FMU resources",
-                  start="")
+                  "power_level; relative paths: working directory, then the FMU resources", start="")
+        io.real("P_sunlight", "parameter", [""], "W", "Power mode 'orbit': P_ref in sunlight [W]", start=1000.0)
+        io.real("P_eclipse", "parameter", [""], "W", "Power mode 'orbit': P_ref in eclipse [W]", start=-680.0)
         self.beta_r = io.real("beta_r", "output", quat, "1", "Reference attitude quaternion N->R, element {i}")
         self.omega_r = io.real("omega_r", "output", axes, "rad/s", "Reference rate of R relative to N, "
                                "R component {i} [rad/s]")
@@ -54,12 +97,15 @@ class Reference(Fmi2Slave):
                                    "R component {i} [rad/s^2]")
         self.P_ref = io.real("P_ref", "output", [""], "W", "Reference wheel power [W], > 0 charging the wheels")
         self.start_time = 0.0
+        self.stop_time = None
+        self.previous = None
 
     def to_xml(self, model_options=dict()):
         return self.io.complete_model_description(super().to_xml(model_options))
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self.start_time = float(start_time)
+        self.stop_time = None if stop_time is None else float(stop_time)
 
     def exit_initialization_mode(self):
         v = self.io.value
@@ -67,31 +113,89 @@ class Reference(Fmi2Slave):
             mode = str(v("mode")[0])
             if mode not in MODES:
                 raise ParameterError("mode", f"must be one of {', '.join(MODES)}; got '{mode}'")
-            self.attitude = ConstantAttitudeReference(np.array(v("beta_r_fixed")), np.zeros(3))
-            self.power = self._power_profile(str(v("power_table")[0]))
+            power_mode = str(v("power_mode")[0])
+            if power_mode not in POWER_MODES:
+                raise ParameterError("power_mode", f"must be one of {', '.join(POWER_MODES)}; got '{power_mode}'")
+            table = self._table() if mode == "table" or power_mode == "table" else None
+            orbit = self._orbit() if mode == "orbit" or power_mode == "orbit" else None
+            self.attitude = self._attitude(mode, orbit, table)
+            self.power = self._power(power_mode, orbit, table)
         except ParameterError as exc:
             if exc.variable == "beta_r":
                 exc = ParameterError("beta_r_fixed[0..3]", exc.rule)
             raise exc.in_component(MODEL) from None
+        self.previous = None
         self._publish(self.start_time)
 
-    def _power_profile(self, table: str) -> PowerProfile:
-        if not table:
-            return PowerProfile(np.array(self.io.value("power_time")), np.array(self.io.value("power_level")))
-        candidates = [Path(table)]
-        if self.resources and not Path(table).is_absolute():
-            candidates.append(Path(self.resources) / table)
+    def _resolve(self, name: str, text: str) -> Path:
+        candidates = [Path(text)]
+        if self.resources and not Path(text).is_absolute():
+            candidates.append(Path(self.resources) / text)
         for path in candidates:
             if path.is_file():
-                return PowerProfile.from_csv(str(path))
-        raise ParameterError("power_table", f"file '{table}' not found (tried {', '.join(map(str, candidates))})")
+                return path
+        raise ParameterError(name, f"file '{text}' not found (tried {', '.join(map(str, candidates))})")
+
+    def _table(self) -> TableReference:
+        text = str(self.io.value("table")[0])
+        if not text:
+            raise ParameterError("table", "mode 'table' needs the path of a reference table CSV")
+        table = TableReference.from_csv(str(self._resolve("table", text)))
+        table.covers(self.start_time, self.stop_time if self.stop_time is not None else self.start_time)
+        return table
+
+    def _orbit(self):
+        v = self.io.value
+        orbit = KeplerOrbit(mean_motion=float(v("mean_motion")[0]), eccentricity=float(v("eccentricity")[0]),
+                            inclination=float(v("inclination")[0]), raan=float(v("raan")[0]),
+                            arg_perigee=float(v("arg_perigee")[0]), mean_anomaly=float(v("mean_anomaly")[0]),
+                            mu=float(v("mu_earth")[0]))
+        sun = np.array(v("sun_direction"))
+        if not np.any(sun):
+            sun = sun_direction(julian_date(str(v("epoch")[0])))
+        elif abs(np.linalg.norm(sun) - 1.0) > 1e-6:
+            raise ParameterError("sun_direction[1..3]", "must be a unit vector (or all zero for the ephemeris)")
+        target = np.array(v("target_position"))
+        if not np.linalg.norm(target) > 0.0:
+            raise ParameterError("target_position[1..3]", "must not be the zero vector")
+        if not float(v("earth_radius")[0]) > 0.0:
+            raise ParameterError("earth_radius", "must be positive")
+        return orbit, target, float(v("earth_rate")[0]), sun / np.linalg.norm(sun)
+
+    def _attitude(self, mode, orbit, table):
+        if mode == "regulation":
+            return ConstantAttitudeReference(np.array(self.io.value("beta_r_fixed")), np.zeros(3))
+        if mode == "table":
+            return table
+        orbit_, target, rate, sun = orbit
+        return TargetPointing(orbit_, target, rate, sun)
+
+    def _power(self, power_mode, orbit, table):
+        v = self.io.value
+        if power_mode == "table":
+            if table.P_ref is None:
+                raise ParameterError("power_mode", f"'table' needs a P_ref column in '{table.source}'")
+            return table.power
+        if power_mode == "orbit":
+            orbit_, _, _, sun = orbit
+            return EclipsePower(lambda t: orbit_.state(t)[0], sun, float(v("P_sunlight")[0]),
+                                float(v("P_eclipse")[0]), float(v("earth_radius")[0]))
+        text = str(v("power_table")[0])
+        if text:
+            return PowerProfile.from_csv(str(self._resolve("power_table", text)))
+        return PowerProfile(np.array(v("power_time")), np.array(v("power_level")))
 
     def _publish(self, t):
-        beta_r, omega_r, omega_r_dot = self.attitude(t)
-        self.beta_r[:] = beta_r
+        try:
+            beta_r, omega_r, omega_r_dot = self.attitude(t)
+            P_ref = self.power(t)
+        except ValueError as exc:
+            raise ValueError(f"{MODEL}: {exc}") from None
+        self.previous = continue_sign(beta_r, self.previous)
+        self.beta_r[:] = self.previous
         self.omega_r[:] = omega_r
         self.omega_r_dot[:] = omega_r_dot
-        self.P_ref[:] = self.power(t)
+        self.P_ref[:] = P_ref
 
     def do_step(self, current_time, step_size):
         self._publish(current_time + step_size)

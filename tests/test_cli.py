@@ -102,3 +102,22 @@ def test_info_lists_the_system(system_ssp, tmp_path):
     done = vscmg("info", system_ssp, cwd=tmp_path)
     info = json.loads(done.stdout)
     assert info["default_parameter_set"] == "regulation-controller1" and len(info["components"]) == 7
+
+
+def test_tracking_run_and_reference_table_round_trip(system_ssp, tmp_path):
+    done = vscmg("run", system_ssp, "-p", "tracking-controller2", "--stop", "10", "--no-plots", "--out", "track",
+                 cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    done = vscmg("reference-table", system_ssp, "-p", "tracking-controller2", "--stop", "20", "--step", "0.5",
+                 "--out", "iridium.csv", cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    header = (tmp_path / "iridium.csv").read_text().splitlines()[0]
+    assert header.startswith("time,beta_r[0],") and header.endswith(",P_ref")
+    done = vscmg("run", system_ssp, "-p", "tracking-controller2", "--stop", "10", "--no-plots", "--out", "table",
+                 "--set", "Reference.mode=table", "--set", "Reference.table=iridium.csv", cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    a = np.load(tmp_path / "track" / "results.npz")["data"]
+    b = np.load(tmp_path / "table" / "results.npz")["data"]
+    assert np.max(np.abs(a["Plant.omega[1]"] - b["Plant.omega[1]"])) < 1e-5
+    bad = vscmg("reference-table", system_ssp, "--stop", "-1", "--out", "x.csv", cwd=tmp_path)
+    assert bad.returncode == 2 and "must be after the start time" in bad.stderr

@@ -68,7 +68,8 @@ def test_parameter_sets_are_bound_with_the_default_last(system_ssp, fmus):
     root = etree.fromstring(zipfile.ZipFile(system_ssp).read("SystemStructure.ssd"))
     sources = [b.get("source") for b in root.findall("ssd:System/ssd:ParameterBindings/ssd:ParameterBinding",
                                                      namespaces=NS)]
-    assert sources == ["resources/regulation-controller2.ssv", "resources/regulation-controller1.ssv"]
+    assert sources == ["resources/regulation-controller2.ssv", "resources/tracking-controller1.ssv",
+                       "resources/tracking-controller2.ssv", "resources/regulation-controller1.ssv"]
     info = read_system(system_ssp)
     assert info.default_parameter_set == "regulation-controller1"
     variables = {c: {v.name: v for v in read_model_description(str(fmus[c])).modelVariables} for c in fmus}
@@ -81,7 +82,11 @@ def test_parameter_sets_are_bound_with_the_default_last(system_ssp, fmus):
             assert kind == variables[comp][var].type
     laws = {name: dict((n, v) for n, _, v in read_parameter_set(info, name))["Controller.law"]
             for name in info.parameter_sets}
-    assert laws == {"regulation-controller1": "1", "regulation-controller2": "2"}
+    assert laws == {"regulation-controller1": "1", "regulation-controller2": "2", "tracking-controller1": "1",
+                    "tracking-controller2": "2"}
+    modes = {name: dict((n, v) for n, _, v in read_parameter_set(info, name)).get("Reference.mode")
+             for name in info.parameter_sets}
+    assert modes["tracking-controller2"] == "orbit" and modes["regulation-controller1"] is None
     # fmpy's own reader gives the same values
     ps = read_ssv(str(system_ssp), resource="resources/regulation-controller1.ssv")
     assert {p.name: p.value for p in ps.parameters}["Controller.k"] == "35.0"

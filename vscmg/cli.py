@@ -122,6 +122,20 @@ def cmd_compare(args) -> int:
     return 0
 
 
+def cmd_reference_table(args) -> int:
+    from .fmi import FmuError
+    from .master import ConfigurationError, parse_assignments
+    from .reference_table import export_reference
+
+    try:
+        path = export_reference(args.ssp, args.out, args.stop, args.step, args.parameters,
+                                parse_assignments(args.set), args.start)
+    except (ConfigurationError, FmuError, ValueError) as exc:
+        return _fail(str(exc))
+    print(f"wrote {path}")
+    return 0
+
+
 def cmd_info(args) -> int:
     from .ssp import SspError, read_system
 
@@ -169,6 +183,16 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_argument("--labels", nargs="+", help="legend names (default: folder names)")
     compare.add_argument("--out", "-o", default="results/compare", help="output folder (default results/compare)")
     compare.set_defaults(func=cmd_compare)
+
+    table = sub.add_parser("reference-table", help="write a Reference's output as a table that mode 'table' reads")
+    table.add_argument("ssp", nargs="?", default="system.ssp")
+    table.add_argument("--parameters", "-p", metavar="NAME", help="parameter set (default: the SSP's default)")
+    table.add_argument("--set", "-s", action="append", metavar="COMP.VAR=VALUE", help="override a parameter")
+    table.add_argument("--start", type=float, default=0.0)
+    table.add_argument("--stop", type=float, required=True, metavar="T")
+    table.add_argument("--step", type=float, default=1.0, metavar="H", help="table spacing [s] (default 1)")
+    table.add_argument("--out", "-o", required=True, metavar="CSV")
+    table.set_defaults(func=cmd_reference_table)
 
     info = sub.add_parser("info", help="describe an SSP: components, connections, parameter sets")
     info.add_argument("ssp", nargs="?", default="system.ssp")

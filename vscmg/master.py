@@ -142,7 +142,7 @@ class Master:
             for name, path in (replace or {}).items():
                 fmu_paths[name] = self._check_replacement(name, Path(path))
             self.parameters = self._collect_parameters(fmu_paths, overrides or {})
-            self._fmu_paths = fmu_paths
+            self.fmu_paths = fmu_paths
         except BaseException:
             shutil.rmtree(self._workdir, ignore_errors=True)
             raise
@@ -372,7 +372,7 @@ class Master:
 
     def _instantiate(self, start_time: float, stop_time: float) -> None:
         sources = {(dc, di): (sc_, so) for sc_, so, dc, di in self.system.connections}
-        for name, path in self._fmu_paths.items():
+        for name, path in self.fmu_paths.items():
             slave = Slave(path, instance_name=name)
             md = slave.model_description
             deps = {u.variable.name: [d.name for d in (u.dependencies or [])] for u in md.outputs}

@@ -107,7 +107,8 @@ def compare_figures(results: list[Result], labels: list[str], out_dir: Path) -> 
             ax.tick_params(labelsize=7)
     axes[0, 0].legend(fontsize=7)
     axes[3, 0].set_visible(False)
-    for ax in axes[-1]:
+    axes[2, 0].xaxis.set_tick_params(labelbottom=True)
+    for ax in (axes[2, 0], axes[3, 1]):
         ax.set_xlabel("time [s]", fontsize=8)
     fig.suptitle("Vehicle response: rate error (left) and attitude error (right)", fontsize=11)
     fig.tight_layout()

@@ -77,16 +77,35 @@ def table_5_1_parameters(n: int = 4, law: int = 1) -> dict[str, float | int]:
     return params
 
 
+def table_5_2_parameters(n: int = 4, law: int = 2) -> dict[str, float | int | str]:
+    """The tracking scenario (Table 5.2, SPEC §12.2/12.4): Table 5.1 with the Iridium 25578
+    target-pointing reference and the same power profile."""
+    from .core.orbit import CAPE_CANAVERAL, EARTH_RATE, IRIDIUM_ELEMENTS, IRIDIUM_EPOCH, MU_EARTH
+
+    params: dict[str, float | int | str] = dict(table_5_1_parameters(n, law))
+    params["Reference.mode"] = "orbit"
+    params["Reference.epoch"] = IRIDIUM_EPOCH
+    params.update({f"Reference.{k}": float(v) for k, v in IRIDIUM_ELEMENTS.items()})
+    params.update({"Reference.mu_earth": MU_EARTH, "Reference.earth_rate": EARTH_RATE})
+    params.update(_vector("Reference.target_position", CAPE_CANAVERAL))
+    return params
+
+
 PARAMETER_SETS = {
     "regulation-controller1": "Regulation, Table 5.1, controller I (thesis 3.32): the thesis baseline",
     "regulation-controller2": "Regulation, Table 5.1, controller II (thesis 3.35)",
+    "tracking-controller1": "Tracking, Table 5.2 (Iridium 25578 pointing at Cape Canaveral), controller I",
+    "tracking-controller2": "Tracking, Table 5.2 (Iridium 25578 pointing at Cape Canaveral), controller II",
 }
+TRACKING_STOP_TIME = 5927.0
+"""One orbit of Iridium 25578 [s] (period 5926.8 s), on the 0.1 s grid."""
 
 
-def parameter_set(name: str, n: int = 4) -> dict[str, float | int]:
+def parameter_set(name: str, n: int = 4) -> dict[str, float | int | str]:
     """Values of a named scenario parameter set."""
-    if name == "regulation-controller1":
-        return table_5_1_parameters(n, law=1)
-    if name == "regulation-controller2":
-        return table_5_1_parameters(n, law=2)
+    scenario, _, law = name.rpartition("-controller")
+    if law in ("1", "2") and scenario == "regulation":
+        return table_5_1_parameters(n, law=int(law))
+    if law in ("1", "2") and scenario == "tracking":
+        return table_5_2_parameters(n, law=int(law))
     raise KeyError(f"unknown parameter set '{name}'; known: {', '.join(PARAMETER_SETS)}")

@@ -86,3 +86,126 @@ class ConstantAttitudeReference:
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(beta_r, omega_r [rad/s], omega_r_dot [rad/s^2]) at time t [s]."""
         return self.beta_r.copy(), self.omega_r.copy(), np.zeros(3)
+
+
+TABLE_COLUMNS = ("time", "beta_r[0]", "beta_r[1]", "beta_r[2]", "beta_r[3]", "omega_r[1]", "omega_r[2]",
+                 "omega_r[3]", "omega_r_dot[1]", "omega_r_dot[2]", "omega_r_dot[3]")
+"""Columns of a reference table (SPEC §15 names); an optional ``P_ref`` column may follow."""
+
+TABLE_UNIT_TOLERANCE = 1e-6
+
+
+@dataclass(frozen=True)
+class TableReference:
+    """A reference from a table (thesis §4.1 'user data'): linear interpolation of the rates
+    and P_ref, normalised linear interpolation of the quaternion (sign made continuous)."""
+
+    time: np.ndarray
+    beta_r: np.ndarray  # (m, 4)
+    omega_r: np.ndarray  # (m, 3)
+    omega_r_dot: np.ndarray  # (m, 3)
+    P_ref: np.ndarray | None = None
+    source: str = "table"
+
+    @classmethod
+    def from_csv(cls, path: str) -> TableReference:
+        """Read a CSV with a header naming the columns (any order; extra columns ignored)."""
+        where = f"reference table '{path}'"
+        try:
+            with open(path, encoding="utf-8") as f:
+                lines = [line for line in f.read().splitlines() if line.strip() and not line.startswith("#")]
+        except OSError as exc:
+            raise ParameterError("table", f"cannot read {where}: {exc.strerror}") from None
+        if len(lines) < 3:
+            raise ParameterError("table", f"{where} needs a header line and at least two rows")
+        header = [h.strip() for h in lines[0].split(",")]
+        missing = [c for c in TABLE_COLUMNS if c not in header]
+        if missing:
+            raise ParameterError("table", f"{where} lacks the column(s) {', '.join(missing)} "
+                                          f"(needs {', '.join(TABLE_COLUMNS)} and optionally P_ref)")
+        rows = []
+        for number, line in enumerate(lines[1:], start=2):
+            cells = line.split(",")
+            if len(cells) != len(header):
+                raise ParameterError("table", f"{where} line {number}: {len(cells)} values for {len(header)} columns")
+            try:
+                rows.append([float(c) for c in cells])
+            except ValueError:
+                raise ParameterError("table", f"{where} line {number}: a value is not a number") from None
+        data = np.array(rows)
+        col = {name: data[:, header.index(name)] for name in header}
+        if not np.all(np.isfinite(data)):
+            bad = int(np.argmax(~np.all(np.isfinite(data), axis=1))) + 2
+            raise ParameterError("table", f"{where} line {bad}: values must be finite")
+        time = col["time"]
+        steps = np.diff(time)
+        if np.any(steps <= 0.0):
+            bad = int(np.argmax(steps <= 0.0)) + 3
+            raise ParameterError("table", f"{where} line {bad}: time must increase strictly "
+                                          f"({time[bad - 2]:g} follows {time[bad - 3]:g})")
+        beta = np.column_stack([col[f"beta_r[{i}]"] for i in range(4)])
+        norms = np.linalg.norm(beta, axis=1)
+        if np.any(np.abs(norms - 1.0) > TABLE_UNIT_TOLERANCE):
+            bad = int(np.argmax(np.abs(norms - 1.0) > TABLE_UNIT_TOLERANCE))
+            raise ParameterError("table", f"{where} line {bad + 2}: beta_r must be a unit quaternion "
+                                          f"(|beta_r| = {norms[bad]:.9g})")
+        beta = beta / norms[:, None]
+        for k in range(1, len(beta)):  # q and -q are the same attitude: make the sign continuous
+            if beta[k] @ beta[k - 1] < 0.0:
+                beta[k] = -beta[k]
+        return cls(
+            time=time, beta_r=beta,
+            omega_r=np.column_stack([col[f"omega_r[{i}]"] for i in (1, 2, 3)]),
+            omega_r_dot=np.column_stack([col[f"omega_r_dot[{i}]"] for i in (1, 2, 3)]),
+            P_ref=col.get("P_ref"), source=str(path),
+        )
+
+    def covers(self, start: float, stop: float) -> None:
+        """Raise ParameterError when [start, stop] is not inside the table."""
+        if start < self.time[0] or stop > self.time[-1]:
+            raise ParameterError("table", f"reference table '{self.source}' covers {self.time[0]:g} .. "
+                                          f"{self.time[-1]:g} s, the run needs {start:g} .. {stop:g} s")
+
+    def _locate(self, t: float) -> tuple[int, float]:
+        if not self.time[0] <= t <= self.time[-1]:
+            raise ValueError(f"t = {t:.9g} s is outside reference table '{self.source}' "
+                             f"({self.time[0]:g} .. {self.time[-1]:g} s)")
+        k = min(int(np.searchsorted(self.time, t, side="right")) - 1, len(self.time) - 2)
+        return k, (t - self.time[k]) / (self.time[k + 1] - self.time[k])
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        k, f = self._locate(t)
+        beta = (1.0 - f) * self.beta_r[k] + f * self.beta_r[k + 1]
+        lerp = lambda a: (1.0 - f) * a[k] + f * a[k + 1]  # noqa: E731
+        return beta / np.linalg.norm(beta), lerp(self.omega_r), lerp(self.omega_r_dot)
+
+    def power(self, t: float) -> float:
+        """P_ref(t) [W] from the table's P_ref column."""
+        if self.P_ref is None:
+            raise ParameterError("power_mode", f"reference table '{self.source}' has no P_ref column")
+        k, f = self._locate(t)
+        return float((1.0 - f) * self.P_ref[k] + f * self.P_ref[k + 1])
+
+
+def write_reference_table(path: str, time: np.ndarray, beta_r: np.ndarray, omega_r: np.ndarray,
+                          omega_r_dot: np.ndarray, P_ref: np.ndarray | None = None) -> None:
+    """Write a reference table that ``TableReference.from_csv`` reads back."""
+    columns = list(TABLE_COLUMNS) + (["P_ref"] if P_ref is not None else [])
+    parts = [time[:, None], beta_r, omega_r, omega_r_dot] + ([P_ref[:, None]] if P_ref is not None else [])
+    np.savetxt(path, np.hstack(parts), delimiter=",", header=",".join(columns), comments="", fmt="%.17g")
+
+
+@dataclass(frozen=True)
+class EclipsePower:
+    """P_ref = P_sunlight in sunlight, P_eclipse in the cylindrical Earth shadow (orbit mode)."""
+
+    position: object  # t -> spacecraft position in N [m]
+    sun: np.ndarray
+    P_sunlight: float = 1000.0
+    P_eclipse: float = -680.0
+    radius: float = 6378137.0
+
+    def __call__(self, t: float) -> float:
+        from .orbit import in_shadow
+
+        return self.P_eclipse if in_shadow(self.position(t), self.sun, self.radius) else self.P_sunlight

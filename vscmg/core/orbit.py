@@ -1,0 +1,141 @@
+"""Two-body Kepler orbit, rotating ground target and a low-precision sun direction (SPEC §12.4).
+
+Positions in N (an Earth-centred inertial frame, equator and equinox axes) in metres.
+Kepler's equation is solved by Newton's method to machine precision; velocity and
+acceleration are the exact two-body values, so derivatives of the pointing frame
+can be formed analytically.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from datetime import datetime, timezone
+
+import numpy as np
+
+from .errors import ParameterError
+
+MU_EARTH = 3.986004418e14
+"""Earth's gravitational parameter [m^3/s^2] (398600.4418 km^3/s^2)."""
+EARTH_RATE = 7.2921159e-5
+"""Earth's rotation rate about N's z axis [rad/s]."""
+EARTH_RADIUS = 6378137.0
+"""Equatorial radius [m] used for the cylindrical shadow."""
+REV_PER_DAY = 2.0 * math.pi / 86400.0
+"""One revolution per day in rad/s."""
+
+# Iridium 25578 at 1999-05-23 00:16:12.24 UTC (SPEC §12.4)
+IRIDIUM_EPOCH = "1999-05-23T00:16:12.24Z"
+IRIDIUM_ELEMENTS = dict(
+    mean_motion=14.57788549 * REV_PER_DAY,
+    eccentricity=0.0021622,
+    inclination=math.radians(86.5318),
+    raan=math.radians(132.8782),
+    arg_perigee=math.radians(125.5766),
+    mean_anomaly=math.radians(234.7460),
+)
+CAPE_CANAVERAL = (-5386.525298e3, 1572.798194e3, 3021.709804e3)
+"""Ground target position in N at t = 0 [m]."""
+
+
+def julian_date(epoch: str) -> float:
+    """Julian date (UTC) of an ISO 8601 time such as '1999-05-23T00:16:12.24Z'."""
+    text = epoch.strip().replace("Z", "+00:00")
+    try:
+        moment = datetime.fromisoformat(text)
+    except ValueError:
+        raise ParameterError("epoch", f"must be an ISO 8601 UTC time like {IRIDIUM_EPOCH}; got '{epoch}'") from None
+    if moment.tzinfo is None:
+        moment = moment.replace(tzinfo=timezone.utc)
+    return 2440587.5 + moment.timestamp() / 86400.0
+
+
+def sun_direction(jd: float) -> np.ndarray:
+    """Unit vector to the sun in N (Astronomical Almanac low-precision formula, ~0.01 deg)."""
+    n = jd - 2451545.0
+    L = math.radians((280.460 + 0.9856474 * n) % 360.0)
+    g = math.radians((357.528 + 0.9856003 * n) % 360.0)
+    lam = L + math.radians(1.915) * math.sin(g) + math.radians(0.020) * math.sin(2.0 * g)
+    eps = math.radians(23.439 - 0.0000004 * n)
+    return np.array([math.cos(lam), math.cos(eps) * math.sin(lam), math.sin(eps) * math.sin(lam)])
+
+
+@dataclass(frozen=True)
+class KeplerOrbit:
+    """Classical elements at t = 0: mean motion [rad/s], e, i, RAAN, argument of perigee and
+    mean anomaly [rad]; mu [m^3/s^2]."""
+
+    mean_motion: float
+    eccentricity: float
+    inclination: float
+    raan: float
+    arg_perigee: float
+    mean_anomaly: float
+    mu: float = MU_EARTH
+
+    def __post_init__(self) -> None:
+        for name in ("mean_motion", "eccentricity", "inclination", "raan", "arg_perigee", "mean_anomaly", "mu"):
+            if not math.isfinite(getattr(self, name)):
+                raise ParameterError(name, "must be finite")
+        if self.mean_motion <= 0.0:
+            raise ParameterError("mean_motion", f"must be positive; got {self.mean_motion:g} rad/s")
+        if not 0.0 <= self.eccentricity < 1.0:
+            raise ParameterError("eccentricity", f"must be in [0, 1) for a closed orbit; got {self.eccentricity:g}")
+        if self.mu <= 0.0:
+            raise ParameterError("mu_earth", f"must be positive; got {self.mu:g}")
+        if not 0.0 <= self.inclination <= math.pi:
+            raise ParameterError("inclination", f"must be in [0, pi] rad; got {self.inclination:g}")
+        cO, sO = math.cos(self.raan), math.sin(self.raan)
+        cw, sw = math.cos(self.arg_perigee), math.sin(self.arg_perigee)
+        ci, si = math.cos(self.inclination), math.sin(self.inclination)
+        object.__setattr__(self, "_P", np.array([cO * cw - sO * sw * ci, sO * cw + cO * sw * ci, sw * si]))
+        object.__setattr__(self, "_Q", np.array([-cO * sw - sO * cw * ci, -sO * sw + cO * cw * ci, cw * si]))
+
+    @property
+    def semi_major_axis(self) -> float:
+        """a = (mu / n^2)^(1/3) [m]."""
+        return (self.mu / self.mean_motion**2) ** (1.0 / 3.0)
+
+    @property
+    def period(self) -> float:
+        """Orbital period [s]."""
+        return 2.0 * math.pi / self.mean_motion
+
+    def eccentric_anomaly(self, t: float) -> float:
+        """E with E - e sin E = M0 + n t, to machine precision (Newton's method)."""
+        e = self.eccentricity
+        M = math.remainder(self.mean_anomaly + self.mean_motion * t, 2.0 * math.pi)
+        E = M + e * math.sin(M)
+        for _ in range(50):
+            step = (E - e * math.sin(E) - M) / (1.0 - e * math.cos(E))
+            E -= step
+            if abs(step) <= 4e-16 * max(1.0, abs(E)):
+                break
+        return E
+
+    def state(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Position [m], velocity [m/s] and acceleration [m/s^2] in N at time t [s] after the epoch."""
+        a, e = self.semi_major_axis, self.eccentricity
+        E = self.eccentric_anomaly(t)
+        cE, sE = math.cos(E), math.sin(E)
+        root = math.sqrt(1.0 - e * e)
+        r_vec = a * (cE - e) * self._P + a * root * sE * self._Q
+        r = a * (1.0 - e * cE)
+        v_vec = (math.sqrt(self.mu * a) / r) * (-sE * self._P + root * cE * self._Q)
+        return r_vec, v_vec, -self.mu / r**3 * r_vec
+
+
+def rotating_target(r0: np.ndarray, rate: float, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Position, velocity and acceleration in N of a point fixed on the Earth, turning at ``rate``
+    [rad/s] about N's z axis from ``r0`` [m] at t = 0."""
+    c, s = math.cos(rate * t), math.sin(rate * t)
+    r = np.array([c * r0[0] - s * r0[1], s * r0[0] + c * r0[1], r0[2]])
+    v = rate * np.array([-r[1], r[0], 0.0])
+    return r, v, rate * np.array([-v[1], v[0], 0.0])
+
+
+def in_shadow(r: np.ndarray, sun: np.ndarray, radius: float = EARTH_RADIUS) -> bool:
+    """Cylindrical Earth shadow: behind the Earth and within one radius of the shadow axis."""
+    along = float(r @ sun)
+    return along < 0.0 and float(np.linalg.norm(r - along * sun)) < radius

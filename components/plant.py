@@ -15,7 +15,7 @@ from pythonfmu import Fmi2Slave
 from vscmg_fmu.core.attitude import check_unit_quaternion
 from vscmg_fmu.core.dynamics import StateLayout, advance, diagnostics
 from vscmg_fmu.core.errors import ParameterError
-from vscmg_fmu.core.integrator import MAX_ANGLE_PER_SUBSTEP
+from vscmg_fmu.core.integrator import DEFAULT_TOLERANCE
 from vscmg_fmu.core.scenarios import table_5_1_initial_state
 from vscmg_fmu.support import (
     BODY_AXES,
@@ -56,8 +56,8 @@ class Plant(Fmi2Slave):
                 start=init.gamma_dot)
         io.real("Omega_init", "parameter", units, "rad/s", "Initial wheel speed of unit {i} relative to its gimbal "
                 "[rad/s]", start=init.Omega, display_unit="rpm")
-        io.real("max_substep_angle", "parameter", [""], "rad", "Largest body or gimbal rotation in one RK4 "
-                "sub-step [rad]", start=MAX_ANGLE_PER_SUBSTEP)
+        io.real("tolerance", "parameter", [""], "1", "Local error tolerance of the Dormand-Prince 5(4) sub-steps: "
+                "|error| <= tolerance (1 + |x|) per state element", start=DEFAULT_TOLERANCE)
 
         self.gamma_ddot = io.real("gamma_ddot", "input", units, "rad/s2", "Gimbal acceleration of unit {i} "
                                   "[rad/s^2], held over each step")
@@ -104,11 +104,12 @@ class Plant(Fmi2Slave):
             check_finite(io, *(s for s in io.signals if io.signals[s].causality == "parameter"))
             self.sc = spacecraft_from(io, self.n)
             beta = check_unit_quaternion(io.value("beta_init"), "beta_init[0..3]")
-            if not io.value("max_substep_angle")[0] > 0.0:
-                raise ParameterError("max_substep_angle", "must be positive")
+            if not 0.0 < io.value("tolerance")[0] < 1e-3:
+                raise ParameterError("tolerance", f"must be in (0, 1e-3); got {io.value('tolerance')[0]:g}")
         except ParameterError as exc:
             raise exc.in_component(MODEL) from None
-        self.max_angle = float(io.value("max_substep_angle")[0])
+        self.tolerance = float(io.value("tolerance")[0])
+        self.hint = None
         v = io.value
         self.x = self.layout.pack(beta, v("omega_init"), v("gamma_init"), v("gamma_dot_init"), v("Omega_init"))
         self._publish(*self._held_inputs(0.0))
@@ -127,10 +128,10 @@ class Plant(Fmi2Slave):
     def do_step(self, current_time, step_size):
         gamma_ddot, Omega_dot, tau_d = self._held_inputs(current_time)
         with np.errstate(over="ignore", invalid="ignore"):  # a blow-up is reported below, by name
-            x = advance(self.sc, self.x, gamma_ddot, Omega_dot, tau_d, step_size, self.max_angle)
+            x, hint = advance(self.sc, self.x, gamma_ddot, Omega_dot, tau_d, step_size, self.tolerance, self.hint)
         if not math.isfinite(float(x.sum())):
             raise ValueError(f"{MODEL}: the state became non-finite in the step from t = {current_time:.9g} s")
-        self.x = x
+        self.x, self.hint = x, hint
         self._publish(gamma_ddot, Omega_dot, tau_d)
         return True
 

@@ -36,3 +36,18 @@ def random_state(rng: np.random.Generator, n: int = 4) -> tuple[np.ndarray, ...]
         rng.normal(scale=0.2, size=n),
         rng.uniform(40000.0, 65000.0, size=n) * RPM,
     )
+
+
+def flow(sc: Spacecraft, x: np.ndarray, t: float, gamma_ddot, Omega_dot, tau_d=None) -> np.ndarray:
+    """x(t) with the inputs held, by scipy's DOP853 at tight tolerances (independent of vscmg's integrator)."""
+    from scipy.integrate import solve_ivp
+
+    from vscmg.core.dynamics import state_derivative
+
+    if t == 0.0:
+        return np.array(x, dtype=float)
+    tau = np.zeros(3) if tau_d is None else tau_d
+    sol = solve_ivp(lambda _t, y: state_derivative(sc, y, gamma_ddot, Omega_dot, tau), (0.0, t), x,
+                    method="DOP853", rtol=1e-13, atol=1e-13)
+    assert sol.success
+    return sol.y[:, -1]

@@ -11,12 +11,11 @@ from vscmg.core.control import (
     steering_matrix_R,
     tracking_error,
 )
-from vscmg.core.dynamics import StateLayout, state_derivative
+from vscmg.core.dynamics import StateLayout
 from vscmg.core.errors import ParameterError
-from vscmg.core.integrator import rk4
 from vscmg.core.steering import steering_matrices
 
-from .helpers import random_spacecraft, random_state, random_unit_quaternion
+from .helpers import flow, random_spacecraft, random_state, random_unit_quaternion
 
 K = np.diag([700.0, 650.0, 720.0])
 
@@ -34,7 +33,7 @@ def _reference_at(t, beta_r, omega_r, omega_r_dot):
 def _lyapunov_at(t, sc, gains, x, gdd, Od, ref):
     """V at time t along the plant driven by (gdd, Od) and the reference through ref at t = 0."""
     lay = StateLayout(sc.n)
-    y = rk4(lambda z: state_derivative(sc, z, gdd, Od, np.zeros(3)), x, t, 2)
+    y = flow(sc, x, t, gdd, Od)
     I_T = sc.total_inertia(*sc.spin_transverse_axes(y[lay.gamma]))
     b_r, w_r = _reference_at(t, *ref)
     err = tracking_error(gains.law, y[lay.beta], y[lay.omega], b_r, w_r, ref[2])

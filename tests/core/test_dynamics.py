@@ -12,24 +12,19 @@ from vscmg.core.dynamics import (
     kinetic_energy,
     motor_torques,
     shaft_power,
-    state_derivative,
     wheel_energy,
     wheel_power,
 )
-from vscmg.core.integrator import rk4, substeps_for
 
-from .helpers import random_spacecraft, random_state
+from .helpers import flow, random_spacecraft, random_state
 
 
-def _trajectory(sc, x0, inputs, h, tau_d=np.zeros(3), max_angle=0.001):
+def _trajectory(sc, x0, inputs, h, tau_d=np.zeros(3)):
     """Integrate with piecewise-constant (gamma_ddot, Omega_dot) inputs; returns the states."""
-    lay = StateLayout(sc.n)
     xs = [x0]
     x = x0
     for gdd, Od in inputs:
-        gd = x[lay.gamma_dot]
-        m = substeps_for(h, np.concatenate([x[lay.omega], gd, gd + gdd * h]), max_angle)
-        x = rk4(lambda y, gdd=gdd, Od=Od: state_derivative(sc, y, gdd, Od, tau_d), x, h, m)
+        x = flow(sc, x, h, gdd, Od, tau_d)
         xs.append(x)
     return np.array(xs)
 
@@ -65,9 +60,8 @@ def test_inertial_momentum_rate_equals_external_torque():
     x = lay.pack(*random_state(rng))
     gdd, Od, tau = rng.normal(size=4), rng.normal(size=4), np.array([3.0, -2.0, 5.0])
     h = 1e-3
-    f = lambda y: state_derivative(sc, y, gdd, Od, tau)  # noqa: E731
-    H_plus = angular_momentum_inertial(sc, rk4(f, x, h, 4))
-    H_minus = angular_momentum_inertial(sc, rk4(f, x, -h, 4))
+    H_plus = angular_momentum_inertial(sc, flow(sc, x, h, gdd, Od, tau))
+    H_minus = angular_momentum_inertial(sc, flow(sc, x, -h, gdd, Od, tau))
     expected = dcm_from_quaternion(x[:4]).T @ tau
     np.testing.assert_allclose((H_plus - H_minus) / (2 * h), expected, atol=1e-6)
 
@@ -79,8 +73,7 @@ def test_wheel_energy_rate_is_wheel_power():
     x = lay.pack(*random_state(rng))
     gdd, Od = rng.normal(size=4), rng.normal(size=4)
     h = 1e-2
-    f = lambda y: state_derivative(sc, y, gdd, Od, np.zeros(3))  # noqa: E731
-    dT = wheel_energy(sc, rk4(f, x, h, 4)[lay.Omega]) - wheel_energy(sc, rk4(f, x, -h, 4)[lay.Omega])
+    dT = wheel_energy(sc, flow(sc, x, h, gdd, Od)[lay.Omega]) - wheel_energy(sc, flow(sc, x, -h, gdd, Od)[lay.Omega])
     # T_W is quadratic in time for constant Omega_dot: the central difference is exact up to round-off
     assert dT / (2 * h) == pytest.approx(wheel_power(sc, x[lay.Omega], Od), rel=1e-9)
 
@@ -92,8 +85,6 @@ def test_kinetic_energy_rate_equals_shaft_power_plus_external_work():
     lay = StateLayout(4)
     x = lay.pack(*random_state(rng))
     gdd, Od, tau = rng.normal(size=4), rng.normal(size=4), np.array([20.0, -10.0, 15.0])
-    f = lambda y: state_derivative(sc, y, gdd, Od, tau)  # noqa: E731
-
     def power(y):
         _, w, g, gd, Om = lay.unpack(y)
         wd = body_acceleration(sc, w, g, gd, Om, gdd, Od, tau)
@@ -104,7 +95,7 @@ def test_kinetic_energy_rate_equals_shaft_power_plus_external_work():
     T, m = 0.2, 40
     xs = [x]
     for _ in range(m):
-        xs.append(rk4(f, xs[-1], T / m, 10))
+        xs.append(flow(sc, xs[-1], T / m, gdd, Od, tau))
     p = np.array([power(y) for y in xs])
     work = T / m / 3 * (p[0] + p[-1] + 4 * p[1:-1:2].sum() + 2 * p[2:-1:2].sum())
     dE = kinetic_energy(sc, xs[-1]) - kinetic_energy(sc, xs[0])
@@ -119,8 +110,6 @@ def test_motor_torques_are_the_axis_momentum_rates():
     lay = StateLayout(4)
     x = lay.pack(*random_state(rng))
     gdd, Od = rng.normal(size=4), rng.normal(size=4)
-    f = lambda y: state_derivative(sc, y, gdd, Od, np.zeros(3))  # noqa: E731
-
     def momenta_N(y):
         """Inertial momentum of each wheel and of each gimbal+wheel assembly (N components, 3 x n)."""
         beta, w, g, gd, Om = lay.unpack(y)
@@ -132,8 +121,8 @@ def test_motor_torques_are_the_axis_momentum_rates():
         return L_NB @ wheel, L_NB @ assembly, L_NB @ G_s, L_NB @ sc.G_g
 
     h = 1e-5
-    wp, ap, _, _ = momenta_N(rk4(f, x, h, 2))
-    wm, am, _, _ = momenta_N(rk4(f, x, -h, 2))
+    wp, ap, _, _ = momenta_N(flow(sc, x, h, gdd, Od))
+    wm, am, _, _ = momenta_N(flow(sc, x, -h, gdd, Od))
     _, _, gs_N, gg_N = momenta_N(x)
     beta, w, g, gd, Om = lay.unpack(x)
     wd = body_acceleration(sc, w, g, gd, Om, gdd, Od, np.zeros(3))
@@ -162,11 +151,6 @@ def test_thesis_matrix_form_equals_euler_form():
     rhs = I_T @ wd + np.cross(w, I_T @ w) + B @ gdd + D_s @ gd + E @ Od + F @ Om
     np.testing.assert_allclose(rhs, tau, atol=1e-9)
 
-
-def test_substeps_follow_the_fastest_rate():
-    assert substeps_for(0.1, np.array([0.01, 0.02])) == 1
-    assert substeps_for(0.1, np.array([0.0, 1.0]), max_angle=0.005) == 20
-    assert substeps_for(0.1, np.array([])) == 1
 
 
 def test_diagnostics_agree_with_the_separate_definitions():

@@ -18,7 +18,7 @@ from .control import ControlGains
 from .controller import controller_commands
 from .disturbances import Disturbance
 from .dynamics import StateLayout, advance, diagnostics
-from .integrator import MAX_ANGLE_PER_SUBSTEP
+from .integrator import DEFAULT_TOLERANCE
 from .reference import PowerProfile
 from .spacecraft import Spacecraft
 from .steering import SteeringGains
@@ -54,7 +54,7 @@ def simulate_closed_loop(
     gimbal_motors: MotorModel | None = None,
     disturbance: Disturbance | None = None,
     start_time: float = 0.0,
-    max_angle: float = MAX_ANGLE_PER_SUBSTEP,
+    tolerance: float = DEFAULT_TOLERANCE,
     controller_spacecraft: Spacecraft | None = None,
 ) -> ClosedLoopResult:
     """Run the loop from ``start_time`` to ``stop_time`` with communication step ``step`` [s]."""
@@ -73,6 +73,7 @@ def simulate_closed_loop(
     )
     x = np.array(x0, dtype=float)
     held = (np.zeros(n), np.zeros(n), disturbance.torque(start_time))
+    hint = None
     for k in range(rows):
         t = out.time[k]
         beta_r, omega_r, omega_r_dot = reference(t)
@@ -94,5 +95,5 @@ def simulate_closed_loop(
         Omega_dot, _ = wheel_motors.deliver(cmd.steering.Omega_dot_c, Omega)
         gamma_ddot, _ = gimbal_motors.deliver(cmd.steering.gamma_ddot_c, gamma_dot)
         held = (gamma_ddot, Omega_dot, disturbance.torque(t))
-        x = advance(sc, x, gamma_ddot, Omega_dot, held[2], step, max_angle)
+        x, hint = advance(sc, x, gamma_ddot, Omega_dot, held[2], step, tolerance, hint)
     return out

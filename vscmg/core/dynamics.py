@@ -214,21 +214,19 @@ def advance(
     Omega_dot: np.ndarray,
     tau_d: np.ndarray,
     h: float,
-    max_angle: float,
-) -> np.ndarray:
-    """State after h [s] with the inputs held (RK4 sub-steps, quaternion renormalised).
+    tol: float,
+    hint: float | None = None,
+) -> tuple[np.ndarray, float]:
+    """State after h [s] with the inputs held, and the sub-step hint for the next call.
 
-    The sub-step count keeps every body and gimbal rotation within ``max_angle``
-    [rad] per sub-step, counting the gimbal rate at both ends of the step.
+    Dormand-Prince 5(4) with error control (see ``integrator``); the quaternion is
+    renormalised at the end of the step.
     """
-    from .integrator import rk4, substeps_for
+    from .integrator import dormand_prince
 
-    n = sc.n
-    gamma_dot = x[7 + n : 7 + 2 * n]
-    rates = np.concatenate([x[4:7], gamma_dot, gamma_dot + gamma_ddot * h])
-    y = rk4(lambda z: state_derivative(sc, z, gamma_ddot, Omega_dot, tau_d), x, h, substeps_for(h, rates, max_angle))
+    y, hint, _ = dormand_prince(lambda z: state_derivative(sc, z, gamma_ddot, Omega_dot, tau_d), x, h, tol, hint)
     y[0:4] /= np.linalg.norm(y[0:4])
-    return y
+    return y, hint
 
 
 def diagnostics(sc: Spacecraft, x: np.ndarray, gamma_ddot, Omega_dot, tau_d) -> dict[str, np.ndarray | float]:

@@ -1,37 +1,85 @@
-"""Fixed-step integration of the plant over one communication step (inputs held).
+"""Integration of the plant over one communication step with the inputs held.
 
-Classical fourth-order Runge-Kutta with ``substeps`` equal sub-steps per call; the
-quaternion is renormalised at the end of each call (SPEC §1 allows it).  The
-sub-step count is chosen from the fastest rotation in the state so that the local
-error stays far below the momentum-drift budget (see ``substeps_for``).
+Dormand-Prince 5(4) with local error control (the 5th-order solution is kept) and
+adaptive sub-steps inside [t, t + h].  The accepted sub-step size is returned as a
+hint for the next call, so a smooth trajectory costs one 6-evaluation sub-step
+per communication step while fast motion (e.g. nutation of a body carrying large
+wheel momentum) is refined automatically.  Each component is held to
+|error_i| <= tol (1 + |x_i|): absolute for attitude and rates, relative for the
+large wheel speeds.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 
 import numpy as np
 
 Derivative = Callable[[np.ndarray], np.ndarray]
 
-MAX_ANGLE_PER_SUBSTEP = 0.005
-"""Largest rotation [rad] of body or gimbals allowed in one RK4 sub-step."""
+DEFAULT_TOLERANCE = 1e-12
+"""Local error tolerance per sub-step (mixed absolute/relative, see module docstring)."""
+MAX_SUBSTEPS = 100_000
+
+# Dormand & Prince (1980) tableau
+_A = (
+    (),
+    (1 / 5,),
+    (3 / 40, 9 / 40),
+    (44 / 45, -56 / 15, 32 / 9),
+    (19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729),
+    (9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656),
+    (35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84),
+)
+# difference of the 5th- and 4th-order weights (the 7th stage is the derivative at the new point)
+_E = (71 / 57600, 0.0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40)
 
 
-def rk4(f: Derivative, x: np.ndarray, h: float, substeps: int = 1) -> np.ndarray:
-    """Advance dx/dt = f(x) by h [s] with ``substeps`` classical RK4 steps."""
-    dt = h / substeps
-    for _ in range(substeps):
-        k1 = f(x)
-        k2 = f(x + (0.5 * dt) * k1)
-        k3 = f(x + (0.5 * dt) * k2)
-        k4 = f(x + dt * k3)
-        x = x + (dt / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
-    return x
+_A_ROWS = np.zeros((7, 7))
+for _i, _row in enumerate(_A):
+    _A_ROWS[_i, : len(_row)] = _row
+_E_ROW = np.array(_E)
 
 
-def substeps_for(h: float, rates: np.ndarray, max_angle: float = MAX_ANGLE_PER_SUBSTEP) -> int:
-    """Sub-steps so that no rate [rad/s] turns more than ``max_angle`` in one sub-step."""
-    fastest = float(np.max(np.abs(rates))) if rates.size else 0.0
-    return max(1, math.ceil(abs(h) * fastest / max_angle))
+class IntegrationError(RuntimeError):
+    """The error control could not meet the tolerance (step size collapsed)."""
+
+
+def dormand_prince(
+    f: Derivative, x: np.ndarray, h: float, tol: float = DEFAULT_TOLERANCE, hint: float | None = None
+) -> tuple[np.ndarray, float, int]:
+    """Advance dx/dt = f(x) by h [s]; returns (x(h), next sub-step hint [s], sub-steps taken)."""
+    if h == 0.0:
+        return x.copy(), hint or 0.0, 0
+    direction = 1.0 if h > 0 else -1.0
+    span = abs(h)
+    dt = min(abs(hint), span) if hint else span
+    done, steps, tries = 0.0, 0, 0
+    K = np.empty((7, x.size))  # stage derivatives, one row each
+    K[0] = f(x)
+    while span - done > 1e-13 * span:
+        dt = min(dt, span - done)
+        final = dt >= span - done
+        s = direction * dt
+        for i in range(1, 7):
+            y = x + s * (_A_ROWS[i][:i] @ K[:i])
+            K[i] = f(y)
+        err = s * (_E_ROW @ K)
+        scale = tol * (1.0 + np.maximum(np.abs(x), np.abs(y)))
+        norm = float(np.max(np.abs(err) / scale))
+        tries += 1
+        if tries > MAX_SUBSTEPS:
+            raise IntegrationError(f"more than {MAX_SUBSTEPS} sub-steps in a step of {h:g} s")
+        grow = 5.0 if norm == 0.0 else min(5.0, max(0.2, 0.9 * norm**-0.2))
+        if norm <= 1.0:
+            done += dt
+            x = y
+            K[0] = K[6]
+            steps += 1
+            # the last sub-step is often cut short by the end of the interval: don't let it shrink the hint
+            hint = max(hint or 0.0, dt * grow) if final else dt * grow
+            dt *= grow
+        else:
+            dt *= grow
+            hint = dt
+    return x, hint, steps

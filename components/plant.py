@@ -15,7 +15,7 @@ from pythonfmu import Fmi2Slave
 from vscmg_fmu.core.attitude import check_unit_quaternion
 from vscmg_fmu.core.dynamics import StateLayout, advance, diagnostics
 from vscmg_fmu.core.errors import ParameterError
-from vscmg_fmu.core.integrator import DEFAULT_TOLERANCE
+from vscmg_fmu.core.integrator import DEFAULT_TOLERANCE, IntegrationError
 from vscmg_fmu.core.scenarios import table_5_1_initial_state
 from vscmg_fmu.support import (
     BODY_AXES,
@@ -128,7 +128,10 @@ class Plant(Fmi2Slave):
     def do_step(self, current_time, step_size):
         gamma_ddot, Omega_dot, tau_d = self._held_inputs(current_time)
         with np.errstate(over="ignore", invalid="ignore"):  # a blow-up is reported below, by name
-            x, hint = advance(self.sc, self.x, gamma_ddot, Omega_dot, tau_d, step_size, self.tolerance, self.hint)
+            try:
+                x, hint = advance(self.sc, self.x, gamma_ddot, Omega_dot, tau_d, step_size, self.tolerance, self.hint)
+            except IntegrationError as exc:
+                raise ValueError(f"{MODEL}: in the step from t = {current_time:.9g} s {exc}") from None
         if not math.isfinite(float(x.sum())):
             raise ValueError(f"{MODEL}: the state became non-finite in the step from t = {current_time:.9g} s")
         self.x, self.hint = x, hint

@@ -24,9 +24,14 @@ def test_the_hint_makes_smooth_steps_single():
     np.testing.assert_allclose(x, np.exp(-0.001), rtol=1e-14)
 
 
-def test_a_singular_right_hand_side_is_reported():
-    with np.errstate(divide="ignore", invalid="ignore"), pytest.raises(IntegrationError, match="sub-steps"):
+def test_a_diverging_solution_is_reported():
+    with np.errstate(divide="ignore", invalid="ignore"), pytest.raises(IntegrationError, match="non-finite"):
         dormand_prince(lambda x: 1.0 / (1.0 - x), np.array([0.0]), 2.0, tol=1e-12)
+
+
+def test_a_collapsing_step_size_is_reported():
+    with pytest.raises(IntegrationError, match="more than 100000 sub-steps"):
+        dormand_prince(lambda x: -1e9 * x, np.array([1.0]), 1.0, tol=1e-12)
 
 
 def test_free_nutation_keeps_inertial_momentum_within_budget():

@@ -11,6 +11,7 @@ large wheel speeds.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
@@ -68,9 +69,11 @@ def dormand_prince(
         scale = tol * (1.0 + np.maximum(np.abs(x), np.abs(y)))
         norm = float(np.max(np.abs(err) / scale))
         tries += 1
+        if not math.isfinite(norm) and dt < 1e-9 * span:
+            raise IntegrationError(f"the state became non-finite (diverging) within a step of {h:g} s")
         if tries > MAX_SUBSTEPS:
             raise IntegrationError(f"more than {MAX_SUBSTEPS} sub-steps in a step of {h:g} s")
-        grow = 5.0 if norm == 0.0 else min(5.0, max(0.2, 0.9 * norm**-0.2))
+        grow = 0.2 if not math.isfinite(norm) else 5.0 if norm == 0.0 else min(5.0, max(0.2, 0.9 * norm**-0.2))
         if norm <= 1.0:
             done += dt
             x = y

@@ -85,6 +85,16 @@ def power_figure(result: Result, path: Path, title: str = "") -> Path:
     return _save(fig, path)
 
 
+def _overlay(ax, results: list[Result], labels: list[str], column: str, ylabel: str) -> None:
+    """One channel of several runs on one axis."""
+    for res, name in zip(results, labels, strict=True):
+        if column in res.data.dtype.names:
+            ax.plot(res.data["time"], res.data[column], lw=1.0, label=name)
+    ax.set_ylabel(ylabel, fontsize=8)
+    ax.grid(True, alpha=0.3)
+    ax.tick_params(labelsize=7)
+
+
 def compare_figures(results: list[Result], labels: list[str], out_dir: Path) -> list[Path]:
     """Figs. 6.3/6.4: channel-by-channel overlays of several runs."""
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -96,15 +106,8 @@ def compare_figures(results: list[Result], labels: list[str], out_dir: Path) -> 
     k = 0
     for prefix, indices, label in channels:
         for i in indices:
-            ax = axes[slots[k]]
+            _overlay(axes[slots[k]], results, labels, f"{prefix}[{i}]", label.format(i))
             k += 1
-            for res, name in zip(results, labels, strict=True):
-                col = f"{prefix}[{i}]"
-                if col in res.data.dtype.names:
-                    ax.plot(res.data["time"], res.data[col], lw=1.0, label=name)
-            ax.set_ylabel(label.format(i), fontsize=8)
-            ax.grid(True, alpha=0.3)
-            ax.tick_params(labelsize=7)
     axes[0, 0].legend(fontsize=7)
     axes[3, 0].set_visible(False)
     axes[2, 0].xaxis.set_tick_params(labelbottom=True)
@@ -119,14 +122,7 @@ def compare_figures(results: list[Result], labels: list[str], out_dir: Path) -> 
     for j in range(1, n + 1):
         for col_i, (prefix, label) in enumerate((("Controller.Omega_dot_c", "Ω̇_c{} [rad/s²]"),
                                                  ("Controller.gamma_dot_d", "γ̇_d{} [rad/s]"))):
-            ax = axes[j - 1, col_i]
-            for res, name in zip(results, labels, strict=True):
-                col = f"{prefix}[{j}]"
-                if col in res.data.dtype.names:
-                    ax.plot(res.data["time"], res.data[col], lw=1.0, label=name)
-            ax.set_ylabel(label.format(j), fontsize=8)
-            ax.grid(True, alpha=0.3)
-            ax.tick_params(labelsize=7)
+            _overlay(axes[j - 1, col_i], results, labels, f"{prefix}[{j}]", label.format(j))
     axes[0, 0].legend(fontsize=7)
     for ax in axes[-1]:
         ax.set_xlabel("time [s]", fontsize=8)

@@ -85,6 +85,7 @@ def test_kinetic_energy_rate_equals_shaft_power_plus_external_work():
     lay = StateLayout(4)
     x = lay.pack(*random_state(rng))
     gdd, Od, tau = rng.normal(size=4), rng.normal(size=4), np.array([20.0, -10.0, 15.0])
+
     def power(y):
         _, w, g, gd, Om = lay.unpack(y)
         wd = body_acceleration(sc, w, g, gd, Om, gdd, Od, tau)

@@ -138,8 +138,7 @@ class Controller(Fmi2Slave):
         norms = (float(np.linalg.norm(beta_r)), float(np.linalg.norm(beta_m)))
         if min(norms) < MIN_QUATERNION_NORM:
             # No attitude yet (e.g. a Jacobi master whose connections start at 0): command nothing.
-            for values in self.out.values():
-                values[:] = 0.0
+            self.outputs[:] = 0.0
             self.robust[0] = 0
             self.valid[0] = 0
             return

@@ -155,7 +155,7 @@ def test_bad_experiment_settings(system_ssp, kwargs, pattern):
 def test_overrides_take_effect(system_ssp):
     base = run(system_ssp, stop=10.0)
     stiff = run(system_ssp, stop=10.0, set=["Controller.k=350", "Controller.K[1,1]=1400"])
-    assert stiff.meta["overrides"]["Controller.k"] == 350.0
+    assert stiff.meta["parameters"]["Controller.k"] == 350.0
     assert not np.allclose(base["Controller.tau_r[1]"][1:], stiff["Controller.tau_r[1]"][1:])
 
 
@@ -176,3 +176,10 @@ def test_algebraic_loops_are_reported_with_their_variables():
     with pytest.raises(AlgebraicLoopError, match=r"algebraic loop through A, B: .*A\.y.*B\.z"):
         Master._check_cycles(deps)
     Master._check_cycles({("A", "y"): {("B", "z")}, ("B", "z"): set()})  # a chain is fine
+
+
+def test_a_master_runs_once(system_ssp):
+    master = Master(system_ssp)
+    master.run(stop_time=0.5)
+    with pytest.raises(ConfigurationError, match="runs once"):
+        master.run(stop_time=0.5)

@@ -71,17 +71,26 @@ class Result:
 
 @dataclass
 class _Component:
+    """One instantiated FMU and what the master exchanges with it."""
+
     name: str
     slave: Slave
     fmu_path: Path
-    outputs: list[str]
-    output_vrs: list[int]
-    feedthrough_inputs: set[str]
+    outputs: list[str]  # Real outputs first, then Integer/Boolean flags (recorded only)
+    n_real: int
+    dependencies: dict[str, list[str]]  # output -> inputs it depends on (ModelStructure)
+    output_vrs: list[int] = field(default_factory=list)  # the Real outputs
+    flag_vrs: list[int] = field(default_factory=list)
+    index: dict[str, int] = field(default_factory=dict)  # output -> position in the values read
     early_inputs: list[tuple[str, tuple[str, str]]] = field(default_factory=list)  # (input, (src comp, src var))
     late_inputs: list[tuple[str, tuple[str, str]]] = field(default_factory=list)
     early_vrs: list[int] = field(default_factory=list)
     late_vrs: list[int] = field(default_factory=list)
     seconds: float = 0.0
+
+    @property
+    def feedthrough_inputs(self) -> set[str]:
+        return {i for inputs in self.dependencies.values() for i in inputs}
 
 
 def parse_assignments(items: list[str] | None) -> dict[str, str]:
@@ -135,6 +144,7 @@ class Master:
         self.parameter_set_name = parameter_set or self.system.default_parameter_set
         self._workdir = Path(tempfile.mkdtemp(prefix="vscmg_ssp_"))
         self.components: dict[str, _Component] = {}
+        self._ran = False
         try:
             with zipfile.ZipFile(self.system.path) as z:
                 z.extractall(self._workdir)
@@ -223,7 +233,7 @@ class Master:
         # variable-level graph: (comp, output) -> outputs depending on it through a connection
         deps: dict[tuple[str, str], set[tuple[str, str]]] = {}
         for name, comp in self.components.items():
-            for out, inputs in comp.slave_dependencies.items():
+            for out, inputs in comp.dependencies.items():
                 node = (name, out)
                 deps.setdefault(node, set())
                 for i in inputs:
@@ -309,10 +319,12 @@ class Master:
             if every < 1 or abs(every * step - output_interval) > 1e-9 * output_interval:
                 raise ConfigurationError(
                     f"output interval {output_interval:g} must be a positive multiple of the step {step:g}")
+        if self._ran:
+            raise ConfigurationError("a Master runs once (its FMUs are freed afterwards); create a new one")
+        self._ran = True
         wall0 = _time.perf_counter()
         try:
-            self._instantiate(start_time, stop_time)
-            order = self._schedule()
+            order = self._instantiate(start_time, stop_time)
         except BaseException:
             self.close()
             raise
@@ -362,7 +374,7 @@ class Master:
             "components": {name: str(c.fmu_path) for name, c in self.components.items()},
             "wall_time_s": wall, "fmu_time_s": timings, "master_time_s": wall - sum(timings.values()),
             "completed": error is None, "end_time": t if error is None else error.time,
-            "overrides": {f"{c}.{k}": v for c, vals in self.parameters.items() for k, v in vals.items()},
+            "parameters": {f"{c}.{k}": v for c, vals in self.parameters.items() for k, v in vals.items()},
         }
         result = Result(data, meta)
         if error is not None:
@@ -370,29 +382,23 @@ class Master:
             raise SimulationError(str(error), result)
         return result
 
-    def _instantiate(self, start_time: float, stop_time: float) -> None:
+    def _instantiate(self, start_time: float, stop_time: float) -> list[str]:
+        """Instantiate and initialise every FMU, resolve the exchange; returns the visiting order."""
         sources = {(dc, di): (sc_, so) for sc_, so, dc, di in self.system.connections}
         for name, path in self.fmu_paths.items():
             slave = Slave(path, instance_name=name)
             md = slave.model_description
-            deps = {u.variable.name: [d.name for d in (u.dependencies or [])] for u in md.outputs}
-            if any(u.dependencies is None for u in md.outputs):
-                # no dependency information: the FMI default is "depends on all inputs"
-                all_inputs = slave.names("input")
-                deps = {u.variable.name: (all_inputs if u.dependencies is None else [d.name for d in u.dependencies])
-                        for u in md.outputs}
+            # an output without a dependencies attribute depends on every input (the FMI default)
+            all_inputs = slave.names("input")
+            deps = {u.variable.name: all_inputs if u.dependencies is None else [d.name for d in u.dependencies]
+                    for u in md.outputs}
             # Real outputs first (exchanged with one getReal), then Integer/Boolean flags (recorded only)
             outputs = [u.variable.name for u in md.outputs if u.variable.type == "Real"]
             comp_flags = [u.variable.name for u in md.outputs if u.variable.type in ("Integer", "Enumeration",
                                                                                       "Boolean")]
-            comp = _Component(name, slave, path, outputs + comp_flags, [], {i for ins in deps.values() for i in ins})
-            comp.n_real = len(outputs)
-            comp.slave_dependencies = deps
+            comp = _Component(name, slave, path, outputs + comp_flags, len(outputs), deps)
             self.components[name] = comp
-            try:
-                slave.initialize(start_time, stop_time, self.parameters.get(name))
-            except FmuError:
-                raise
+            slave.initialize(start_time, stop_time, self.parameters.get(name))
         for (dc, di), (sc_, so) in sources.items():
             if so not in self.components[sc_].outputs:
                 raise ConfigurationError(f"connection {sc_}.{so} -> {dc}.{di}: {sc_} has no output '{so}'")
@@ -409,6 +415,7 @@ class Master:
             comp.output_vrs = comp.slave.value_references(comp.outputs[:comp.n_real])
             comp.flag_vrs = comp.slave.value_references(comp.outputs[comp.n_real:])
             comp.index = {out: i for i, out in enumerate(comp.outputs)}
+        return order
 
     def _read(self, comp: _Component, values) -> None:
         t0 = _time.perf_counter()

@@ -47,7 +47,7 @@ def response_figure(result: Result, path: Path, title: str = "") -> Path:
     n = unit_count(d)
     units = range(1, n + 1)
     fig, axes = plt.subplots(4, 2, figsize=(11, 10), sharex=True)
-    law = result.meta.get("overrides", {}).get("Controller.law")
+    law = result.meta.get("parameters", {}).get("Controller.law")
     err_title = "attitude error " + ("δβ (L_BR)" if law == 2 else "β − β_r")
     _panel(axes[0, 0], t, _columns(d, "Plant.beta", range(4)), "attitude β (N→B)", "[-]", label_fmt="β{}")
     _panel(axes[0, 1], t, _columns(d, "Controller.beta_err", range(4)), err_title, "[-]", label_fmt="{}")

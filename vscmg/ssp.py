@@ -15,7 +15,7 @@ import tempfile
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
-from xml.etree.ElementTree import Element, SubElement, indent, tostring
+from xml.etree.ElementTree import Element, SubElement, indent, register_namespace, tostring
 
 from fmpy import read_model_description
 
@@ -71,8 +71,6 @@ def write_ssp(
 ) -> Path:
     """Write an SSP archive of the given FMUs, connections and parameter sets."""
     for prefix, uri in NS.items():
-        from xml.etree.ElementTree import register_namespace
-
         register_namespace(prefix, uri)
     descriptions = {comp: read_model_description(str(p), validate=False) for comp, p in fmus.items()}
 

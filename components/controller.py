@@ -135,7 +135,7 @@ class Controller(Fmi2Slave):
             bad = [name for name in ALL_INPUTS if not np.all(np.isfinite(v(name)))]
             raise ValueError(f"{MODEL}: input {bad[0]} is not finite: {list(v(bad[0]))}")
         beta_r, beta_m = np.array(v("beta_r")), np.array(v("beta_m"))
-        norms = (float(np.linalg.norm(beta_r)), float(np.linalg.norm(beta_m)))
+        norms = (math.sqrt(float(beta_r @ beta_r)), math.sqrt(float(beta_m @ beta_m)))
         if min(norms) < MIN_QUATERNION_NORM:
             # No attitude yet (e.g. a Jacobi master whose connections start at 0): command nothing.
             self.outputs[:] = 0.0

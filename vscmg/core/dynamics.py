@@ -91,7 +91,7 @@ def body_acceleration(
     return np.array(w)
 
 
-def _omega_dot(sc: Spacecraft, omega, gamma, gamma_dot, Omega, gamma_ddot, Omega_dot, tau_d) -> list[float]:
+def _omega_dot(sc: Spacecraft, omega, gamma, gamma_dot, Omega, gamma_ddot, Omega_dot, tau_d, axes=None):
     """Euler's equation of SPEC §4 solved for omega_dot; plain-float kernel (lists in, list out).
 
     Unit by unit it accumulates I_T (the constant I_sc + sum J_g g_g g_g^T comes
@@ -100,6 +100,8 @@ def _omega_dot(sc: Spacecraft, omega, gamma, gamma_dot, Omega, gamma_ddot, Omega
     + J_g gamma_ddot g_g + I_Ws Omega_dot g_s + I_Ws Omega gamma_dot g_t]; then
     I_T omega_dot = tau_d - omega x (I_T omega + h) - m is solved by cofactors.
     For the small n of VSCMG clusters this is several times faster than numpy.
+    When ``axes`` is a list, (g_s, g_t, w_s, w_t) of every unit are appended to it
+    and (I_T omega, h) are returned after omega_dot, for the plant diagnostics.
     """
     w1, w2, w3 = omega
     k = sc.kernel_constants
@@ -123,6 +125,8 @@ def _omega_dot(sc: Spacecraft, omega, gamma, gamma_dot, Omega, gamma_ddot, Omega
         h3 += h_gimbal * g[2] + h_wheel * gs3
         w_s = w1 * gs1 + w2 * gs2 + w3 * gs3
         w_t = w1 * gt1 + w2 * gt2 + w3 * gt3
+        if axes is not None:
+            axes.append(((gs1, gs2, gs3), (gt1, gt2, gt3), w_s, w_t))
         rate = (J_s - J_t) * gd
         along_t = rate * w_s + h_wheel * gd
         along_s = rate * w_t + I_Ws * Omega_dot[j]
@@ -130,17 +134,19 @@ def _omega_dot(sc: Spacecraft, omega, gamma, gamma_dot, Omega, gamma_ddot, Omega
         m1 += along_t * gt1 + along_s * gs1 + along_g * g[0]
         m2 += along_t * gt2 + along_s * gs2 + along_g * g[1]
         m3 += along_t * gt3 + along_s * gs3 + along_g * g[2]
-    H1 = a11 * w1 + a12 * w2 + a13 * w3 + h1
-    H2 = a12 * w1 + a22 * w2 + a23 * w3 + h2
-    H3 = a13 * w1 + a23 * w2 + a33 * w3 + h3
+    Iw = (a11 * w1 + a12 * w2 + a13 * w3, a12 * w1 + a22 * w2 + a23 * w3, a13 * w1 + a23 * w2 + a33 * w3)
+    H1, H2, H3 = Iw[0] + h1, Iw[1] + h2, Iw[2] + h3
     r1 = tau_d[0] - (w2 * H3 - w3 * H2) - m1
     r2 = tau_d[1] - (w3 * H1 - w1 * H3) - m2
     r3 = tau_d[2] - (w1 * H2 - w2 * H1) - m3
     c11, c12, c13 = a22 * a33 - a23 * a23, a13 * a23 - a12 * a33, a12 * a23 - a13 * a22
     c22, c23, c33 = a11 * a33 - a13 * a13, a12 * a13 - a11 * a23, a11 * a22 - a12 * a12
     inv = 1.0 / (a11 * c11 + a12 * c12 + a13 * c13)
-    return [(c11 * r1 + c12 * r2 + c13 * r3) * inv, (c12 * r1 + c22 * r2 + c23 * r3) * inv,
-            (c13 * r1 + c23 * r2 + c33 * r3) * inv]
+    w_dot = [(c11 * r1 + c12 * r2 + c13 * r3) * inv, (c12 * r1 + c22 * r2 + c23 * r3) * inv,
+             (c13 * r1 + c23 * r2 + c33 * r3) * inv]
+    if axes is not None:
+        return w_dot, Iw, (h1, h2, h3)
+    return w_dot
 
 
 def state_derivative(
@@ -232,28 +238,39 @@ def advance(
 def diagnostics(sc: Spacecraft, x: np.ndarray, gamma_ddot, Omega_dot, tau_d) -> dict[str, np.ndarray | float]:
     """Plant outputs of SPEC §4-5 at state x for the given inputs (names as in SPEC §15).
 
-    Shares the gimbal axes and I_T between the outputs; the total kinetic energy
-    uses T = 1/2 w.I_T w + w.h_rel + 1/2 sum(J_g gamma_dot^2 + I_Ws Omega^2), which a
-    test checks against the body-by-body sum of ``kinetic_energy``.
+    One pass of the dynamics kernel gives omega_dot, I_T omega, the relative momentum
+    h and every unit's axes; the motor torques follow SPEC §5 and the total kinetic
+    energy is T = 1/2 w.I_T w + w.h + 1/2 sum(J_g gamma_dot^2 + I_Ws Omega^2) (a test
+    checks it against the body-by-body sum of ``kinetic_energy``).
     """
     n = sc.n
-    beta, omega = x[0:4], x[4:7]
-    gamma_dot, Omega = x[7 + n : 7 + 2 * n], x[7 + 2 * n :]
-    G_s, G_t = sc.spin_transverse_axes(x[7 : 7 + n])
-    I_T = sc.total_inertia(G_s, G_t)
-    omega_dot = body_acceleration(sc, omega, x[7 : 7 + n], gamma_dot, Omega, gamma_ddot, Omega_dot, tau_d)
-    h_rel = sc.G_g @ (sc.J_g * gamma_dot) + G_s @ (sc.I_Ws * Omega)
-    I_w = I_T @ omega
-    H_B = I_w + h_rel
-    w_s, w_t = omega @ G_s, omega @ G_t
-    u_s = sc.I_Ws * (Omega_dot + omega_dot @ G_s + gamma_dot * w_t)
-    u_g = sc.J_g * (omega_dot @ sc.G_g + gamma_ddot) - (sc.J_s - sc.J_t) * w_s * w_t - sc.I_Ws * Omega * w_t
-    T_W = 0.5 * float(sc.I_Ws @ (Omega * Omega))
-    T_total = 0.5 * float(omega @ I_w) + float(omega @ h_rel) + 0.5 * float(sc.J_g @ (gamma_dot * gamma_dot)) + T_W
+    xs = x.tolist()
+    omega, gamma, gamma_dot, Omega = xs[4:7], xs[7 : 7 + n], xs[7 + n : 7 + 2 * n], xs[7 + 2 * n :]
+    gdd, Od = np.asarray(gamma_ddot, float).tolist(), np.asarray(Omega_dot, float).tolist()
+    axes: list = []
+    w_dot, Iw, h = _omega_dot(sc, omega, gamma, gamma_dot, Omega, gdd, Od, np.asarray(tau_d, float).tolist(), axes)
+    u_s, u_g = [], []
+    T_W = T_g = P_W = P_shaft = 0.0
+    for j, ((gs, gt, w_s, w_t), (_, _, g, J_s, J_t, J_g, I_Ws)) in enumerate(zip(axes, sc.kernel_constants.units,
+                                                                                strict=True)):
+        us = I_Ws * (Od[j] + _dot3(w_dot, gs) + gamma_dot[j] * w_t)
+        ug = J_g * (_dot3(w_dot, g) + gdd[j]) - (J_s - J_t) * w_s * w_t - I_Ws * Omega[j] * w_t
+        u_s.append(us)
+        u_g.append(ug)
+        T_W += 0.5 * I_Ws * Omega[j] ** 2
+        T_g += 0.5 * J_g * gamma_dot[j] ** 2
+        P_W += I_Ws * Omega[j] * Od[j]
+        P_shaft += us * Omega[j] + ug * gamma_dot[j]
+    H_B = np.array([Iw[0] + h[0], Iw[1] + h[1], Iw[2] + h[2]])
+    beta = x[0:4]
     return {
-        "beta": beta, "omega": omega, "gamma": x[7 : 7 + n], "gamma_dot": gamma_dot, "Omega": Omega,
-        "omega_dot": omega_dot, "H_B": H_B, "H_N": dcm_from_quaternion(beta).T @ H_B,
-        "H_norm": math.sqrt(float(H_B @ H_B)), "T_W": T_W,
-        "P_W": float(sc.I_Ws @ (Omega * Omega_dot)), "T_total": T_total,
-        "P_shaft": float(u_s @ Omega + u_g @ gamma_dot), "u_s": u_s, "u_g": u_g,
+        "beta": beta, "omega": x[4:7], "gamma": x[7 : 7 + n], "gamma_dot": x[7 + n : 7 + 2 * n],
+        "Omega": x[7 + 2 * n :], "omega_dot": np.array(w_dot), "H_B": H_B,
+        "H_N": dcm_from_quaternion(beta).T @ H_B, "H_norm": math.sqrt(float(H_B @ H_B)), "T_W": T_W,
+        "P_W": P_W, "T_total": 0.5 * _dot3(omega, Iw) + _dot3(omega, h) + T_g + T_W,
+        "P_shaft": P_shaft, "u_s": np.array(u_s), "u_g": np.array(u_g),
     }
+
+
+def _dot3(a, b) -> float:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]

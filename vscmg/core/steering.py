@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .attitude import cross
+from .attitude import cross, skew
 from .errors import ParameterError
 from .linalg3 import inverse3, symmetric_eigenvalues3
 from .spacecraft import Spacecraft
@@ -81,14 +81,7 @@ def steering_matrices(
     E = G_s * sc.I_Ws
     w_s, w_t = omega @ G_s, omega @ G_t
     dJ = sc.J_s - sc.J_t
-    G_g = sc.G_g
-    w_x_gg = np.array(
-        [
-            omega[1] * G_g[2] - omega[2] * G_g[1],
-            omega[2] * G_g[0] - omega[0] * G_g[2],
-            omega[0] * G_g[1] - omega[1] * G_g[0],
-        ]
-    )
+    w_x_gg = skew(omega) @ sc.G_g  # omega x g_g of every unit
     D_s = G_t * (sc.I_Ws * Omega) + G_t * (dJ * w_s) + G_s * (dJ * w_t) + w_x_gg * sc.J_g
     return np.hstack([E, D_s + R]), cross(omega, E @ Omega)
 

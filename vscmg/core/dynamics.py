@@ -251,7 +251,7 @@ def diagnostics(sc: Spacecraft, x: np.ndarray, gamma_ddot, Omega_dot, tau_d) -> 
     w_dot, Iw, h = _omega_dot(sc, omega, gamma, gamma_dot, Omega, gdd, Od, np.asarray(tau_d, float).tolist(), axes)
     u_s, u_g = [], []
     T_W = T_g = P_W = P_shaft = 0.0
-    for j, ((gs, gt, w_s, w_t), (_, _, g, J_s, J_t, J_g, I_Ws)) in enumerate(zip(axes, sc.kernel_constants.units,
+    for j, ((gs, _, w_s, w_t), (_, _, g, J_s, J_t, J_g, I_Ws)) in enumerate(zip(axes, sc.kernel_constants.units,
                                                                                 strict=True)):
         us = I_Ws * (Od[j] + _dot3(w_dot, gs) + gamma_dot[j] * w_t)
         ug = J_g * (_dot3(w_dot, g) + gdd[j]) - (J_s - J_t) * w_s * w_t - I_Ws * Omega[j] * w_t

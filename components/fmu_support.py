@@ -291,16 +291,6 @@ class VariableTable:
         position = [child.tag for child in root].index("CoSimulation") + 1
         root.insert(position, units)
 
-    def dependency_map(self) -> dict[str, list[str]]:
-        """Output variable name -> names of the inputs it depends on (for tests and tools)."""
-        names = {vr: s.name + s.labels[k] for s in self.signals.values() for k, vr in enumerate(s.vrs)}
-        return {
-            signal.name + signal.labels[i]: [names[vr] for vr in self.input_dependencies(signal, i)]
-            for signal in self.signals.values()
-            if signal.causality == "output"
-            for i in range(len(signal.vrs))
-        }
-
 
 def labels(indices: Sequence[int]) -> list[str]:
     """Structured-name index labels: ``[1]``, ``[2]``, ..."""

@@ -341,7 +341,7 @@ class Master:
                 if mode == "propagate":
                     self._propagate(order, values)
                 else:
-                    self._jacobi(order, values, first=(k == 0))
+                    self._jacobi(order, values)
                 if k % every == 0:
                     row = table[recorded]
                     row[0] = t
@@ -442,7 +442,7 @@ class Master:
             comp = self.components[name]
             self._write(comp, comp.late_vrs, comp.late_inputs, values)
 
-    def _jacobi(self, order, values, first: bool) -> None:
+    def _jacobi(self, order, values) -> None:
         for name in order:
             self._read(self.components[name], values)
         for name in order:

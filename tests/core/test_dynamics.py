@@ -52,13 +52,18 @@ def test_quaternion_stays_unit_without_renormalisation():
     assert np.max(np.abs(norms - 1.0)) < 1e-10
 
 
-def test_inertial_momentum_rate_equals_external_torque():
-    """dH_N/dt by central differences of H_N(x(t)) equals L_NB tau_d."""
-    rng = np.random.default_rng(12)
+def _case(seed: int):
+    """A random spacecraft, its state layout, a random state and random motor inputs."""
+    rng = np.random.default_rng(seed)
     sc = random_spacecraft(rng)
     lay = StateLayout(4)
-    x = lay.pack(*random_state(rng))
-    gdd, Od, tau = rng.normal(size=4), rng.normal(size=4), np.array([3.0, -2.0, 5.0])
+    return sc, lay, lay.pack(*random_state(rng)), rng.normal(size=4), rng.normal(size=4)
+
+
+def test_inertial_momentum_rate_equals_external_torque():
+    """dH_N/dt by central differences of H_N(x(t)) equals L_NB tau_d."""
+    sc, lay, x, gdd, Od = _case(12)
+    tau = np.array([3.0, -2.0, 5.0])
     h = 1e-3
     H_plus = angular_momentum_inertial(sc, flow(sc, x, h, gdd, Od, tau))
     H_minus = angular_momentum_inertial(sc, flow(sc, x, -h, gdd, Od, tau))
@@ -67,11 +72,7 @@ def test_inertial_momentum_rate_equals_external_torque():
 
 
 def test_wheel_energy_rate_is_wheel_power():
-    rng = np.random.default_rng(13)
-    sc = random_spacecraft(rng)
-    lay = StateLayout(4)
-    x = lay.pack(*random_state(rng))
-    gdd, Od = rng.normal(size=4), rng.normal(size=4)
+    sc, lay, x, gdd, Od = _case(13)
     h = 1e-2
     dT = wheel_energy(sc, flow(sc, x, h, gdd, Od)[lay.Omega]) - wheel_energy(sc, flow(sc, x, -h, gdd, Od)[lay.Omega])
     # T_W is quadratic in time for constant Omega_dot: the central difference is exact up to round-off
@@ -80,11 +81,8 @@ def test_wheel_energy_rate_is_wheel_power():
 
 def test_kinetic_energy_rate_equals_shaft_power_plus_external_work():
     """dT/dt = sum(u_s Omega + u_g gamma_dot) + omega . tau_d (SPEC §6), in joules over a short interval."""
-    rng = np.random.default_rng(14)
-    sc = random_spacecraft(rng)
-    lay = StateLayout(4)
-    x = lay.pack(*random_state(rng))
-    gdd, Od, tau = rng.normal(size=4), rng.normal(size=4), np.array([20.0, -10.0, 15.0])
+    sc, lay, x, gdd, Od = _case(14)
+    tau = np.array([20.0, -10.0, 15.0])
 
     def power(y):
         _, w, g, gd, Om = lay.unpack(y)
@@ -106,11 +104,7 @@ def test_kinetic_energy_rate_equals_shaft_power_plus_external_work():
 
 def test_motor_torques_are_the_axis_momentum_rates():
     """u_s = g_s . dh_wheel/dt and u_g = g_g . dh_assembly/dt (inertial derivatives, central differences)."""
-    rng = np.random.default_rng(15)
-    sc = random_spacecraft(rng)
-    lay = StateLayout(4)
-    x = lay.pack(*random_state(rng))
-    gdd, Od = rng.normal(size=4), rng.normal(size=4)
+    sc, lay, x, gdd, Od = _case(15)
     def momenta_N(y):
         """Inertial momentum of each wheel and of each gimbal+wheel assembly (N components, 3 x n)."""
         beta, w, g, gd, Om = lay.unpack(y)
@@ -157,11 +151,8 @@ def test_thesis_matrix_form_equals_euler_form():
 def test_diagnostics_agree_with_the_separate_definitions():
     from vscmg.core.dynamics import diagnostics
 
-    rng = np.random.default_rng(17)
-    sc = random_spacecraft(rng)
-    lay = StateLayout(4)
-    x = lay.pack(*random_state(rng))
-    gdd, Od, tau = rng.normal(size=4), rng.normal(size=4), rng.normal(size=3)
+    sc, lay, x, gdd, Od = _case(17)
+    tau = np.random.default_rng(18).normal(size=3)
     d = diagnostics(sc, x, gdd, Od, tau)
     _, w, g, gd, Om = lay.unpack(x)
     wd = body_acceleration(sc, w, g, gd, Om, gdd, Od, tau)

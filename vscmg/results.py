@@ -150,8 +150,11 @@ def write_result(result: Result, out_dir: Path, summary: dict | None = None) -> 
     paths = {name: out_dir / name for name in ("results.csv", "results.mat", "results.npz", "summary.json")}
 
     def csv(tmp):
+        # repr() is the shortest text that reads back to the same double, and fast
         table = np.column_stack([data[c] for c in names]) if len(data) else np.zeros((0, len(names)))
-        np.savetxt(tmp, table, delimiter=",", header=",".join(names), comments="", fmt="%.17g")
+        with open(tmp, "w", encoding="utf-8") as f:
+            f.write(",".join(names) + "\n")
+            f.writelines(",".join(map(repr, row)) + "\n" for row in table.tolist())
 
     def mat(tmp):
         content = {mat_name(c): data[c] for c in names}

@@ -36,3 +36,24 @@ def regulation_runs(system_ssp):
     from vscmg.master import run
 
     return {law: run(system_ssp, parameters=f"regulation-controller{law}") for law in (1, 2)}
+
+
+# pythonfmu FMUs run inside this interpreter.  Once in several full runs the interpreter's own
+# teardown, after the last test and the summary line, aborted with glibc's "corrupted
+# double-linked list" while unloading FMU libraries that pythonfmu had left in a bad state (a
+# failed instance cannot be freed: freeing it crashes).  The results are final by then, so the
+# session ends without interpreter teardown, keeping pytest's exit status.
+_EXIT_STATUS = {"code": 0}
+
+
+def pytest_sessionfinish(session, exitstatus):
+    _EXIT_STATUS["code"] = int(exitstatus)
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_unconfigure(config):
+    import os
+
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(_EXIT_STATUS["code"])

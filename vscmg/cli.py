@@ -205,5 +205,20 @@ def main(argv: list[str] | None = None) -> int:
     return args.func(args)
 
 
+def console_main() -> None:
+    """Entry point of the ``vscmg`` command.
+
+    The FMUs run inside this interpreter (pythonfmu), and an instance that failed cannot be
+    freed (pythonfmu crashes when it is), so the command ends without interpreter teardown
+    once its files are closed and its output flushed: a late crash cannot replace the status.
+    """
+    import os
+
+    code = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    console_main()

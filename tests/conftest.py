@@ -40,9 +40,10 @@ def regulation_runs(system_ssp):
 
 # pythonfmu FMUs run inside this interpreter.  Once in several full runs the interpreter's own
 # teardown, after the last test and the summary line, aborted with glibc's "corrupted
-# double-linked list" while unloading FMU libraries that pythonfmu had left in a bad state (a
-# failed instance cannot be freed: freeing it crashes).  The results are final by then, so the
-# session ends without interpreter teardown, keeping pytest's exit status.
+# double-linked list".  valgrind shows why: the library of a pythonfmu instance that failed (and
+# so cannot be freed: freeing it crashes) reads freed memory in its exit-time destructor
+# (finalizePythonInterpreter).  The results are final by then, so the session ends without
+# interpreter teardown, keeping pytest's exit status.
 _EXIT_STATUS = {"code": 0}
 
 

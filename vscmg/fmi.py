@@ -207,7 +207,10 @@ class Slave:
         """Terminate, free the instance and delete the extracted folder.
 
         An instance whose call failed is not called again (FMI 2.0 forbids it after
-        fmi2Fatal, and pythonfmu crashes the process when it is): it is abandoned.
+        fmi2Fatal, and pythonfmu crashes the process when it is): it is abandoned.  Its
+        library then reads freed memory in its exit-time destructor (valgrind:
+        ``finalizePythonInterpreter`` after pythonfmu's own static clean-up), which is
+        why ``vscmg`` and the test session end with ``os._exit``.
         """
         if self._fmu is None:
             return

@@ -82,9 +82,8 @@ class Controller(Fmi2Slave):
         io.real("Omega_m", "input", units, "rad/s", "Measured wheel speed of unit {i} [rad/s]",
                 start=np.resize(init.Omega, n), display_unit="rpm")
 
-        out = self.out = {}
         # gamma_ddot_c[j] = lambda (gamma_dot_d[j] - gamma_dot_m[j]): its own measured rate only
-        out["gamma_ddot_c"] = io.real("gamma_ddot_c", "output", units, "rad/s2", "Commanded gimbal acceleration of "
+        io.real("gamma_ddot_c", "output", units, "rad/s2", "Commanded gimbal acceleration of "
                                       "unit {i} [rad/s^2]",
                                       element_deps=lambda j: [*STEERING_INPUTS, ("gamma_dot_m", j)])
         for name, lab, unit, text, deps in (
@@ -98,8 +97,8 @@ class Controller(Fmi2Slave):
             ("beta_err", quat, "1", "Attitude error element {i}: beta - beta_r (law 1) or delta_beta of L_BR "
              "(law 2)", ("beta_r", "beta_m")),
         ):
-            out[name] = io.real(name, "output", lab, unit, text, depends_on=deps)
-        out["omega_err"] = io.real("omega_err", "output", axes, "rad/s", "Rate error, B component {i}: omega - "
+            io.real(name, "output", lab, unit, text, depends_on=deps)
+        io.real("omega_err", "output", axes, "rad/s", "Rate error, B component {i}: omega - "
                                    "omega_r (law 1) or omega - L_BR omega_r (law 2) [rad/s]",
                                    element_deps=lambda i: ["beta_r", "omega_r", "beta_m", ("omega_m", i)])
         self.inputs = io.block(ALL_INPUTS)

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .attitude import dcm_from_quaternion
+from .integrator import dormand_prince
 from .spacecraft import Spacecraft
 
 
@@ -228,8 +229,6 @@ def advance(
     Dormand-Prince 5(4) with error control (see ``integrator``); the quaternion is
     renormalised at the end of the step.
     """
-    from .integrator import dormand_prince
-
     y, hint, _ = dormand_prince(lambda z: state_derivative(sc, z, gamma_ddot, Omega_dot, tau_d), x, h, tol, hint)
     y[0:4] /= np.linalg.norm(y[0:4])
     return y, hint

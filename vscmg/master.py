@@ -142,6 +142,8 @@ class Master:
         except SspError as exc:
             raise ConfigurationError(str(exc)) from None
         self.parameter_set_name = parameter_set or self.system.default_parameter_set
+        # (destination component, input) -> (source component, output), one entry per connection
+        self._sources = {(dc, di): (sc_, so) for sc_, so, dc, di in self.system.connections}
         self._workdir = Path(tempfile.mkdtemp(prefix="vscmg_ssp_"))
         self.components: dict[str, _Component] = {}
         self._ran = False
@@ -227,9 +229,7 @@ class Master:
     # -- graph ---------------------------------------------------------------------
     def _schedule(self) -> list[str]:
         """Component order for propagation; raises AlgebraicLoopError on a feedthrough cycle."""
-        sources = {}  # (dst comp, input) -> (src comp, output)
-        for sc_, so, dc, di in self.system.connections:
-            sources[(dc, di)] = (sc_, so)
+        sources = self._sources
         # variable-level graph: (comp, output) -> outputs depending on it through a connection
         deps: dict[tuple[str, str], set[tuple[str, str]]] = {}
         for name, comp in self.components.items():
@@ -384,7 +384,7 @@ class Master:
 
     def _instantiate(self, start_time: float, stop_time: float) -> list[str]:
         """Instantiate and initialise every FMU, resolve the exchange; returns the visiting order."""
-        sources = {(dc, di): (sc_, so) for sc_, so, dc, di in self.system.connections}
+        sources = self._sources
         for name, path in self.fmu_paths.items():
             slave = Slave(path, instance_name=name)
             md = slave.model_description

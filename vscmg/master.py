@@ -16,11 +16,11 @@ one batched getReal per step; value references are resolved once.
 
 from __future__ import annotations
 
+import math
 import os
 import shutil
 import tempfile
 import time as _time
-import zipfile
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,9 +29,15 @@ import numpy as np
 from fmpy import read_model_description
 
 from .fmi import FmuError, Slave
-from .ssp import SspError, SystemInfo, read_parameter_set, read_system
+from .metrics import RunMetrics
+from .recording import CHUNK_ROWS, MemoryRecorder, Recorder
+from .ssp import SspError, SystemInfo, check_connections, extract_member, read_parameter_set, read_system
 
 MODES = ("propagate", "jacobi")
+MAX_STEPS = 10**9
+"""Most communication steps in one run (10^9 steps of the workbench take days)."""
+INT32 = (-(2**31), 2**31 - 1)
+"""Range of an FMI 2.0 Integer (fmi2Integer is a C int)."""
 
 
 class ConfigurationError(ValueError):
@@ -40,6 +46,10 @@ class ConfigurationError(ValueError):
 
 class AlgebraicLoopError(ConfigurationError):
     """The direct-feedthrough graph has a cycle."""
+
+
+class InitializationError(ConfigurationError):
+    """An FMU rejected its parameters or start values when it was instantiated or initialised."""
 
 
 class SimulationError(RuntimeError):
@@ -93,6 +103,11 @@ class _Component:
         return {i for inputs in self.dependencies.values() for i in inputs}
 
 
+def _connector_kind(kind: str) -> str:
+    """SSP connector type of an FMI type (an Enumeration travels as an Integer)."""
+    return "Integer" if kind == "Enumeration" else kind
+
+
 def parse_assignments(items: list[str] | None) -> dict[str, str]:
     """``['Controller.k=350', ...]`` -> ``{'Controller.k': '350'}`` with clear errors."""
     result = {}
@@ -108,23 +123,86 @@ def parse_assignments(items: list[str] | None) -> dict[str, str]:
 
 
 def _typed(variable, text, where: str):
+    """The value of ``text`` as the FMI type of ``variable``; non-finite Reals and Integers outside
+    the C int range are errors (an FMU would wrap or reject them later, less clearly)."""
     kind = variable.type
     try:
         if kind == "Real":
-            return float(text)
+            value = float(text)
+            if not math.isfinite(value):
+                raise ConfigurationError(f"{where}: '{text}' is not a finite Real value")
+            return value
         if kind in ("Integer", "Enumeration"):
             f = float(text)
-            if f != int(f):
+            if not math.isfinite(f) or f != int(f):
                 raise ValueError
-            return int(f)
+            value = int(f)
+            if not INT32[0] <= value <= INT32[1]:
+                raise ConfigurationError(f"{where}: {text} is outside the range of an FMI Integer "
+                                         f"({INT32[0]} .. {INT32[1]})")
+            return value
         if kind == "Boolean":
             lowered = str(text).strip().lower()
             if lowered not in ("true", "false", "1", "0"):
                 raise ValueError
             return lowered in ("true", "1")
         return str(text)
-    except ValueError:
+    except (ValueError, OverflowError):
         raise ConfigurationError(f"{where}: '{text}' is not a valid {kind} value") from None
+
+
+@dataclass(frozen=True)
+class Grid:
+    """The communication grid of a run: t_k = start + k step, k = 0 .. steps; rows every ``every``."""
+
+    start: float
+    stop: float
+    step: float
+    steps: int
+    every: int
+
+    @property
+    def rows(self) -> int:
+        """Recorded rows: every ``every``-th point and the final point."""
+        return self.steps // self.every + 1 + (1 if self.steps % self.every else 0)
+
+
+def experiment_grid(start: float, stop: float | None, step: float | None,
+                    output_interval: float | None = None) -> Grid:
+    """Check the experiment settings (one place for every front end) and return the grid."""
+    def number(name, value):
+        try:
+            value = float(value)
+        except (TypeError, ValueError):
+            raise ConfigurationError(f"{name} must be a number of seconds, got {value!r}") from None
+        if not math.isfinite(value):
+            raise ConfigurationError(f"{name} must be finite, got {value:g}")
+        return value
+
+    if stop is None or step is None:
+        raise ConfigurationError("stop time and step must be given (the SSP has no defaults)")
+    start, stop, step = number("start time", start), number("stop time", stop), number("step", step)
+    if step <= 0.0:
+        raise ConfigurationError(f"step must be positive, got {step:g}")
+    if stop <= start:
+        raise ConfigurationError(f"stop time {stop:g} must be after the start time {start:g}")
+    ratio = (stop - start) / step
+    if ratio > MAX_STEPS:
+        raise ConfigurationError(f"a step of {step:g} s from {start:g} to {stop:g} s is {ratio:.3g} communication "
+                                 f"steps; at most {MAX_STEPS:.0e} are supported")
+    steps = int(round(ratio))
+    if abs(start + steps * step - stop) > 1e-9 * max(1.0, abs(stop)):
+        raise ConfigurationError(f"stop time {stop:g} is not a whole number of steps of {step:g}")
+    if start + step == start or stop - step == stop:
+        raise ConfigurationError(f"step {step:g} s is below the resolution of the times {start:g} .. {stop:g} s")
+    every = 1
+    if output_interval is not None:
+        interval = number("output interval", output_interval)
+        every = int(round(interval / step)) if interval > 0 else 0
+        if every < 1 or abs(every * step - interval) > 1e-9 * interval:
+            raise ConfigurationError(
+                f"output interval {interval:g} must be a positive multiple of the step {step:g}")
+    return Grid(start, stop, step, steps, every)
 
 
 class Master:
@@ -137,27 +215,53 @@ class Master:
         overrides: Mapping[str, object] | None = None,
         replace: Mapping[str, str | Path] | None = None,
     ):
+        self.components: dict[str, _Component] = {}
+        self._ran = False
+        self._workdir: Path | None = None
         try:
             self.system: SystemInfo = read_system(ssp)
         except SspError as exc:
             raise ConfigurationError(str(exc)) from None
         self.parameter_set_name = parameter_set or self.system.default_parameter_set
+        self.overrides = {str(k): v for k, v in (overrides or {}).items()}
+        self.replacements = {name: str(Path(p).resolve()) for name, p in (replace or {}).items()}
         # (destination component, input) -> (source component, output), one entry per connection
         self._sources = {(dc, di): (sc_, so) for sc_, so, dc, di in self.system.connections}
         self._workdir = Path(tempfile.mkdtemp(prefix="vscmg_ssp_"))
-        self.components: dict[str, _Component] = {}
-        self._ran = False
         try:
-            with zipfile.ZipFile(self.system.path) as z:
-                z.extractall(self._workdir)
-            fmu_paths = {name: self._workdir / info.source for name, info in self.system.components.items()}
+            fmu_paths = {}
+            for name, info in self.system.components.items():
+                if name in (replace or {}):
+                    continue
+                try:
+                    fmu_paths[name] = extract_member(self.system.path, info.source, self._workdir)
+                except SspError as exc:
+                    raise ConfigurationError(str(exc)) from None
+            self.descriptions = {name: self._describe(name, path) for name, path in fmu_paths.items()}
             for name, path in (replace or {}).items():
                 fmu_paths[name] = self._check_replacement(name, Path(path))
-            self.parameters = self._collect_parameters(fmu_paths, overrides or {})
-            self.fmu_paths = fmu_paths
+            self.fmu_paths = {name: fmu_paths[name] for name in self.system.components}
+            variables = {name: {v.name: v.causality for v in md.modelVariables}
+                         for name, md in self.descriptions.items()}
+            try:
+                check_connections(self.system.path, self.system.components, self.system.connections, variables)
+            except SspError as exc:
+                raise ConfigurationError(str(exc)) from None
+            self.parameters = self._collect_parameters(self.overrides)
         except BaseException:
-            shutil.rmtree(self._workdir, ignore_errors=True)
+            self.close()
             raise
+
+    def _describe(self, name: str, path: Path, origin: str | None = None):
+        """The modelDescription of component ``name``'s FMU, or a ConfigurationError naming it."""
+        where = origin or f"component {name} ('{self.system.components[name].source}' in '{self.system.path}')"
+        try:
+            md = read_model_description(str(path), validate=False)
+        except Exception as exc:  # fmpy raises several types for a corrupt archive
+            raise ConfigurationError(f"{where}: not a readable FMU ({type(exc).__name__}: {exc})") from None
+        if md.coSimulation is None:
+            raise ConfigurationError(f"{where}: the FMU does not support co-simulation")
+        return md
 
     # -- configuration checks ----------------------------------------------------------
     def _check_replacement(self, name: str, path: Path) -> Path:
@@ -167,14 +271,9 @@ class Master:
                 f"(components: {', '.join(self.system.components)})")
         if not path.is_file():
             raise ConfigurationError(f"--replace {name}={path}: file not found")
-        try:
-            md = read_model_description(str(path), validate=False)
-        except Exception as exc:
-            raise ConfigurationError(f"--replace {name}={path}: not a readable FMU ({exc})") from None
-        if md.coSimulation is None:
-            raise ConfigurationError(f"--replace {name}={path}: the FMU does not support co-simulation")
+        md = self._describe(name, path, f"--replace {name}={path}")
         variables = {v.name: v for v in md.modelVariables}
-        expected_types = self._declared_types(name)
+        expected_types = {c: _connector_kind(t) for c, (_, t) in self.system.components[name].connectors.items()}
         problems = []
         connectors = sorted(self.system.components[name].connectors.items(),
                             key=lambda item: item[1][0] == "parameter")  # signals first, then parameters
@@ -186,22 +285,17 @@ class Master:
             if v.causality != kind:
                 problems.append(f"'{connector}' is {v.causality}, the system needs {kind}")
             want = expected_types.get(connector)
-            if want and v.type != want:
+            if want and _connector_kind(v.type) != want:
                 problems.append(f"'{connector}' is {v.type}, the system needs {want}")
         if problems:
             shown = "; ".join(problems[:8]) + (f"; and {len(problems) - 8} more" if len(problems) > 8 else "")
             raise ConfigurationError(f"--replace {name}={path}: incompatible with component {name}: {shown}")
+        self.descriptions[name] = md
         return path
 
-    def _declared_types(self, name: str) -> dict[str, str]:
-        """Connector types of the original FMU of ``name`` (the SSD's ssc:* types match them)."""
-        md = read_model_description(str(self._workdir / self.system.components[name].source), validate=False)
-        return {v.name: v.type for v in md.modelVariables}
-
-    def _collect_parameters(self, fmu_paths, overrides) -> dict[str, dict[str, object]]:
-        descriptions = {name: read_model_description(str(p), validate=False) for name, p in fmu_paths.items()}
-        variables = {name: {v.name: v for v in md.modelVariables} for name, md in descriptions.items()}
-        values: dict[str, dict[str, object]] = {name: {} for name in fmu_paths}
+    def _collect_parameters(self, overrides) -> dict[str, dict[str, object]]:
+        variables = {name: {v.name: v for v in md.modelVariables} for name, md in self.descriptions.items()}
+        values: dict[str, dict[str, object]] = {name: {} for name in self.system.components}
 
         def assign(full: str, text, origin: str, allowed=("parameter",)):
             comp, _, var = full.partition(".")
@@ -225,6 +319,14 @@ class Master:
         for full, text in overrides.items():
             assign(full, text, "--set")
         return values
+
+    @property
+    def unit_count(self) -> int | None:
+        """Number of VSCMG units of the Plant (from its gamma outputs), if there is a Plant."""
+        md = self.descriptions.get("Plant")
+        if md is None:
+            return None
+        return sum(1 for v in md.modelVariables if v.causality == "output" and v.name.startswith("gamma["))
 
     # -- graph ---------------------------------------------------------------------
     def _schedule(self) -> list[str]:
@@ -298,83 +400,98 @@ class Master:
         output_interval: float | None = None,
         mode: str = "propagate",
         progress: Callable[[float, float], None] | None = None,
+        recorder: Recorder | None = None,
+        should_stop: Callable[[], bool] | None = None,
     ) -> Result:
-        """Simulate; returns the Result or raises SimulationError carrying the partial Result."""
-        stop_time = self.system.stop_time if stop_time is None else float(stop_time)
-        step = self.system.step if step is None else float(step)
-        if stop_time is None or step is None:
-            raise ConfigurationError("stop time and step must be given (the SSP has no defaults)")
-        if not np.isfinite(step) or step <= 0.0:
-            raise ConfigurationError(f"step must be positive, got {step:g}")
-        if not np.isfinite(stop_time) or stop_time <= start_time:
-            raise ConfigurationError(f"stop time {stop_time:g} must be after the start time {start_time:g}")
-        if mode not in MODES:
-            raise ConfigurationError(f"mode must be one of {', '.join(MODES)}, got '{mode}'")
-        n_steps = int(round((stop_time - start_time) / step))
-        if abs(start_time + n_steps * step - stop_time) > 1e-9 * max(1.0, abs(stop_time)):
-            raise ConfigurationError(f"stop time {stop_time:g} is not a whole number of steps of {step:g}")
-        every = 1
-        if output_interval is not None:
-            every = int(round(output_interval / step))
-            if every < 1 or abs(every * step - output_interval) > 1e-9 * output_interval:
-                raise ConfigurationError(
-                    f"output interval {output_interval:g} must be a positive multiple of the step {step:g}")
-        if self._ran:
-            raise ConfigurationError("a Master runs once (its FMUs are freed afterwards); create a new one")
-        self._ran = True
-        wall0 = _time.perf_counter()
+        """Simulate; returns the Result or raises SimulationError carrying the partial Result.
+
+        ``recorder`` receives the recorded rows (default: in memory); ``should_stop`` is polled
+        at every communication point: when it returns true the run records that point and
+        stops, with ``meta["interrupted"] = True``.  Input problems (settings, parameters an
+        FMU rejects at initialisation) raise ConfigurationError before any step.
+        """
         try:
-            order = self._instantiate(start_time, stop_time)
-        except BaseException:
+            grid = experiment_grid(start_time, self.system.stop_time if stop_time is None else stop_time,
+                                   self.system.step if step is None else step, output_interval)
+            if mode not in MODES:
+                raise ConfigurationError(f"mode must be one of {', '.join(MODES)}, got '{mode}'")
+            if self._ran:
+                raise ConfigurationError("a Master runs once (its FMUs are freed afterwards); create a new one")
+            self._ran = True
+            return self._run(grid, mode, progress, recorder or MemoryRecorder(), should_stop)
+        finally:
             self.close()
-            raise
+
+    def _run(self, grid: Grid, mode: str, progress, recorder: Recorder, should_stop) -> Result:
+        wall0 = _time.perf_counter()
+        order = self._instantiate(grid.start, grid.stop)
         columns = ["time"] + [f"{name}.{out}" for name in order for out in self.components[name].outputs]
-        rows = n_steps // every + 1
-        table = np.full((rows, len(columns)), np.nan)
-        values = {name: [] for name in self.components}
-        recorded = 0
-        error: FmuError | None = None
-        t = start_time
         try:
-            for k in range(n_steps + 1):
-                t = start_time + k * step
+            recorder.open(columns, grid.rows)
+        except (MemoryError, OSError) as exc:
+            raise ConfigurationError(str(exc)) from None
+        lag = self._power_lag(mode)
+        metrics = RunMetrics(columns, grid.step, lag)
+        row = np.empty(len(columns))
+        chunk = np.empty((min(CHUNK_ROWS, grid.rows), len(columns)))
+        filled = recorded = 0
+        values = {name: [] for name in self.components}
+        error: FmuError | None = None
+        interrupted = False
+        t = grid.start
+        k = 0
+        try:
+            for k in range(grid.steps + 1):
+                t = grid.start + k * grid.step
                 if mode == "propagate":
                     self._propagate(order, values)
                 else:
                     self._jacobi(order, values)
-                if k % every == 0:
-                    row = table[recorded]
-                    row[0] = t
-                    col = 1
-                    for name in order:
-                        v = values[name]
-                        row[col:col + len(v)] = v
-                        col += len(v)
+                row[0] = t
+                col = 1
+                for name in order:
+                    v = values[name]
+                    row[col:col + len(v)] = v
+                    col += len(v)
+                metrics.update(row.tolist())
+                interrupted = should_stop is not None and should_stop()
+                if k % grid.every == 0 or k == grid.steps or interrupted:
+                    chunk[filled] = row
+                    filled += 1
                     recorded += 1
-                if k == n_steps:
+                    if filled == len(chunk):
+                        recorder.append(chunk)
+                        filled = 0
+                if k == grid.steps or interrupted:
                     break
                 for name in order:
                     comp = self.components[name]
                     t0 = _time.perf_counter()
-                    comp.slave.do_step(t, step)
+                    comp.slave.do_step(t, grid.step)
                     comp.seconds += _time.perf_counter() - t0
                 if progress is not None:
-                    progress(t + step - start_time, stop_time - start_time)
+                    progress(t + grid.step - grid.start, grid.stop - grid.start)
         except FmuError as exc:
             error = exc
         finally:
+            if filled:
+                recorder.append(chunk[:filled])
             wall = _time.perf_counter() - wall0
             timings = {name: c.seconds for name, c in self.components.items()}
             self.close()
-        dtype = np.dtype([(c, np.float64) for c in columns])
-        data = np.rec.fromarrays(table[:recorded].T, dtype=dtype).view(np.ndarray)
+        data = recorder.close()
+        figures, warnings = metrics.summary()
         meta = {
-            "ssp": str(self.system.path), "parameter_set": self.parameter_set_name, "mode": mode,
-            "start_time": start_time, "stop_time": stop_time, "step": step, "output_interval": every * step,
-            "components": {name: str(c.fmu_path) for name, c in self.components.items()},
+            "ssp": str(self.system.path.resolve()), "parameter_set": self.parameter_set_name, "mode": mode,
+            "start_time": grid.start, "stop_time": grid.stop, "step": grid.step,
+            "output_interval": grid.every * grid.step, "steps_done": k,
+            "units": self.unit_count, "overrides": self.overrides, "replacements": self.replacements,
+            "components": self._component_sources(),
             "wall_time_s": wall, "fmu_time_s": timings, "master_time_s": wall - sum(timings.values()),
-            "completed": error is None, "end_time": t if error is None else error.time,
+            "completed": error is None and not interrupted, "interrupted": interrupted,
+            "end_time": t if error is None else error.time,
             "parameters": {f"{c}.{k}": v for c, vals in self.parameters.items() for k, v in vals.items()},
+            "metrics": figures, "warnings": warnings,
         }
         result = Result(data, meta)
         if error is not None:
@@ -382,11 +499,45 @@ class Master:
             raise SimulationError(str(error), result)
         return result
 
+    def _component_sources(self) -> dict[str, str]:
+        """Where each component's FMU comes from, as paths that still exist after the run."""
+        archive = self.system.path.resolve()
+        return {name: self.replacements.get(name, f"{archive}!/{self.system.components[name].source}")
+                for name in self.system.components}
+
+    def _power_lag(self, mode: str) -> int | None:
+        """Steps between Reference.P_ref and the Plant.P_W it commands (see vscmg.metrics), or None."""
+        start, plant = ("Reference", "P_ref"), "Plant"
+        if start[0] not in self.components or plant not in self.components:
+            return None
+        best: dict[tuple[str, str], int] = {start: 0}
+        frontier = [start]
+        while frontier:
+            node = frontier.pop(0)
+            for (dc, di), src in self._sources.items():
+                if src != node:
+                    continue
+                if dc == plant:
+                    return 1 + best[node]
+                extra = 1 if mode == "jacobi" else 0
+                for out, inputs in self.components[dc].dependencies.items():
+                    nxt = (dc, out)
+                    if di in inputs and nxt not in best:
+                        best[nxt] = best[node] + extra
+                        frontier.append(nxt)
+        return None
+
     def _instantiate(self, start_time: float, stop_time: float) -> list[str]:
-        """Instantiate and initialise every FMU, resolve the exchange; returns the visiting order."""
+        """Instantiate and initialise every FMU, resolve the exchange; returns the visiting order.
+
+        An FMU that fails here rejected its parameters or start values: InitializationError.
+        """
         sources = self._sources
         for name, path in self.fmu_paths.items():
-            slave = Slave(path, instance_name=name)
+            try:
+                slave = Slave(path, instance_name=name)
+            except (FmuError, OSError, ValueError) as exc:
+                raise InitializationError(_initialization_message(name, exc)) from None
             md = slave.model_description
             # an output without a dependencies attribute depends on every input (the FMI default)
             all_inputs = slave.names("input")
@@ -398,10 +549,14 @@ class Master:
                                                                                       "Boolean")]
             comp = _Component(name, slave, path, outputs + comp_flags, len(outputs), deps)
             self.components[name] = comp
-            slave.initialize(start_time, stop_time, self.parameters.get(name))
+            try:
+                slave.initialize(start_time, stop_time, self.parameters.get(name))
+            except FmuError as exc:
+                raise InitializationError(_initialization_message(name, exc)) from None
         for (dc, di), (sc_, so) in sources.items():
-            if so not in self.components[sc_].outputs:
-                raise ConfigurationError(f"connection {sc_}.{so} -> {dc}.{di}: {sc_} has no output '{so}'")
+            if so not in self.components[sc_].outputs[:self.components[sc_].n_real]:
+                raise ConfigurationError(f"connection {sc_}.{so} -> {dc}.{di}: {sc_}.{so} is not a Real output "
+                                         "(only Real signals are exchanged)")
         order = self._schedule()
         position = {name: i for i, name in enumerate(order)}
         for name, comp in self.components.items():
@@ -451,14 +606,27 @@ class Master:
             self._write(comp, vrs, comp.early_inputs + comp.late_inputs, values)
 
     def close(self) -> None:
-        """Free every FMU instance and delete the extracted archive."""
+        """Free every FMU instance and delete the extracted archive (safe to call again)."""
         for comp in self.components.values():
             comp.slave.close()
-        shutil.rmtree(self._workdir, ignore_errors=True)
+        if self._workdir is not None:
+            shutil.rmtree(self._workdir, ignore_errors=True)
+            self._workdir = None
 
     def __del__(self):
-        if os.path.isdir(getattr(self, "_workdir", "")):
-            shutil.rmtree(self._workdir, ignore_errors=True)
+        workdir = getattr(self, "_workdir", None)
+        if workdir is not None and os.path.isdir(workdir):
+            shutil.rmtree(workdir, ignore_errors=True)
+
+
+def _initialization_message(component: str, exc: Exception) -> str:
+    """One line for an FMU that failed while it was set up: the FMU's own words, named once."""
+    detail = exc.detail if isinstance(exc, FmuError) else str(exc)
+    call = f" ({exc.call})" if isinstance(exc, FmuError) else ""
+    detail = " ".join(detail.split())  # one line
+    if detail.startswith(component + ": "):
+        detail = detail[len(component) + 2:]
+    return f"{component} rejected its set-up{call}: {detail}"
 
 
 def run(

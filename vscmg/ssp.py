@@ -11,6 +11,7 @@ annotation that OMSimulator reads.
 
 from __future__ import annotations
 
+import shutil
 import tempfile
 import zipfile
 from dataclasses import dataclass, field
@@ -175,6 +176,12 @@ def _parameter_set_xml(ps: ParameterSetSpec, descriptions, units) -> Element:
 
 
 # -- reading -------------------------------------------------------------------------
+MAX_MEMBER_BYTES = 256 * 2**20
+"""Largest uncompressed size of one archive member that the workbench reads or extracts."""
+MAX_XML_BYTES = 32 * 2**20
+"""Largest uncompressed size of the SSD or an SSV."""
+
+
 @dataclass
 class SystemInfo:
     """What the master needs from an SSP: components, connections, parameter sets."""
@@ -192,8 +199,68 @@ class SspError(ValueError):
     """The SSP file is missing, corrupt or not what the workbench expects."""
 
 
+def _member_path(path: Path, source: str, what: str) -> str:
+    """``source`` as a member name inside the archive; anything that leaves it is rejected."""
+    parts = source.replace("\\", "/").split("/")
+    if source.startswith(("/", "\\")) or ":" in parts[0] or ".." in parts or not source.strip():
+        raise SspError(f"'{path}': {what} '{source}' is not a path inside the archive")
+    return "/".join(p for p in parts if p not in ("", "."))
+
+
+def _check_size(path: Path, info: zipfile.ZipInfo, limit: int = MAX_MEMBER_BYTES) -> None:
+    if info.file_size > limit:
+        raise SspError(f"'{path}': member '{info.filename}' expands to {info.file_size / 2**20:.0f} MiB, more than "
+                       f"the {limit / 2**20:.0f} MiB the workbench reads from an SSP")
+
+
+def read_member(path: Path, name: str, limit: int = MAX_XML_BYTES) -> bytes:
+    """One member of the archive, after checking its uncompressed size."""
+    with zipfile.ZipFile(path) as z:
+        try:
+            info = z.getinfo(name)
+        except KeyError:
+            raise SspError(f"'{path}' has no member '{name}'") from None
+        _check_size(path, info, limit)
+        return z.read(info)
+
+
+def parse_xml(data: bytes, where: str):
+    """Parse SSP XML with a parser that refuses DTDs, entities and network access (no XXE, no
+    entity expansion), whatever the lxml version's defaults."""
+    from lxml import etree
+
+    parser = etree.XMLParser(resolve_entities=False, no_network=True, load_dtd=False, huge_tree=False)
+    try:
+        root = etree.fromstring(data, parser=parser)
+    except etree.XMLSyntaxError as exc:
+        raise SspError(f"{where} is not well-formed XML: {exc}") from None
+    if root.getroottree().docinfo.internalDTD is not None or b"<!ENTITY" in data[:65536]:
+        raise SspError(f"{where} declares a DTD or entities, which SSP files do not use")
+    return root
+
+
+def extract_member(path: Path, name: str, target_dir: Path) -> Path:
+    """Copy one archive member below ``target_dir`` (its own name, never outside) and return the file."""
+    target = target_dir.joinpath(*name.split("/"))
+    if not target.resolve().is_relative_to(target_dir.resolve()):
+        raise SspError(f"'{path}': member '{name}' is not a path inside the archive")
+    with zipfile.ZipFile(path) as z:
+        info = z.getinfo(name)
+        _check_size(path, info)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        with z.open(info) as src, open(target, "wb") as dst:
+            shutil.copyfileobj(src, dst, 1 << 20)
+    return target
+
+
 def read_system(path: str | Path) -> SystemInfo:
-    """Read and validate an SSP archive (fmpy's SSP reader with the SSP 1.0 XML schema)."""
+    """Read and validate an SSP archive (fmpy's SSP reader with the SSP 1.0 XML schema).
+
+    Checked here, so that every tool of the workbench trusts the same things: the archive
+    and its XML (no DTDs or entities, sizes within limits), that every component's source is
+    a member of the archive, and that the connections join declared connectors of declared
+    components, from an output to an input, with at most one connection into each input.
+    """
     from fmpy.ssp.ssd import Component, read_ssd
 
     path = Path(path)
@@ -206,6 +273,7 @@ def read_system(path: str | Path) -> SystemInfo:
             names = set(z.namelist())
         if SSD_NAME not in names:
             raise SspError(f"'{path}' has no {SSD_NAME}")
+        root = parse_xml(read_member(path, SSD_NAME), f"'{path}': {SSD_NAME}")
         ssd = read_ssd(str(path), validate=True)
     except SspError:
         raise
@@ -216,39 +284,90 @@ def read_system(path: str | Path) -> SystemInfo:
     for element in system.elements:
         if not isinstance(element, Component):
             raise SspError(f"'{path}': nested systems are not supported ({element.name})")
-        if element.source not in names:
+        source = _member_path(path, element.source or "", f"component {element.name}: source")
+        if source not in names:
             raise SspError(f"'{path}': component {element.name} refers to missing '{element.source}'")
-        info = ComponentInfo(element.name, element.source)
+        info = ComponentInfo(element.name, source)
+        types = _connector_types(root, element.name)
         for c in element.connectors:
-            info.connectors[c.name] = (c.kind, getattr(c, "type", None) or "")
+            info.connectors[c.name] = (c.kind, types.get(c.name, ""))
         components[element.name] = info
-    connections = []
-    for c in system.connections:
-        if c.startElement not in components or c.endElement not in components:
-            raise SspError(f"'{path}': connection {c.startElement}.{c.startConnector} -> "
-                           f"{c.endElement}.{c.endConnector} names an unknown component")
-        connections.append((c.startElement, c.startConnector, c.endElement, c.endConnector))
+    connections = [(c.startElement, c.startConnector, c.endElement, c.endConnector) for c in system.connections]
+    check_connections(path, components, connections)
     sets = {}
     for binding in system.parameterBindings:
         if binding.source:
-            sets[Path(binding.source).stem] = binding.source
+            source = _member_path(path, binding.source, "parameter binding source")
+            if source not in names:
+                raise SspError(f"'{path}': parameter binding refers to missing '{binding.source}'")
+            sets[Path(source).stem] = source
     stop, step = _experiment(path)
     return SystemInfo(path, components, connections, sets, list(sets)[-1] if sets else None, stop, step)
 
 
+def _connector_types(root, component: str) -> dict[str, str]:
+    """Connector name -> SSP type (Real, Integer, Boolean, String, Enumeration) of one component."""
+    types = {}
+    for element in root.findall("ssd:System/ssd:Elements/ssd:Component", namespaces=NS):
+        if element.get("name") != component:
+            continue
+        for connector in element.findall("ssd:Connectors/ssd:Connector", namespaces=NS):
+            for child in connector:
+                if isinstance(child.tag, str) and child.tag.startswith("{" + NS["ssc"] + "}"):
+                    types[connector.get("name")] = child.tag.split("}", 1)[1]
+                    break
+    return types
+
+
+def _connection_text(connection: tuple[str, str, str, str]) -> str:
+    sc, so, dc, di = connection
+    return f"connection {sc}.{so} -> {dc}.{di}"
+
+
+def check_connections(path, components: dict[str, ComponentInfo], connections, variables=None) -> None:
+    """Every connection runs from an existing output to an existing input, at most one into each input.
+
+    ``components`` holds the connectors the SSD declares; ``variables`` (optional) maps a
+    component to its FMU's variables ``{name: causality}``, which must agree.
+    """
+    driven: dict[tuple[str, str], tuple[str, str, str, str]] = {}
+    where = f"'{path}': " if path else ""
+    for connection in connections:
+        sc, so, dc, di = connection
+        text = _connection_text(connection)
+        for comp, connector, kind in ((sc, so, "output"), (dc, di, "input")):
+            if comp not in components:
+                raise SspError(f"{where}{text} names an unknown component '{comp}'")
+            declared = components[comp].connectors
+            if declared and connector not in declared:
+                raise SspError(f"{where}{text}: {comp} declares no connector '{connector}'")
+            if declared and declared[connector][0] != kind:
+                raise SspError(f"{where}{text}: {comp}.{connector} is an {declared[connector][0]}, not an {kind}")
+            if variables is not None and comp in variables:
+                causality = variables[comp].get(connector)
+                if causality is None:
+                    raise SspError(f"{where}{text}: the FMU of {comp} has no variable '{connector}'")
+                if causality != kind:
+                    raise SspError(f"{where}{text}: {comp}.{connector} is an {causality} of its FMU, not an {kind}")
+        if (dc, di) in driven:
+            raise SspError(f"{where}{dc}.{di} is driven by two connections: {_connection_text(driven[(dc, di)])} "
+                           f"and {text}")
+        driven[(dc, di)] = connection
+
+
 def _experiment(path: Path) -> tuple[float | None, float | None]:
     """DefaultExperiment stopTime and the OMSimulator fixed step, when present."""
-    from lxml import etree
-
-    with zipfile.ZipFile(path) as z:
-        root = etree.fromstring(z.read(SSD_NAME))
+    root = parse_xml(read_member(path, SSD_NAME), f"'{path}': {SSD_NAME}")
     stop = step = None
-    de = root.find("ssd:DefaultExperiment", namespaces=NS)
-    if de is not None and de.get("stopTime") is not None:
-        stop = float(de.get("stopTime"))
-    fsm = root.find(".//oms:FixedStepMaster", namespaces=NS)
-    if fsm is not None and fsm.get("stepSize") is not None:
-        step = float(fsm.get("stepSize"))
+    try:
+        de = root.find("ssd:DefaultExperiment", namespaces=NS)
+        if de is not None and de.get("stopTime") is not None:
+            stop = float(de.get("stopTime"))
+        fsm = root.find(".//oms:FixedStepMaster", namespaces=NS)
+        if fsm is not None and fsm.get("stepSize") is not None:
+            step = float(fsm.get("stepSize"))
+    except ValueError as exc:
+        raise SspError(f"'{path}': DefaultExperiment or FixedStepMaster: {exc}") from None
     return stop, step
 
 
@@ -259,8 +378,12 @@ def read_parameter_set(ssp: SystemInfo, name: str) -> list[tuple[str, str, str]]
     if name not in ssp.parameter_sets:
         known = ", ".join(ssp.parameter_sets) or "none"
         raise SspError(f"'{ssp.path}' has no parameter set '{name}' (available: {known})")
+    resource = ssp.parameter_sets[name]
     try:
-        ps = read_ssv(str(ssp.path), resource=ssp.parameter_sets[name], validate=True)
+        parse_xml(read_member(ssp.path, resource), f"'{ssp.path}': {resource}")
+        ps = read_ssv(str(ssp.path), resource=resource, validate=True)
+    except SspError:
+        raise
     except Exception as exc:
         raise SspError(f"'{ssp.path}': parameter set '{name}' is invalid: {exc}") from None
     return [(p.name, p.type, p.value) for p in ps.parameters]

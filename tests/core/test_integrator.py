@@ -24,9 +24,26 @@ def test_the_hint_makes_smooth_steps_single():
     np.testing.assert_allclose(x, np.exp(-0.001), rtol=1e-14)
 
 
-def test_a_diverging_solution_is_reported():
-    with np.errstate(divide="ignore", invalid="ignore"), pytest.raises(IntegrationError, match="non-finite"):
-        dormand_prince(lambda x: 1.0 / (1.0 - x), np.array([0.0]), 2.0, tol=1e-12)
+def test_a_diverging_solution_is_reported_naming_the_step():
+    """x' = 1/(1 - x) reaches its pole at t = 0.5: the step cannot be completed.  Whether the
+    state overflows first or the sub-step size collapses first depends on the last bits of the
+    rounding near the pole, so only what must hold everywhere is asserted: an IntegrationError
+    that names the step, after a bounded amount of work."""
+    calls = []
+
+    def f(x):
+        calls.append(1)
+        return 1.0 / (1.0 - x)
+
+    with np.errstate(divide="ignore", invalid="ignore"), pytest.raises(IntegrationError, match="step of 2 s"):
+        dormand_prince(f, np.array([0.0]), 2.0, tol=1e-12)
+    assert len(calls) <= 7 * 100_001
+
+
+def test_a_non_finite_derivative_is_reported_as_such():
+    """A derivative that is not finite anywhere leaves nothing to refine: the message says so."""
+    with pytest.raises(IntegrationError, match="non-finite.*step of 0.5 s"):
+        dormand_prince(lambda x: np.full_like(x, np.inf), np.array([1.0, 2.0]), 0.5, tol=1e-12)
 
 
 def test_a_collapsing_step_size_is_reported():

@@ -1,0 +1,216 @@
+"""Run metrics computed at every communication point (not from the recorded rows).
+
+The master feeds :class:`RunMetrics` each point's full row, whatever the output
+interval, so a thinned or Jacobi run reports the same figures as a full one.  The
+same class summarises a table of rows after the fact (``from_rows``).
+
+Power tracking: ``Plant.P_W`` at t_k is the wheel power over the step that ended
+at t_k, commanded from ``Reference.P_ref`` ``lag`` steps earlier (1 step when the
+master propagates feedthrough; one more per feedthrough block on the path from the
+Reference to the Plant in Jacobi mode).  The tracking error compares those two;
+the same-time difference also contains the zero-order-hold lag.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections import deque
+
+import numpy as np
+
+SETTLING_THRESHOLD_DEG = 0.1
+"""Attitude error [deg] below which the response counts as settled."""
+LATE_WINDOW_START_S = 400.0
+"""The largest attitude error after this time [s] is reported too (thesis Fig. 6.1 window)."""
+SINGULAR_FRACTION = 0.01
+"""A singularity measure below this fraction of |H| counts as near-singular (warning)."""
+WHEEL_AT_REST_RAD_S = 1.0
+"""A wheel slower than this [rad/s] counts as at rest (no wheel-mode authority or power)."""
+
+
+def _indices(columns: list[str], prefix: str, indices) -> list[int] | None:
+    names = [f"{prefix}[{i}]" for i in indices]
+    if not all(n in columns for n in names):
+        return None
+    return [columns.index(n) for n in names]
+
+
+def unit_indices(columns: list[str], prefix: str) -> list[int]:
+    """Positions of ``prefix[1]``, ``prefix[2]``, ... (the actuator units present)."""
+    pattern = re.compile(re.escape(prefix) + r"\[(\d+)\]")
+    found = sorted((int(m.group(1)), i) for i, c in enumerate(columns) if (m := pattern.fullmatch(c)))
+    return [i for _, i in found]
+
+
+class RunMetrics:
+    """Accumulates the summary figures of a run, one communication point at a time."""
+
+    def __init__(self, columns: list[str], step: float | None, lag: int | None = 1):
+        self.step = step
+        self.lag = lag
+        col = {c: i for i, c in enumerate(columns)}
+        self._beta = _indices(columns, "Plant.beta", range(4))
+        self._beta_r = _indices(columns, "Reference.beta_r", range(4))
+        self._w_err = _indices(columns, "Controller.omega_err", range(1, 4))
+        self._gdot = unit_indices(columns, "Plant.gamma_dot")
+        self._Omega = unit_indices(columns, "Plant.Omega")
+        self._H = _indices(columns, "Plant.H_N", range(1, 4))
+        self._delta = col.get("Controller.delta")
+        self._robust = col.get("Controller.robust_inverse")
+        self._Hnorm = col.get("Plant.H_norm")
+        self._P_W, self._P_ref, self._T_W = col.get("Plant.P_W"), col.get("Reference.P_ref"), col.get("Plant.T_W")
+        self.points = 0
+        self.t_first = self.t_last = None
+        self.err_last = self.err_max = None
+        self.err_late_max = None
+        self._last_above_next = None  # time of the point after the last one above the threshold
+        self._above_at_last = False
+        self.rate_err_last = None
+        self.gimbal_rate_peak = None
+        self.delta_min = None
+        self.robust_points = 0
+        self.singular_points = 0
+        self.rest_points = [0] * len(self._Omega)
+        self._P_ref_history: deque[float] = deque(maxlen=(lag or 1) + 1)
+        self.power_err_max = None
+        self.power_same_time_max = None
+        self.energy_commanded = 0.0
+        self._P_ref_prev = None
+        self.T_W_first = self.T_W_last = None
+        self.H0 = None
+        self.H_drift_max = 0.0
+
+    @classmethod
+    def from_rows(cls, data: np.ndarray, step: float | None, lag: int | None = 1) -> RunMetrics:
+        """Metrics of a recorded table (every row is taken as a communication point)."""
+        columns = list(data.dtype.names)
+        metrics = cls(columns, step, lag)
+        table = np.column_stack([data[c] for c in columns]) if len(data) else np.zeros((0, len(columns)))
+        for row in table.tolist():
+            metrics.update(row)
+        return metrics
+
+    def update(self, row: list[float]) -> None:
+        """One communication point: ``row`` holds time and every column, as the master records them."""
+        t = row[0]
+        if self.points == 0:
+            self.t_first = t
+        self.t_last = t
+        self.points += 1
+        if self._beta is not None and self._beta_r is not None:
+            b = [row[i] for i in self._beta]
+            r = [row[i] for i in self._beta_r]
+            nb, nr = math.sqrt(sum(x * x for x in b)), math.sqrt(sum(x * x for x in r))
+            if nb > 0 and nr > 0:
+                dot = min(1.0, abs(sum(x * y for x, y in zip(b, r, strict=True))) / (nb * nr))
+                err = math.degrees(2.0 * math.acos(dot))
+                if self._above_at_last:
+                    self._last_above_next = t
+                self._above_at_last = err > SETTLING_THRESHOLD_DEG
+                self.err_last = err
+                self.err_max = err if self.err_max is None else max(self.err_max, err)
+                if t >= LATE_WINDOW_START_S:
+                    self.err_late_max = err if self.err_late_max is None else max(self.err_late_max, err)
+        if self._w_err is not None:
+            self.rate_err_last = math.sqrt(sum(row[i] ** 2 for i in self._w_err))
+        if self._gdot:
+            peak = max(abs(row[i]) for i in self._gdot)
+            self.gimbal_rate_peak = peak if self.gimbal_rate_peak is None else max(self.gimbal_rate_peak, peak)
+        if self._delta is not None:
+            d = row[self._delta]
+            self.delta_min = d if self.delta_min is None else min(self.delta_min, d)
+            if self._Hnorm is not None and d < SINGULAR_FRACTION * row[self._Hnorm]:
+                self.singular_points += 1
+        if self._robust is not None and row[self._robust] != 0:
+            self.robust_points += 1
+        for j, i in enumerate(self._Omega):
+            if abs(row[i]) < WHEEL_AT_REST_RAD_S:
+                self.rest_points[j] += 1
+        if self._P_W is not None and self._P_ref is not None:
+            p_w, p_ref = row[self._P_W], row[self._P_ref]
+            if self.points > 1:
+                same = abs(p_w - p_ref)
+                self.power_same_time_max = same if self.power_same_time_max is None else max(
+                    self.power_same_time_max, same)
+                if self.lag is not None and len(self._P_ref_history) > self.lag - 1 >= 0:
+                    e = abs(p_w - self._P_ref_history[-self.lag])
+                    self.power_err_max = e if self.power_err_max is None else max(self.power_err_max, e)
+                if self.step:
+                    self.energy_commanded += self.step * self._P_ref_prev
+            self._P_ref_history.append(p_ref)
+            self._P_ref_prev = p_ref
+        if self._T_W is not None:
+            if self.T_W_first is None:
+                self.T_W_first = row[self._T_W]
+            self.T_W_last = row[self._T_W]
+        if self._H is not None:
+            H = [row[i] for i in self._H]
+            if self.H0 is None:
+                self.H0 = H
+            else:
+                self.H_drift_max = max(self.H_drift_max, math.dist(H, self.H0))
+
+    def summary(self) -> tuple[dict, list[str]]:
+        """(figures, warnings); figures are SI unless the name says otherwise; never NaN or infinite."""
+        out: dict = {"metrics_points": self.points}
+        warnings: list[str] = []
+        h = self.step or 0.0
+        if self.err_last is not None:
+            out["attitude_error_final_deg"] = self.err_last
+            out["attitude_error_max_deg"] = self.err_max
+            out["settling_threshold_deg"] = SETTLING_THRESHOLD_DEG
+            if self._above_at_last:
+                out["settling_time_s"] = None
+            else:
+                out["settling_time_s"] = self._last_above_next if self._last_above_next is not None else self.t_first
+            if self.err_late_max is not None:
+                out[f"attitude_error_max_after_{int(LATE_WINDOW_START_S)}s_deg"] = self.err_late_max
+        if self.rate_err_last is not None:
+            out["rate_error_final_rad_s"] = self.rate_err_last
+        if self.gimbal_rate_peak is not None:
+            out["peak_gimbal_rate_rad_s"] = self.gimbal_rate_peak
+            out["peak_gimbal_rate_deg_s"] = math.degrees(self.gimbal_rate_peak)
+        if self.delta_min is not None:
+            out["min_singularity_measure_Nms"] = self.delta_min
+        if self.power_err_max is not None:
+            out["power_tracking_error_max_W"] = self.power_err_max
+            out["power_tracking_lag_steps"] = self.lag
+        if self.power_same_time_max is not None:
+            out["power_difference_same_time_max_W"] = self.power_same_time_max
+        if self.T_W_first is not None and self._P_ref is not None and self.step:
+            stored = self.T_W_last - self.T_W_first
+            out["energy_stored_J"] = stored
+            out["energy_error_J"] = stored - self.energy_commanded
+        if self.H0 is not None:
+            H0 = math.sqrt(sum(x * x for x in self.H0))
+            out["momentum_drift_Nms"] = self.H_drift_max
+            if H0 > 0.0:
+                out["momentum_drift_rel"] = self.H_drift_max / H0
+            else:
+                out["momentum_drift_rel"] = None
+                out["momentum_drift_rel_reason"] = "|H_N(0)| = 0: a relative drift is undefined; see momentum_drift_Nms"
+        if self.robust_points:
+            warnings.append(f"the steering used a damped (singularity-robust) inverse at {self.robust_points} of "
+                            f"{self.points} points ({self.robust_points * h:g} s): near a singular configuration")
+        if self.singular_points:
+            warnings.append(f"the singularity measure was below {SINGULAR_FRACTION:g} |H| at {self.singular_points} "
+                            f"of {self.points} points ({self.singular_points * h:g} s; min delta = "
+                            f"{self.delta_min:.4g} N m s)")
+        for j, count in enumerate(self.rest_points, start=1):
+            if count:
+                warnings.append(f"wheel {j} was at rest (|Omega| < {WHEEL_AT_REST_RAD_S:g} rad/s) at {count} of "
+                                f"{self.points} points ({count * h:g} s): no wheel torque or power from it")
+        out["warnings"] = warnings
+        return finite_or_none(out), warnings
+
+
+def finite_or_none(value):
+    """The same structure with every NaN or infinite float replaced by None (strict JSON)."""
+    if isinstance(value, dict):
+        return {k: finite_or_none(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [finite_or_none(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value

@@ -1,0 +1,105 @@
+"""Where the master puts the rows it records: in memory, or spooled to disk as they come.
+
+The master hands over rows in chunks (a 2-D float64 array, one column per result
+column); :meth:`Recorder.close` returns every row as a structured array with one
+float64 field per column.  :class:`SpoolRecorder` appends the chunks to a raw file
+and returns a read-only memory map of it, so a run of 10^7 steps holds one chunk
+in memory, not the table.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+from pathlib import Path
+
+import numpy as np
+
+CHUNK_ROWS = 2048
+"""Rows the master collects before handing them to the recorder."""
+
+
+def _dtype(columns: list[str]) -> np.dtype:
+    return np.dtype([(c, np.float64) for c in columns])
+
+
+class Recorder:
+    """Base: collects rows; ``close`` returns them as a structured array."""
+
+    columns: list[str]
+
+    def open(self, columns: list[str], max_rows: int) -> None:
+        """Start a table of ``columns``; at most ``max_rows`` rows will come."""
+        self.columns = list(columns)
+
+    def append(self, rows: np.ndarray) -> None:
+        raise NotImplementedError
+
+    def close(self) -> np.ndarray:
+        raise NotImplementedError
+
+    def discard(self) -> None:
+        """Drop what was recorded (the run did not start after all)."""
+
+
+class MemoryRecorder(Recorder):
+    """Keeps the rows in memory (the Python API's default)."""
+
+    MAX_BYTES = 8 * 2**30
+    """Largest table held in memory; beyond it, record less often or spool to disk."""
+
+    def open(self, columns: list[str], max_rows: int) -> None:
+        super().open(columns, max_rows)
+        need = max_rows * len(columns) * 8
+        if need > self.MAX_BYTES:
+            raise MemoryError(
+                f"the run would record {max_rows} rows x {len(columns)} columns = {need / 2**30:.1f} GiB, more than "
+                f"the {self.MAX_BYTES / 2**30:.0f} GiB kept in memory; record less often (output interval) or "
+                "spool to disk (vscmg run does)")
+        self._chunks: list[np.ndarray] = []
+
+    def append(self, rows: np.ndarray) -> None:
+        self._chunks.append(rows.copy())
+
+    def close(self) -> np.ndarray:
+        table = np.concatenate(self._chunks) if self._chunks else np.zeros((0, len(self.columns)))
+        self._chunks = []
+        out = np.empty(len(table), dtype=_dtype(self.columns))
+        for i, c in enumerate(self.columns):
+            out[c] = table[:, i]
+        return out
+
+
+class SpoolRecorder(Recorder):
+    """Appends rows to a raw float64 file and returns a read-only memory map of it."""
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        self._file = None
+        self.rows = 0
+
+    def open(self, columns: list[str], max_rows: int) -> None:
+        super().open(columns, max_rows)
+        need = max_rows * len(columns) * 8
+        free = shutil.disk_usage(self.path.parent).free
+        if need > free:
+            raise OSError(f"the run would spool {need / 2**30:.1f} GiB of results to '{self.path.parent}', which has "
+                          f"{free / 2**30:.1f} GiB free; record less often (--output-interval)")
+        self._file = open(self.path, "wb")  # noqa: SIM115 - closed in close()/discard()
+        self.rows = 0
+
+    def append(self, rows: np.ndarray) -> None:
+        self._file.write(np.ascontiguousarray(rows, dtype=np.float64).tobytes())
+        self.rows += len(rows)
+
+    def close(self) -> np.ndarray:
+        self._file.close()
+        if self.rows == 0:
+            return np.zeros(0, dtype=_dtype(self.columns))
+        return np.memmap(self.path, dtype=_dtype(self.columns), mode="r", shape=(self.rows,))
+
+    def discard(self) -> None:
+        if self._file is not None and not self._file.closed:
+            self._file.close()
+        if self.path.exists():
+            os.unlink(self.path)

@@ -119,5 +119,5 @@ def test_bad_archives_are_named(tmp_path):
     broken = tmp_path / "broken.ssp"
     with zipfile.ZipFile(broken, "w") as z:
         z.writestr("SystemStructure.ssd", "<ssd:SystemStructureDescription/>")
-    with pytest.raises(SspError, match="broken.ssp.*not a valid SSP 1.0 archive"):
+    with pytest.raises(SspError, match="broken.ssp.*SystemStructure.ssd is not well-formed XML"):
         read_system(broken)

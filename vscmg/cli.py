@@ -4,14 +4,44 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
 from pathlib import Path
 
 from . import __version__
 
 
+class Interrupts:
+    """SIGINT and SIGTERM only set a flag while a command runs: the master polls it at every
+    communication point and stops there, so an interrupt never lands inside an FMU's code
+    (where it would turn into an FMU failure) and never loses what was computed."""
+
+    SIGNALS = ("SIGINT", "SIGTERM")
+
+    def __init__(self):
+        self.received: str | None = None
+        self._previous: dict = {}
+
+    def __enter__(self) -> Interrupts:
+        for name in self.SIGNALS:
+            number = getattr(signal, name)
+            self._previous[number] = signal.signal(number, self._handle)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for number, handler in self._previous.items():
+            signal.signal(number, handler)
+
+    def _handle(self, number, _frame) -> None:
+        if self.received is None:
+            self.received = signal.Signals(number).name
+
+    def is_set(self) -> bool:
+        return self.received is not None
+
+
 class _Progress:
-    """A one-line progress bar on stderr (only when stderr is a terminal)."""
+    """A one-line progress bar on stderr (only when stderr is a terminal), then the writing stages."""
 
     def __init__(self, enabled: bool):
         self.enabled = enabled
@@ -25,13 +55,25 @@ class _Progress:
             self.last = pct
             bar = "#" * (pct // 4)
             sys.stderr.write(f"\r[{bar:<25}] {pct:3d}%  t = {done:.1f} / {total:.1f} s")
-            if pct >= 100:
-                sys.stderr.write("\n")
+            sys.stderr.flush()
+
+    def stage(self, what: str) -> None:
+        if self.enabled:
+            sys.stderr.write(f"\r\033[K{what} ...")
+            sys.stderr.flush()
+
+    def done(self) -> None:
+        if self.enabled and self.last >= 0:
+            sys.stderr.write("\r\033[K")
             sys.stderr.flush()
 
 
+INTERRUPTED = 130
+"""Exit status of a command stopped by SIGINT or SIGTERM (results up to then are written)."""
+
+
 def _fail(message: str, code: int = 2) -> int:
-    print(f"vscmg: error: {message}", file=sys.stderr)
+    print(f"vscmg: error: {' '.join(str(message).split())}", file=sys.stderr)
     return code
 
 
@@ -45,104 +87,146 @@ def _replacements(items: list[str]) -> dict[str, str]:
     return out
 
 
-def _output_dir(requested: str | None, parameter_set: str | None, overwrite: bool) -> Path:
-    if requested:
-        out = Path(requested)
-        if (out / "summary.json").exists() and not overwrite:
-            raise ValueError(f"'{out}' already holds results; choose another --out or pass --overwrite")
-        return out
-    base = Path("results") / (parameter_set or "run")
-    out, k = base, 2
-    while out.exists():
-        out = base.with_name(f"{base.name}-{k}")
-        k += 1
-    return out
+def cmd_run(args, interrupts: Interrupts) -> int:
+    from .master import ConfigurationError, Master, SimulationError, experiment_grid, parse_assignments
+    from .output import OutputError, OutputFolder
+    from .recording import SpoolRecorder
 
-
-def cmd_run(args) -> int:
-    from .master import ConfigurationError, Master, SimulationError, parse_assignments
-    from .results import summarize, write_result
-
+    master = folder = recorder = None
     try:
-        overrides = parse_assignments(args.set)
-        replace = _replacements(args.replace)
-        if args.step is not None and args.step <= 0:
-            raise ValueError(f"--step must be positive, got {args.step:g}")
-        if args.stop is not None and args.stop <= args.start:
-            raise ValueError(f"--stop {args.stop:g} must be after the start time {args.start:g}")
-        master = Master(args.ssp, args.parameters, overrides, replace)
-        out = _output_dir(args.out, master.parameter_set_name, args.overwrite)
-    except (ConfigurationError, ValueError) as exc:
-        return _fail(str(exc))
-    progress = _Progress(sys.stderr.isatty() and not args.quiet)
-    failed = None
-    try:
-        result = master.run(stop_time=args.stop, step=args.step, start_time=args.start,
-                            output_interval=args.output_interval, mode=args.mode, progress=progress)
-    except ConfigurationError as exc:
-        return _fail(str(exc))
-    except SimulationError as exc:
-        failed, result = exc, exc.result
-    summary = summarize(result)
-    write_result(result, out, summary)
-    if not args.no_plots and len(result.data) > 1:
-        from .plots import power_figure, response_figure
-
-        label = f"{master.parameter_set_name or 'run'}" + (" (incomplete)" if failed else "")
-        response_figure(result, out / "response.png", f"VSCMG Workbench: {label}")
-        if "Plant.P_W" in result.data.dtype.names and "Reference.P_ref" in result.data.dtype.names:
-            power_figure(result, out / "power.png", f"Power tracking: {label}")
+        try:
+            overrides = parse_assignments(args.set)
+            replace = _replacements(args.replace)
+            master = Master(args.ssp, args.parameters, overrides, replace)
+            experiment_grid(args.start, master.system.stop_time if args.stop is None else args.stop,
+                            master.system.step if args.step is None else args.step, args.output_interval)
+            folder = OutputFolder.claim(args.out, Path("results") / (master.parameter_set_name or "run"),
+                                        args.overwrite)
+            recorder = SpoolRecorder(folder.path / ".results.spool")
+            progress = _Progress(sys.stderr.isatty() and not args.quiet)
+            failed = None
+            try:
+                result = master.run(stop_time=args.stop, step=args.step, start_time=args.start,
+                                    output_interval=args.output_interval, mode=args.mode, progress=progress,
+                                    recorder=recorder, should_stop=interrupts.is_set)
+            except SimulationError as exc:
+                failed, result = exc, exc.result
+        except (ConfigurationError, OutputError, ValueError) as exc:
+            if recorder is not None:
+                recorder.discard()
+            if folder is not None:
+                folder.abandon()
+            return _fail(str(exc))
+        _write_run(result, folder, args, progress, interrupts)
+    finally:
+        if master is not None:
+            master.close()
+        if recorder is not None:
+            recorder.discard()
+        if folder is not None:
+            folder.release()
+    meta = result.meta
+    for warning in meta.get("warnings", []):
+        print(f"vscmg: warning: {warning}", file=sys.stderr)
+    end = result.data["time"][-1] if len(result.data) else "-"
     if failed is not None:
-        print(f"vscmg: error: {failed} (results up to t = {result.data['time'][-1] if len(result.data) else '-'}"
-              f" s written to {out}, marked incomplete)", file=sys.stderr)
+        print(f"vscmg: error: {failed} (results up to t = {end} s written to {folder.path}, marked incomplete)",
+              file=sys.stderr)
         return 1
+    if interrupts.is_set():
+        print(f"vscmg: interrupted ({interrupts.received}) at t = {end} s; results up to then written to "
+              f"{folder.path}", file=sys.stderr)
+        return INTERRUPTED
     if not args.quiet:
+        summary = meta["summary"]
         keys = ("attitude_error_final_deg", "settling_time_s", "peak_gimbal_rate_deg_s",
                 "power_tracking_error_max_W", "momentum_drift_rel", "wall_time_s")
         shown = ", ".join(f"{k} = {summary[k]:.4g}" if isinstance(summary.get(k), float) else f"{k} = {summary.get(k)}"
                           for k in keys if k in summary)
-        print(f"wrote {out}: {shown}")
+        print(f"wrote {folder.path}: {shown}")
     return 0
 
 
-def cmd_compare(args) -> int:
-    from .plots import compare_figures
+def _write_run(result, folder, args, progress: _Progress, interrupts: Interrupts) -> None:
+    """Every result file of a run (binary first, summary.json last), then the figures."""
+    from .results import summarize, write_result
+
+    result.meta["interrupted"] = result.meta.get("interrupted", False) or interrupts.is_set()
+    summary = result.meta["summary"] = summarize(result)
+    write_result(result, folder, summary, stage=lambda name: progress.stage(f"writing {name}"))
+    if not args.no_plots and len(result.data) > 1:
+        from .plots import power_figure, response_figure, run_label
+
+        label = run_label(result.meta)
+        progress.stage("drawing response.png")
+        response_figure(result, folder.path / "response.png", f"VSCMG Workbench: {label}")
+        names = result.data.dtype.names
+        if "Plant.P_W" in names and "Reference.P_ref" in names:
+            progress.stage("drawing power.png")
+            power_figure(result, folder.path / "power.png", f"Power tracking: {label}")
+    progress.done()
+
+
+def cmd_compare(args, interrupts: Interrupts) -> int:
+    from .output import OutputError, OutputFolder
     from .results import load_result
 
+    labels = args.labels or [Path(p).name for p in args.runs]
+    if len(labels) != len(args.runs):
+        return _fail(f"--labels needs {len(args.runs)} names, got {len(labels)}")
     try:
         results = [load_result(p) for p in args.runs]
+        folder = OutputFolder.claim(args.out, args.out, overwrite=True,
+                                    files=("compare_response.png", "compare_inputs.png"), marker="")
     except (FileNotFoundError, ValueError, OSError) as exc:
         return _fail(str(exc))
-    labels = args.labels or [Path(p).name for p in args.runs]
-    if len(labels) != len(results):
-        return _fail(f"--labels needs {len(results)} names, got {len(labels)}")
-    out = Path(args.out)
-    paths = compare_figures(results, labels, out)
+    except OutputError as exc:
+        return _fail(str(exc))
+    try:
+        from .plots import compare_figures
+
+        paths = compare_figures(results, labels, folder.path)
+    finally:
+        folder.release()
     print("wrote " + ", ".join(str(p) for p in paths))
     return 0
 
 
-def cmd_reference_table(args) -> int:
-    from .fmi import FmuError
+def cmd_reference_table(args, interrupts: Interrupts) -> int:
     from .master import ConfigurationError, parse_assignments
+    from .output import OutputError, check_file_target
     from .reference_table import export_reference
 
     try:
-        path = export_reference(args.ssp, args.out, args.stop, args.step, args.parameters,
+        out = check_file_target(args.out)
+        path = export_reference(args.ssp, out, args.stop, args.step, args.parameters,
                                 parse_assignments(args.set), args.start)
-    except (ConfigurationError, FmuError, ValueError) as exc:
+    except (ConfigurationError, OutputError, ValueError) as exc:
         return _fail(str(exc))
     print(f"wrote {path}")
     return 0
 
 
-def cmd_info(args) -> int:
+def cmd_info(args, interrupts: Interrupts) -> int:
     from .ssp import SspError, read_system
 
+    ssps = [t for t in args.targets if t.endswith(".ssp")]
+    components = [t for t in args.targets if not t.endswith(".ssp")]
+    if len(ssps) > 1 or len(components) > 1:
+        return _fail("info takes at most one SSP archive (*.ssp) and one component name")
     try:
-        system = read_system(args.ssp)
+        system = read_system(ssps[0] if ssps else "system.ssp")
     except SspError as exc:
         return _fail(str(exc))
+    if components:
+        args.component = components[0]
+        from .master import ConfigurationError
+
+        try:
+            print(_component_table(system, args.component))
+        except (ConfigurationError, SspError) as exc:
+            return _fail(str(exc))
+        return 0
     info = {
         "components": {name: {"source": c.source, "connectors": len(c.connectors)}
                        for name, c in system.components.items()},
@@ -154,6 +238,40 @@ def cmd_info(args) -> int:
     }
     print(json.dumps(info, indent=2))
     return 0
+
+
+def _component_table(system, name: str) -> str:
+    """Every variable of one component's FMU: causality, type, unit, start value and description."""
+    import shutil
+    import tempfile
+
+    from fmpy import read_model_description
+
+    from .master import ConfigurationError
+    from .ssp import extract_member
+
+    if name not in system.components:
+        raise ConfigurationError(f"'{system.path}' has no component '{name}' "
+                                 f"(components: {', '.join(system.components)})")
+    tmp = Path(tempfile.mkdtemp(prefix="vscmg_info_"))
+    try:
+        fmu = extract_member(system.path, system.components[name].source, tmp)
+        md = read_model_description(str(fmu), validate=False)
+    except Exception as exc:
+        raise ConfigurationError(f"component {name}: not a readable FMU ({exc})") from None
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    rows = [(f"{name}.{v.name}", v.causality, v.type, v.unit or "", "" if v.start is None else str(v.start),
+             " ".join((v.description or "").split()))
+            for v in md.modelVariables if v.causality in ("parameter", "input", "output")]
+    order = {"parameter": 0, "input": 1, "output": 2}
+    rows.sort(key=lambda r: order[r[1]])
+    head = ("name", "causality", "type", "unit", "start", "description")
+    widths = [max(len(r[i]) for r in [head, *rows]) for i in range(5)]
+    lines = [f"{md.modelName}: {md.description or ''}".rstrip(": ")]
+    for r in [head, *rows]:
+        lines.append("  ".join(r[i].ljust(widths[i]) for i in range(5)) + "  " + r[5])
+    return "\n".join(lines)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -194,15 +312,19 @@ def build_parser() -> argparse.ArgumentParser:
     table.add_argument("--out", "-o", required=True, metavar="CSV")
     table.set_defaults(func=cmd_reference_table)
 
-    info = sub.add_parser("info", help="describe an SSP: components, connections, parameter sets")
-    info.add_argument("ssp", nargs="?", default="system.ssp")
+    info = sub.add_parser("info", help="describe an SSP (components, parameter sets) or one component's variables")
+    info.add_argument("targets", nargs="*", metavar="[SSP] [COMPONENT]",
+                      help="an SSP archive (*.ssp, default system.ssp) and/or a component whose parameters, "
+                           "inputs and outputs to list")
     info.set_defaults(func=cmd_info)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    return args.func(args)
+    """Run one command; SIGINT/SIGTERM are handled as described in :class:`Interrupts`."""
+    with Interrupts() as interrupts:
+        args = build_parser().parse_args(argv)
+        return args.func(args, interrupts)
 
 
 def console_main() -> None:
@@ -211,12 +333,19 @@ def console_main() -> None:
     The FMUs run inside this interpreter (pythonfmu), and an instance that failed cannot be
     freed (pythonfmu crashes when it is), so the command ends without interpreter teardown
     once its files are closed and its output flushed: a late crash cannot replace the status.
+    A reader that closes the pipe early (``vscmg info | head``) ends the command quietly.
     """
     import os
 
-    code = main()
-    sys.stdout.flush()
-    sys.stderr.flush()
+    try:
+        code = main()
+        sys.stdout.flush()
+    except BrokenPipeError:
+        code = 141  # 128 + SIGPIPE, as a program killed by the closed pipe would report
+    try:
+        sys.stderr.flush()
+    except BrokenPipeError:
+        pass
     os._exit(code)
 
 

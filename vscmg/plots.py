@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import matplotlib
@@ -12,18 +11,37 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from .master import Result  # noqa: E402
+from .output import write_atomic  # noqa: E402
 from .results import unit_count  # noqa: E402
 
 RPM_PER_RAD_S = 60.0 / (2.0 * np.pi)
 
 
 def _save(fig, path: Path) -> Path:
-    """Write the figure under a temporary name, then rename (never a half-written PNG)."""
-    tmp = path.with_name(f".{path.name}.part")
-    fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
-    os.replace(tmp, path)
-    return path
+    """Write the figure under a unique temporary name, then rename (never a half-written PNG)."""
+    try:
+        return write_atomic(Path(path), lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
+    finally:
+        plt.close(fig)
+
+
+def run_label(meta: dict, limit: int = 90) -> str:
+    """What a figure title says of a run: parameter set, units, overrides, replacements, completion."""
+    parts = [meta.get("parameter_set") or "run"]
+    if meta.get("units"):
+        parts.append(f"n = {meta['units']}")
+    overrides = [f"{k}={v}" for k, v in (meta.get("overrides") or {}).items()]
+    replaced = [f"{k} replaced" for k in (meta.get("replacements") or {})]
+    extra = ", ".join(overrides + replaced)
+    if len(extra) > limit:
+        extra = extra[:limit - 1] + "…"
+    details = parts[1:] + ([extra] if extra else [])
+    label = parts[0] + (f" ({'; '.join(details)})" if details else "")
+    if meta.get("interrupted"):
+        label += " (interrupted)"
+    elif meta.get("completed") is False:
+        label += " (incomplete)"
+    return label
 
 
 def _columns(data, prefix, indices):
@@ -67,17 +85,30 @@ def response_figure(result: Result, path: Path, title: str = "") -> Path:
 
 
 def power_figure(result: Result, path: Path, title: str = "") -> Path:
-    """Fig. 6.5: wheel power against the reference profile, and the difference."""
+    """Fig. 6.5: wheel power against the reference profile, and the difference.
+
+    With a row at every communication point the difference is the tracking error
+    P_W(t_k) - P_ref(t_k-lag) (see vscmg.metrics); with thinned rows it is the same-time
+    difference, labelled as such (it includes the zero-order-hold lag).
+    """
     d, t = result.data, result.data["time"]
+    meta = result.meta
+    lag = (meta.get("metrics") or {}).get("power_tracking_lag_steps")
+    every_point = meta.get("output_interval") == meta.get("step")
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(9, 6), sharex=True, height_ratios=(3, 1))
     top.plot(t, d["Reference.P_ref"], "k--", lw=1.2, label="P_ref (profile)")
     top.plot(t, d["Plant.P_W"], lw=1.0, label="P_W (wheels)")
     top.set_ylabel("power [W]")
     top.grid(True, alpha=0.3)
     top.legend(fontsize=8)
-    # P_W(t_k) is the power over the step that ended at t_k, commanded for P_ref(t_{k-1})
-    bottom.plot(t[1:], d["Plant.P_W"][1:] - d["Reference.P_ref"][:-1], lw=0.8)
-    bottom.set_ylabel("P_W(t_k) − P_ref(t_k−1) [W]", fontsize=8)
+    P_W, P_ref = np.asarray(d["Plant.P_W"]), np.asarray(d["Reference.P_ref"])
+    if every_point and lag and len(t) > lag:
+        # P_W(t_k) is the power over the step that ended at t_k, commanded for P_ref(t_k-lag)
+        bottom.plot(t[lag:], P_W[lag:] - P_ref[:-lag], lw=0.8)
+        bottom.set_ylabel(f"P_W(t_k) − P_ref(t_k−{lag}) [W]", fontsize=8)
+    else:
+        bottom.plot(t[1:], P_W[1:] - P_ref[1:], lw=0.8)
+        bottom.set_ylabel("P_W(t) − P_ref(t), same time [W]", fontsize=8)
     bottom.set_xlabel("time [s]")
     bottom.grid(True, alpha=0.3)
     fig.suptitle(title or "Power tracking", fontsize=11)

@@ -14,8 +14,9 @@ from pathlib import Path
 import numpy as np
 
 from .core.reference import write_reference_table
-from .fmi import Slave
-from .master import ConfigurationError, Master
+from .fmi import FmuError, Slave
+from .master import ConfigurationError, Master, _initialization_message, experiment_grid
+from .output import write_atomic
 
 
 def export_reference(
@@ -29,31 +30,27 @@ def export_reference(
     component: str = "Reference",
 ) -> Path:
     """Step the system's Reference component alone on [start, stop] and write its table."""
-    if not step > 0.0:
-        raise ConfigurationError(f"step must be positive, got {step:g}")
-    if not stop > start:
-        raise ConfigurationError(f"stop time {stop:g} must be after the start time {start:g}")
-    steps = int(round((stop - start) / step))
+    grid = experiment_grid(start, stop, step)
     master = Master(ssp, parameters, overrides)
     try:
         if component not in master.fmu_paths:
             raise ConfigurationError(f"the system has no component '{component}'")
-        with Slave(master.fmu_paths[component], component) as ref:
-            ref.initialize(start, stop, master.parameters.get(component))
+        try:
+            ref = Slave(master.fmu_paths[component], component)
+            ref.initialize(grid.start, grid.stop, master.parameters.get(component))
+        except FmuError as exc:
+            raise ConfigurationError(_initialization_message(component, exc)) from None
+        with ref:
             names = ([f"beta_r[{i}]" for i in range(4)] + [f"omega_r[{i}]" for i in (1, 2, 3)]
                      + [f"omega_r_dot[{i}]" for i in (1, 2, 3)] + ["P_ref"])
             vrs = ref.value_references(names)
-            rows = np.empty((steps + 1, len(names)))
-            for k in range(steps + 1):
+            rows = np.empty((grid.steps + 1, len(names)))
+            for k in range(grid.steps + 1):
                 if k:
-                    ref.do_step(start + (k - 1) * step, step)
+                    ref.do_step(grid.start + (k - 1) * grid.step, grid.step)
                 rows[k] = ref.get_real(vrs)
     finally:
         master.close()
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.part")
-    write_reference_table(str(tmp), start + step * np.arange(steps + 1), rows[:, :4], rows[:, 4:7], rows[:, 7:10],
-                          rows[:, 10])
-    tmp.replace(out)
-    return out
+    times = grid.start + grid.step * np.arange(grid.steps + 1)
+    return write_atomic(Path(out), lambda tmp: write_reference_table(
+        str(tmp), times, rows[:, :4], rows[:, 4:7], rows[:, 7:10], rows[:, 10]))

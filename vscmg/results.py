@@ -1,25 +1,26 @@
-"""Run results on disk (CSV, MATLAB .mat, .npz, JSON summary) and the summary metrics.
+"""Run results on disk (.npz, MATLAB .mat, CSV, JSON summary) and the summary of a run.
 
-Every file is written to a temporary name and renamed when complete, so an
-interrupted write never leaves a file that looks complete.  A failed run is still
-written, with ``"completed": false`` and the error in ``summary.json``.
+Every file is written to a temporary name and renamed when complete (see
+:mod:`vscmg.output`), so an interrupted write never leaves a file that looks
+complete.  A failed or interrupted run is still written, with ``"completed": false``
+(and the error, or ``"interrupted": true``) in ``summary.json``, which is strict JSON.
 """
 
 from __future__ import annotations
 
 import json
-import math
-import os
 import re
-import tempfile
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
 from .master import Result
+from .metrics import SETTLING_THRESHOLD_DEG, RunMetrics, finite_or_none
+from .output import OutputFolder
 
-SETTLING_THRESHOLD_DEG = 0.1
-"""Attitude error [deg] below which the response counts as settled."""
+__all__ = ["SETTLING_THRESHOLD_DEG", "attitude_error_deg", "load_result", "mat_name", "summarize", "unit_count",
+           "write_result"]
 
 
 def _col(data: np.ndarray, name: str) -> np.ndarray | None:
@@ -48,14 +49,22 @@ def attitude_error_deg(data: np.ndarray) -> np.ndarray | None:
 
 
 def summarize(result: Result) -> dict:
-    """The run's key figures (SI units unless the name says otherwise)."""
+    """The run's key figures (SI units unless the name says otherwise); strict-JSON values.
+
+    The metrics come from every communication point when the master computed them during
+    the run (``meta["metrics"]``); for a table made otherwise they are computed from its rows.
+    """
     data, meta = result.data, result.meta
     t = data["time"]
     out: dict = {
         "completed": bool(meta.get("completed", True)),
+        "interrupted": bool(meta.get("interrupted", False)),
         "error": meta.get("error"),
         "parameter_set": meta.get("parameter_set"),
         "mode": meta.get("mode"),
+        "units": meta.get("units", unit_count(data) or None),
+        "overrides": meta.get("overrides", {}),
+        "replacements": meta.get("replacements", {}),
         "step_s": meta.get("step"),
         "output_interval_s": meta.get("output_interval"),
         "start_time_s": meta.get("start_time"),
@@ -71,68 +80,21 @@ def summarize(result: Result) -> dict:
         shares = {name: s / wall for name, s in meta.get("fmu_time_s", {}).items()}
         shares["master"] = meta.get("master_time_s", 0.0) / wall
         out["time_share"] = shares
-    err = attitude_error_deg(data)
-    if err is not None and len(err):
-        out["attitude_error_final_deg"] = float(err[-1])
-        out["attitude_error_max_deg"] = float(err.max())
-        above = np.nonzero(err > SETTLING_THRESHOLD_DEG)[0]
-        settled = len(above) == 0 or above[-1] < len(err) - 1
-        out["settling_threshold_deg"] = SETTLING_THRESHOLD_DEG
-        out["settling_time_s"] = (float(t[above[-1] + 1]) if len(above) else float(t[0])) if settled else None
-        for start in (400.0,):
-            late = err[t >= start]
-            if late.size:
-                out[f"attitude_error_max_after_{int(start)}s_deg"] = float(late.max())
-    w_err = _stack(data, "Controller.omega_err", range(1, 4))
-    if w_err is not None and len(w_err):
-        out["rate_error_final_rad_s"] = float(np.linalg.norm(w_err[-1]))
-    n = unit_count(data)
-    gd = _stack(data, "Plant.gamma_dot", range(1, n + 1)) if n else None
-    if gd is not None and len(gd):
-        out["peak_gimbal_rate_rad_s"] = float(np.abs(gd).max())
-        out["peak_gimbal_rate_deg_s"] = math.degrees(out["peak_gimbal_rate_rad_s"])
-    delta = _col(data, "Controller.delta")
-    if delta is not None and len(delta):
-        out["min_singularity_measure_Nms"] = float(delta.min())
-    out.update(_power_figures(data, meta))
-    H = _stack(data, "Plant.H_N", range(1, 4))
-    if H is not None and len(H):
-        out["momentum_drift_rel"] = float(np.max(np.linalg.norm(H - H[0], axis=1)) / np.linalg.norm(H[0]))
-    return out
-
-
-def _power_figures(data: np.ndarray, meta: dict) -> dict:
-    """Power tracking.  Plant.P_W at t_k is the wheel power with the commands held over
-    [t_{k-1}, t_k]; those commands were computed for P_ref(t_{k-1}).  So the tracking
-    error of the law compares P_W(t_k) with P_ref(t_{k-1}); the same-time difference
-    additionally contains the zero-order-hold lag (slope of the profile x step)."""
-    P_W, P_ref = _col(data, "Plant.P_W"), _col(data, "Reference.P_ref")
-    out: dict = {}
-    if P_W is None or P_ref is None or len(P_W) < 2:
-        return out
-    if meta.get("output_interval") == meta.get("step") and meta.get("mode") == "propagate":
-        out["power_tracking_error_max_W"] = float(np.max(np.abs(P_W[1:] - P_ref[:-1])))
-    out["power_difference_same_time_max_W"] = float(np.max(np.abs(P_W[1:] - P_ref[1:])))
-    T_W = _col(data, "Plant.T_W")
-    if T_W is not None and meta.get("output_interval") == meta.get("step"):
-        h = float(meta["step"])
-        out["energy_error_J"] = float((T_W[-1] - T_W[0]) - h * np.sum(P_ref[:-1]))
-        out["energy_stored_J"] = float(T_W[-1] - T_W[0])
-    return out
+    if "metrics" in meta:
+        figures = dict(meta["metrics"])
+        out["metrics_from"] = "every communication point"
+    else:
+        step = meta.get("step")
+        every_point = meta.get("output_interval", step) == step
+        lag = 1 if meta.get("mode", "propagate") == "propagate" and every_point else None
+        figures, _ = RunMetrics.from_rows(data, step if every_point else None, lag).summary()
+        out["metrics_from"] = "recorded rows"
+    out.update(figures)
+    out["warnings"] = list(meta.get("warnings", figures.get("warnings", [])))
+    return finite_or_none(out)
 
 
 # -- writing ------------------------------------------------------------------------
-def _atomic_write(path: Path, write) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".part")
-    os.close(fd)
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-
-
 def mat_name(column: str) -> str:
     """A valid MATLAB identifier for a column: ``Plant.beta[0]`` -> ``Plant_beta_0``."""
     name = re.sub(r"[^0-9A-Za-z_]", "_", column).strip("_")
@@ -140,41 +102,53 @@ def mat_name(column: str) -> str:
     return name if name[:1].isalpha() else "v_" + name
 
 
-def write_result(result: Result, out_dir: Path, summary: dict | None = None) -> dict[str, Path]:
-    """Write results.csv, results.mat, results.npz and summary.json; returns the paths."""
+CSV_CHUNK_ROWS = 4096
+
+
+def write_result(result: Result, out: OutputFolder | Path, summary: dict | None = None,
+                 stage: Callable[[str], None] | None = None) -> dict[str, Path]:
+    """Write results.npz, results.mat, results.csv and summary.json (last); returns the paths.
+
+    The binary files come first; the CSV is written in chunks of rows, so a table spooled to
+    disk is never held in memory at once.  ``stage(name)`` is called before each file.
+    """
     from scipy.io import savemat
 
-    out_dir.mkdir(parents=True, exist_ok=True)
+    if not isinstance(out, OutputFolder):
+        Path(out).mkdir(parents=True, exist_ok=True)
+        out = OutputFolder(Path(out), created=False, files=())
     data = result.data
     names = list(data.dtype.names)
-    paths = {name: out_dir / name for name in ("results.csv", "results.mat", "results.npz", "summary.json")}
-
-    def csv(tmp):
-        # repr() is the shortest text that reads back to the same double, and fast
-        table = np.column_stack([data[c] for c in names]) if len(data) else np.zeros((0, len(names)))
-        with open(tmp, "w", encoding="utf-8") as f:
-            f.write(",".join(names) + "\n")
-            f.writelines(",".join(map(repr, row)) + "\n" for row in table.tolist())
-
-    def mat(tmp):
-        content = {mat_name(c): data[c] for c in names}
-        content["column_names"] = np.array(names, dtype=object)
-        with open(tmp, "wb") as f:
-            savemat(f, content, do_compression=True, oned_as="column")
+    summary = summary if summary is not None else summarize(result)
+    stage = stage or (lambda name: None)
 
     def npz(tmp):
         with open(tmp, "wb") as f:
             np.savez_compressed(f, data=data, meta=np.array(json.dumps(result.meta, default=str)))
 
-    summary = summary if summary is not None else summarize(result)
+    def mat(tmp):
+        content = {mat_name(c): np.asarray(data[c]) for c in names}
+        content["column_names"] = np.array(names, dtype=object)
+        with open(tmp, "wb") as f:
+            savemat(f, content, do_compression=True, oned_as="column")
+
+    def csv(tmp):
+        # repr() is the shortest text that reads back to the same double
+        with open(tmp, "w", encoding="utf-8") as f:
+            f.write(",".join(names) + "\n")
+            for first in range(0, len(data), CSV_CHUNK_ROWS):
+                part = data[first:first + CSV_CHUNK_ROWS]
+                table = np.column_stack([part[c] for c in names])
+                f.writelines(",".join(map(repr, row)) + "\n" for row in table.tolist())
 
     def js(tmp):
-        Path(tmp).write_text(json.dumps(summary, indent=2, default=str) + "\n")
+        Path(tmp).write_text(json.dumps(finite_or_none(summary), indent=2, default=str, allow_nan=False) + "\n")
 
-    _atomic_write(paths["results.csv"], csv)
-    _atomic_write(paths["results.mat"], mat)
-    _atomic_write(paths["results.npz"], npz)
-    _atomic_write(paths["summary.json"], js)  # last: its presence marks a finished write
+    paths = {}
+    for name, writer in (("results.npz", npz), ("results.mat", mat), ("results.csv", csv),
+                         ("summary.json", js)):  # summary.json last: its presence marks a finished write
+        stage(name)
+        paths[name] = out.write(name, writer)
     return paths
 
 

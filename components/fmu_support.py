@@ -94,6 +94,7 @@ class VariableTable:
         # methods up on the instance, so binding them here serves every slave at once.
         slave.get_real = self.get_real
         slave.set_real = self.set_real
+        guard_entry_points(slave)
 
     def refresh(self) -> None:
         """Re-validate parameters and recompute feedthrough outputs if anything changed."""
@@ -290,6 +291,57 @@ class VariableTable:
         # FMI 2.0 order: ModelExchange?, CoSimulation?, UnitDefinitions?, TypeDefinitions?, ...
         position = [child.tag for child in root].index("CoSimulation") + 1
         root.insert(position, units)
+
+
+ENTRY_POINTS = ("setup_experiment", "enter_initialization_mode", "exit_initialization_mode", "do_step", "terminate",
+                "get_real", "set_real", "get_integer", "set_integer", "get_boolean", "set_boolean", "get_string",
+                "set_string")
+"""The slave methods pythonfmu calls from C (looked up on the instance)."""
+MESSAGE_LIMIT = 600
+"""Longest error message an FMU reports (a parameter value or file content may be huge)."""
+
+
+class FmuFailure(RuntimeError):
+    """What a slave raises to its host: one printable line, safe as a C format string."""
+
+
+def safe_message(exc: BaseException) -> str:
+    """One printable line for ``exc``: control and non-ASCII characters escaped, at most
+    MESSAGE_LIMIT characters, and '%' doubled.  pythonfmu hands the text to the FMI logger as
+    its *format* string (FMI 2.0: the message is printf-formatted), so a bare '%s' in a value
+    or a file name would make the host read arguments that do not exist and crash."""
+    text = str(exc) if isinstance(exc, (FmuFailure, ValueError, RuntimeError)) else f"{type(exc).__name__}: {exc}"
+    if isinstance(exc, UnicodeDecodeError):  # its text holds the whole undecodable buffer otherwise
+        text = f"{exc.encoding} cannot decode byte 0x{exc.object[exc.start]:02x} at position {exc.start}: {exc.reason}"
+    text = " ".join(text.split())
+    text = text.encode("ascii", "backslashreplace").decode("ascii")
+    text = "".join(c if c.isprintable() else "?" for c in text)
+    if len(text) > MESSAGE_LIMIT:
+        text = text[:MESSAGE_LIMIT - 3] + "..."
+    return text.replace("%", "%%")
+
+
+def guard_entry_points(slave) -> None:
+    """Wrap every entry point of ``slave`` so that any exception leaves it as an FmuFailure
+    with a :func:`safe_message` (see there why)."""
+    import functools
+
+    for name in ENTRY_POINTS:
+        method = getattr(slave, name, None)
+        if method is None or getattr(method, "_guarded", False):
+            continue
+
+        def guarded(*args, _method=method):
+            try:
+                return _method(*args)
+            except FmuFailure:
+                raise
+            except Exception as exc:
+                raise FmuFailure(safe_message(exc)) from None
+
+        guarded = functools.wraps(method)(guarded)
+        guarded._guarded = True
+        setattr(slave, name, guarded)
 
 
 def labels(indices: Sequence[int]) -> list[str]:

@@ -126,29 +126,33 @@ def _typed(variable, text, where: str):
     """The value of ``text`` as the FMI type of ``variable``; non-finite Reals and Integers outside
     the C int range are errors (an FMU would wrap or reject them later, less clearly)."""
     kind = variable.type
-    try:
-        if kind == "Real":
+    invalid = ConfigurationError(f"{where}: '{text}' is not a valid {kind} value")
+    if kind == "Real":
+        try:
             value = float(text)
-            if not math.isfinite(value):
-                raise ConfigurationError(f"{where}: '{text}' is not a finite Real value")
-            return value
-        if kind in ("Integer", "Enumeration"):
+        except (TypeError, ValueError):
+            raise invalid from None
+        if not math.isfinite(value):
+            raise ConfigurationError(f"{where}: '{text}' is not a finite Real value")
+        return value
+    if kind in ("Integer", "Enumeration"):
+        try:
             f = float(text)
-            if not math.isfinite(f) or f != int(f):
-                raise ValueError
             value = int(f)
-            if not INT32[0] <= value <= INT32[1]:
-                raise ConfigurationError(f"{where}: {text} is outside the range of an FMI Integer "
-                                         f"({INT32[0]} .. {INT32[1]})")
-            return value
-        if kind == "Boolean":
-            lowered = str(text).strip().lower()
-            if lowered not in ("true", "false", "1", "0"):
-                raise ValueError
-            return lowered in ("true", "1")
-        return str(text)
-    except (ValueError, OverflowError):
-        raise ConfigurationError(f"{where}: '{text}' is not a valid {kind} value") from None
+        except (TypeError, ValueError, OverflowError):
+            raise invalid from None
+        if f != value:
+            raise invalid
+        if not INT32[0] <= value <= INT32[1]:
+            raise ConfigurationError(f"{where}: {text} is outside the range of an FMI Integer "
+                                     f"({INT32[0]} .. {INT32[1]})")
+        return value
+    if kind == "Boolean":
+        lowered = str(text).strip().lower()
+        if lowered not in ("true", "false", "1", "0"):
+            raise invalid
+        return lowered in ("true", "1")
+    return str(text)
 
 
 @dataclass(frozen=True)

@@ -49,9 +49,9 @@ def _alive(pid: int) -> bool:
 
 
 def _explain(path: Path, exc: OSError) -> str:
-    if exc.errno == errno.ENOTDIR:
-        parent = next((p for p in [path, *path.parents] if p.exists() and not p.is_dir()), path.parent)
-        return f"cannot create '{path}': '{parent}' is a file, not a folder"
+    blocker = next((p for p in [path, *path.parents] if p.exists() and not p.is_dir()), None)
+    if exc.errno in (errno.ENOTDIR, errno.EEXIST) and blocker is not None:
+        return f"cannot create '{path}': '{blocker}' is a file, not a folder"
     if exc.errno in (errno.EACCES, errno.EPERM, errno.EROFS):
         return f"cannot write to '{path}': {exc.strerror}"
     return f"cannot use '{path}': {exc.strerror or exc}"
@@ -134,6 +134,7 @@ class OutputFolder:
 
     @classmethod
     def _claim_fresh(cls, base: Path, files) -> OutputFolder:
+        missing = [p for p in base.parents if not p.exists()]
         try:
             base.parent.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
@@ -148,7 +149,7 @@ class OutputFolder:
                 continue
             except OSError as exc:
                 raise OutputError(_explain(path, exc)) from None
-            folder = cls(path, True, files)
+            folder = cls(path, True, files, missing[-1] if missing else None)
             folder._take_lock()
             return folder
 

@@ -50,9 +50,12 @@ class PowerProfile:
     def from_csv(cls, path: str) -> PowerProfile:
         """Read a two-column CSV (time [s], power [W]); a header line is allowed."""
         try:
-            data = np.genfromtxt(path, delimiter=",", comments="#", dtype=float)
+            data = np.genfromtxt(path, delimiter=",", comments="#", dtype=float, encoding="utf-8")
         except OSError as exc:
             raise ParameterError("power_table", f"cannot read '{path}': {exc}") from None
+        except UnicodeDecodeError as exc:
+            raise ParameterError("power_table", f"'{path}' is not a text CSV file (byte {exc.start} is not "
+                                 "UTF-8)") from None
         data = np.atleast_2d(data)
         data = data[~np.all(np.isnan(data), axis=1)]
         if data.ndim != 2 or data.shape[1] < 2 or data.shape[0] == 0:
@@ -116,6 +119,8 @@ class TableReference:
                 lines = [line for line in f.read().splitlines() if line.strip() and not line.startswith("#")]
         except OSError as exc:
             raise ParameterError("table", f"cannot read {where}: {exc.strerror}") from None
+        except UnicodeDecodeError as exc:
+            raise ParameterError("table", f"{where} is not a text CSV file (byte {exc.start} is not UTF-8)") from None
         if len(lines) < 3:
             raise ParameterError("table", f"{where} needs a header line and at least two rows")
         header = [h.strip() for h in lines[0].split(",")]

@@ -207,14 +207,16 @@ def _member_path(path: Path, source: str, what: str) -> str:
     return "/".join(p for p in parts if p not in ("", "."))
 
 
-def _check_size(path: Path, info: zipfile.ZipInfo, limit: int = MAX_MEMBER_BYTES) -> None:
+def _check_size(path: Path, info: zipfile.ZipInfo, limit: int | None = None) -> None:
+    limit = MAX_MEMBER_BYTES if limit is None else limit
     if info.file_size > limit:
         raise SspError(f"'{path}': member '{info.filename}' expands to {info.file_size / 2**20:.0f} MiB, more than "
                        f"the {limit / 2**20:.0f} MiB the workbench reads from an SSP")
 
 
-def read_member(path: Path, name: str, limit: int = MAX_XML_BYTES) -> bytes:
-    """One member of the archive, after checking its uncompressed size."""
+def read_member(path: Path, name: str, limit: int | None = None) -> bytes:
+    """One member of the archive (XML: at most MAX_XML_BYTES), after checking its uncompressed size."""
+    limit = MAX_XML_BYTES if limit is None else limit
     with zipfile.ZipFile(path) as z:
         try:
             info = z.getinfo(name)
@@ -229,12 +231,14 @@ def parse_xml(data: bytes, where: str):
     entity expansion), whatever the lxml version's defaults."""
     from lxml import etree
 
+    if b"<!DOCTYPE" in data[:65536] or b"<!ENTITY" in data[:65536]:
+        raise SspError(f"{where} declares a DTD or entities, which SSP files do not use")
     parser = etree.XMLParser(resolve_entities=False, no_network=True, load_dtd=False, huge_tree=False)
     try:
         root = etree.fromstring(data, parser=parser)
     except etree.XMLSyntaxError as exc:
         raise SspError(f"{where} is not well-formed XML: {exc}") from None
-    if root.getroottree().docinfo.internalDTD is not None or b"<!ENTITY" in data[:65536]:
+    if root.getroottree().docinfo.internalDTD is not None:
         raise SspError(f"{where} declares a DTD or entities, which SSP files do not use")
     return root
 

@@ -53,3 +53,116 @@ def test_round_trip(tmp_path):
     assert not list((tmp_path / "run").glob("*.part"))
     with pytest.raises(FileNotFoundError, match="no results"):
         load_result(tmp_path / "nothing")
+
+
+def test_summary_is_strict_json_when_a_ratio_is_undefined(tmp_path):
+    res = _synthetic()
+    for i in (1, 2, 3):
+        res.data[f"Plant.H_N[{i}]"] = 0.0
+    s = summarize(res)
+    assert s["momentum_drift_rel"] is None and "undefined" in s["momentum_drift_rel_reason"]
+    write_result(res, tmp_path / "run", s)
+
+    def refuse(constant):
+        raise AssertionError(f"summary.json holds {constant}")
+
+    json.loads((tmp_path / "run" / "summary.json").read_text(), parse_constant=refuse)
+
+
+def test_result_files_get_the_permissions_of_any_new_file(tmp_path):
+    import os
+    import stat
+
+    write_result(_synthetic(), tmp_path / "run")
+    mask = os.umask(0)
+    os.umask(mask)
+    for name in ("results.csv", "results.mat", "results.npz", "summary.json"):
+        assert stat.S_IMODE((tmp_path / "run" / name).stat().st_mode) == 0o666 & ~mask, name
+
+
+def test_spooled_rows_come_back_identical_and_the_spool_is_removed(tmp_path):
+    from vscmg.recording import MemoryRecorder, SpoolRecorder
+
+    rows = np.random.default_rng(1).normal(size=(5000, 3))
+    columns = ["time", "a", "b"]
+    spool = SpoolRecorder(tmp_path / ".spool")
+    memory = MemoryRecorder()
+    for rec in (spool, memory):
+        rec.open(columns, 5000)
+        for first in range(0, 5000, 1024):
+            rec.append(rows[first:first + 1024])
+    a, b = spool.close(), memory.close()
+    for c in columns:
+        np.testing.assert_array_equal(a[c], b[c])
+    spool.discard()
+    assert not (tmp_path / ".spool").exists()
+
+
+def test_recorders_refuse_tables_they_cannot_hold(tmp_path, monkeypatch):
+    import shutil
+
+    from vscmg.recording import MemoryRecorder, SpoolRecorder
+
+    with pytest.raises(MemoryError, match="record less often"):
+        MemoryRecorder().open(["time", "x"], 10**12)
+    usage = shutil.disk_usage(tmp_path)
+    monkeypatch.setattr(shutil, "disk_usage", lambda _p: usage._replace(free=1000))
+    with pytest.raises(OSError, match="which has 0.0 GiB free"):
+        SpoolRecorder(tmp_path / ".spool").open(["time", "x"], 1000)
+
+
+def test_metrics_use_every_point_whatever_is_recorded(system_ssp):
+    from vscmg.master import run
+
+    full = summarize(run(system_ssp, stop=60.0))
+    thin = run(system_ssp, stop=60.0, output_interval=5.0)
+    assert len(thin.data) == 13
+    s = summarize(thin)
+    assert s["metrics_from"] == "every communication point" and s["metrics_points"] == 601
+    for key in ("min_singularity_measure_Nms", "power_tracking_error_max_W", "peak_gimbal_rate_rad_s",
+                "energy_error_J", "momentum_drift_rel", "attitude_error_final_deg"):
+        assert s[key] == full[key], key
+    jacobi = summarize(run(system_ssp, stop=60.0, mode="jacobi", output_interval=1.0))
+    # Jacobi adds one step per feedthrough block (Controller, WheelMotors) between P_ref and the Plant
+    assert jacobi["power_tracking_lag_steps"] == 3 and jacobi["power_tracking_error_max_W"] < 1.0
+
+
+def test_the_final_point_is_always_recorded(system_ssp):
+    from vscmg.master import run
+
+    res = run(system_ssp, stop=1.0, output_interval=5.0)
+    np.testing.assert_allclose(res["time"], [0.0, 1.0], atol=1e-12)
+    res = run(system_ssp, stop=1.2, output_interval=0.5)
+    np.testing.assert_allclose(res["time"], [0.0, 0.5, 1.0, 1.2], atol=1e-12)
+
+
+def test_meta_records_what_was_run(system_ssp, fmus):
+    from pathlib import Path
+
+    from vscmg.master import run
+
+    res = run(system_ssp, stop=1.0, set={"Controller.k": "50"}, replace={"Sensors": fmus["Sensors"]})
+    meta = res.meta
+    assert meta["overrides"] == {"Controller.k": "50"} and meta["units"] == 4
+    assert meta["replacements"] == {"Sensors": str(Path(fmus["Sensors"]).resolve())}
+    for name, where in meta["components"].items():
+        archive = where.split("!/", 1)[0]
+        assert Path(archive).is_file(), (name, where)
+
+
+def test_a_singular_configuration_is_warned_about(system_ssp):
+    """All gimbal axes parallel and all spin axes parallel: C1 has rank 2 at every point."""
+    from vscmg.master import run
+
+    parallel = {}
+    for comp in ("Plant", "Controller"):
+        for j in range(1, 5):
+            parallel.update({f"{comp}.g_g[{j},{k}]": v for k, v in zip((1, 2, 3), (0.0, 0.0, 1.0), strict=True)})
+            parallel.update({f"{comp}.g_s0[{j},{k}]": v for k, v in zip((1, 2, 3), (1.0, 0.0, 0.0), strict=True)})
+    s = summarize(run(system_ssp, stop=5.0, set=parallel))
+    assert any("damped (singularity-robust) inverse at 51 of 51 points" in w for w in s["warnings"]), s["warnings"]
+    assert any("singularity measure was below" in w for w in s["warnings"])
+    rest = summarize(run(system_ssp, stop=1.0, set={"Plant.Omega_init[3]": 0.0}))
+    assert any(w.startswith("wheel 3 was at rest") for w in rest["warnings"]), rest["warnings"]
+    baseline = summarize(run(system_ssp, stop=5.0))
+    assert baseline["warnings"] == []

@@ -72,7 +72,10 @@ def _stage_bundle(staging: Path, n: int, bid: str) -> Path:
     for src in core_sources():
         shutil.copy2(src, bundle / "core" / src.name)
     shutil.copy2(SUPPORT, bundle / "support.py")
-    (bundle / "build_config.json").write_text(json.dumps({"n": n, "bundle_id": bid}, indent=1))
+    # free_after_failure: the slaves keep what pythonfmu would release twice after a failure
+    # (fmu_support.guard_entry_points), so a host may free a failed instance
+    (bundle / "build_config.json").write_text(json.dumps({"n": n, "bundle_id": bid, "free_after_failure": True},
+                                                         indent=1))
     return bundle
 
 
@@ -103,13 +106,36 @@ def build_one(model: str, n: int, out: Path) -> Path:
         names = z.namelist()
     if "resources/vscmg_fmu/core/dynamics.py" not in names:
         raise RuntimeError(f"{path}: the core bundle is missing from the FMU resources")
+    fix_exit(Path(path))
     return Path(path)
+
+
+def fix_exit(fmu: Path) -> bool:
+    """Patch the FMU's Linux binary so that hosts exit cleanly (fmu_binary.py, docs/fmu-exit.md)."""
+    from fmu_binary import patch_export_library
+
+    with zipfile.ZipFile(fmu) as z:
+        members = [(info, z.read(info)) for info in z.infolist()]
+    changed = False
+    out = []
+    for info, data in members:
+        if info.filename.startswith("binaries/linux64/") and info.filename.endswith(".so"):
+            data, patched = patch_export_library(data)
+            changed |= patched
+        out.append((info, data))
+    if changed:
+        tmp = fmu.with_name(fmu.name + ".tmp")
+        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+            for info, data in out:
+                z.writestr(info, data, compress_type=zipfile.ZIP_DEFLATED)
+        tmp.replace(fmu)
+    return changed
 
 
 def stamp(model: str, n: int) -> str:
     import pythonfmu
 
-    sources = core_sources() + [SUPPORT, COMPONENTS / f"{FMUS[model]}.py", Path(__file__)]
+    sources = core_sources() + [SUPPORT, COMPONENTS / f"{FMUS[model]}.py", Path(__file__), ROOT / "fmu_binary.py"]
     return _digest(sources, f"n={n};pythonfmu={pythonfmu.__version__}")
 
 

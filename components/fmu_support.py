@@ -321,9 +321,20 @@ def safe_message(exc: BaseException) -> str:
     return text.replace("%", "%%")
 
 
+FAILED_INSTANCES: list[tuple] = []
+"""One extra reference to each failed slave, its class and its log queue (see guard_entry_points)."""
+
+
 def guard_entry_points(slave) -> None:
     """Wrap every entry point of ``slave`` so that any exception leaves it as an FmuFailure
-    with a :func:`safe_message` (see there why)."""
+    with a :func:`safe_message` (see there why).
+
+    pythonfmu 0.7.0 releases the instance, its class and its log queue when it reports the
+    exception (``handle_py_exception`` calls ``cleanPyObject``) and releases them again when the
+    host frees the instance (``~PySlaveInstance``), which crashed the host.  Keeping one more
+    reference to each of the three objects of a failed instance absorbs the second release, so
+    a failed instance can be freed like any other (docs/fmu-exit.md).
+    """
     import functools
 
     for name in ENTRY_POINTS:
@@ -334,9 +345,10 @@ def guard_entry_points(slave) -> None:
         def guarded(*args, _method=method):
             try:
                 return _method(*args)
-            except FmuFailure:
-                raise
             except Exception as exc:
+                FAILED_INSTANCES.append((slave, type(slave), slave.log_queue))
+                if isinstance(exc, FmuFailure):
+                    raise
                 raise FmuFailure(safe_message(exc)) from None
 
         guarded = functools.wraps(method)(guarded)

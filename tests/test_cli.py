@@ -121,3 +121,24 @@ def test_tracking_run_and_reference_table_round_trip(system_ssp, tmp_path):
     assert np.max(np.abs(a["Plant.omega[1]"] - b["Plant.omega[1]"])) < 1e-5
     bad = vscmg("reference-table", system_ssp, "--stop", "-1", "--out", "x.csv", cwd=tmp_path)
     assert bad.returncode == 2 and "must be after the start time" in bad.stderr
+
+
+def test_info_lists_a_components_parameters(system_ssp, tmp_path):
+    done = vscmg("info", system_ssp, "Disturbance", cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    lines = done.stdout.splitlines()
+    row = next(line for line in lines if line.startswith("Disturbance.amplitude[1] "))
+    assert "parameter" in row and "Real" in row and "N.m" in row and "Sinusoid amplitude" in row
+    assert any(line.startswith("Disturbance.tau_d[3] ") and "output" in line for line in lines)
+    bad = vscmg("info", system_ssp, "Nope", cwd=tmp_path)
+    assert bad.returncode == 2 and "has no component 'Nope'" in bad.stderr
+
+
+def test_a_closed_pipe_ends_the_command_quietly(system_ssp, tmp_path):
+    proc = subprocess.Popen([sys.executable, "-m", "vscmg", "info", str(system_ssp), "Plant"], cwd=tmp_path,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc.stdout.close()  # the reader is gone before anything is written (like `| head` that has had enough)
+    stderr = proc.stderr.read().decode()
+    proc.wait(timeout=60)
+    assert "Traceback" not in stderr and "BrokenPipeError" not in stderr, stderr
+    assert proc.returncode == 141

@@ -50,8 +50,18 @@ def native_run(host, fmu: Path, tmp_path, names, steps=10, step=0.1):
         [str(host), str(library), (folder / "resources").as_uri(), md.guid, str(steps), str(step)]
         + [str(vrs[n]) for n in names],
         capture_output=True, text=True, env=env, cwd=tmp_path, timeout=120)
-    assert done.returncode == 0, done.stderr
+    assert done.returncode == 0, (done.returncode, done.stderr)  # a clean exit too (docs/fmu-exit.md)
     return np.loadtxt(done.stdout.splitlines())
+
+
+@pytest.mark.parametrize("name", ["Reference", "Controller", "WheelMotors", "GimbalMotors", "Plant", "Sensors",
+                                  "Disturbance"])
+def test_every_fmu_runs_and_exits_cleanly_in_a_native_host(host, fmus, tmp_path, name):
+    md = read_model_description(str(fmus[name]))
+    first_output = next(v.name for v in md.modelVariables if v.causality == "output" and v.type == "Real")
+    for _ in range(3):  # the exit abort this guards against was intermittent
+        rows = native_run(host, fmus[name], tmp_path, [first_output], steps=20)
+        assert rows.shape == (21, 2) and np.all(np.isfinite(rows))
 
 
 def test_plant_runs_in_a_native_host(host, fmus, tmp_path):

@@ -74,6 +74,17 @@ def _clean(message: str) -> str:
     return text.replace("\\'", "'").replace('\\"', '"').strip()
 
 
+def _free_after_failure(unzip_dir: Path) -> bool:
+    """Whether the FMU's build configuration says a failed instance may be freed (the workbench's do)."""
+    import json
+
+    try:
+        config = json.loads((unzip_dir / "resources" / "vscmg_fmu" / "build_config.json").read_text())
+    except (OSError, ValueError):
+        return False
+    return config.get("free_after_failure") is True
+
+
 class Slave:
     """One instance of an FMI 2.0 co-simulation FMU, addressed by variable names."""
 
@@ -109,6 +120,7 @@ class Slave:
             raise FmuError(self.name, "fmi2Instantiate", None, detail) from None
         self.time: float | None = None
         self._failed = False
+        self.freeable_after_failure = _free_after_failure(Path(self._unzip_dir))
 
     # -- logging -----------------------------------------------------------------
     def _make_callbacks(self) -> fmi2CallbackFunctions:
@@ -204,22 +216,23 @@ class Slave:
         self._call("fmi2DoStep", self._fmu.doStep, time, step)
 
     def close(self) -> None:
-        """Terminate, free the instance and delete the extracted folder.
+        """Terminate (unless a call failed), free the instance and delete the extracted folder.
 
-        An instance whose call failed is not called again (FMI 2.0 forbids it after
-        fmi2Fatal, and pythonfmu crashes the process when it is): it is abandoned.  Its
-        library then reads freed memory in its exit-time destructor (valgrind:
-        ``finalizePythonInterpreter`` after pythonfmu's own static clean-up), which is
-        why ``vscmg`` and the test session end with ``os._exit``.
+        An instance whose call failed gets only fmi2FreeInstance.  The workbench's FMUs can be
+        freed after a failure (they keep the objects pythonfmu would release twice and say so in
+        their build configuration; see docs/fmu-exit.md); any other FMU is left allocated after a
+        failure, as plain pythonfmu 0.7.0 FMUs crash their host when freed then.
         """
         if self._fmu is None:
             return
-        if not self._failed:
-            try:
+        try:
+            if not self._failed:
                 self._fmu.terminate()
                 self._fmu.freeInstance()
-            except Exception:
-                pass
+            elif self.freeable_after_failure:
+                self._fmu.freeInstance()
+        except Exception:
+            pass
         self._fmu = None
         if _LOG_ROUTES.get(self.name) is self.messages:
             del _LOG_ROUTES[self.name]

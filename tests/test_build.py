@@ -1,0 +1,50 @@
+"""build_fmus.py: the exit fix applied to pythonfmu's export library (docs/fmu-exit.md)."""
+
+import struct
+import zipfile
+from pathlib import Path
+
+import pytest
+
+import fmu_binary
+from fmu_binary import PatchError, find_unload_destructor, patch_export_library
+
+
+def shipped_library() -> bytes:
+    import pythonfmu
+
+    path = Path(pythonfmu.__file__).parent / "resources" / "binaries" / "linux64" / "libpythonfmu-export.so"
+    return path.read_bytes()
+
+
+def test_the_unload_destructor_is_replaced_by_a_no_op():
+    original = shipped_library()
+    where, unload, noop = find_unload_destructor(original)
+    assert struct.unpack_from("<q", original, where)[0] == unload  # pythonfmu 0.7.0 as shipped
+    patched, changed = patch_export_library(original)
+    assert changed and len(patched) == len(original)
+    assert struct.unpack_from("<q", patched, where)[0] == noop
+    # exactly the 8 bytes of that one relocation addend differ
+    differ = [i for i, (a, b) in enumerate(zip(original, patched, strict=True)) if a != b]
+    assert differ and where <= differ[0] and differ[-1] < where + 8
+    again, changed_again = patch_export_library(patched)
+    assert again == patched and not changed_again  # idempotent
+
+
+def test_a_library_without_the_destructor_is_left_alone():
+    other = b"_ZN12_GLOBAL__N_115onLibraryUnloaXEv"  # same length: nothing else moves
+    data = shipped_library().replace(fmu_binary.UNLOAD_SYMBOL.encode(), other)
+    assert patch_export_library(data) == (data, False)
+
+
+def test_what_is_not_an_elf_library_is_refused():
+    with pytest.raises(PatchError, match="not a little-endian 64-bit ELF"):
+        patch_export_library(b"MZ\x90\x00 a windows dll")
+
+
+def test_every_built_fmu_carries_the_patched_binary(fmus):
+    for name, fmu in fmus.items():
+        with zipfile.ZipFile(fmu) as z:
+            library = z.read(f"binaries/linux64/{name}.so")
+        where, _, noop = find_unload_destructor(library)
+        assert struct.unpack_from("<q", library, where)[0] == noop, name

@@ -4,7 +4,7 @@ Outputs depend only on time: after ``do_step(t, h)`` they hold tau_d(t + h).
 """
 
 from pythonfmu import Fmi2Slave
-from vscmg_fmu.core.disturbances import Disturbance as DisturbanceModel
+from vscmg_fmu.core.disturbances import MODELS, Disturbance as DisturbanceModel
 from vscmg_fmu.core.errors import ParameterError
 from vscmg_fmu.support import BODY_AXES, build_config, VariableTable, labels
 
@@ -21,8 +21,8 @@ class Disturbance(Fmi2Slave):
         build_config(kwargs.get("resources"), MODEL)  # checks the bundle
         io = self.io = VariableTable(self)
         axes = labels(BODY_AXES)
-        io.string("model", "parameter", "Disturbance model: 'none', 'constant' (tau_d = offset) or 'sinusoidal' "
-                  "(offset + amplitude sin(2 pi frequency t + phase))", start="none")
+        io.choice("model", "Disturbance model: none, constant (tau_d = offset) or sinusoidal "
+                  "(offset + amplitude sin(2 pi frequency t + phase))", MODELS, start="none")
         io.real("offset", "parameter", axes, "N.m", "Constant torque, B component {i} [N m]")
         io.real("amplitude", "parameter", axes, "N.m", "Sinusoid amplitude, B component {i} [N m]")
         io.real("frequency", "parameter", axes, "Hz", "Sinusoid frequency, B axis {i} [Hz]")
@@ -39,7 +39,7 @@ class Disturbance(Fmi2Slave):
     def exit_initialization_mode(self):
         v = self.io.value
         try:
-            self.model = DisturbanceModel(model=str(v("model")[0]), offset=v("offset"), amplitude=v("amplitude"),
+            self.model = DisturbanceModel(model=self.io.chosen("model"), offset=v("offset"), amplitude=v("amplitude"),
                                           frequency=v("frequency"), phase=v("phase"))
         except ParameterError as exc:
             raise exc.in_component(MODEL) from None

@@ -21,7 +21,7 @@ from pathlib import Path
 from xml.etree.ElementTree import Element, SubElement
 
 import numpy as np
-from pythonfmu import Fmi2Causality, Fmi2Variability, Integer, Real, String
+from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Variability, Integer, Real, String
 
 # unit name -> (SI base-unit exponents, display units {name: factor})
 UNITS: dict[str, tuple[dict[str, int], dict[str, float]]] = {
@@ -43,6 +43,11 @@ UNITS: dict[str, tuple[dict[str, int], dict[str, float]]] = {
     "m": ({"m": 1}, {"km": 1e-3}),
     "m3/s2": ({"m": 3, "s": -2}, {}),
 }
+
+DEFAULT_STOP_TIME = 1000.0
+"""Stop time [s] of every FMU's DefaultExperiment (the regulation scenario, thesis Table 5.1)."""
+DEFAULT_STEP = 0.1
+"""Communication step [s] of every FMU's DefaultExperiment."""
 
 REAL_CAPACITY = 16384
 """Real variables one slave can declare (the flat buffer's size)."""
@@ -82,6 +87,7 @@ class VariableTable:
         self._configure = configure
         self._compute = compute
         self.signals: dict[str, Signal] = {}
+        self._choices: dict[str, tuple[str, ...]] = {}
         self.stale = True  # an input or parameter changed since the outputs were computed
         self.params_stale = True  # a parameter changed since ``configure`` ran
         # Every Real variable lives in one flat buffer (signals are views into it), so
@@ -95,6 +101,9 @@ class VariableTable:
         slave.get_real = self.get_real
         slave.set_real = self.set_real
         guard_entry_points(slave)
+        # what a tool runs when told nothing else: the workbench's default scenario
+        slave.default_experiment = DefaultExperiment(start_time=0.0, stop_time=DEFAULT_STOP_TIME,
+                                                     step_size=DEFAULT_STEP)
 
     def refresh(self) -> None:
         """Re-validate parameters and recompute feedthrough outputs if anything changed."""
@@ -224,6 +233,24 @@ class VariableTable:
         """Declare a scalar Integer; returns its one-element backing array."""
         values = np.array([int(start)], dtype=np.int64)
         return self._add(Signal(name, causality, "integer", None, [""], values, description, tuple(depends_on)))
+
+    def choice(self, name: str, description: str, choices: Sequence[str], start: str) -> np.ndarray:
+        """Declare a model or mode selector as an Integer parameter (other FMI tools reject String
+        parameters): code k selects ``choices[k - 1]``.  The description ends with the list,
+        ``Choices: 1 = ideal, 2 = gain``, which is how a master maps names to codes."""
+        listing = ", ".join(f"{k} = {c}" for k, c in enumerate(choices, start=1))
+        self._choices[name] = tuple(choices)
+        return self.integer(name, "parameter", f"{description}. Choices: {listing}", start=choices.index(start) + 1)
+
+    def chosen(self, name: str) -> str:
+        """The name selected by a ``choice`` parameter; ParameterError for a code out of range."""
+        from .core.errors import ParameterError
+
+        code, choices = int(self.value(name)[0]), self._choices[name]
+        if not 1 <= code <= len(choices):
+            listing = ", ".join(f"{k} = {c}" for k, c in enumerate(choices, start=1))
+            raise ParameterError(name, f"must be one of {listing}; got {code}")
+        return choices[code - 1]
 
     def string(self, name, causality, description, start="") -> list:
         """Declare a scalar String; returns its one-element backing list."""
@@ -467,8 +494,10 @@ def declare_motor(io: VariableTable, n: int, names: MotorSignals, inertia_defaul
     which means no limit.  Each unit's outputs depend on its own command and speed.
     """
     units = unit_labels(n)
-    io.string("model", "parameter", "Motor model: 'ideal' (delivered = command) or 'gain' "
-              "(delivered = gain x command)", start="ideal")
+    from .core.actuators import MODELS
+
+    io.choice("model", "Motor model: ideal (delivered = command) or gain (delivered = gain x command)", MODELS,
+              start="ideal")
     io.real("gain", "parameter", [""], "1", "Acceleration gain of the 'gain' model (e.g. 0.9)", start=1.0)
     io.real("torque_max", "parameter", [""], "N.m", f"Largest {names.what} motor torque [N m]; 0 = no limit",
             start=0.0)
@@ -497,7 +526,7 @@ def motor_from(io: VariableTable, names: MotorSignals, speed_min: float, speed_m
     if speed_min == 0.0 and speed_max == 0.0:
         speed_min, speed_max = -np.inf, np.inf
     return MotorModel(
-        model=str(io.value("model")[0]), inertia=np.array(io.value(names.inertia), dtype=float),
+        model=io.chosen("model"), inertia=np.array(io.value(names.inertia), dtype=float),
         gain=float(io.value("gain")[0]), torque_max=np.inf if torque_max == 0.0 else torque_max,
         speed_min=speed_min, speed_max=speed_max,
     )

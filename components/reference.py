@@ -30,6 +30,8 @@ from vscmg_fmu.core.orbit import (
 )
 from vscmg_fmu.core.pointing import TargetPointing, continue_sign
 from vscmg_fmu.core.reference import (
+    ATTITUDE_MODES,
+    POWER_MODES,
     DEFAULT_POWER_LEVELS,
     DEFAULT_POWER_TIMES,
     ConstantAttitudeReference,
@@ -40,8 +42,6 @@ from vscmg_fmu.core.reference import (
 from vscmg_fmu.support import BODY_AXES, QUATERNION, VariableTable, build_config, labels
 
 MODEL = "Reference"
-MODES = ("regulation", "orbit", "table")
-POWER_MODES = ("profile", "orbit", "table")
 
 
 class Reference(Fmi2Slave):
@@ -56,8 +56,9 @@ class Reference(Fmi2Slave):
         io = self.io = VariableTable(self)
         axes, quat = labels(BODY_AXES), labels(QUATERNION)
         points = labels(range(1, len(DEFAULT_POWER_TIMES) + 1))
-        io.string("mode", "parameter", "Attitude reference: 'regulation' (fixed beta_r_fixed), 'orbit' (target "
-                  "pointing from a Kepler orbit) or 'table' (the CSV file 'table')", start="regulation")
+        io.choice("mode", "Attitude reference: regulation (fixed beta_r_fixed), orbit (target pointing from a "
+                  "Kepler orbit) or table (the CSV file 'table')", ATTITUDE_MODES,
+                  start="regulation")
         io.real("beta_r_fixed", "parameter", quat, "1", "Regulation target quaternion N->R, element {i}",
                 start=np.array([1.0, 0.0, 0.0, 0.0]))
         el = IRIDIUM_ELEMENTS
@@ -67,7 +68,8 @@ class Reference(Fmi2Slave):
         for name, what in (("inclination", "inclination"), ("raan", "right ascension of the ascending node"),
                            ("arg_perigee", "argument of perigee"), ("mean_anomaly", "mean anomaly at the epoch")):
             io.real(name, "parameter", [""], "rad", f"Orbit {what} [rad]", start=el[name], display_unit="deg")
-        io.string("epoch", "parameter", "Epoch of t = 0 and of the orbit elements, ISO 8601 UTC", start=IRIDIUM_EPOCH)
+        io.real("epoch_jd", "parameter", [""], "1", "Epoch of t = 0 and of the orbit elements: Julian date, UTC "
+                "[days] (Iridium 25578: 1999-05-23 00:16:12.24 = 2451321.5112527776)", start=julian_date(IRIDIUM_EPOCH))
         io.real("mu_earth", "parameter", [""], "m3/s2", "Earth gravitational parameter [m^3/s^2]", start=MU_EARTH)
         io.real("earth_rate", "parameter", [""], "rad/s", "Earth rotation rate about N z [rad/s]", start=EARTH_RATE)
         io.real("earth_radius", "parameter", [""], "m", "Earth radius for the cylindrical shadow [m]",
@@ -79,9 +81,9 @@ class Reference(Fmi2Slave):
         io.string("table", "parameter", "Reference table CSV for mode 'table' (columns time, beta_r[0..3], "
                   "omega_r[1..3], omega_r_dot[1..3], optional P_ref); relative paths: working directory, then "
                   "the FMU resources", start="")
-        io.string("power_mode", "parameter", "P_ref source: 'profile' (power_time/power_level or power_table), "
-                  "'orbit' (P_sunlight / P_eclipse by the cylindrical shadow) or 'table' (P_ref column)",
-                  start="profile")
+        io.choice("power_mode", "P_ref source: profile (power_time/power_level or power_table), orbit (P_sunlight / "
+                  "P_eclipse by the cylindrical shadow) or table (the P_ref column of the reference table)",
+                  POWER_MODES, start="profile")
         io.real("power_time", "parameter", points, "s", "Power profile breakpoint {i}: time [s]",
                 start=np.array(DEFAULT_POWER_TIMES))
         io.real("power_level", "parameter", points, "W", "Power profile breakpoint {i}: power [W], > 0 charging",
@@ -108,14 +110,9 @@ class Reference(Fmi2Slave):
         self.stop_time = None if stop_time is None else float(stop_time)
 
     def exit_initialization_mode(self):
-        v = self.io.value
         try:
-            mode = str(v("mode")[0])
-            if mode not in MODES:
-                raise ParameterError("mode", f"must be one of {', '.join(MODES)}; got '{mode}'")
-            power_mode = str(v("power_mode")[0])
-            if power_mode not in POWER_MODES:
-                raise ParameterError("power_mode", f"must be one of {', '.join(POWER_MODES)}; got '{power_mode}'")
+            mode = self.io.chosen("mode")
+            power_mode = self.io.chosen("power_mode")
             table = self._table() if mode == "table" or power_mode == "table" else None
             orbit = self._orbit() if mode == "orbit" or power_mode == "orbit" else None
             self.attitude = self._attitude(mode, orbit, table)
@@ -152,7 +149,10 @@ class Reference(Fmi2Slave):
                             mu=float(v("mu_earth")[0]))
         sun = np.array(v("sun_direction"))
         if not np.any(sun):
-            sun = sun_direction(julian_date(str(v("epoch")[0])))
+            jd = float(v("epoch_jd")[0])
+            if not 2e6 < jd < 3e6:
+                raise ParameterError("epoch_jd", f"must be a Julian date (2451545 is 2000-01-01 12:00); got {jd:g}")
+            sun = sun_direction(jd)
         elif abs(np.linalg.norm(sun) - 1.0) > 1e-6:
             raise ParameterError("sun_direction[1..3]", "must be a unit vector (or all zero for the ephemeris)")
         target = np.array(v("target_position"))

@@ -25,7 +25,7 @@ class Sensors(Fmi2Slave):
         io = self.io = VariableTable(self, configure=self._configure, compute=self._compute)
         units, axes, quat = unit_labels(n), labels(BODY_AXES), labels(QUATERNION)
         init = table_5_1_initial_state(n)
-        io.string("model", "parameter", "Sensor model: 'ideal' (measurement = true state)", start="ideal")
+        io.choice("model", "Sensor model: ideal (measurement = true state)", sensors.MODELS, start="ideal")
         spec = {
             "beta": (quat, "1", "attitude quaternion N->B, element {i} (scalar first)", None),
             "omega": (axes, "rad/s", "body rate relative to N, B component {i} [rad/s]", None),
@@ -50,7 +50,7 @@ class Sensors(Fmi2Slave):
 
     def _configure(self):
         try:
-            self.model = sensors.check_model(str(self.io.value("model")[0]))
+            self.model = sensors.check_model(self.io.chosen("model"))
         except ParameterError as exc:
             raise exc.in_component(MODEL) from None
 

@@ -38,6 +38,25 @@ def regulation_runs(system_ssp):
     return {law: run(system_ssp, parameters=f"regulation-controller{law}") for law in (1, 2)}
 
 
+@pytest.fixture(scope="session")
+def tracking_runs(system_ssp, tmp_path_factory):
+    """One orbit (Table 5.2) with controllers I and II, run side by side as two `vscmg run` processes."""
+    import subprocess
+
+    from vscmg.results import load_result
+    from vscmg.workbench import TRACKING_STOP_TIME
+
+    base = tmp_path_factory.mktemp("tracking")
+    procs = {law: subprocess.Popen([sys.executable, "-m", "vscmg", "run", str(system_ssp), "-p",
+                                    f"tracking-controller{law}", "--stop", f"{TRACKING_STOP_TIME:g}", "--no-plots",
+                                    "--quiet", "--out", str(base / f"law{law}")],
+                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for law in (1, 2)}
+    for law, proc in procs.items():
+        _, err = proc.communicate(timeout=1800)
+        assert proc.returncode == 0, (law, err)
+    return {law: load_result(base / f"law{law}") for law in (1, 2)}
+
+
 # pythonfmu FMUs run inside this interpreter.  Once in several full runs the interpreter's own
 # teardown, after the last test and the summary line, aborted with glibc's "corrupted
 # double-linked list".  valgrind shows why: the library of a pythonfmu instance that failed (and

@@ -51,7 +51,8 @@ def test_every_connector_is_declared_with_type_and_unit(system_ssp, fmus):
         md = read_model_description(str(fmus[comp]))
         element = root.find(f"ssd:System/ssd:Elements/ssd:Component[@name='{comp}']", namespaces=NS)
         declared = {c.get("name"): c for c in element.findall("ssd:Connectors/ssd:Connector", namespaces=NS)}
-        expected = {v.name: v for v in md.modelVariables if v.causality in ("input", "output", "parameter")}
+        expected = {v.name: v for v in md.modelVariables if v.causality in ("input", "output", "parameter")
+                    and v.type != "String"}  # file paths of the optional table modes stay FMU-internal
         assert set(declared) == set(expected), comp
         for name, v in expected.items():
             c = declared[name]
@@ -64,14 +65,14 @@ def test_every_connector_is_declared_with_type_and_unit(system_ssp, fmus):
     assert {"rad/s", "N.m", "kg.m2", "W"} <= units
 
 
-def test_parameter_sets_are_bound_with_the_default_last(system_ssp, fmus):
+def test_exactly_the_default_set_is_bound_and_every_set_is_shipped(system_ssp, fmus):
     root = etree.fromstring(zipfile.ZipFile(system_ssp).read("SystemStructure.ssd"))
     sources = [b.get("source") for b in root.findall("ssd:System/ssd:ParameterBindings/ssd:ParameterBinding",
                                                      namespaces=NS)]
-    assert sources == ["resources/regulation-controller2.ssv", "resources/tracking-controller1.ssv",
-                       "resources/tracking-controller2.ssv", "resources/regulation-controller1.ssv"]
+    assert sources == ["resources/regulation-controller1.ssv"]
     info = read_system(system_ssp)
     assert info.default_parameter_set == "regulation-controller1"
+    assert sorted(info.parameter_sets) == sorted(workbench.PARAMETER_SETS)
     variables = {c: {v.name: v for v in read_model_description(str(fmus[c])).modelVariables} for c in fmus}
     for name in info.parameter_sets:
         entries = read_parameter_set(info, name)
@@ -80,16 +81,54 @@ def test_parameter_sets_are_bound_with_the_default_last(system_ssp, fmus):
             comp, var = full.split(".", 1)
             assert variables[comp][var].causality == "parameter", full
             assert kind == variables[comp][var].type
+            assert kind != "String", full  # other tools reject String parameters
     laws = {name: dict((n, v) for n, _, v in read_parameter_set(info, name))["Controller.law"]
             for name in info.parameter_sets}
     assert laws == {"regulation-controller1": "1", "regulation-controller2": "2", "tracking-controller1": "1",
                     "tracking-controller2": "2"}
     modes = {name: dict((n, v) for n, _, v in read_parameter_set(info, name)).get("Reference.mode")
              for name in info.parameter_sets}
-    assert modes["tracking-controller2"] == "orbit" and modes["regulation-controller1"] is None
+    assert modes["tracking-controller2"] == "2" and modes["regulation-controller1"] is None  # 2 = orbit
     # fmpy's own reader gives the same values
     ps = read_ssv(str(system_ssp), resource="resources/regulation-controller1.ssv")
     assert {p.name: p.value for p in ps.parameters}["Controller.k"] == "35.0"
+
+
+def test_no_string_connector_and_selectors_list_their_choices(system_ssp, fmus):
+    from vscmg.fmi import choices
+
+    root = etree.fromstring(zipfile.ZipFile(system_ssp).read("SystemStructure.ssd"))
+    assert root.findall(".//ssd:Connector/ssc:String", namespaces=NS) == []
+    for comp, var, expected in (("Reference", "mode", {"regulation": 1, "orbit": 2, "table": 3}),
+                                ("Reference", "power_mode", {"profile": 1, "orbit": 2, "table": 3}),
+                                ("WheelMotors", "model", {"ideal": 1, "gain": 2}),
+                                ("Disturbance", "model", {"none": 1, "constant": 2, "sinusoidal": 3}),
+                                ("Sensors", "model", {"ideal": 1})):
+        v = {v.name: v for v in read_model_description(str(fmus[comp])).modelVariables}[var]
+        assert v.type == "Integer" and choices(v) == expected, (comp, var)
+
+
+def test_export_binds_the_chosen_set(system_ssp, tmp_path):
+    from vscmg.ssp import export_ssp
+
+    out = export_ssp(system_ssp, tmp_path / "track.ssp", "tracking-controller2", stop_time=5927.0)
+    info = read_system(out)
+    assert info.default_parameter_set == "tracking-controller2" and info.stop_time == 5927.0
+    assert sorted(info.parameter_sets) == sorted(read_system(system_ssp).parameter_sets)
+    with zipfile.ZipFile(out) as z:
+        ssd = tmp_path / "SystemStructure.ssd"
+        ssd.write_bytes(z.read("SystemStructure.ssd"))
+    schema10 = etree.XMLSchema(file=f"{SCHEMA_DIR}/SystemStructureDescription.xsd")
+    assert schema10.validate(etree.parse(str(ssd))), schema10.error_log
+    xmlschema.XMLSchema11(f"{SCHEMA_DIR}/SystemStructureDescription11.xsd").validate(str(ssd))
+    with pytest.raises(SspError, match="has no parameter set 'nope'"):
+        export_ssp(system_ssp, tmp_path / "x.ssp", "nope")
+
+
+def test_every_fmu_has_a_default_experiment(fmus):
+    for name, fmu in fmus.items():
+        de = read_model_description(str(fmu)).defaultExperiment
+        assert de is not None and float(de.stopTime) == 1000.0 and float(de.stepSize) == 0.1, name
 
 
 def test_default_experiment_and_omsimulator_step(system_ssp):

@@ -7,14 +7,6 @@ from vscmg.results import attitude_error_deg, summarize
 from vscmg.workbench import TRACKING_STOP_TIME
 
 
-@pytest.fixture(scope="module")
-def tracking_runs(system_ssp):
-    from vscmg.master import run
-
-    return {law: run(system_ssp, parameters=f"tracking-controller{law}", stop=TRACKING_STOP_TIME)
-            for law in (1, 2)}
-
-
 @pytest.mark.parametrize("law", [1, 2])
 def test_attitude_error_converges_over_one_orbit(tracking_runs, law):
     result = tracking_runs[law]

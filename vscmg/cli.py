@@ -1,4 +1,4 @@
-"""Command line: ``vscmg run``, ``vscmg compare`` and ``vscmg info``."""
+"""Command line: ``vscmg run``, ``compare``, ``reference-table``, ``export-ssp`` and ``info``."""
 
 from __future__ import annotations
 
@@ -207,6 +207,23 @@ def cmd_reference_table(args, interrupts: Interrupts) -> int:
     return 0
 
 
+def cmd_export_ssp(args, interrupts: Interrupts) -> int:
+    from .output import OutputError, check_file_target
+    from .ssp import SspError, export_ssp
+
+    try:
+        if args.stop is not None and not (args.stop > 0 and args.stop < float("inf")):
+            raise SspError(f"--stop must be a positive number of seconds, got {args.stop:g}")
+        out = check_file_target(args.out)
+        if out.resolve() == Path(args.ssp).resolve():
+            raise SspError(f"--out '{out}' is the source archive; choose another file")
+        path = export_ssp(args.ssp, out, args.parameters, args.stop)
+    except (SspError, OutputError) as exc:
+        return _fail(str(exc))
+    print(f"wrote {path} (binds {args.parameters})")
+    return 0
+
+
 def cmd_info(args, interrupts: Interrupts) -> int:
     from .ssp import SspError, read_system
 
@@ -311,6 +328,14 @@ def build_parser() -> argparse.ArgumentParser:
     table.add_argument("--step", type=float, default=1.0, metavar="H", help="table spacing [s] (default 1)")
     table.add_argument("--out", "-o", required=True, metavar="CSV")
     table.set_defaults(func=cmd_reference_table)
+
+    export = sub.add_parser("export-ssp", help="write a copy of the SSP that binds one parameter set (for other "
+                                                "FMI tools, which apply the bound set)")
+    export.add_argument("ssp", nargs="?", default="system.ssp", help="SSP archive (default: system.ssp)")
+    export.add_argument("--parameters", "-p", required=True, metavar="NAME", help="the parameter set to bind")
+    export.add_argument("--out", "-o", required=True, metavar="FILE.ssp")
+    export.add_argument("--stop", type=float, metavar="T", help="DefaultExperiment stop time [s] (default: kept)")
+    export.set_defaults(func=cmd_export_ssp)
 
     info = sub.add_parser("info", help="describe an SSP (components, parameter sets) or one component's variables")
     info.add_argument("targets", nargs="*", metavar="[SSP] [COMPONENT]",

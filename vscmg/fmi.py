@@ -58,6 +58,30 @@ def _shared_callbacks() -> fmi2CallbackFunctions:
 _INNER_MESSAGE = re.compile(r"""\n\w+\((['"])(.*)\1\)\s*$""", re.S)
 
 
+_CHOICES = re.compile(r"Choices: ((?:-?\d+ = [A-Za-z_][\w-]*(?:, )?)+)\s*$")
+
+
+def choices(variable) -> dict[str, int]:
+    """Name -> code of an Integer selector whose description ends ``Choices: 1 = ideal, 2 = gain``."""
+    match = _CHOICES.search(variable.description or "") if variable.type in ("Integer", "Enumeration") else None
+    if not match:
+        return {}
+    pairs = [item.split(" = ") for item in match.group(1).split(", ")]
+    return {name: int(code) for code, name in pairs}
+
+
+def as_choice(variable, value):
+    """``value`` for an Integer selector: a code as it is, or a choice's name mapped to its code."""
+    options = choices(variable)
+    if not options or not isinstance(value, str) or value.strip().lstrip("-").isdigit():
+        return value
+    name = value.strip()
+    if name not in options:
+        listing = ", ".join(f"{code} = {n}" for n, code in options.items())
+        raise ValueError(f"'{value}' is not one of {listing}")
+    return options[name]
+
+
 class FmuError(RuntimeError):
     """An FMU call failed; ``component``, ``call``, ``time`` and the FMU's ``detail``."""
 
@@ -165,7 +189,7 @@ class Slave:
             var = self.variable(name)
             vrs, vals = by_type.setdefault(var.type, ([], []))
             vrs.append(var.valueReference)
-            vals.append(value)
+            vals.append(as_choice(var, value))
         setters = {"Real": self._fmu.setReal, "Integer": self._fmu.setInteger,
                    "Boolean": self._fmu.setBoolean, "String": self._fmu.setString}
         for kind, (vrs, vals) in by_type.items():

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 from fmpy import read_model_description
 
-from .fmi import FmuError, Slave
+from .fmi import FmuError, Slave, as_choice
 from .metrics import RunMetrics
 from .recording import CHUNK_ROWS, MemoryRecorder, Recorder
 from .ssp import SspError, SystemInfo, check_connections, extract_member, read_parameter_set, read_system
@@ -136,6 +136,10 @@ def _typed(variable, text, where: str):
             raise ConfigurationError(f"{where}: '{text}' is not a finite Real value")
         return value
     if kind in ("Integer", "Enumeration"):
+        try:
+            text = as_choice(variable, text)
+        except ValueError as exc:
+            raise ConfigurationError(f"{where}: {exc}") from None
         try:
             f = float(text)
             value = int(f)

@@ -2,15 +2,16 @@
 
 Layout: ``SystemStructure.ssd`` + ``resources/<Component>.fmu`` + one parameter
 set per scenario in ``resources/<name>.ssv``.  The SSD declares every connector of
-every component (inputs, outputs, parameters) with its type and unit, the
-connections of the block diagram, the parameter sets as system-level
-``ssd:ParameterBinding``s (the default last, so that a tool applying them all in
-order ends with the default), a ``DefaultExperiment`` and the fixed-step
-annotation that OMSimulator reads.
+every component (inputs, outputs and non-String parameters) with its type and unit,
+the connections of the block diagram, exactly one system-level
+``ssd:ParameterBinding`` (the default set; :func:`export_ssp` writes a copy that
+binds another), a ``DefaultExperiment`` and the fixed-step annotation that
+OMSimulator reads.
 """
 
 from __future__ import annotations
 
+import os
 import shutil
 import tempfile
 import zipfile
@@ -80,9 +81,11 @@ def write_ssp(
         root.set("description", description)
     system = SubElement(root, _q("ssd", "System"), name="Workbench")
     sets = sorted(parameter_sets, key=lambda s: s.name == default_set)  # default last
+    if default_set not in {ps.name for ps in sets}:
+        raise ValueError(f"the default parameter set '{default_set}' is not among the sets")
     bindings = SubElement(system, _q("ssd", "ParameterBindings"))
-    for ps in sets:
-        SubElement(bindings, _q("ssd", "ParameterBinding"), source=f"resources/{ps.name}.ssv")
+    # exactly one binding: tools disagree on how several combine (export_ssp binds another set)
+    SubElement(bindings, _q("ssd", "ParameterBinding"), source=f"resources/{default_set}.ssv")
     elements = SubElement(system, _q("ssd", "Elements"))
     units: dict[str, object] = {}
     for comp, md in descriptions.items():
@@ -94,7 +97,9 @@ def write_ssp(
         for u in md.unitDefinitions:
             units[u.name] = u
         for v in md.modelVariables:
-            if v.causality not in ("input", "output", "parameter"):
+            # String parameters (file paths for optional table modes) are left to the FMU's own
+            # start values: other tools reject String connectors, and no shipped set needs one.
+            if v.causality not in ("input", "output", "parameter") or v.type == "String":
                 continue
             c = SubElement(connectors, _q("ssd", "Connector"), name=v.name, kind=v.causality)
             if v.description:
@@ -115,12 +120,7 @@ def write_ssp(
                 raise ValueError(f"{dst} has no input '{out}' for the output {src}.{out}")
             SubElement(conns, _q("ssd", "Connection"), startElement=src, startConnector=out,
                        endElement=dst, endConnector=out)
-    annotations = SubElement(system, _q("ssd", "Annotations"))
-    annotation = SubElement(annotations, _q("ssc", "Annotation"), type="org.openmodelica")
-    oms = SubElement(annotation, _q("oms", "Annotations"))
-    info = SubElement(oms, _q("oms", "SimulationInformation"))
-    SubElement(info, _q("oms", "FixedStepMaster"), description="oms-ma", stepSize=_fmt(float(step)),
-               absoluteTolerance="1e-06", relativeTolerance="1e-06")
+    _oms_annotation(system, step)
     if units:
         unit_root = SubElement(root, _q("ssd", "Units"))
         for uname in sorted(units):
@@ -133,7 +133,8 @@ def write_ssp(
                     if value not in (None, 0, 0.0) and not (key == "factor" and value == 1.0):
                         attrs[key] = _fmt(value)
             SubElement(u, _q("ssc", "BaseUnit"), attrs)
-    SubElement(root, _q("ssd", "DefaultExperiment"), startTime="0.0", stopTime=_fmt(float(stop_time)))
+    experiment = SubElement(root, _q("ssd", "DefaultExperiment"), startTime="0.0", stopTime=_fmt(float(stop_time)))
+    _oms_annotation(experiment, step)
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -150,6 +151,63 @@ def write_ssp(
     finally:
         tmp_path.unlink(missing_ok=True)
     return path
+
+
+def _oms_annotation(parent: Element, step: float) -> None:
+    """OMSimulator's fixed-step master annotation (it reads it on the System and on the
+    DefaultExperiment; without the latter it reports 'Wrong/deprecated content')."""
+    annotations = SubElement(parent, _q("ssd", "Annotations"))
+    annotation = SubElement(annotations, _q("ssc", "Annotation"), type="org.openmodelica")
+    oms = SubElement(annotation, _q("oms", "Annotations"))
+    info = SubElement(oms, _q("oms", "SimulationInformation"))
+    SubElement(info, _q("oms", "FixedStepMaster"), description="oms-ma", stepSize=_fmt(float(step)),
+               absoluteTolerance="1e-06", relativeTolerance="1e-06")
+
+
+def export_ssp(source: str | Path, target: str | Path, parameter_set: str, stop_time: float | None = None) -> Path:
+    """Copy an SSP archive so that its SystemStructure.ssd binds ``parameter_set`` (and nothing
+    else), for tools that apply the bound set; the other sets stay in ``resources/``.
+    ``stop_time`` replaces the DefaultExperiment's stop time."""
+    from lxml import etree
+
+    system = read_system(source)
+    if parameter_set not in system.parameter_sets:
+        known = ", ".join(system.parameter_sets) or "none"
+        raise SspError(f"'{system.path}' has no parameter set '{parameter_set}' (available: {known})")
+    root = parse_xml(read_member(system.path, SSD_NAME), f"'{system.path}': {SSD_NAME}")
+    sys_el = root.find("ssd:System", namespaces=NS)
+    bindings = sys_el.find("ssd:ParameterBindings", namespaces=NS)
+    if bindings is None:
+        bindings = etree.Element(_q("ssd", "ParameterBindings"))
+        sys_el.insert(0, bindings)
+    for child in list(bindings):
+        bindings.remove(child)
+    etree.SubElement(bindings, _q("ssd", "ParameterBinding"), source=system.parameter_sets[parameter_set])
+    if stop_time is not None:
+        experiment = root.find("ssd:DefaultExperiment", namespaces=NS)
+        experiment.set("stopTime", _fmt(float(stop_time)))
+    ssd = etree.tostring(root, xml_declaration=True, encoding="UTF-8")
+    target = Path(target)
+    fd, tmp_name = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".part")
+    os.close(fd)
+    tmp = Path(tmp_name)
+    try:
+        with zipfile.ZipFile(system.path) as zin, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zout:
+            for info in zin.infolist():
+                _check_size(system.path, info)
+                zout.writestr(info, ssd if info.filename == SSD_NAME else zin.read(info),
+                              compress_type=zipfile.ZIP_DEFLATED)
+        os.chmod(tmp, 0o666 & ~_umask())
+        tmp.replace(target)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return target
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def _xml(root: Element) -> bytes:
@@ -298,15 +356,19 @@ def read_system(path: str | Path) -> SystemInfo:
         components[element.name] = info
     connections = [(c.startElement, c.startConnector, c.endElement, c.endConnector) for c in system.connections]
     check_connections(path, components, connections)
-    sets = {}
+    bound = []
     for binding in system.parameterBindings:
         if binding.source:
             source = _member_path(path, binding.source, "parameter binding source")
             if source not in names:
                 raise SspError(f"'{path}': parameter binding refers to missing '{binding.source}'")
-            sets[Path(source).stem] = source
+            bound.append(source)
+    # every parameter set in the archive can be picked by name; the bound one is the default
+    sets = {Path(m).stem: m for m in sorted(names) if m.startswith("resources/") and m.endswith(".ssv")}
+    sets.update({Path(m).stem: m for m in bound})
     stop, step = _experiment(path)
-    return SystemInfo(path, components, connections, sets, list(sets)[-1] if sets else None, stop, step)
+    default = Path(bound[-1]).stem if bound else None
+    return SystemInfo(path, components, connections, sets, default, stop, step)
 
 
 def _connector_types(root, component: str) -> dict[str, str]:

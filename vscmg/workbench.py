@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .core.reference import ATTITUDE_MODES
 from .core.scenarios import Table51, table_5_1_initial_state
 from .core.spacecraft import default_geometry, table_5_1_spacecraft
 
@@ -77,14 +78,14 @@ def table_5_1_parameters(n: int = 4, law: int = 1) -> dict[str, float | int]:
     return params
 
 
-def table_5_2_parameters(n: int = 4, law: int = 2) -> dict[str, float | int | str]:
+def table_5_2_parameters(n: int = 4, law: int = 2) -> dict[str, float | int]:
     """The tracking scenario (Table 5.2, SPEC §12.2/12.4): Table 5.1 with the Iridium 25578
     target-pointing reference and the same power profile."""
-    from .core.orbit import CAPE_CANAVERAL, EARTH_RATE, IRIDIUM_ELEMENTS, IRIDIUM_EPOCH, MU_EARTH
+    from .core.orbit import CAPE_CANAVERAL, EARTH_RATE, IRIDIUM_ELEMENTS, IRIDIUM_EPOCH, MU_EARTH, julian_date
 
-    params: dict[str, float | int | str] = dict(table_5_1_parameters(n, law))
-    params["Reference.mode"] = "orbit"
-    params["Reference.epoch"] = IRIDIUM_EPOCH
+    params: dict[str, float | int] = dict(table_5_1_parameters(n, law))
+    params["Reference.mode"] = ATTITUDE_MODES.index("orbit") + 1
+    params["Reference.epoch_jd"] = julian_date(IRIDIUM_EPOCH)
     params.update({f"Reference.{k}": float(v) for k, v in IRIDIUM_ELEMENTS.items()})
     params.update({"Reference.mu_earth": MU_EARTH, "Reference.earth_rate": EARTH_RATE})
     params.update(_vector("Reference.target_position", CAPE_CANAVERAL))

@@ -5,7 +5,7 @@ import pytest
 
 from vscmg import workbench
 from vscmg.core.attitude import q_matrix
-from vscmg.core.orbit import IRIDIUM_ELEMENTS, KeplerOrbit, in_shadow, julian_date, sun_direction
+from vscmg.core.orbit import IRIDIUM_ELEMENTS, KeplerOrbit, in_shadow, sun_direction
 from vscmg.fmi import FmuError, Slave
 from vscmg.reference_table import export_reference
 
@@ -89,11 +89,11 @@ def test_table_mode_reproduces_orbit_mode_within_the_interpolation_bound(system_
 @pytest.mark.parametrize("parameters, words", [
     ({"eccentricity": 1.0}, ["Reference", "'eccentricity'", "[0, 1)"]),
     ({"mean_motion": -1e-3}, ["Reference", "'mean_motion'", "positive"]),
-    ({"epoch": "noon"}, ["Reference", "'epoch'", "ISO 8601"]),
+    ({"epoch_jd": 12.0}, ["Reference", "'epoch_jd'", "must be a Julian date"]),
     ({"sun_direction[1]": 2.0}, ["Reference", "sun_direction", "unit vector"]),
     ({"mode": "table"}, ["Reference", "'table'", "needs the path"]),
     ({"mode": "table", "table": "missing.csv"}, ["Reference", "'table'", "missing.csv' not found"]),
-    ({"power_mode": "battery"}, ["Reference", "power_mode", "profile, orbit, table"]),
+    ({"power_mode": 7}, ["Reference", "power_mode", "1 = profile, 2 = orbit, 3 = table; got 7"]),
 ])
 def test_bad_reference_parameters_fail_before_any_step(fmus, parameters, words):
     with Slave(fmus["Reference"]) as ref:
@@ -122,7 +122,7 @@ def test_orbit_power_mode_follows_the_shadow(fmus, sun_in_plane):
     the sun in the orbit plane about a third of the orbit is in shadow."""
     orbit = KeplerOrbit(**IRIDIUM_ELEMENTS)
     r0 = orbit.state(0.0)[0]
-    sun = r0 / np.linalg.norm(r0) if sun_in_plane else sun_direction(julian_date(ORBIT["epoch"]))
+    sun = r0 / np.linalg.norm(r0) if sun_in_plane else sun_direction(ORBIT["epoch_jd"])
     extra = {f"sun_direction[{i + 1}]": float(sun[i]) for i in range(3)} if sun_in_plane else {}
     with Slave(fmus["Reference"]) as ref:
         ref.initialize(0.0, None, {**ORBIT, **extra, "mode": "regulation", "power_mode": "orbit",

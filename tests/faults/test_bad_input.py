@@ -25,12 +25,14 @@ BAD_VALUES = [
     (["--set", "Plant.tolerance=1"], "Plant rejected its set-up (fmi2ExitInitializationMode): parameter "
                                      "'tolerance': must be in (0, 1e-3)"),
     (["--set", "Plant.g_g[1,1]=2"], "parameter 'g_g[1,1..3]': must be a unit vector"),
-    (["--set", "Reference.mode=foo"], "Reference rejected its set-up (fmi2ExitInitializationMode): parameter "
-                                      "'mode': must be one of regulation, orbit, table; got 'foo'"),
-    (["--set", "Reference.mode=%s%s%s%n"], "parameter 'mode': must be one of regulation, orbit, table; got "
-                                           "'%s%s%s%n'"),
-    (["--set", "Disturbance.model=foo"], "Disturbance rejected its set-up (fmi2ExitInitializationMode): parameter "
-                                         "'model'"),
+    (["--set", "Reference.mode=foo"], "--set 'Reference.mode': 'foo' is not one of 1 = regulation, 2 = orbit, "
+                                      "3 = table"),
+    (["--set", "Reference.mode=4"], "Reference rejected its set-up (fmi2ExitInitializationMode): parameter "
+                                    "'mode': must be one of 1 = regulation, 2 = orbit, 3 = table; got 4"),
+    (["--set", "Disturbance.model=foo"], "--set 'Disturbance.model': 'foo' is not one of 1 = none, 2 = constant, "
+                                         "3 = sinusoidal"),
+    # a '%' in what an FMU reports must not reach the host's printf logger as a format
+    ([*TABLE, "--set", "Reference.table=%s%s%n.csv"], "parameter 'table': file '%s%s%n.csv' not found"),
     ([*TABLE, "--set", "Reference.table=nope.csv"], "parameter 'table': file 'nope.csv' not found"),
     ([*TABLE, "--set", "Reference.table=binary.csv"], "parameter 'table': reference table 'binary.csv' is not a "
                                                       "text CSV file"),

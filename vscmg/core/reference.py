@@ -15,6 +15,11 @@ import numpy as np
 from .attitude import check_unit_quaternion
 from .errors import ParameterError
 
+ATTITUDE_MODES = ("regulation", "orbit", "table")
+"""The Reference's attitude modes, in the order of their FMI codes (code = position + 1)."""
+POWER_MODES = ("profile", "orbit", "table")
+"""The Reference's P_ref sources, in the order of their FMI codes."""
+
 DEFAULT_POWER_TIMES = (0.0, 300.0, 310.0, 600.0, 610.0, 650.0, 660.0, 900.0, 910.0)
 DEFAULT_POWER_LEVELS = (1000.0, 1000.0, -680.0, -680.0, -1500.0, -1500.0, -680.0, -680.0, 1000.0)
 

@@ -1,0 +1,56 @@
+"""OMSimulator runs every shipped parameter set (an SSP exported to bind it) with no error or warning,
+and its trajectories equal the workbench's own run of the same set."""
+
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import pytest
+
+from vscmg.ssp import export_ssp
+
+from .conftest import find_tool, read_dsres, run_tool
+
+SETS = ("regulation-controller1", "regulation-controller2", "tracking-controller1", "tracking-controller2")
+STOP = 1000.0
+STATE = [f"beta[{i}]" for i in range(4)] + [f"omega[{i}]" for i in (1, 2, 3)] + [
+    f"{name}[{j}]" for name in ("gamma", "gamma_dot", "Omega") for j in range(1, 5)]
+
+
+def _run(omsimulator, ssp, folder):
+    folder.mkdir()
+    done = run_tool([omsimulator, f"--stopTime={STOP:g}", "--emitEvents=false", "--resultFile=result.mat",
+                     "--tempDir=tmp", ssp], cwd=folder, timeout=1800)
+    return done, folder / "result.mat"
+
+
+@pytest.fixture(scope="module")
+def oms_runs(system_ssp, tmp_path_factory):
+    omsimulator = find_tool("omsimulator")
+    if omsimulator is None:
+        pytest.skip("OMSimulator not found: set VSCMG_OMSIMULATOR or put it on PATH")
+    base = tmp_path_factory.mktemp("oms")
+    with ThreadPoolExecutor(max_workers=2) as pool:  # one OMSimulator per core
+        futures = {name: pool.submit(_run, omsimulator, export_ssp(system_ssp, base / f"{name}.ssp", name),
+                                     base / name) for name in SETS}
+        return {name: f.result() for name, f in futures.items()}
+
+
+@pytest.mark.parametrize("name", SETS)
+def test_omsimulator_reproduces_the_workbench(oms_runs, regulation_runs, tracking_runs, name):
+    done, result_file = oms_runs[name]
+    assert done.returncode == 0, done.stdout[-3000:]
+    problems = [line for line in done.stdout.splitlines() if line.startswith(("error", "warning"))]
+    assert problems == [], problems
+    theirs = read_dsres(result_file)
+    after_start = theirs["time"] > 0.0  # OMSimulator's t = 0 sample is written before initialisation
+    theirs = {k: v[after_start] for k, v in theirs.items()}
+    law = int(name[-1])
+    ours = regulation_runs[law] if name.startswith("regulation") else tracking_runs[law]
+    t = ours["time"]
+    ours_rows = np.searchsorted(t, theirs["time"])
+    assert np.allclose(t[ours_rows], theirs["time"], atol=1e-9) and theirs["time"][-1] == pytest.approx(STOP)
+    for signal in STATE:
+        a = theirs[f"VSCMGWorkbench.Workbench.Plant.{signal}"]
+        b = ours[f"Plant.{signal}"][ours_rows]
+        scale = 1.0 if not signal.startswith("Omega") else np.max(np.abs(b))  # wheel speeds: relative
+        assert np.max(np.abs(a - b)) <= 1e-9 * scale, (signal, np.max(np.abs(a - b)))

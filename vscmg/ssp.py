@@ -11,7 +11,6 @@ OMSimulator reads.
 
 from __future__ import annotations
 
-import os
 import shutil
 import tempfile
 import zipfile
@@ -187,27 +186,16 @@ def export_ssp(source: str | Path, target: str | Path, parameter_set: str, stop_
         experiment = root.find("ssd:DefaultExperiment", namespaces=NS)
         experiment.set("stopTime", _fmt(float(stop_time)))
     ssd = etree.tostring(root, xml_declaration=True, encoding="UTF-8")
-    target = Path(target)
-    fd, tmp_name = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".part")
-    os.close(fd)
-    tmp = Path(tmp_name)
-    try:
+    from .output import write_atomic
+
+    def write(tmp: Path) -> None:
         with zipfile.ZipFile(system.path) as zin, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zout:
             for info in zin.infolist():
                 _check_size(system.path, info)
                 zout.writestr(info, ssd if info.filename == SSD_NAME else zin.read(info),
                               compress_type=zipfile.ZIP_DEFLATED)
-        os.chmod(tmp, 0o666 & ~_umask())
-        tmp.replace(target)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return target
 
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
+    return write_atomic(Path(target), write)
 
 
 def _xml(root: Element) -> bytes:

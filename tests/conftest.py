@@ -57,6 +57,24 @@ def tracking_runs(system_ssp, tmp_path_factory):
     return {law: load_result(base / f"law{law}") for law in (1, 2)}
 
 
+@pytest.fixture(scope="session", autouse=True)
+def omsimulator_runs(request, tmp_path_factory):
+    """OMSimulator's runs of every shipped set (tests/interop/test_omsimulator.py), started when the
+    session starts so that they use the second core while the other tests run; None without the tool."""
+    from tests.interop.conftest import find_tool
+    from tests.interop.test_omsimulator import start_runs
+
+    wanted = any("interop/test_omsimulator" in item.nodeid for item in request.session.items)
+    if not wanted or find_tool("omsimulator") is None:
+        return None
+    return start_runs(request.getfixturevalue("system_ssp"), tmp_path_factory.mktemp("oms"))
+
+
+def pytest_collection_modifyitems(config, items):
+    """The OMSimulator comparisons wait for the background runs: put them last."""
+    items.sort(key=lambda item: "interop/test_omsimulator" in item.nodeid)
+
+
 # pythonfmu FMUs run inside this interpreter.  Once in several full runs the interpreter's own
 # teardown, after the last test and the summary line, aborted with glibc's "corrupted
 # double-linked list".  valgrind shows why: the library of a pythonfmu instance that failed (and

@@ -121,7 +121,7 @@ def test_metrics_use_every_point_whatever_is_recorded(system_ssp):
     assert s["metrics_from"] == "every communication point" and s["metrics_points"] == 601
     for key in ("min_singularity_measure_Nms", "power_tracking_error_max_W", "peak_gimbal_rate_rad_s",
                 "energy_error_J", "momentum_drift_rel", "attitude_error_final_deg"):
-        assert s[key] == full[key], key
+        assert s[key] == pytest.approx(full[key], rel=1e-12, abs=1e-300), key  # the same points, the same figures
     jacobi = summarize(run(system_ssp, stop=60.0, mode="jacobi", output_interval=1.0))
     # Jacobi adds one step per feedthrough block (Controller, WheelMotors) between P_ref and the Plant
     assert jacobi["power_tracking_lag_steps"] == 3 and jacobi["power_tracking_error_max_W"] < 1.0

@@ -44,6 +44,19 @@ def run_label(meta: dict, limit: int = 90) -> str:
     return label
 
 
+MAX_POINTS = 100_000
+"""Most points drawn per line; longer runs are drawn from every k-th row (the files keep them all)."""
+
+
+def _thin(data):
+    """Every k-th row of a long table (and the last), so a figure of a 10^7-step run stays small."""
+    k = max(1, -(-len(data) // MAX_POINTS))
+    if k == 1:
+        return data
+    rows = np.r_[np.arange(0, len(data), k), len(data) - 1]
+    return data[np.unique(rows)]
+
+
 def _columns(data, prefix, indices):
     return [(i, data[f"{prefix}[{i}]"]) for i in indices if f"{prefix}[{i}]" in data.dtype.names]
 
@@ -61,7 +74,8 @@ def _panel(ax, t, series, title, ylabel, scale=1.0, label_fmt="{}"):
 
 def response_figure(result: Result, path: Path, title: str = "") -> Path:
     """Fig. 6.1/6.2: beta, beta error, omega, omega error, Omega, gamma, gamma_dot, delta."""
-    d, t = result.data, result.data["time"]
+    d = _thin(result.data)
+    t = d["time"]
     n = unit_count(d)
     units = range(1, n + 1)
     fig, axes = plt.subplots(4, 2, figsize=(11, 10), sharex=True)
@@ -91,10 +105,11 @@ def power_figure(result: Result, path: Path, title: str = "") -> Path:
     P_W(t_k) - P_ref(t_k-lag) (see vscmg.metrics); with thinned rows it is the same-time
     difference, labelled as such (it includes the zero-order-hold lag).
     """
-    d, t = result.data, result.data["time"]
     meta = result.meta
     lag = (meta.get("metrics") or {}).get("power_tracking_lag_steps")
-    every_point = meta.get("output_interval") == meta.get("step")
+    every_point = meta.get("output_interval") == meta.get("step") and len(result.data) <= MAX_POINTS
+    d = result.data if every_point else _thin(result.data)
+    t = d["time"]
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(9, 6), sharex=True, height_ratios=(3, 1))
     top.plot(t, d["Reference.P_ref"], "k--", lw=1.2, label="P_ref (profile)")
     top.plot(t, d["Plant.P_W"], lw=1.0, label="P_W (wheels)")
@@ -120,7 +135,8 @@ def _overlay(ax, results: list[Result], labels: list[str], column: str, ylabel: 
     """One channel of several runs on one axis."""
     for res, name in zip(results, labels, strict=True):
         if column in res.data.dtype.names:
-            ax.plot(res.data["time"], res.data[column], lw=1.0, label=name)
+            d = _thin(res.data)
+            ax.plot(d["time"], d[column], lw=1.0, label=name)
     ax.set_ylabel(ylabel, fontsize=8)
     ax.grid(True, alpha=0.3)
     ax.tick_params(labelsize=7)

@@ -23,16 +23,24 @@ def _run(omsimulator, ssp, folder):
     return done, folder / "result.mat"
 
 
-@pytest.fixture(scope="module")
-def oms_runs(system_ssp, tmp_path_factory):
+def start_runs(system_ssp, base):
+    """Start OMSimulator on every shipped set, one run at a time in a background thread (the test
+    session keeps the other core), so the runs overlap the rest of the suite; returns futures."""
     omsimulator = find_tool("omsimulator")
     if omsimulator is None:
+        return None
+    pool = ThreadPoolExecutor(max_workers=1)
+    futures = {name: pool.submit(_run, omsimulator, export_ssp(system_ssp, base / f"{name}.ssp", name), base / name)
+               for name in SETS}
+    pool.shutdown(wait=False)
+    return futures
+
+
+@pytest.fixture(scope="module")
+def oms_runs(omsimulator_runs):
+    if omsimulator_runs is None:
         pytest.skip("OMSimulator not found: set VSCMG_OMSIMULATOR or put it on PATH")
-    base = tmp_path_factory.mktemp("oms")
-    with ThreadPoolExecutor(max_workers=2) as pool:  # one OMSimulator per core
-        futures = {name: pool.submit(_run, omsimulator, export_ssp(system_ssp, base / f"{name}.ssp", name),
-                                     base / name) for name in SETS}
-        return {name: f.result() for name, f in futures.items()}
+    return {name: future.result() for name, future in omsimulator_runs.items()}
 
 
 @pytest.mark.parametrize("name", SETS)
@@ -47,8 +55,9 @@ def test_omsimulator_reproduces_the_workbench(oms_runs, regulation_runs, trackin
     law = int(name[-1])
     ours = regulation_runs[law] if name.startswith("regulation") else tracking_runs[law]
     t = ours["time"]
-    ours_rows = np.searchsorted(t, theirs["time"])
+    ours_rows = np.rint(theirs["time"] / 0.1).astype(int)  # OMSimulator accumulates time: t += h
     assert np.allclose(t[ours_rows], theirs["time"], atol=1e-9) and theirs["time"][-1] == pytest.approx(STOP)
+    assert len(ours_rows) == round(STOP / 0.1)
     for signal in STATE:
         a = theirs[f"VSCMGWorkbench.Workbench.Plant.{signal}"]
         b = ours[f"Plant.{signal}"][ours_rows]

@@ -38,36 +38,56 @@ def regulation_runs(system_ssp):
     return {law: run(system_ssp, parameters=f"regulation-controller{law}") for law in (1, 2)}
 
 
-@pytest.fixture(scope="session")
-def tracking_runs(system_ssp, tmp_path_factory):
-    """One orbit (Table 5.2) with controllers I and II, run side by side as two `vscmg run` processes."""
+def _start_tracking_runs(system_ssp, base):
     import subprocess
 
-    from vscmg.results import load_result
     from vscmg.workbench import TRACKING_STOP_TIME
 
-    base = tmp_path_factory.mktemp("tracking")
-    procs = {law: subprocess.Popen([sys.executable, "-m", "vscmg", "run", str(system_ssp), "-p",
-                                    f"tracking-controller{law}", "--stop", f"{TRACKING_STOP_TIME:g}", "--no-plots",
-                                    "--quiet", "--out", str(base / f"law{law}")],
-                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for law in (1, 2)}
+    return {law: subprocess.Popen([sys.executable, "-m", "vscmg", "run", str(system_ssp), "-p",
+                                   f"tracking-controller{law}", "--stop", f"{TRACKING_STOP_TIME:g}", "--no-plots",
+                                   "--quiet", "--out", str(base / f"law{law}")],
+                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for law in (1, 2)}
+
+
+@pytest.fixture(scope="session", autouse=True)
+def background_runs(request, tmp_path_factory):
+    """The long runs some tests compare against, started as the session starts (separate processes),
+    so that they use the second core while the other tests run: one orbit with each controller
+    (when a test wants ``tracking_runs``) and OMSimulator on every shipped set (when its tests are
+    collected and the tool is found)."""
+    from tests.interop.conftest import find_tool
+    from tests.interop.test_omsimulator import start_runs
+
+    items = request.session.items
+    runs = {"tracking": None, "omsimulator": None}
+    if any("tracking_runs" in getattr(item, "fixturenames", ()) for item in items):
+        base = tmp_path_factory.mktemp("tracking")
+        runs["tracking"] = (base, _start_tracking_runs(request.getfixturevalue("system_ssp"), base))
+    if any("interop/test_omsimulator" in item.nodeid for item in items) and find_tool("omsimulator"):
+        runs["omsimulator"] = start_runs(request.getfixturevalue("system_ssp"), tmp_path_factory.mktemp("oms"))
+    yield runs
+    if runs["tracking"] is not None:
+        for proc in runs["tracking"][1].values():
+            if proc.poll() is None:
+                proc.kill()
+
+
+@pytest.fixture(scope="session")
+def tracking_runs(background_runs):
+    """One orbit (Table 5.2) with controllers I and II, as two `vscmg run` processes."""
+    from vscmg.results import load_result
+
+    base, procs = background_runs["tracking"]
     for law, proc in procs.items():
-        _, err = proc.communicate(timeout=1800)
+        _, err = proc.communicate(timeout=3600)
         assert proc.returncode == 0, (law, err)
     return {law: load_result(base / f"law{law}") for law in (1, 2)}
 
 
-@pytest.fixture(scope="session", autouse=True)
-def omsimulator_runs(request, tmp_path_factory):
-    """OMSimulator's runs of every shipped set (tests/interop/test_omsimulator.py), started when the
-    session starts so that they use the second core while the other tests run; None without the tool."""
-    from tests.interop.conftest import find_tool
-    from tests.interop.test_omsimulator import start_runs
-
-    wanted = any("interop/test_omsimulator" in item.nodeid for item in request.session.items)
-    if not wanted or find_tool("omsimulator") is None:
-        return None
-    return start_runs(request.getfixturevalue("system_ssp"), tmp_path_factory.mktemp("oms"))
+@pytest.fixture(scope="session")
+def omsimulator_runs(background_runs):
+    """Futures of OMSimulator's runs of every shipped set, or None without the tool."""
+    return background_runs["omsimulator"]
 
 
 def pytest_collection_modifyitems(config, items):

@@ -127,8 +127,8 @@ def test_incompatible_replacement_fails_before_the_run(system_ssp, fmus, fmus3):
     "kwargs, pattern",
     [
         (dict(parameter_set="tracking-controller9"), r"no parameter set 'tracking-controller9' \(available: "
-                                                     r"regulation-controller2, tracking-controller1, "
-                                                     r"tracking-controller2, regulation-controller1\)"),
+                                                     r"regulation-controller1, regulation-controller2, "
+                                                     r"tracking-controller1, tracking-controller2\)"),
         (dict(overrides={"Controller.kk": "1"}), r"--set 'Controller.kk': Controller has no variable 'kk'"),
         (dict(overrides={"Controler.k": "1"}), r"no component 'Controler'"),
         (dict(overrides={"Plant.omega[1]": "1"}), r"Plant.omega\[1\] is an output, not a parameter"),

@@ -178,9 +178,7 @@ def cmd_compare(args, interrupts: Interrupts) -> int:
         results = [load_result(p) for p in args.runs]
         folder = OutputFolder.claim(args.out, args.out, overwrite=True,
                                     files=("compare_response.png", "compare_inputs.png"), marker="")
-    except (FileNotFoundError, ValueError, OSError) as exc:
-        return _fail(str(exc))
-    except OutputError as exc:
+    except (FileNotFoundError, OutputError, ValueError, OSError) as exc:
         return _fail(str(exc))
     try:
         from .plots import compare_figures

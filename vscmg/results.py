@@ -23,10 +23,6 @@ __all__ = ["SETTLING_THRESHOLD_DEG", "attitude_error_deg", "load_result", "mat_n
            "write_result"]
 
 
-def _col(data: np.ndarray, name: str) -> np.ndarray | None:
-    return data[name] if name in data.dtype.names else None
-
-
 def _stack(data: np.ndarray, prefix: str, indices) -> np.ndarray | None:
     cols = [f"{prefix}[{i}]" for i in indices]
     if not all(c in data.dtype.names for c in cols):

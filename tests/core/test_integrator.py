@@ -36,8 +36,8 @@ def test_a_diverging_solution_is_reported_naming_the_step():
         return 1.0 / (1.0 - x)
 
     with np.errstate(divide="ignore", invalid="ignore"), pytest.raises(IntegrationError, match="step of 2 s"):
-        dormand_prince(f, np.array([0.0]), 2.0, tol=1e-12)
-    assert len(calls) <= 7 * 100_001
+        dormand_prince(f, np.array([0.0]), 2.0, tol=1e-12, max_substeps=5000)
+    assert len(calls) <= 1 + 6 * 5001
 
 
 def test_a_non_finite_derivative_is_reported_as_such():
@@ -47,8 +47,9 @@ def test_a_non_finite_derivative_is_reported_as_such():
 
 
 def test_a_collapsing_step_size_is_reported():
-    with pytest.raises(IntegrationError, match="more than 100000 sub-steps"):
-        dormand_prince(lambda x: -1e9 * x, np.array([1.0]), 1.0, tol=1e-12)
+    """A stiff problem (time constant 1e-9 s) needs far more sub-steps than the budget allows."""
+    with pytest.raises(IntegrationError, match="more than 2000 sub-steps in a step of 1 s"):
+        dormand_prince(lambda x: -1e9 * x, np.array([1.0]), 1.0, tol=1e-12, max_substeps=2000)
 
 
 def test_free_nutation_keeps_inertial_momentum_within_budget():

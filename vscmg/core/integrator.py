@@ -47,9 +47,12 @@ class IntegrationError(RuntimeError):
 
 
 def dormand_prince(
-    f: Derivative, x: np.ndarray, h: float, tol: float = DEFAULT_TOLERANCE, hint: float | None = None
+    f: Derivative, x: np.ndarray, h: float, tol: float = DEFAULT_TOLERANCE, hint: float | None = None,
+    max_substeps: int = MAX_SUBSTEPS,
 ) -> tuple[np.ndarray, float, int]:
-    """Advance dx/dt = f(x) by h [s]; returns (x(h), next sub-step hint [s], sub-steps taken)."""
+    """Advance dx/dt = f(x) by h [s]; returns (x(h), next sub-step hint [s], sub-steps taken).
+
+    More than ``max_substeps`` tried sub-steps in one call raise IntegrationError."""
     if h == 0.0:
         return x.copy(), hint or 0.0, 0
     direction = 1.0 if h > 0 else -1.0
@@ -71,8 +74,8 @@ def dormand_prince(
         tries += 1
         if not math.isfinite(norm) and dt < 1e-9 * span:
             raise IntegrationError(f"the state became non-finite (diverging) within a step of {h:g} s")
-        if tries > MAX_SUBSTEPS:
-            raise IntegrationError(f"more than {MAX_SUBSTEPS} sub-steps in a step of {h:g} s")
+        if tries > max_substeps:
+            raise IntegrationError(f"more than {max_substeps} sub-steps in a step of {h:g} s")
         grow = 0.2 if not math.isfinite(norm) else 5.0 if norm == 0.0 else min(5.0, max(0.2, 0.9 * norm**-0.2))
         if norm <= 1.0:
             done += dt

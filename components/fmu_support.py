@@ -51,6 +51,9 @@ DEFAULT_STEP = 0.1
 
 REAL_CAPACITY = 16384
 """Real variables one slave can declare (the flat buffer's size)."""
+GATHER_CACHE_SIZE = 4096
+"""Value-reference lists whose buffer positions are remembered: a master that asks for each
+variable alone (OMSimulator does) asks for a few hundred different lists every step."""
 
 BODY_AXES = (1, 2, 3)
 QUATERNION = (0, 1, 2, 3)
@@ -195,7 +198,7 @@ class VariableTable:
                 raise TypeError(f"Variable with valueReference={exc.args[0]} is not of type Real!") from None
             found = (np.array([p for p, _ in entries], dtype=np.intp), any(c == "output" for _, c in entries),
                      any(c == "parameter" for _, c in entries))
-            if len(self._gather) < 64:
+            if len(self._gather) < GATHER_CACHE_SIZE:
                 self._gather[key] = found
         return found
 

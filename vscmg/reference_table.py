@@ -37,10 +37,13 @@ def export_reference(
             raise ConfigurationError(f"the system has no component '{component}'")
         try:
             ref = Slave(master.fmu_paths[component], component)
-            ref.initialize(grid.start, grid.stop, master.parameters.get(component))
         except FmuError as exc:
             raise ConfigurationError(_initialization_message(component, exc)) from None
-        with ref:
+        with ref:  # freed (and its extracted folder removed) however the set-up ends
+            try:
+                ref.initialize(grid.start, grid.stop, master.parameters.get(component))
+            except FmuError as exc:
+                raise ConfigurationError(_initialization_message(component, exc)) from None
             names = ([f"beta_r[{i}]" for i in range(4)] + [f"omega_r[{i}]" for i in (1, 2, 3)]
                      + [f"omega_r_dot[{i}]" for i in (1, 2, 3)] + ["P_ref"])
             vrs = ref.value_references(names)

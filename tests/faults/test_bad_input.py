@@ -119,6 +119,14 @@ def test_reference_table_output_problems_are_checked_first(system_ssp, command):
         assert list((command.cwd / "a-folder").iterdir()) == []
 
 
+def test_reference_table_with_a_rejected_parameter_leaves_nothing(system_ssp, command):
+    before = sorted(p.name for p in command.cwd.iterdir())
+    done = command.run("reference-table", system_ssp, "--stop", "10", "--out", "table.csv",
+                       "--set", "Reference.beta_r_fixed[0]=0")
+    _assert_one_line_and_nothing_left(done, command, "Reference rejected its set-up (fmi2ExitInitializationMode): "
+                                                     "parameter 'beta_r_fixed[0..3]'", before)
+
+
 def test_compare_output_problems(system_ssp, command):
     assert command.run("run", system_ssp, "--stop", "1", "--no-plots", "--out", "one").returncode == 0
     (command.cwd / "a-file").write_text("x")

@@ -95,12 +95,11 @@ def pytest_collection_modifyitems(config, items):
     items.sort(key=lambda item: "interop/test_omsimulator" in item.nodeid)
 
 
-# pythonfmu FMUs run inside this interpreter.  Once in several full runs the interpreter's own
-# teardown, after the last test and the summary line, aborted with glibc's "corrupted
-# double-linked list".  valgrind shows why: the library of a pythonfmu instance that failed (and
-# so cannot be freed: freeing it crashes) reads freed memory in its exit-time destructor
-# (finalizePythonInterpreter).  The results are final by then, so the session ends without
-# interpreter teardown, keeping pytest's exit status.
+# pythonfmu FMUs run inside this interpreter.  The workbench's FMUs now exit cleanly and can be
+# freed after a failure (docs/fmu-exit.md); an FMU not built by build_fmus.py (a plain pythonfmu
+# FMU such as tests/faults/fixtures) still reads freed memory at exit if a test loads it here.
+# The results are final by then, so the session ends without interpreter teardown, keeping
+# pytest's exit status.
 _EXIT_STATUS = {"code": 0}
 
 

@@ -88,7 +88,7 @@ def _replacements(items: list[str]) -> dict[str, str]:
 
 
 def cmd_run(args, interrupts: Interrupts) -> int:
-    from .master import ConfigurationError, Master, SimulationError, experiment_grid, parse_assignments
+    from .master import ConfigurationError, Master, SimulationError, parse_assignments
     from .output import OutputError, OutputFolder
     from .recording import SpoolRecorder
 
@@ -98,8 +98,7 @@ def cmd_run(args, interrupts: Interrupts) -> int:
             overrides = parse_assignments(args.set)
             replace = _replacements(args.replace)
             master = Master(args.ssp, args.parameters, overrides, replace)
-            experiment_grid(args.start, master.system.stop_time if args.stop is None else args.stop,
-                            master.system.step if args.step is None else args.step, args.output_interval)
+            master.grid(args.stop, args.step, args.start, args.output_interval)  # checked before the folder
             folder = OutputFolder.claim(args.out, Path("results") / (master.parameter_set_name or "run"),
                                         args.overwrite)
             recorder = SpoolRecorder(folder.path / ".results.spool")
@@ -234,11 +233,10 @@ def cmd_info(args, interrupts: Interrupts) -> int:
     except SspError as exc:
         return _fail(str(exc))
     if components:
-        args.component = components[0]
         from .master import ConfigurationError
 
         try:
-            print(_component_table(system, args.component))
+            print(_component_table(system, components[0]))
         except (ConfigurationError, SspError) as exc:
             return _fail(str(exc))
         return 0
@@ -353,9 +351,10 @@ def main(argv: list[str] | None = None) -> int:
 def console_main() -> None:
     """Entry point of the ``vscmg`` command.
 
-    The FMUs run inside this interpreter (pythonfmu), and an instance that failed cannot be
-    freed (pythonfmu crashes when it is), so the command ends without interpreter teardown
-    once its files are closed and its output flushed: a late crash cannot replace the status.
+    The FMUs run inside this interpreter (pythonfmu).  The workbench's own FMUs can be freed
+    after a failure and exit cleanly (docs/fmu-exit.md), but a replacement FMU made with plain
+    pythonfmu 0.7.0 cannot, so the command ends without interpreter teardown once its files are
+    closed and its output flushed: a late crash in someone else's FMU cannot replace the status.
     A reader that closes the pipe early (``vscmg info | head``) ends the command quietly.
     """
     import os

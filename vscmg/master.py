@@ -419,8 +419,7 @@ class Master:
         FMU rejects at initialisation) raise ConfigurationError before any step.
         """
         try:
-            grid = experiment_grid(start_time, self.system.stop_time if stop_time is None else stop_time,
-                                   self.system.step if step is None else step, output_interval)
+            grid = self.grid(stop_time, step, start_time, output_interval)
             if mode not in MODES:
                 raise ConfigurationError(f"mode must be one of {', '.join(MODES)}, got '{mode}'")
             if self._ran:
@@ -429,6 +428,12 @@ class Master:
             return self._run(grid, mode, progress, recorder or MemoryRecorder(), should_stop)
         finally:
             self.close()
+
+    def grid(self, stop_time: float | None = None, step: float | None = None, start_time: float = 0.0,
+             output_interval: float | None = None) -> Grid:
+        """The checked communication grid of a run; stop time and step default to the SSP's."""
+        return experiment_grid(start_time, self.system.stop_time if stop_time is None else stop_time,
+                               self.system.step if step is None else step, output_interval)
 
     def _run(self, grid: Grid, mode: str, progress, recorder: Recorder, should_stop) -> Result:
         wall0 = _time.perf_counter()

@@ -354,7 +354,7 @@ def read_system(path: str | Path) -> SystemInfo:
     # every parameter set in the archive can be picked by name; the bound one is the default
     sets = {Path(m).stem: m for m in sorted(names) if m.startswith("resources/") and m.endswith(".ssv")}
     sets.update({Path(m).stem: m for m in bound})
-    stop, step = _experiment(path)
+    stop, step = _experiment(path, root)
     default = Path(bound[-1]).stem if bound else None
     return SystemInfo(path, components, connections, sets, default, stop, step)
 
@@ -409,9 +409,8 @@ def check_connections(path, components: dict[str, ComponentInfo], connections, v
         driven[(dc, di)] = connection
 
 
-def _experiment(path: Path) -> tuple[float | None, float | None]:
-    """DefaultExperiment stopTime and the OMSimulator fixed step, when present."""
-    root = parse_xml(read_member(path, SSD_NAME), f"'{path}': {SSD_NAME}")
+def _experiment(path: Path, root) -> tuple[float | None, float | None]:
+    """DefaultExperiment stopTime and the OMSimulator fixed step of the parsed SSD, when present."""
     stop = step = None
     try:
         de = root.find("ssd:DefaultExperiment", namespaces=NS)

@@ -44,11 +44,6 @@ UNITS: dict[str, tuple[dict[str, int], dict[str, float]]] = {
     "m3/s2": ({"m": 3, "s": -2}, {}),
 }
 
-DEFAULT_STOP_TIME = 1000.0
-"""Stop time [s] of every FMU's DefaultExperiment (the regulation scenario, thesis Table 5.1)."""
-DEFAULT_STEP = 0.1
-"""Communication step [s] of every FMU's DefaultExperiment."""
-
 REAL_CAPACITY = 16384
 """Real variables one slave can declare (the flat buffer's size)."""
 GATHER_CACHE_SIZE = 4096
@@ -90,7 +85,7 @@ class VariableTable:
         self._configure = configure
         self._compute = compute
         self.signals: dict[str, Signal] = {}
-        self._choices: dict[str, tuple[str, ...]] = {}
+        self._choices: dict[str, tuple[tuple[str, ...], str]] = {}  # name -> (choices, "1 = a, 2 = b")
         self.stale = True  # an input or parameter changed since the outputs were computed
         self.params_stale = True  # a parameter changed since ``configure`` ran
         # Every Real variable lives in one flat buffer (signals are views into it), so
@@ -105,8 +100,10 @@ class VariableTable:
         slave.set_real = self.set_real
         guard_entry_points(slave)
         # what a tool runs when told nothing else: the workbench's default scenario
-        slave.default_experiment = DefaultExperiment(start_time=0.0, stop_time=DEFAULT_STOP_TIME,
-                                                     step_size=DEFAULT_STEP)
+        from .core.scenarios import COMMUNICATION_STEP, REGULATION_STOP_TIME
+
+        slave.default_experiment = DefaultExperiment(start_time=0.0, stop_time=REGULATION_STOP_TIME,
+                                                     step_size=COMMUNICATION_STEP)
 
     def refresh(self) -> None:
         """Re-validate parameters and recompute feedthrough outputs if anything changed."""
@@ -242,16 +239,15 @@ class VariableTable:
         parameters): code k selects ``choices[k - 1]``.  The description ends with the list,
         ``Choices: 1 = ideal, 2 = gain``, which is how a master maps names to codes."""
         listing = ", ".join(f"{k} = {c}" for k, c in enumerate(choices, start=1))
-        self._choices[name] = tuple(choices)
+        self._choices[name] = (tuple(choices), listing)
         return self.integer(name, "parameter", f"{description}. Choices: {listing}", start=choices.index(start) + 1)
 
     def chosen(self, name: str) -> str:
         """The name selected by a ``choice`` parameter; ParameterError for a code out of range."""
         from .core.errors import ParameterError
 
-        code, choices = int(self.value(name)[0]), self._choices[name]
+        code, (choices, listing) = int(self.value(name)[0]), self._choices[name]
         if not 1 <= code <= len(choices):
-            listing = ", ".join(f"{k} = {c}" for k, c in enumerate(choices, start=1))
             raise ParameterError(name, f"must be one of {listing}; got {code}")
         return choices[code - 1]
 

@@ -177,11 +177,6 @@ class OutputFolder:
             return
         raise OutputError(f"'{self.path}': cannot take the lock {LOCK_NAME}")
 
-    # -- writing ----------------------------------------------------------------------
-    def write(self, name: str, writer: Callable[[Path], None]) -> Path:
-        """Call ``writer(tmp)`` and rename the finished file to ``name`` (see :func:`write_atomic`)."""
-        return write_atomic(self.path / name, writer)
-
     # -- ending -----------------------------------------------------------------------
     def release(self) -> None:
         """The command is done with the folder."""

@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from .master import Result
-from .metrics import SETTLING_THRESHOLD_DEG, RunMetrics, finite_or_none
-from .output import OutputFolder
+from .metrics import SETTLING_THRESHOLD_DEG, RunMetrics, finite_or_none, unit_indices
+from .output import OutputFolder, write_atomic
 
 __all__ = ["SETTLING_THRESHOLD_DEG", "attitude_error_deg", "load_result", "mat_name", "summarize", "unit_count",
            "write_result"]
@@ -32,7 +32,7 @@ def _stack(data: np.ndarray, prefix: str, indices) -> np.ndarray | None:
 
 def unit_count(data: np.ndarray) -> int:
     """Number of VSCMG units in a result (from the Plant.gamma columns)."""
-    return sum(1 for c in data.dtype.names if re.fullmatch(r"Plant\.gamma\[\d+\]", c))
+    return len(unit_indices(list(data.dtype.names), "Plant.gamma"))
 
 
 def attitude_error_deg(data: np.ndarray) -> np.ndarray | None:
@@ -110,9 +110,8 @@ def write_result(result: Result, out: OutputFolder | Path, summary: dict | None 
     """
     from scipy.io import savemat
 
-    if not isinstance(out, OutputFolder):
-        Path(out).mkdir(parents=True, exist_ok=True)
-        out = OutputFolder(Path(out), created=False, files=())
+    folder = out.path if isinstance(out, OutputFolder) else Path(out)
+    folder.mkdir(parents=True, exist_ok=True)
     data = result.data
     names = list(data.dtype.names)
     summary = summary if summary is not None else summarize(result)
@@ -144,7 +143,7 @@ def write_result(result: Result, out: OutputFolder | Path, summary: dict | None 
     for name, writer in (("results.npz", npz), ("results.mat", mat), ("results.csv", csv),
                          ("summary.json", js)):  # summary.json last: its presence marks a finished write
         stage(name)
-        paths[name] = out.write(name, writer)
+        paths[name] = write_atomic(folder / name, writer)
     return paths
 
 

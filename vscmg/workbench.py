@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from .core.reference import ATTITUDE_MODES
-from .core.scenarios import Table51, table_5_1_initial_state
+from .core.scenarios import COMMUNICATION_STEP, REGULATION_STOP_TIME, Table51, table_5_1_initial_state
 from .core.spacecraft import default_geometry, table_5_1_spacecraft
 
 COMPONENTS = ("Reference", "Controller", "WheelMotors", "GimbalMotors", "Plant", "Sensors", "Disturbance")
@@ -36,8 +36,8 @@ CONNECTIONS: tuple[tuple[str, str, tuple[str, ...]], ...] = (
     ("Plant", "GimbalMotors", ("gamma_dot",)),
 )
 
-DEFAULT_STOP_TIME = 1000.0
-DEFAULT_STEP = 0.1
+DEFAULT_STOP_TIME = REGULATION_STOP_TIME
+DEFAULT_STEP = COMMUNICATION_STEP
 DEFAULT_PARAMETER_SET = "regulation-controller1"
 
 

@@ -11,6 +11,10 @@ from .spacecraft import Spacecraft, table_5_1_spacecraft
 
 RPM = 2.0 * np.pi / 60.0
 """One revolution per minute in rad/s."""
+REGULATION_STOP_TIME = 1000.0
+"""Length [s] of the regulation scenario (thesis Figs. 6.1-6.5): the default experiment."""
+COMMUNICATION_STEP = 0.1
+"""Communication step [s] of the thesis' runs: the default experiment's step."""
 
 
 @dataclass(frozen=True)

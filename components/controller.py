@@ -8,17 +8,14 @@ stepping.  The step itself has no state to advance.
 import math
 
 import numpy as np
-from pythonfmu import Fmi2Slave
 from vscmg_fmu.core.control import ControlGains
-from vscmg_fmu.core.controller import controller_commands
-from vscmg_fmu.core.errors import ParameterError
+from vscmg_fmu.core.controller import MIN_QUATERNION_NORM, controller_block
 from vscmg_fmu.core.scenarios import Table51
 from vscmg_fmu.core.steering import SteeringGains
 from vscmg_fmu.support import (
     BODY_AXES,
     QUATERNION,
-    VariableTable,
-    build_config,
+    WorkbenchSlave,
     check_finite,
     declare_spacecraft,
     labels,
@@ -28,8 +25,6 @@ from vscmg_fmu.support import (
 )
 
 MODEL = "Controller"
-MIN_QUATERNION_NORM = 1e-3
-"""Quaternion inputs shorter than this mean 'no attitude available'; others are normalised."""
 
 REFERENCE = ("beta_r", "omega_r", "omega_r_dot", "P_ref")
 MEASURED = ("beta_m", "omega_m", "gamma_m", "gamma_dot_m", "Omega_m")
@@ -41,15 +36,12 @@ OUTPUTS = ("gamma_ddot_c", "Omega_dot_c", "gamma_dot_d", "tau_r", "delta", "W_s"
 STEERING_INPUTS = tuple(name for name in ALL_INPUTS if name != "gamma_dot_m")  # u does not involve gamma_dot
 
 
-class Controller(Fmi2Slave):
-    author = "VSCMG Workbench"
+class Controller(WorkbenchSlave):
+    MODEL = MODEL
     description = "Lyapunov attitude controller I/II with weighted VSCMG steering and power tracking"
 
-    def __init__(self, **kwargs):
-        super().__init__(**kwargs)
-        self.modelName = MODEL
-        n = self.n = int(build_config(kwargs.get("resources"), MODEL)["n"])
-        io = self.io = VariableTable(self, configure=self._configure, compute=self._compute)
+    def declare(self, io):
+        n = self.n
         units, axes, quat = unit_labels(n), labels(BODY_AXES), labels(QUATERNION)
         t51 = Table51()
 
@@ -109,48 +101,32 @@ class Controller(Fmi2Slave):
                                 f"normalised); 0 when one has a norm below {MIN_QUATERNION_NORM:g} and all "
                                 "commands are zero", depends_on=("beta_r", "beta_m"))
 
-    def to_xml(self, model_options=dict()):
-        return self.io.complete_model_description(super().to_xml(model_options))
-
-    def exit_initialization_mode(self):
-        self.io.params_stale = True
-        self.io.refresh()
-
-    def _configure(self):
+    def configure(self):
         io, v = self.io, self.io.value
-        try:
-            check_finite(io, *(s for s in io.signals if io.signals[s].causality == "parameter" and
-                               io.signals[s].kind == "real"))
-            self.sc = spacecraft_from(io, self.n)
-            self.gains = ControlGains(K=v("K").reshape(3, 3), k=float(v("k")[0]), law=int(v("law")[0]))
-            self.steering = SteeringGains(W_s0=float(v("W_s0")[0]), W_g0=float(v("W_g0")[0]),
-                                          mu=float(v("mu")[0]), lam=float(v("lambda")[0]))
-        except ParameterError as exc:
-            raise exc.in_component(MODEL) from None
+        check_finite(io, *(s for s in io.signals if io.signals[s].causality == "parameter" and
+                           io.signals[s].kind == "real"))
+        self.sc = spacecraft_from(io, self.n)
+        self.gains = ControlGains(K=v("K").reshape(3, 3), k=float(v("k")[0]), law=int(v("law")[0]))
+        self.steering = SteeringGains(W_s0=float(v("W_s0")[0]), W_g0=float(v("W_g0")[0]),
+                                      mu=float(v("mu")[0]), lam=float(v("lambda")[0]))
 
-    def _compute(self):
+    def compute(self):
         v = self.io.value
         if not math.isfinite(float(self.inputs.sum())):
             bad = [name for name in ALL_INPUTS if not np.all(np.isfinite(v(name)))]
             raise ValueError(f"{MODEL}: input {bad[0]} is not finite: {list(v(bad[0]))}")
-        beta_r, beta_m = np.array(v("beta_r")), np.array(v("beta_m"))
-        norms = (math.sqrt(float(beta_r @ beta_r)), math.sqrt(float(beta_m @ beta_m)))
-        if min(norms) < MIN_QUATERNION_NORM:
+        result = controller_block(
+            self.sc, self.gains, self.steering, v("beta_m"), v("omega_m"), v("gamma_m"), v("gamma_dot_m"),
+            v("Omega_m"), v("beta_r"), v("omega_r"), v("omega_r_dot"), float(v("P_ref")[0]),
+        )
+        if result is None:
             # No attitude yet (e.g. a Jacobi master whose connections start at 0): command nothing.
             self.outputs[:] = 0.0
             self.robust[0] = 0
             self.valid[0] = 0
             return
-        beta_r, beta_m = beta_r / norms[0], beta_m / norms[1]
         self.valid[0] = 1
-        result = controller_commands(
-            self.sc, self.gains, self.steering, beta_m, v("omega_m"), v("gamma_m"), v("gamma_dot_m"),
-            v("Omega_m"), beta_r, v("omega_r"), v("omega_r_dot"), float(v("P_ref")[0]),
-        )
         s, e = result.steering, result.error
         self.outputs[:] = np.concatenate([s.gamma_ddot_c, s.Omega_dot_c, s.gamma_dot_d, result.tau_r,
                                           (s.delta, s.W_s), e.beta_error, e.omega_error])
         self.robust[0] = s.robust
-
-    def do_step(self, current_time, step_size):
-        return True

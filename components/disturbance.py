@@ -1,50 +1,126 @@
-"""Disturbance FMU: external torque tau_d(t) in B (SPEC §11: none, constant, sinusoidal).
+"""Disturbance FMU: external torque tau_d in B (SPEC §11), the sum of up to three models.
 
-Outputs depend only on time: after ``do_step(t, h)`` they hold tau_d(t + h).
+Models (vscmg/core/disturbances.py): none, constant, sinusoidal, table, gravity_gradient,
+wheel_imbalance, selected by ``model``, ``model_2`` and ``model_3``.  Direct feedthrough:
+tau_d follows the current inputs (attitude, position, inertia, gimbal angles, wheel
+speeds) at the current time; after ``do_step(t, h)`` the time is t + h.
 """
 
-from pythonfmu import Fmi2Slave
-from vscmg_fmu.core.disturbances import MODELS, Disturbance as DisturbanceModel
+import numpy as np
+from vscmg_fmu.core.disturbances import (
+    DISTURBANCES,
+    DisturbanceInputs,
+    DisturbanceSum,
+    TorqueTable,
+    vector_parameters,
+)
 from vscmg_fmu.core.errors import ParameterError
-from vscmg_fmu.support import BODY_AXES, build_config, VariableTable, labels
+from vscmg_fmu.core.scenarios import COMMUNICATION_STEP
+from vscmg_fmu.core.spacecraft import default_geometry, table_5_1_spacecraft
+from vscmg_fmu.support import (
+    BODY_AXES,
+    QUATERNION,
+    WorkbenchSlave,
+    check_finite,
+    declare_family_parameters,
+    family_parameters,
+    labels,
+    matrix_labels,
+    resolve_file,
+    unit_labels,
+)
 
-MODEL = "Disturbance"
+SLOTS = ("model", "model_2", "model_3")
 
 
-class Disturbance(Fmi2Slave):
-    author = "VSCMG Workbench"
-    description = "External disturbance torque on the spacecraft: none, constant or sinusoidal per axis"
+class Disturbance(WorkbenchSlave):
+    MODEL = "Disturbance"
+    description = "External disturbance torque on the spacecraft: constant, sinusoidal, table, gravity gradient " \
+                  "and wheel imbalance, added up"
 
-    def __init__(self, **kwargs):
-        super().__init__(**kwargs)
-        self.modelName = MODEL
-        build_config(kwargs.get("resources"), MODEL)  # checks the bundle
-        io = self.io = VariableTable(self)
-        axes = labels(BODY_AXES)
-        io.choice("model", "Disturbance model: none, constant (tau_d = offset) or sinusoidal "
-                  "(offset + amplitude sin(2 pi frequency t + phase))", MODELS, start="none")
-        io.real("offset", "parameter", axes, "N.m", "Constant torque, B component {i} [N m]")
-        io.real("amplitude", "parameter", axes, "N.m", "Sinusoid amplitude, B component {i} [N m]")
-        io.real("frequency", "parameter", axes, "Hz", "Sinusoid frequency, B axis {i} [Hz]")
-        io.real("phase", "parameter", axes, "rad", "Sinusoid phase, B axis {i} [rad]")
-        self.tau_d = io.real("tau_d", "output", axes, "N.m", "Disturbance torque, B component {i} [N m]")
-        self.start_time = 0.0
+    def declare(self, io):
+        n = self.n
+        units, axes = unit_labels(n), labels(BODY_AXES)
+        shapes = {"axes": axes, "units": units, "units3": matrix_labels(n, 3)}
+        names = DISTURBANCES.names()
+        io.choice("model", "Disturbance model (the torque is the sum of model, model_2 and model_3)", names,
+                  start="none")
+        for slot in SLOTS[1:]:
+            io.choice(slot, "Further disturbance model, added to 'model'", names, start="none")
+        for key, info in vector_parameters().items():
+            io.real(key, "parameter", shapes[info.shape], info.unit, info.description, start=info.default)
+        declare_family_parameters(io, DISTURBANCES)
+        g_g, g_s0 = default_geometry(n)
+        io.real("g_g", "parameter", matrix_labels(n, 3), "1", "Gimbal axis of unit [j,k] = {label}, component k in "
+                "B (wheel_imbalance)", start=g_g.ravel())
+        io.real("g_s0", "parameter", matrix_labels(n, 3), "1", "Spin axis at zero gimbal angle of unit [j,k] = "
+                "{label}, component k in B (wheel_imbalance)", start=g_s0.ravel())
+        io.string("table", "parameter", "CSV file of model 'table' (columns time, tau_d[1..3]); relative paths: "
+                  "working directory, then the FMU resources", start="")
+        io.real("h_hold", "parameter", [""], "s", "Step [s] the plant holds tau_d for, used before the first step "
+                "(then each step's own size): wheel_imbalance averages over it", start=COMMUNICATION_STEP)
+        io.real("beta", "input", labels(QUATERNION), "1", "Attitude quaternion N->B, element {i} (gravity gradient)",
+                start=np.array([1.0, 0.0, 0.0, 0.0]))
+        io.real("r_N", "input", axes, "m", "Spacecraft position, N component {i} [m] (gravity gradient)",
+                display_unit="km")
+        io.real("I_T", "input", matrix_labels(3, 3), "kg.m2", "Total inertia, element {label} in B [kg m^2] "
+                "(gravity gradient)")
+        io.real("gamma", "input", units, "rad", "Gimbal angle of unit {i} [rad] (wheel imbalance)", display_unit="deg")
+        io.real("Omega", "input", units, "rad/s", "Wheel speed of unit {i} [rad/s] (wheel imbalance)",
+                display_unit="rpm")
+        def uses(i: int) -> list:
+            # tau_i = k (r x I r)_i involves the rows of I_T other than row i
+            inertia = [("I_T", 3 * r + c) for r in range(3) for c in range(3) if r != i]
+            return ["beta", "r_N", *inertia, "gamma", "Omega"]
 
-    def to_xml(self, model_options=dict()):
-        return self.io.complete_model_description(super().to_xml(model_options))
+        self.tau_d = io.real("tau_d", "output", axes, "N.m", "Disturbance torque, B component {i} [N m]",
+                             element_deps=uses)
+        self.time = 0.0
+        self.h = None
+        self.total = None
 
-    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
-        self.start_time = float(start_time)
+    def configure(self):
+        io, v = self.io, self.io.value
+        check_finite(io, *(s for s in io.signals if io.signals[s].causality == "parameter"
+                           and io.signals[s].kind == "real"))
+        if not float(v("h_hold")[0]) > 0.0:
+            raise ParameterError("h_hold", f"must be positive; got {float(v('h_hold')[0]):g}")
+        chosen = [io.chosen(slot) for slot in SLOTS]
+        params = {key: np.array(v(key)) for key in vector_parameters()}
+        params.update(family_parameters(io, DISTURBANCES))
+        text = str(v("table")[0])
+        if "table" in chosen:
+            if not text:
+                raise ParameterError("table", "model 'table' needs the path of a CSV file (time, tau_d[1..3])")
+            table = TorqueTable.from_csv(str(resolve_file(self.resources, "table", text)))
+            end = self.stop_time if self.stop_time is not None else self.start_time
+            if self.start_time < table.time[0] or end > table.time[-1]:
+                raise ParameterError("table", f"disturbance table '{text}' covers {table.time[0]:g} .. "
+                                              f"{table.time[-1]:g} s, the run needs {self.start_time:g} .. {end:g} s")
+            params["table_data"] = table
+        geometry = None
+        if "wheel_imbalance" in chosen:
+            geometry = table_5_1_spacecraft(v("g_g").reshape(self.n, 3), v("g_s0").reshape(self.n, 3))
+        self.total = DisturbanceSum([DISTURBANCES.create(name, params, geometry) for name in chosen])
 
-    def exit_initialization_mode(self):
+    def initialize(self):
+        self.time, self.h = self.start_time, None
+        self.total.reset(self.start_time)
+
+    def _inputs(self):
         v = self.io.value
-        try:
-            self.model = DisturbanceModel(model=self.io.chosen("model"), offset=v("offset"), amplitude=v("amplitude"),
-                                          frequency=v("frequency"), phase=v("phase"))
-        except ParameterError as exc:
-            raise exc.in_component(MODEL) from None
-        self.tau_d[:] = self.model.torque(self.start_time)
+        return DisturbanceInputs(beta=v("beta"), r_N=v("r_N"), I_T=v("I_T").reshape(3, 3), gamma=v("gamma"),
+                                 Omega=v("Omega"))
 
-    def do_step(self, current_time, step_size):
-        self.tau_d[:] = self.model.torque(current_time + step_size)
-        return True
+    def compute(self):
+        if self.total is None:
+            return
+        h = self.h if self.h is not None else float(self.io.value("h_hold")[0])
+        try:
+            self.tau_d[:] = self.total.torque(self.time, h, self._inputs())
+        except ValueError as exc:
+            raise ValueError(f"{self.MODEL}: at t = {self.time:.9g} s: {exc}") from None
+
+    def advance(self, current_time, step_size):
+        self.total.advance(current_time, step_size, self._inputs())
+        self.time, self.h = current_time + step_size, step_size

@@ -21,10 +21,12 @@ from pathlib import Path
 from xml.etree.ElementTree import Element, SubElement
 
 import numpy as np
-from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Variability, Integer, Real, String
+from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
+
+from .core.errors import ParameterError
 
 # unit name -> (SI base-unit exponents, display units {name: factor})
-UNITS: dict[str, tuple[dict[str, int], dict[str, float]]] = {
+UNITS: dict[str, tuple[dict[str, int] | None, dict[str, float]]] = {
     "1": ({}, {}),
     "s": ({"s": 1}, {}),
     "rad": ({"rad": 1}, {"deg": 180.0 / np.pi}),
@@ -42,7 +44,21 @@ UNITS: dict[str, tuple[dict[str, int], dict[str, float]]] = {
     "Hz": ({"s": -1}, {}),
     "m": ({"m": 1}, {"km": 1e-3}),
     "m3/s2": ({"m": 3, "s": -2}, {}),
+    "A": ({"A": 1}, {}),
+    "V": ({"kg": 1, "m": 2, "s": -3, "A": -1}, {}),
+    "Ohm": ({"kg": 1, "m": 2, "s": -3, "A": -2}, {}),
+    "H": ({"kg": 1, "m": 2, "s": -2, "A": -2}, {}),
+    "N.m/A": ({"kg": 1, "m": 2, "s": -2, "A": -1}, {}),
+    "V.s/rad": ({"kg": 1, "m": 2, "s": -2, "A": -1, "rad": -1}, {}),
+    "kg.m": ({"kg": 1, "m": 1}, {}),
+    "deg/h": ({"rad": 1, "s": -1}, {}),
+    "arcsec": ({"rad": 1}, {}),
+    # gyro noise densities: no SI expression with integer exponents, so no BaseUnit (FMI 2.0 allows that)
+    "deg/sqrt(h)": (None, {}),
+    "deg/h/sqrt(h)": (None, {}),
 }
+UNIT_FACTORS = {"deg/h": np.pi / 180.0 / 3600.0, "arcsec": np.pi / 180.0 / 3600.0}
+"""Units that are a multiple of their SI base units (value in SI = factor x value)."""
 
 REAL_CAPACITY = 16384
 """Real variables one slave can declare (the flat buffer's size)."""
@@ -244,8 +260,6 @@ class VariableTable:
 
     def chosen(self, name: str) -> str:
         """The name selected by a ``choice`` parameter; ParameterError for a code out of range."""
-        from .core.errors import ParameterError
-
         code, (choices, listing) = int(self.value(name)[0]), self._choices[name]
         if not 1 <= code <= len(choices):
             raise ParameterError(name, f"must be one of {listing}; got {code}")
@@ -311,7 +325,11 @@ class VariableTable:
         for name in names:
             exponents, displays = UNITS[name]
             unit = SubElement(units, "Unit", name=name)
-            SubElement(unit, "BaseUnit", {k: str(v) for k, v in exponents.items()})
+            if exponents is not None:
+                base = {k: str(v) for k, v in exponents.items()}
+                if name in UNIT_FACTORS:
+                    base["factor"] = repr(float(UNIT_FACTORS[name]))
+                SubElement(unit, "BaseUnit", base)
             for display, factor in displays.items():
                 SubElement(unit, "DisplayUnit", name=display, factor=repr(float(factor)))
         # FMI 2.0 order: ModelExchange?, CoSimulation?, UnitDefinitions?, TypeDefinitions?, ...
@@ -464,8 +482,6 @@ def spacecraft_from(io: VariableTable, n: int):
 
 def check_finite(io: VariableTable, *names: str) -> None:
     """Raise ParameterError naming the first non-finite element among the given signals."""
-    from .core.errors import ParameterError
-
     for name in names:
         signal = io.signals[name]
         for label, value in zip(signal.labels, signal.values, strict=False):
@@ -473,59 +489,182 @@ def check_finite(io: VariableTable, *names: str) -> None:
                 raise ParameterError(name + label, f"must be finite; got {value}")
 
 
-@dataclass
-class MotorSignals:
-    """Names of one motor set's FMI signals (wheels or gimbals)."""
+class WorkbenchSlave(Fmi2Slave):
+    """What every VSCMG Workbench slave shares; a block is :meth:`declare` (its variables),
+    :meth:`configure` (parameters -> core models, once per change), :meth:`compute`
+    (feedthrough outputs from the current inputs, lazily) and :meth:`advance` (the step).
 
-    command: str  # input: commanded acceleration
-    speed: str  # input: axis speed used by the limits
-    delivered: str  # output: delivered acceleration
-    torque: str  # output: motor torque
-    inertia: str  # parameter: axis inertia
-    what: str  # "wheel" or "gimbal"
-
-
-def declare_motor(io: VariableTable, n: int, names: MotorSignals, inertia_default: float,
-                  speed_limits: tuple[tuple[str, str], ...]) -> None:
-    """Parameters, inputs and outputs of a motor set (SPEC §9, §15).
-
-    ``speed_limits``: (parameter name, description) of the speed limits; all default 0,
-    which means no limit.  Each unit's outputs depend on its own command and speed.
+    ``MODEL`` is the FMU's model name.  ``ParameterError`` from ``configure`` or
+    ``initialize`` reaches the host attributed to the block (``Plant: parameter 'I_sc': ...``).
     """
-    units = unit_labels(n)
-    from .core.actuators import MODELS
 
-    io.choice("model", "Motor model: ideal (delivered = command) or gain (delivered = gain x command)", MODELS,
-              start="ideal")
-    io.real("gain", "parameter", [""], "1", "Acceleration gain of the 'gain' model (e.g. 0.9)", start=1.0)
-    io.real("torque_max", "parameter", [""], "N.m", f"Largest {names.what} motor torque [N m]; 0 = no limit",
-            start=0.0)
-    for name, text in speed_limits:
-        io.real(name, "parameter", [""], "rad/s", text, start=0.0)
-    io.real(names.inertia, "parameter", units, "kg.m2", f"Unit {{i}} {names.what} axis inertia [kg m^2]",
-            start=inertia_default)
-    io.real(names.command, "input", units, "rad/s2", f"Commanded {names.what} acceleration of unit {{i}} [rad/s^2]")
-    io.real(names.speed, "input", units, "rad/s", f"{names.what.capitalize()} speed of unit {{i}} [rad/s] "
-            "(used by the speed limits)")
+    MODEL = ""
+    author = "VSCMG Workbench"
 
-    def own_unit(i: int) -> list[tuple[str, int]]:
-        return [(names.command, i), (names.speed, i)]
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.modelName = self.MODEL
+        self.resources = kwargs.get("resources")
+        self.config = build_config(self.resources, self.MODEL)
+        self.n = int(self.config["n"])
+        self.start_time = 0.0
+        self.stop_time: float | None = None
+        self.io = VariableTable(self, configure=self._configure, compute=self.compute)
+        self.declare(self.io)
 
-    io.real(names.delivered, "output", units, "rad/s2", f"Delivered {names.what} acceleration of unit {{i}} "
-            "[rad/s^2]", element_deps=own_unit)
-    io.real(names.torque, "output", units, "N.m", f"{names.what.capitalize()} motor torque of unit {{i}}: axis "
-            "inertia x delivered acceleration [N m]", element_deps=own_unit)
+    # -- what a block implements ------------------------------------------------------
+    def declare(self, io: VariableTable) -> None:
+        """Declare the block's variables."""
+
+    def configure(self) -> None:
+        """Validate the parameters and build the core models (raise ParameterError)."""
+
+    def initialize(self) -> None:
+        """Set the state at the start time (after ``configure``)."""
+
+    def compute(self) -> None:
+        """Write the feedthrough outputs from the current inputs."""
+
+    def advance(self, current_time: float, step_size: float) -> None:
+        """Advance the state over [current_time, current_time + step_size]."""
+
+    # -- FMI entry points -------------------------------------------------------------
+    def to_xml(self, model_options=dict()):
+        return self.io.complete_model_description(super().to_xml(model_options))
+
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        self.start_time = float(start_time)
+        self.stop_time = None if stop_time is None else float(stop_time)
+
+    def exit_initialization_mode(self):
+        self.io.params_stale = True
+        self._configure()  # outputs are computed when read, once the master has set the inputs
+        self.io.params_stale = False
+        try:
+            self.initialize()
+        except ParameterError as exc:
+            raise exc.in_component(self.MODEL) from None
+        self.io.stale = True
+
+    def do_step(self, current_time, step_size):
+        self.advance(float(current_time), float(step_size))
+        self.io.stale = True
+        return True
+
+    def _configure(self) -> None:
+        try:
+            self.configure()
+        except ParameterError as exc:
+            raise exc.in_component(self.MODEL) from None
 
 
-def motor_from(io: VariableTable, names: MotorSignals, speed_min: float, speed_max: float):
-    """The core MotorModel of a motor set; (0, 0) speed limits mean none."""
-    from .core.actuators import MotorModel
+def resolve_file(resources: str | None, name: str, text: str) -> Path:
+    """The file a String parameter names: as given (relative to the working directory), then
+    inside the FMU's resources; ParameterError naming the parameter and the places tried."""
+    candidates = [Path(text)]
+    if resources and not Path(text).is_absolute():
+        candidates.append(Path(resources) / text)
+    for path in candidates:
+        if path.is_file():
+            return path
+    raise ParameterError(name, f"file '{text}' not found (tried {', '.join(map(str, candidates))})")
 
-    torque_max = float(io.value("torque_max")[0])
-    if speed_min == 0.0 and speed_max == 0.0:
-        speed_min, speed_max = -np.inf, np.inf
-    return MotorModel(
-        model=io.chosen("model"), inertia=np.array(io.value(names.inertia), dtype=float),
-        gain=float(io.value("gain")[0]), torque_max=np.inf if torque_max == 0.0 else torque_max,
-        speed_min=speed_min, speed_max=speed_max,
-    )
+
+def declare_family_parameters(io: VariableTable, family, names: Sequence[str] | None = None) -> None:
+    """The parameters of a model family (``ModelRegistry.parameters``) as scalar Real parameters."""
+    for key, info in family.parameters().items():
+        if names is None or key in names:
+            io.real(key, "parameter", [""], info.unit, info.description, start=info.default)
+
+
+def family_parameters(io: VariableTable, family) -> dict[str, float]:
+    """Current values of a family's parameters, by name."""
+    return {key: float(io.value(key)[0]) for key in family.parameters()}
+
+
+class MotorSlave(WorkbenchSlave):
+    """A motor set (SPEC §9): commanded -> delivered accelerations of the n units.
+
+    Direct feedthrough: unit j's outputs follow its current command and axis speed; the
+    DC models keep their armature currents as state, advanced in ``do_step``.  The plant
+    holds the delivered acceleration over a step, so a model needs the step's length to
+    know what it delivers: it uses the size of the last step (before the first step,
+    the parameter ``h_hold``).
+    """
+
+    FAMILY = None  # the core ModelRegistry
+    COMMAND = SPEED = DELIVERED = TORQUE = INERTIA = WHAT = ""
+    INERTIA_DEFAULT = 1.0
+    SPEED_LIMITS: tuple[tuple[str, str], ...] = ()
+
+    def declare(self, io: VariableTable) -> None:
+        from .core.scenarios import COMMUNICATION_STEP
+
+        units, what, family = unit_labels(self.n), self.WHAT, self.FAMILY
+        io.choice("model", f"{what.capitalize()} motor model", family.names(), start="ideal")
+        declare_family_parameters(io, family)
+        io.real("torque_max", "parameter", [""], "N.m", f"Largest {what} motor torque [N m]; 0 = no limit",
+                start=0.0)
+        for name, text in self.SPEED_LIMITS:
+            io.real(name, "parameter", [""], "rad/s", text, start=0.0)
+        io.real("h_hold", "parameter", [""], "s", "Step [s] the plant holds the delivered acceleration for, used "
+                "before the first step (then each step's own size): DC models average over it, speed limits look "
+                "ahead over it", start=COMMUNICATION_STEP)
+        io.real(self.INERTIA, "parameter", units, "kg.m2", f"Unit {{i}} {what} axis inertia [kg m^2]",
+                start=self.INERTIA_DEFAULT)
+        io.real(self.COMMAND, "input", units, "rad/s2", f"Commanded {what} acceleration of unit {{i}} [rad/s^2]")
+        io.real(self.SPEED, "input", units, "rad/s", f"{what.capitalize()} speed of unit {{i}} [rad/s] (used by "
+                "the DC models and the speed limits)")
+
+        def own_unit(i: int) -> list[tuple[str, int]]:
+            return [(self.COMMAND, i), (self.SPEED, i)]
+
+        for name, unit, text in (
+            (self.DELIVERED, "rad/s2", f"Delivered {what} acceleration of unit {{i}} [rad/s^2], held over the step"),
+            (self.TORQUE, "N.m", f"{what.capitalize()} motor torque of unit {{i}}: axis inertia x delivered "
+             "acceleration [N m]"),
+            ("current", "A", "Mean armature current of unit {i} over the step [A] (DC models; 0 otherwise)"),
+            ("voltage", "V", "Armature voltage of unit {i} [V] (DC models; 0 otherwise)"),
+        ):
+            io.real(name, "output", units, unit, text, element_deps=own_unit)
+        io.real("P_elec", "output", [""], "W", f"Electrical power drawn by the {what} motors [W] (DC: sum V i; "
+                "ideal/gain: the shaft power sum torque x speed)", depends_on=(self.COMMAND, self.SPEED))
+        self.outputs = io.block([self.DELIVERED, self.TORQUE, "current", "voltage", "P_elec"])
+        self.h = None
+
+    def speed_limits(self) -> tuple[float, float]:
+        """(speed_min, speed_max) [rad/s] from the parameters."""
+        raise NotImplementedError
+
+    def configure(self) -> None:
+        from .core.actuators import MotorLimits
+
+        v = self.io.value
+        check_finite(self.io, *(s for s in self.io.signals if self.io.signals[s].causality == "parameter"
+                                and self.io.signals[s].kind == "real"))
+        torque_max = float(v("torque_max")[0])
+        if torque_max < 0.0:
+            raise ParameterError("torque_max", f"must not be negative (0 = no limit); got {torque_max:g}")
+        if not float(v("h_hold")[0]) > 0.0:
+            raise ParameterError("h_hold", f"must be positive; got {float(v('h_hold')[0]):g}")
+        low, high = self.speed_limits()
+        limits = MotorLimits(torque_max=torque_max or np.inf, speed_min=low, speed_max=high)
+        self.motor = self.FAMILY.create(self.io.chosen("model"), np.array(v(self.INERTIA)), limits,
+                                        family_parameters(self.io, self.FAMILY))
+
+    def initialize(self) -> None:
+        self.motor.reset()
+        self.h = None
+
+    def _hold(self) -> float:
+        return self.h if self.h is not None else float(self.io.value("h_hold")[0])
+
+    def compute(self) -> None:
+        v = self.io.value
+        out = self.motor.deliver(v(self.COMMAND), v(self.SPEED), self._hold())
+        self.outputs[:] = np.concatenate([out.accel, out.torque, out.current, out.voltage, (out.power,)])
+
+    def advance(self, current_time: float, step_size: float) -> None:
+        v = self.io.value
+        self.motor.advance(v(self.COMMAND), v(self.SPEED), step_size)
+        self.h = step_size

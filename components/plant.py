@@ -11,7 +11,6 @@ values at initialisation).
 import math
 
 import numpy as np
-from pythonfmu import Fmi2Slave
 from vscmg_fmu.core.attitude import check_unit_quaternion
 from vscmg_fmu.core.dynamics import StateLayout, advance, diagnostics
 from vscmg_fmu.core.errors import ParameterError
@@ -20,11 +19,11 @@ from vscmg_fmu.core.scenarios import table_5_1_initial_state
 from vscmg_fmu.support import (
     BODY_AXES,
     QUATERNION,
-    VariableTable,
-    build_config,
+    WorkbenchSlave,
     check_finite,
     declare_spacecraft,
     labels,
+    matrix_labels,
     spacecraft_from,
     unit_labels,
 )
@@ -32,16 +31,13 @@ from vscmg_fmu.support import (
 MODEL = "Plant"
 
 
-class Plant(Fmi2Slave):
-    author = "VSCMG Workbench"
+class Plant(WorkbenchSlave):
+    MODEL = MODEL
     description = "Rigid spacecraft with n VSCMGs: exact nonlinear dynamics (Richie 2001, ch. 3)"
 
-    def __init__(self, **kwargs):
-        super().__init__(**kwargs)
-        self.modelName = MODEL
-        n = self.n = int(build_config(kwargs.get("resources"), MODEL)["n"])
+    def declare(self, io):
+        n = self.n
         self.layout = StateLayout(n)
-        io = self.io = VariableTable(self)
         units, axes, quat = unit_labels(n), labels(BODY_AXES), labels(QUATERNION)
         init = table_5_1_initial_state(n)
 
@@ -87,6 +83,8 @@ class Plant(Fmi2Slave):
              "step)", None),
             ("u_g", units, "N.m", "Gimbal motor torque of unit {i} about its gimbal axis [N m] (inputs of the last "
              "step)", None),
+            ("I_T", matrix_labels(3, 3), "kg.m2", "Total inertia I_T about O at the current gimbal angles, element "
+             "{label} in B [kg m^2]", None),
         ):
             held = ("gamma_ddot", "Omega_dot", "tau_d") if "last step" in text else ()
             out[name] = io.real(name, "output", lab, unit, text, display_unit=disp, initial_depends_on=held)
@@ -95,19 +93,13 @@ class Plant(Fmi2Slave):
         self.x = None
         self.sc = None
 
-    def to_xml(self, model_options=dict()):
-        return self.io.complete_model_description(super().to_xml(model_options))
-
-    def exit_initialization_mode(self):
+    def initialize(self):
         io = self.io
-        try:
-            check_finite(io, *(s for s in io.signals if io.signals[s].causality == "parameter"))
-            self.sc = spacecraft_from(io, self.n)
-            beta = check_unit_quaternion(io.value("beta_init"), "beta_init[0..3]")
-            if not 0.0 < io.value("tolerance")[0] < 1e-3:
-                raise ParameterError("tolerance", f"must be in (0, 1e-3); got {io.value('tolerance')[0]:g}")
-        except ParameterError as exc:
-            raise exc.in_component(MODEL) from None
+        check_finite(io, *(s for s in io.signals if io.signals[s].causality == "parameter"))
+        self.sc = spacecraft_from(io, self.n)
+        beta = check_unit_quaternion(io.value("beta_init"), "beta_init[0..3]")
+        if not 0.0 < io.value("tolerance")[0] < 1e-3:
+            raise ParameterError("tolerance", f"must be in (0, 1e-3); got {io.value('tolerance')[0]:g}")
         self.tolerance = float(io.value("tolerance")[0])
         self.hint = None
         v = io.value
@@ -125,7 +117,7 @@ class Plant(Fmi2Slave):
                 raise ValueError(f"{MODEL}: input {name}{label} is not finite ({values[j]}) at t = {time:.9g} s")
         return self.gamma_ddot.copy(), self.Omega_dot.copy(), self.tau_d.copy()
 
-    def do_step(self, current_time, step_size):
+    def advance(self, current_time, step_size):
         gamma_ddot, Omega_dot, tau_d = self._held_inputs(current_time)
         with np.errstate(over="ignore", invalid="ignore"):  # a blow-up is reported below, by name
             try:
@@ -136,7 +128,6 @@ class Plant(Fmi2Slave):
             raise ValueError(f"{MODEL}: the state became non-finite in the step from t = {current_time:.9g} s")
         self.x, self.hint = x, hint
         self._publish(gamma_ddot, Omega_dot, tau_d)
-        return True
 
     def _publish(self, gamma_ddot, Omega_dot, tau_d):
         d = diagnostics(self.sc, self.x, gamma_ddot, Omega_dot, tau_d)

@@ -12,10 +12,7 @@ Outputs depend only on time: after ``do_step(t, h)`` they hold the values at t +
 with the sign of beta_r kept continuous along the run.
 """
 
-from pathlib import Path
-
 import numpy as np
-from pythonfmu import Fmi2Slave
 from vscmg_fmu.core.errors import ParameterError
 from vscmg_fmu.core.orbit import (
     CAPE_CANAVERAL,
@@ -39,21 +36,15 @@ from vscmg_fmu.core.reference import (
     PowerProfile,
     TableReference,
 )
-from vscmg_fmu.support import BODY_AXES, QUATERNION, VariableTable, build_config, labels
-
-MODEL = "Reference"
+from vscmg_fmu.support import BODY_AXES, QUATERNION, WorkbenchSlave, labels, resolve_file
 
 
-class Reference(Fmi2Slave):
-    author = "VSCMG Workbench"
-    description = "Reference attitude, rates and wheel power profile: regulation, orbit pointing or table"
+class Reference(WorkbenchSlave):
+    MODEL = "Reference"
+    description = "Reference attitude, rates and wheel power profile (regulation, orbit pointing or table) and " \
+                  "the spacecraft's orbit position"
 
-    def __init__(self, **kwargs):
-        super().__init__(**kwargs)
-        self.modelName = MODEL
-        build_config(kwargs.get("resources"), MODEL)  # checks the bundle
-        self.resources = kwargs.get("resources")
-        io = self.io = VariableTable(self)
+    def declare(self, io):
         axes, quat = labels(BODY_AXES), labels(QUATERNION)
         points = labels(range(1, len(DEFAULT_POWER_TIMES) + 1))
         io.choice("mode", "Attitude reference: regulation (fixed beta_r_fixed), orbit (target pointing from a "
@@ -98,40 +89,28 @@ class Reference(Fmi2Slave):
         self.omega_r_dot = io.real("omega_r_dot", "output", axes, "rad/s2", "Time derivative of omega_r, "
                                    "R component {i} [rad/s^2]")
         self.P_ref = io.real("P_ref", "output", [""], "W", "Reference wheel power [W], > 0 charging the wheels")
-        self.start_time = 0.0
-        self.stop_time = None
+        self.r_N = io.real("r_N", "output", axes, "m", "Spacecraft position from the orbit elements (every mode), "
+                           "N component {i} [m]", display_unit="km")
         self.previous = None
 
-    def to_xml(self, model_options=dict()):
-        return self.io.complete_model_description(super().to_xml(model_options))
-
-    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
-        self.start_time = float(start_time)
-        self.stop_time = None if stop_time is None else float(stop_time)
-
-    def exit_initialization_mode(self):
+    def initialize(self):
         try:
             mode = self.io.chosen("mode")
             power_mode = self.io.chosen("power_mode")
             table = self._table() if mode == "table" or power_mode == "table" else None
+            self.kepler = self._kepler()
             orbit = self._orbit() if mode == "orbit" or power_mode == "orbit" else None
             self.attitude = self._attitude(mode, orbit, table)
             self.power = self._power(power_mode, orbit, table)
         except ParameterError as exc:
             if exc.variable == "beta_r":
                 exc = ParameterError("beta_r_fixed[0..3]", exc.rule)
-            raise exc.in_component(MODEL) from None
+            raise exc
         self.previous = None
         self._publish(self.start_time)
 
-    def _resolve(self, name: str, text: str) -> Path:
-        candidates = [Path(text)]
-        if self.resources and not Path(text).is_absolute():
-            candidates.append(Path(self.resources) / text)
-        for path in candidates:
-            if path.is_file():
-                return path
-        raise ParameterError(name, f"file '{text}' not found (tried {', '.join(map(str, candidates))})")
+    def _resolve(self, name: str, text: str):
+        return resolve_file(self.resources, name, text)
 
     def _table(self) -> TableReference:
         text = str(self.io.value("table")[0])
@@ -141,12 +120,16 @@ class Reference(Fmi2Slave):
         table.covers(self.start_time, self.stop_time if self.stop_time is not None else self.start_time)
         return table
 
+    def _kepler(self) -> KeplerOrbit:
+        v = self.io.value
+        return KeplerOrbit(mean_motion=float(v("mean_motion")[0]), eccentricity=float(v("eccentricity")[0]),
+                           inclination=float(v("inclination")[0]), raan=float(v("raan")[0]),
+                           arg_perigee=float(v("arg_perigee")[0]), mean_anomaly=float(v("mean_anomaly")[0]),
+                           mu=float(v("mu_earth")[0]))
+
     def _orbit(self):
         v = self.io.value
-        orbit = KeplerOrbit(mean_motion=float(v("mean_motion")[0]), eccentricity=float(v("eccentricity")[0]),
-                            inclination=float(v("inclination")[0]), raan=float(v("raan")[0]),
-                            arg_perigee=float(v("arg_perigee")[0]), mean_anomaly=float(v("mean_anomaly")[0]),
-                            mu=float(v("mu_earth")[0]))
+        orbit = self.kepler
         sun = np.array(v("sun_direction"))
         if not np.any(sun):
             jd = float(v("epoch_jd")[0])
@@ -190,13 +173,13 @@ class Reference(Fmi2Slave):
             beta_r, omega_r, omega_r_dot = self.attitude(t)
             P_ref = self.power(t)
         except ValueError as exc:
-            raise ValueError(f"{MODEL}: {exc}") from None
+            raise ValueError(f"{self.MODEL}: {exc}") from None
         self.previous = continue_sign(beta_r, self.previous)
         self.beta_r[:] = self.previous
         self.omega_r[:] = omega_r
         self.omega_r_dot[:] = omega_r_dot
         self.P_ref[:] = P_ref
+        self.r_N[:] = self.kepler.state(t)[0]
 
-    def do_step(self, current_time, step_size):
+    def advance(self, current_time, step_size):
         self._publish(current_time + step_size)
-        return True

@@ -1,31 +1,43 @@
-"""Sensors FMU: true plant state -> measured state (SPEC §10; 'ideal' model).
+"""Sensors FMU: true plant state -> measured state (SPEC §10; models ideal and realistic).
 
-Direct feedthrough: each measured element follows the same element of the true
-state whenever it is read.
+Direct feedthrough: each measured element follows the same element of the true state
+whenever it is read; the realistic model's noise samples, biases and hold/backlash/
+hysteresis states change only in ``do_step``.
 """
 
-from pythonfmu import Fmi2Slave
+import zlib
+
+import numpy as np
 from vscmg_fmu.core import sensors
 from vscmg_fmu.core.errors import ParameterError
-from vscmg_fmu.core.scenarios import table_5_1_initial_state
-from vscmg_fmu.support import BODY_AXES, QUATERNION, VariableTable, build_config, labels, unit_labels
+from vscmg_fmu.core.scenarios import COMMUNICATION_STEP, table_5_1_initial_state
+from vscmg_fmu.support import (
+    BODY_AXES,
+    QUATERNION,
+    WorkbenchSlave,
+    declare_family_parameters,
+    family_parameters,
+    labels,
+    unit_labels,
+)
 
-MODEL = "Sensors"
-CHANNELS = ("beta", "omega", "gamma", "gamma_dot", "Omega")
 
+class Sensors(WorkbenchSlave):
+    MODEL = "Sensors"
+    description = "Star tracker, gyro, gimbal encoders and wheel tachometers: ideal or realistic (noise, bias, " \
+                  "quantisation, saturation, hysteresis, backlash)"
 
-class Sensors(Fmi2Slave):
-    author = "VSCMG Workbench"
-    description = "Attitude, rate, gimbal-encoder and wheel-tachometer sensors (ideal)"
-
-    def __init__(self, **kwargs):
-        super().__init__(**kwargs)
-        self.modelName = MODEL
-        n = int(build_config(kwargs.get("resources"), MODEL)["n"])
-        io = self.io = VariableTable(self, configure=self._configure, compute=self._compute)
+    def declare(self, io):
+        n = self.n
         units, axes, quat = unit_labels(n), labels(BODY_AXES), labels(QUATERNION)
         init = table_5_1_initial_state(n)
-        io.choice("model", "Sensor model: ideal (measurement = true state)", sensors.MODELS, start="ideal")
+        io.choice("model", "Sensor model: ideal (measurement = true state) or realistic (the errors set by the "
+                  "other parameters; each 0 = off)", sensors.SENSORS.names(), start="ideal")
+        io.integer("seed", "parameter", "Seed of the realistic model's random numbers (the same seed and instance "
+                   "name give the same run)", start=1)
+        io.real("h_sample", "parameter", [""], "s", "Sampling interval [s] before the first step (then each step's "
+                "size): sets the per-sample gyro angle-random-walk noise", start=COMMUNICATION_STEP)
+        declare_family_parameters(io, sensors.SENSORS)
         spec = {
             "beta": (quat, "1", "attitude quaternion N->B, element {i} (scalar first)", None),
             "omega": (axes, "rad/s", "body rate relative to N, B component {i} [rad/s]", None),
@@ -33,32 +45,40 @@ class Sensors(Fmi2Slave):
             "gamma_dot": (units, "rad/s", "gimbal rate of unit {i} [rad/s]", None),
             "Omega": (units, "rad/s", "wheel speed of unit {i} [rad/s]", "rpm"),
         }
-        for name in CHANNELS:
+        for name in sensors.CHANNELS:
             lab, unit, text, disp = spec[name]
             io.real(name, "input", lab, unit, "True " + text, start=getattr(init, name), display_unit=disp)
-        for name in CHANNELS:
+        for name in sensors.CHANNELS:
             lab, unit, text, disp = spec[name]
+            deps = ["beta"] if name == "beta" else None  # the star tracker rotates the whole quaternion
             io.real(name + "_m", "output", lab, unit, "Measured " + text, display_unit=disp,
-                    element_deps=lambda i, name=name: [(name, i)])
+                    element_deps=(lambda i, d=deps: d) if deps else (lambda i, name=name: [(name, i)]))
+        self.outputs = io.block([c + "_m" for c in sensors.CHANNELS])
+        self.time = None
 
-    def to_xml(self, model_options=dict()):
-        return self.io.complete_model_description(super().to_xml(model_options))
-
-    def exit_initialization_mode(self):
-        self.io.params_stale = True
-        self.io.refresh()
-
-    def _configure(self):
-        try:
-            self.model = sensors.check_model(self.io.chosen("model"))
-        except ParameterError as exc:
-            raise exc.in_component(MODEL) from None
-
-    def _compute(self):
+    def configure(self):
         v = self.io.value
-        measured = sensors.measure(self.model, *(v(name) for name in CHANNELS))
-        for name, value in zip(CHANNELS, measured, strict=False):
-            v(name + "_m")[:] = value
+        h = float(v("h_sample")[0])
+        if not h > 0.0:
+            raise ParameterError("h_sample", f"must be positive; got {h:g}")
+        stream = zlib.crc32(self.instance_name.encode())  # two instances never share a stream
+        params = family_parameters(self.io, sensors.SENSORS)
+        self.model = sensors.SENSORS.create(self.io.chosen("model"), self.n, params, seed=int(v("seed")[0]),
+                                            stream=stream, h=h)
 
-    def do_step(self, current_time, step_size):
-        return True
+    def _state(self):
+        v = self.io.value
+        return sensors.Measurement(*(v(name) for name in sensors.CHANNELS))
+
+    def initialize(self):
+        self.time = self.start_time
+        self.model.reset(self.start_time, self._state())
+
+    def compute(self):
+        if self.time is None:  # outputs read during initialisation
+            self.initialize()
+        self.outputs[:] = np.concatenate(self.model.measure(self._state(), self.time).values())
+
+    def advance(self, current_time, step_size):
+        self.model.advance(self._state(), current_time, step_size)
+        self.time = current_time + step_size

@@ -113,7 +113,7 @@ def test_replacing_a_component_by_a_second_build_gives_identical_results(system_
 
 def test_incompatible_replacement_fails_before_the_run(system_ssp, fmus, fmus3):
     with pytest.raises(ConfigurationError, match=r"--replace Sensors=.*Disturbance.fmu: incompatible with "
-                                                 r"component Sensors: missing parameter|missing input"):
+                                                 r"component Sensors: missing (output|input) "):
         Master(system_ssp, replace={"Sensors": fmus["Disturbance"]})
     with pytest.raises(ConfigurationError, match=r"incompatible with component Plant: missing .*gamma\[4\]"):
         Master(system_ssp, replace={"Plant": fmus3["Plant"]})
@@ -127,8 +127,7 @@ def test_incompatible_replacement_fails_before_the_run(system_ssp, fmus, fmus3):
     "kwargs, pattern",
     [
         (dict(parameter_set="tracking-controller9"), r"no parameter set 'tracking-controller9' \(available: "
-                                                     r"regulation-controller1, regulation-controller2, "
-                                                     r"tracking-controller1, tracking-controller2\)"),
+                                                     r"actuators-dc, actuators-gain, regulation-controller1, .*\)"),
         (dict(overrides={"Controller.kk": "1"}), r"--set 'Controller.kk': Controller has no variable 'kk'"),
         (dict(overrides={"Controler.k": "1"}), r"no component 'Controler'"),
         (dict(overrides={"Plant.omega[1]": "1"}), r"Plant.omega\[1\] is an output, not a parameter"),

@@ -85,7 +85,12 @@ def test_exactly_the_default_set_is_bound_and_every_set_is_shipped(system_ssp, f
     laws = {name: dict((n, v) for n, _, v in read_parameter_set(info, name))["Controller.law"]
             for name in info.parameter_sets}
     assert laws == {"regulation-controller1": "1", "regulation-controller2": "2", "tracking-controller1": "1",
-                    "tracking-controller2": "2"}
+                    "tracking-controller2": "2", "actuators-gain": "1", "actuators-dc": "1", "sensors-realistic": "1"}
+    models = {name: {k: v for k, _, v in read_parameter_set(info, name) if k.endswith(".model")}
+              for name in info.parameter_sets}
+    assert models["actuators-gain"] == {"WheelMotors.model": "2", "GimbalMotors.model": "2"}
+    assert models["actuators-dc"] == {"WheelMotors.model": "3", "GimbalMotors.model": "3"}
+    assert models["sensors-realistic"] == {"Sensors.model": "2"}
     modes = {name: dict((n, v) for n, _, v in read_parameter_set(info, name)).get("Reference.mode")
              for name in info.parameter_sets}
     assert modes["tracking-controller2"] == "2" and modes["regulation-controller1"] is None  # 2 = orbit
@@ -101,9 +106,11 @@ def test_no_string_connector_and_selectors_list_their_choices(system_ssp, fmus):
     assert root.findall(".//ssd:Connector/ssc:String", namespaces=NS) == []
     for comp, var, expected in (("Reference", "mode", {"regulation": 1, "orbit": 2, "table": 3}),
                                 ("Reference", "power_mode", {"profile": 1, "orbit": 2, "table": 3}),
-                                ("WheelMotors", "model", {"ideal": 1, "gain": 2}),
-                                ("Disturbance", "model", {"none": 1, "constant": 2, "sinusoidal": 3}),
-                                ("Sensors", "model", {"ideal": 1})):
+                                ("WheelMotors", "model", {"ideal": 1, "gain": 2, "dc_motor": 3}),
+                                ("GimbalMotors", "model", {"ideal": 1, "gain": 2, "geared_dc_motor": 3}),
+                                ("Disturbance", "model", {"none": 1, "constant": 2, "sinusoidal": 3, "table": 4,
+                                                          "gravity_gradient": 5, "wheel_imbalance": 6}),
+                                ("Sensors", "model", {"ideal": 1, "realistic": 2})):
         v = {v.name: v for v in read_model_description(str(fmus[comp])).modelVariables}[var]
         assert v.type == "Integer" and choices(v) == expected, (comp, var)
 

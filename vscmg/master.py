@@ -283,8 +283,11 @@ class Master:
         variables = {v.name: v for v in md.modelVariables}
         expected_types = {c: _connector_kind(t) for c, (_, t) in self.system.components[name].connectors.items()}
         problems = []
-        connectors = sorted(self.system.components[name].connectors.items(),
-                            key=lambda item: item[1][0] == "parameter")  # signals first, then parameters
+        # what the diagram uses: every connected connector (parameters are checked when a set or
+        # --set binds them, so a replacement need not have parameters nobody sets)
+        used = {c for a, ca, b, cb in self.system.connections for comp, c in ((a, ca), (b, cb)) if comp == name}
+        connectors = sorted((item for item in self.system.components[name].connectors.items() if item[0] in used),
+                            key=lambda item: item[0])
         for connector, (kind, _) in connectors:
             v = variables.get(connector)
             if v is None:

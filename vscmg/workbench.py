@@ -9,7 +9,9 @@ of the same name (every element of a vector signal):
     Controller --gamma_ddot_c--> GimbalMotors --gamma_ddot--> Plant
     Disturbance --tau_d--> Plant
     Plant --beta, omega, gamma, gamma_dot, Omega--> Sensors
-    Plant --Omega--> WheelMotors,  Plant --gamma_dot--> GimbalMotors  (speeds for the motor limits)
+    Plant --Omega--> WheelMotors,  Plant --gamma_dot--> GimbalMotors  (speeds for the motor models)
+    Plant --beta, I_T, gamma, Omega--> Disturbance,  Reference --r_N--> Disturbance
+          (state-dependent disturbances: gravity gradient, wheel imbalance)
 """
 
 from __future__ import annotations
@@ -34,6 +36,8 @@ CONNECTIONS: tuple[tuple[str, str, tuple[str, ...]], ...] = (
     ("Plant", "Sensors", ("beta", "omega", "gamma", "gamma_dot", "Omega")),
     ("Plant", "WheelMotors", ("Omega",)),
     ("Plant", "GimbalMotors", ("gamma_dot",)),
+    ("Plant", "Disturbance", ("beta", "I_T", "gamma", "Omega")),
+    ("Reference", "Disturbance", ("r_N",)),
 )
 
 DEFAULT_STOP_TIME = REGULATION_STOP_TIME
@@ -92,18 +96,76 @@ def table_5_2_parameters(n: int = 4, law: int = 2) -> dict[str, float | int]:
     return params
 
 
+def _choice(family, name: str) -> int:
+    return family.names().index(name) + 1
+
+
+def actuators_gain_parameters(n: int = 4) -> dict[str, float | int]:
+    """Regulation with both motor sets at a uniform gain of 0.9 (thesis §6.5)."""
+    from .core.actuators import GIMBAL_MOTORS, WHEEL_MOTORS
+
+    params = dict(table_5_1_parameters(n, law=1))
+    params.update({"WheelMotors.model": _choice(WHEEL_MOTORS, "gain"), "WheelMotors.gain": 0.9,
+                   "GimbalMotors.model": _choice(GIMBAL_MOTORS, "gain"), "GimbalMotors.gain": 0.9})
+    return params
+
+
+def actuators_dc_parameters(n: int = 4) -> dict[str, float | int]:
+    """Regulation with DC wheel motors and geared DC gimbal motors (SPEC §9; defaults in
+    vscmg/core/actuators.py, sources in docs/models.md)."""
+    from .core.actuators import GIMBAL_MOTORS, WHEEL_MOTORS
+
+    params = dict(table_5_1_parameters(n, law=1))
+    params.update({"WheelMotors.model": _choice(WHEEL_MOTORS, "dc_motor"),
+                   "GimbalMotors.model": _choice(GIMBAL_MOTORS, "geared_dc_motor")})
+    return params
+
+
+REALISTIC_SENSORS = {
+    # tactical-grade fibre-optic gyro (LN-200S class)
+    "gyro_arw": 0.07, "gyro_bias_instability": 1.0, "gyro_rrw": 0.01, "gyro_bias_time": 300.0,
+    "gyro_bias_turn_on": 1.0,
+    # small-satellite star tracker (ST-16 / NST class): 7" cross-boresight, 50" about the boresight, 5 Hz
+    "star_tracker_noise_xy": 7.0, "star_tracker_noise_z": 50.0, "star_tracker_rate": 5.0,
+    # 16-bit absolute gimbal encoders, 0.01 deg backlash of the encoder drive, resolver-grade gimbal rate
+    "gamma_quantum": 2.0 * np.pi / 65536.0, "gamma_backlash": np.radians(0.01),
+    "gamma_dot_noise": 1e-5,
+    # wheel tachometers: 0.05 rad/s noise, 0.01 rad/s resolution
+    "Omega_noise": 0.05, "Omega_quantum": 0.01,
+}
+"""The ``sensors-realistic`` values (docs/models.md says which parts they are typical of)."""
+
+
+def sensors_realistic_parameters(n: int = 4) -> dict[str, float | int]:
+    """Regulation with the realistic sensor model and typical small-satellite values."""
+    from .core.sensors import SENSORS
+
+    params = dict(table_5_1_parameters(n, law=1))
+    params["Sensors.model"] = _choice(SENSORS, "realistic")
+    params["Sensors.seed"] = 1
+    params.update({f"Sensors.{k}": float(v) for k, v in REALISTIC_SENSORS.items()})
+    return params
+
+
 PARAMETER_SETS = {
     "regulation-controller1": "Regulation, Table 5.1, controller I (thesis 3.32): the thesis baseline",
     "regulation-controller2": "Regulation, Table 5.1, controller II (thesis 3.35)",
     "tracking-controller1": "Tracking, Table 5.2 (Iridium 25578 pointing at Cape Canaveral), controller I",
     "tracking-controller2": "Tracking, Table 5.2 (Iridium 25578 pointing at Cape Canaveral), controller II",
+    "actuators-gain": "Regulation, controller I, wheel and gimbal motors at a uniform gain of 0.9 (thesis §6.5)",
+    "actuators-dc": "Regulation, controller I, DC wheel motors and geared DC gimbal motors (SPEC §9)",
+    "sensors-realistic": "Regulation, controller I, gyro, star tracker, encoders and tachometers with typical errors",
 }
+EXTRA_SETS = {"actuators-gain": actuators_gain_parameters, "actuators-dc": actuators_dc_parameters,
+              "sensors-realistic": sensors_realistic_parameters}
 TRACKING_STOP_TIME = 5927.0
 """One orbit of Iridium 25578 [s] (period 5926.8 s), on the 0.1 s grid."""
 
 
 def parameter_set(name: str, n: int = 4) -> dict[str, float | int | str]:
     """Values of a named scenario parameter set."""
+    if name in EXTRA_SETS:
+        return EXTRA_SETS[name](n)
     scenario, _, law = name.rpartition("-controller")
     if law in ("1", "2") and scenario == "regulation":
         return table_5_1_parameters(n, law=int(law))

@@ -82,23 +82,24 @@ def test_controller_dependencies(fmus):
     assert "P_ref" not in decl["tau_r[1]"] and "P_ref" in decl["Omega_dot_c[2]"]
 
 
-@pytest.mark.parametrize(
-    "model, speed, limits",
-    [("WheelMotors", "Omega", {"Omega_min": 0.0, "Omega_max": 5000.0}),
-     ("GimbalMotors", "gamma_dot", {"gamma_dot_max": 1.0})],
-)
-def test_motor_dependencies_are_per_unit(fmus, model, speed, limits):
+@pytest.mark.parametrize("model, speed, dc", [("WheelMotors", "Omega", 3), ("GimbalMotors", "gamma_dot", 3)])
+def test_motor_dependencies_are_per_unit(fmus, model, speed, dc):
+    """The DC models use both the command and the speed; P_elec sums every unit."""
     command = "Omega_dot_c" if model == "WheelMotors" else "gamma_ddot_c"
-    limit = 5000.0 if model == "WheelMotors" else 1.0
-    # speeds just inside the upper limit, so that a perturbation crosses it
-    point = {f"{command}[{j}]": 0.5 * j for j in range(1, 5)}
-    point.update({f"{speed}[{j}]": limit * (1 - 1e-7) for j in range(1, 5)})
-    seen = observed(fmus[model], limits, point)
+    point = {f"{command}[{j}]": 0.01 * j for j in range(1, 5)}
+    point.update({f"{speed}[{j}]": (1000.0 if model == "WheelMotors" else 0.05) * j for j in range(1, 5)})
+    seen = observed(fmus[model], {"model": dc}, point)
     decl = declared(fmus[model])
     for out, inputs in decl.items():
+        if out == "P_elec":
+            assert inputs == set(point) and seen[out] == inputs
+            continue
         j = out[out.index("[") + 1:-1]
         assert inputs == {f"{command}[{j}]", f"{speed}[{j}]"}
-        assert seen[out] == inputs, out
+        if out.startswith("current"):  # below the voltage limit the drive cancels the back-EMF
+            assert seen[out] == {f"{command}[{j}]"}, out
+        else:
+            assert seen[out] == inputs, out
 
 
 def test_sensor_dependencies_are_element_wise(fmus):
@@ -110,11 +111,31 @@ def test_sensor_dependencies_are_element_wise(fmus):
         point.update({f"{name}[{j}]": rng.normal() for j in range(1, 5)})
     seen = observed(fmus["Sensors"], {}, point)
     for out, inputs in declared(fmus["Sensors"]).items():
+        if out.startswith("beta_m"):  # a star-tracker error rotates the whole quaternion
+            assert inputs == {f"beta[{i}]" for i in range(4)}
+            assert seen[out] == {out.replace("_m[", "[")}  # the ideal model copies element by element
+            continue
         assert inputs == {out.replace("_m[", "[")}
         assert seen[out] == inputs
 
 
-@pytest.mark.parametrize("model", ["Plant", "Reference", "Disturbance"])
+def test_disturbance_depends_on_the_state_it_uses(fmus):
+    rng = np.random.default_rng(10)
+    q = _quaternion(rng)
+    point = {f"beta[{i}]": q[i] for i in range(4)}
+    point.update({f"r_N[{i}]": rng.normal() * 7e6 for i in (1, 2, 3)})
+    point.update({f"I_T[{r},{c}]": (1000.0 * r if r == c else 10.0) for r in (1, 2, 3) for c in (1, 2, 3)})
+    point.update({f"gamma[{j}]": rng.normal() for j in range(1, 5)})
+    point.update({f"Omega[{j}]": 5000.0 + j for j in range(1, 5)})
+    params = {"model": 5, "model_2": 6, **{f"U_d[{j}]": 1e-5 for j in range(1, 5)}}
+    seen = observed(fmus["Disturbance"], params, point)
+    for out, inputs in declared(fmus["Disturbance"]).items():
+        i = int(out[-2])
+        assert inputs == {name for name in point if not name.startswith(f"I_T[{i},")}, out
+        assert seen[out] == inputs, out
+
+
+@pytest.mark.parametrize("model", ["Plant", "Reference"])
 def test_state_and_time_driven_fmus_have_no_feedthrough(fmus, model):
     decl = declared(fmus[model])
     assert decl and all(not inputs for inputs in decl.values())

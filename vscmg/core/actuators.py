@@ -1,67 +1,249 @@
 """Wheel and gimbal motor models (SPEC §9): commanded -> delivered acceleration.
 
-Models: ``ideal`` (delivered = command) and ``gain`` (delivered = g x command).
-Optional limits apply to every model: |motor torque| <= tau_max [N m] (the
-acceleration is scaled down to respect it), |gamma_dot| <= gamma_dot_max [rad/s]
-for gimbals and Omega in [Omega_min, Omega_max] [rad/s] for wheels (an acceleration
-that would drive the speed further past a limit is cut to zero).
+The plant holds the delivered acceleration a over the step [t, t + h], so a model
+returns the acceleration it achieves *on average over that step* given the axis
+speed the plant reports at t.  Models (``WHEEL_MOTORS`` / ``GIMBAL_MOTORS``):
+
+* ``ideal``: a = command; ``gain``: a = g x command (thesis §6.5 "uniform gain");
+* ``dc_motor`` (wheels) and ``geared_dc_motor`` (gimbals): armature
+  ``L di/dt = V - R i - k_e w_m`` with ``V = sat(R i_c + k_e w_m, +-V_max)``, the
+  commanded current ``i_c = I_eff a_c / (N eta k_t)`` limited to ``+-i_max`` and the
+  motor speed ``w_m = N x axis speed``.  The armature is linear, so it is integrated
+  exactly over the step (any L/R works at any h):
+  ``i(s) = i_ss + (i_0 - i_ss) exp(-s R/L)``, ``i_ss = (V - k_e w_m)/R``, and
+  ``a = (N eta k_t i_mean - tau_f) / I_eff`` with ``I_eff = I_axis + N^2 J_m``
+  (the rotor inertia reflected through the gear) and friction
+  ``tau_f = c sat(w / w_eps) + b w`` (Coulomb c, viscous b, w_eps = 1e-3 rad/s).
+  ``P_elec = V i_mean`` per unit.  Wheels: N = 1, eta = 1, J_m = 0.
+
+Limits apply to every model: |I_axis a| <= tau_max, and the speed limits hold at
+every instant of the step: a is cut so that speed + a s stays inside
+[speed_min, speed_max] for 0 <= s <= h (a speed already outside may only move back).
 """
 
 from __future__ import annotations
 
+import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 
 from .errors import ParameterError
+from .registry import ModelRegistry, ParameterInfo, positive
 
-MODELS = ("ideal", "gain")
+WHEEL_MOTORS = ModelRegistry("wheel motor")
+GIMBAL_MOTORS = ModelRegistry("gimbal motor")
+
+FRICTION_SPEED = 1e-3
+"""Speed [rad/s] below which Coulomb friction ramps linearly to zero (no stick-slip chatter)."""
 
 
 @dataclass(frozen=True)
-class MotorModel:
-    """One motor set: model name, gain, axis inertias [kg m^2] and limits (inf = none)."""
+class MotorLimits:
+    """Optional limits of a motor set (inf = none): torque [N m] and axis speed [rad/s]."""
 
-    model: str
-    inertia: np.ndarray  # I_Ws per wheel or J_g per gimbal [kg m^2]
-    gain: float = 1.0
-    torque_max: float = np.inf
-    speed_min: float = -np.inf
-    speed_max: float = np.inf
+    torque_max: float = math.inf
+    speed_min: float = -math.inf
+    speed_max: float = math.inf
 
     def __post_init__(self) -> None:
-        if self.model not in MODELS:
-            raise ParameterError("model", f"must be one of {', '.join(MODELS)}; got '{self.model}'")
-        if not np.isfinite(self.gain):
-            raise ParameterError("gain", "must be finite")
         if not self.torque_max > 0.0:
             raise ParameterError("torque_max", f"must be positive (inf for no limit); got {self.torque_max:g}")
         if not self.speed_min < self.speed_max:
             raise ParameterError("speed_min", "must be below speed_max")
-        inertia = np.asarray(self.inertia, dtype=float)
-        if np.any(inertia <= 0.0):
-            raise ParameterError("inertia", "axis inertias must be positive")
-        object.__setattr__(self, "inertia", inertia)
 
     @property
     def uses_speed(self) -> bool:
-        """True when the output depends on the axis speed input (speed limits set)."""
-        return bool(np.isfinite(self.speed_min) or np.isfinite(self.speed_max))
+        return math.isfinite(self.speed_min) or math.isfinite(self.speed_max)
 
-    def deliver(self, command: np.ndarray, speed: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Delivered acceleration [rad/s^2] and motor torque about the axis [N m].
+    def acceleration_range(self, speed: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds on a held acceleration that keep the speed inside the limits over [0, h]."""
+        low = np.minimum(0.0, (self.speed_min - speed) / h)
+        high = np.maximum(0.0, (self.speed_max - speed) / h)
+        return low, high
 
-        The torque is the axis inertia times the delivered acceleration relative to
-        the gimbal (or the platform), i.e. the inertial part of the motor torque.
-        """
-        accel = command * (self.gain if self.model == "gain" else 1.0)
+
+@dataclass
+class MotorOutput:
+    """What a motor set delivers over one step (arrays per unit)."""
+
+    accel: np.ndarray  # delivered acceleration [rad/s^2], held over the step
+    torque: np.ndarray  # axis inertia x delivered acceleration [N m]
+    current: np.ndarray  # mean armature current [A] (0 for ideal/gain)
+    voltage: np.ndarray  # armature voltage [V] (0 for ideal/gain)
+    power: float  # electrical power drawn by the set [W] (ideal/gain: the shaft power)
+
+
+class Motor:
+    """One motor set of n units.  Subclasses implement :meth:`_accelerate` and may keep state."""
+
+    NAME = ""
+    PARAMETERS: dict[str, ParameterInfo] = {}
+
+    def __init__(self, inertia, limits: MotorLimits | None = None, params: Mapping[str, float] | None = None):
+        inertia = np.asarray(inertia, dtype=float)
+        if np.any(~(inertia > 0.0)) or not np.all(np.isfinite(inertia)):
+            raise ParameterError("inertia", "axis inertias must be positive and finite")
+        self.inertia = inertia
+        self.limits = limits or MotorLimits()
+        params = dict(params or {})
+        self.params = {key: float(params.get(key, info.default)) for key, info in self.PARAMETERS.items()}
+        self.check()
+
+    def check(self) -> None:
+        """Validate ``self.params`` (ParameterError naming the parameter)."""
+
+    def reset(self) -> None:
+        """Forget the state (start of a run)."""
+
+    def deliver(self, command: np.ndarray, speed: np.ndarray, h: float) -> MotorOutput:
+        """Delivered acceleration over [t, t + h] for the command and axis speed at t."""
+        command = np.asarray(command, dtype=float)
+        speed = np.asarray(speed, dtype=float)
+        command = self._limit(command, speed, h)
+        accel, current, voltage = self._accelerate(command, speed, h, advance=False)
+        accel = self._limit(accel, speed, h)  # a model may overshoot its command: the limits still hold
+        return self._output(accel, speed, current, voltage)
+
+    def advance(self, command: np.ndarray, speed: np.ndarray, h: float) -> None:
+        """Move the model's state over the step [t, t + h] (the same inputs as ``deliver``)."""
+        command = self._limit(np.asarray(command, dtype=float), np.asarray(speed, dtype=float), h)
+        self._accelerate(command, np.asarray(speed, dtype=float), h, advance=True)
+
+    def _accelerate(self, command, speed, h, advance):
+        raise NotImplementedError
+
+    def _limit(self, accel: np.ndarray, speed: np.ndarray, h: float) -> np.ndarray:
+        lim = self.limits
+        if math.isfinite(lim.torque_max):
+            torque = np.abs(self.inertia * accel)
+            accel = accel * np.minimum(1.0, lim.torque_max / np.maximum(torque, 1e-300))
+        if lim.uses_speed:
+            low, high = lim.acceleration_range(speed, h)
+            accel = np.clip(accel, low, high)
+        return accel
+
+    def _output(self, accel, speed, current, voltage) -> MotorOutput:
         torque = self.inertia * accel
-        if np.isfinite(self.torque_max):
-            scale = np.minimum(1.0, self.torque_max / np.maximum(np.abs(torque), 1e-300))
-            accel = accel * scale
-            torque = torque * scale
-        if speed is not None and self.uses_speed:
-            blocked = ((speed >= self.speed_max) & (accel > 0.0)) | ((speed <= self.speed_min) & (accel < 0.0))
-            accel = np.where(blocked, 0.0, accel)
-            torque = np.where(blocked, 0.0, torque)
-        return accel, torque
+        return MotorOutput(accel, torque, current, voltage, float(torque @ speed))
+
+
+@WHEEL_MOTORS.register
+@GIMBAL_MOTORS.register
+class IdealMotor(Motor):
+    """Delivered = command (thesis "identity gain")."""
+
+    NAME = "ideal"
+
+    def _accelerate(self, command, speed, h, advance):
+        zero = np.zeros_like(command)
+        return command, zero, zero
+
+
+@WHEEL_MOTORS.register
+@GIMBAL_MOTORS.register
+class GainMotor(IdealMotor):
+    """Delivered = gain x command (thesis §6.5, e.g. 0.9)."""
+
+    NAME = "gain"
+    PARAMETERS = {"gain": ParameterInfo(1.0, "1", "Acceleration gain of the 'gain' model (thesis §6.5: 0.9)")}
+
+    def check(self) -> None:
+        if not math.isfinite(self.params["gain"]):
+            raise ParameterError("gain", "must be finite")
+
+    def _accelerate(self, command, speed, h, advance):
+        zero = np.zeros_like(command)
+        return self.params["gain"] * command, zero, zero
+
+
+# Defaults: an ISS-class flywheel energy-storage motor/generator (NASA G2 flywheel class: 60 000 rpm,
+# permanent-magnet machine on a 120-160 V bus) for the wheels, and a small brushed DC motor with a
+# 100:1 harmonic drive for the gimbals; see docs/models.md for the figures and their sources.
+DC_PARAMETERS = {
+    "k_t": ParameterInfo(0.02, "N.m/A", "Motor torque constant k_t [N m/A]"),
+    "k_e": ParameterInfo(0.02, "V.s/rad", "Motor back-EMF constant k_e [V s/rad]"),
+    "R": ParameterInfo(0.1, "Ohm", "Armature resistance R [Ohm]"),
+    "L": ParameterInfo(1e-4, "H", "Armature inductance L [H] (L/R = 1 ms)"),
+    "V_max": ParameterInfo(160.0, "V", "Supply voltage limit: |V| <= V_max [V]"),
+    "i_max": ParameterInfo(30.0, "A", "Current limit of the drive: |i_c| <= i_max [A]"),
+    "friction_coulomb": ParameterInfo(1e-3, "N.m", "Coulomb friction torque at the axis [N m]"),
+    "friction_viscous": ParameterInfo(1e-7, "N.m.s/rad", "Viscous friction coefficient at the axis [N m s/rad]"),
+}
+GEARED_DC_PARAMETERS = {
+    "k_t": ParameterInfo(0.05, "N.m/A", "Motor torque constant k_t [N m/A]"),
+    "k_e": ParameterInfo(0.05, "V.s/rad", "Motor back-EMF constant k_e [V s/rad]"),
+    "R": ParameterInfo(2.0, "Ohm", "Armature resistance R [Ohm]"),
+    "L": ParameterInfo(2e-3, "H", "Armature inductance L [H] (L/R = 1 ms)"),
+    "V_max": ParameterInfo(28.0, "V", "Supply voltage limit: |V| <= V_max [V]"),
+    "i_max": ParameterInfo(3.0, "A", "Current limit of the drive: |i_c| <= i_max [A]"),
+    "friction_coulomb": ParameterInfo(1e-4, "N.m", "Coulomb friction torque at the gimbal axis [N m]"),
+    "friction_viscous": ParameterInfo(1e-3, "N.m.s/rad", "Viscous friction at the gimbal axis [N m s/rad]"),
+    "gear_ratio": ParameterInfo(100.0, "1", "Gear ratio N = motor speed / gimbal rate"),
+    "gear_efficiency": ParameterInfo(0.9, "1", "Gear efficiency eta in (0, 1]"),
+    "J_m": ParameterInfo(1e-5, "kg.m2", "Motor rotor inertia J_m [kg m^2] (reflected: N^2 J_m)"),
+}
+
+
+@WHEEL_MOTORS.register
+class DcMotor(Motor):
+    """DC motor with its armature circuit, voltage and current limits and friction (SPEC §9)."""
+
+    NAME = "dc_motor"
+    PARAMETERS = DC_PARAMETERS
+    geared = False
+
+    def check(self) -> None:
+        p = self.params
+        for name in ("k_t", "k_e", "R", "L", "V_max", "i_max"):
+            positive(name, p[name])
+        for name in ("friction_coulomb", "friction_viscous"):
+            positive(name, p[name], allow_zero=True)
+        self.ratio = positive("gear_ratio", p["gear_ratio"]) if self.geared else 1.0
+        self.efficiency = p["gear_efficiency"] if self.geared else 1.0
+        if not 0.0 < self.efficiency <= 1.0:
+            raise ParameterError("gear_efficiency", f"must be in (0, 1]; got {self.efficiency:g}")
+        rotor = positive("J_m", p["J_m"], allow_zero=True) if self.geared else 0.0
+        self.effective_inertia = self.inertia + self.ratio ** 2 * rotor
+        self.reset()
+
+    def reset(self) -> None:
+        self.current = np.zeros_like(self.inertia)
+
+    def friction(self, speed: np.ndarray) -> np.ndarray:
+        """Friction torque [N m] at the axis for the axis speed [rad/s]."""
+        p = self.params
+        return p["friction_coulomb"] * np.clip(speed / FRICTION_SPEED, -1.0, 1.0) + p["friction_viscous"] * speed
+
+    def _accelerate(self, command, speed, h, advance):
+        p = self.params
+        gain = self.ratio * self.efficiency * p["k_t"]  # axis torque per ampere
+        i_c = np.clip(self.effective_inertia * command / gain, -p["i_max"], p["i_max"])
+        w_m = self.ratio * speed
+        voltage = np.clip(p["R"] * i_c + p["k_e"] * w_m, -p["V_max"], p["V_max"])
+        i_ss = (voltage - p["k_e"] * w_m) / p["R"]
+        x = h * p["R"] / p["L"]  # steps in armature time constants
+        decay = math.exp(-x)
+        mean_factor = -math.expm1(-x) / x if x > 0.0 else 1.0  # (1 - e^-x)/x
+        i0 = self.current
+        if advance:
+            self.current = i_ss + (i0 - i_ss) * decay
+            return None
+        i_mean = i_ss + (i0 - i_ss) * mean_factor
+        accel = (gain * i_mean - self.friction(speed)) / self.effective_inertia
+        return accel, i_mean, voltage
+
+    def deliver(self, command, speed, h) -> MotorOutput:
+        out = super().deliver(command, speed, h)
+        out.power = float(out.voltage @ out.current)
+        return out
+
+
+@GIMBAL_MOTORS.register
+class GearedDcMotor(DcMotor):
+    """DC motor driving the gimbal through a gear of ratio N and efficiency eta (SPEC §9)."""
+
+    NAME = "geared_dc_motor"
+    PARAMETERS = GEARED_DC_PARAMETERS
+    geared = True

@@ -1,9 +1,12 @@
 """The whole workbench loop in one process, without FMI (a reference for the master).
 
-Same sampled-data semantics as the co-simulation master in its default mode: at
-each communication point t_k = t0 + k h the reference, the (ideal) sensors, the
-controller and the motors are evaluated from the plant state at t_k, and the
-delivered accelerations are held over [t_k, t_k + h] while the plant integrates.
+It runs the same block models the FMUs run (``controller_block``, the ``SENSORS``,
+``WHEEL_MOTORS``/``GIMBAL_MOTORS`` and ``DISTURBANCES`` models, ``advance``) with the
+master's default sampled-data semantics: at each communication point t_k = t0 + k h
+the reference, the sensors, the controller, the motors and the disturbance are
+evaluated from the plant state at t_k, their stateful models advance over
+[t_k, t_k + h], and the delivered accelerations and torque are held over the step
+while the plant integrates.
 """
 
 from __future__ import annotations
@@ -13,17 +16,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .actuators import MotorModel
+from .actuators import IdealMotor, Motor
 from .control import ControlGains
-from .controller import controller_commands
-from .disturbances import Disturbance
+from .controller import controller_block
+from .disturbances import DisturbanceInputs, DisturbanceModel, DisturbanceSum, NoDisturbance
 from .dynamics import StateLayout, advance, diagnostics
 from .integrator import DEFAULT_TOLERANCE
 from .reference import PowerProfile
+from .sensors import IdealSensors, Measurement, SensorModel
 from .spacecraft import Spacecraft
 from .steering import SteeringGains
 
 AttitudeReference = Callable[[float], tuple[np.ndarray, np.ndarray, np.ndarray]]
+Position = Callable[[float], np.ndarray]
 
 
 @dataclass
@@ -39,6 +44,7 @@ class ClosedLoopResult:
     P_ref: np.ndarray
     H_N: np.ndarray
     P_W: np.ndarray  # wheel power with the inputs held over the step ending at t_k
+    tau_d: np.ndarray  # disturbance torque held over the step starting at t_k
 
 
 def simulate_closed_loop(
@@ -50,19 +56,25 @@ def simulate_closed_loop(
     power: PowerProfile,
     stop_time: float,
     step: float,
-    wheel_motors: MotorModel | None = None,
-    gimbal_motors: MotorModel | None = None,
-    disturbance: Disturbance | None = None,
+    wheel_motors: Motor | None = None,
+    gimbal_motors: Motor | None = None,
+    disturbance: DisturbanceModel | DisturbanceSum | None = None,
     start_time: float = 0.0,
     tolerance: float = DEFAULT_TOLERANCE,
     controller_spacecraft: Spacecraft | None = None,
+    sensors: SensorModel | None = None,
+    position: Position | None = None,
 ) -> ClosedLoopResult:
-    """Run the loop from ``start_time`` to ``stop_time`` with communication step ``step`` [s]."""
+    """Run the loop from ``start_time`` to ``stop_time`` with communication step ``step`` [s].
+
+    ``position(t)`` is the spacecraft position r_N [m] the disturbance sees (default: none).
+    """
     n = sc.n
     lay = StateLayout(n)
-    wheel_motors = wheel_motors or MotorModel("ideal", sc.I_Ws)
-    gimbal_motors = gimbal_motors or MotorModel("ideal", sc.J_g)
-    disturbance = disturbance or Disturbance()
+    wheel_motors = wheel_motors or IdealMotor(sc.I_Ws)
+    gimbal_motors = gimbal_motors or IdealMotor(sc.J_g)
+    disturbance = disturbance or NoDisturbance({})
+    sensors = sensors or IdealSensors(n)
     model = controller_spacecraft or sc
     steps = int(round((stop_time - start_time) / step))
     rows = steps + 1
@@ -70,18 +82,29 @@ def simulate_closed_loop(
         time=start_time + step * np.arange(rows), state=np.empty((rows, lay.size)),
         gamma_ddot_c=np.empty((rows, n)), Omega_dot_c=np.empty((rows, n)), tau_r=np.empty((rows, 3)),
         delta=np.empty(rows), P_ref=np.empty(rows), H_N=np.empty((rows, 3)), P_W=np.empty(rows),
+        tau_d=np.empty((rows, 3)),
     )
     x = np.array(x0, dtype=float)
-    held = (np.zeros(n), np.zeros(n), disturbance.torque(start_time))
+    wheel_motors.reset()
+    gimbal_motors.reset()
+    disturbance.reset(start_time)
+    sensors.reset(start_time, Measurement(*lay.unpack(x)))
+    held = (np.zeros(n), np.zeros(n), np.zeros(3))
     hint = None
     for k in range(rows):
         t = out.time[k]
         beta_r, omega_r, omega_r_dot = reference(t)
         P_ref = power(t)
-        beta, omega, gamma, gamma_dot, Omega = lay.unpack(x)
-        cmd = controller_commands(model, gains, steering, beta, omega, gamma, gamma_dot, Omega,
-                                  beta_r, omega_r, omega_r_dot, P_ref)
-        diag = diagnostics(sc, x, *held)
+        true = Measurement(*lay.unpack(x))
+        beta, _, gamma, gamma_dot, Omega = true.values()
+        measured = sensors.measure(true, t)
+        cmd = controller_block(model, gains, steering, *measured.values(), beta_r, omega_r, omega_r_dot, P_ref)
+        if cmd is None:
+            raise ValueError(f"closed loop: no usable attitude at t = {t:g} s")
+        inputs = DisturbanceInputs(beta=beta, r_N=position(t) if position else np.zeros(3),
+                                   I_T=sc.total_inertia(*sc.spin_transverse_axes(gamma)), gamma=gamma, Omega=Omega)
+        tau_d = disturbance.torque(t, step, inputs)
+        diag = diagnostics(sc, x, *held) if k else diagnostics(sc, x, held[0], held[1], tau_d)
         out.state[k] = x
         out.gamma_ddot_c[k] = cmd.steering.gamma_ddot_c
         out.Omega_dot_c[k] = cmd.steering.Omega_dot_c
@@ -90,10 +113,15 @@ def simulate_closed_loop(
         out.P_ref[k] = P_ref
         out.H_N[k] = diag["H_N"]
         out.P_W[k] = diag["P_W"]
+        out.tau_d[k] = tau_d
         if k == steps:
             break
-        Omega_dot, _ = wheel_motors.deliver(cmd.steering.Omega_dot_c, Omega)
-        gamma_ddot, _ = gimbal_motors.deliver(cmd.steering.gamma_ddot_c, gamma_dot)
-        held = (gamma_ddot, Omega_dot, disturbance.torque(t))
-        x, hint = advance(sc, x, gamma_ddot, Omega_dot, held[2], step, tolerance, hint)
+        wheel = wheel_motors.deliver(cmd.steering.Omega_dot_c, Omega, step)
+        gimbal = gimbal_motors.deliver(cmd.steering.gamma_ddot_c, gamma_dot, step)
+        wheel_motors.advance(cmd.steering.Omega_dot_c, Omega, step)
+        gimbal_motors.advance(cmd.steering.gamma_ddot_c, gamma_dot, step)
+        disturbance.advance(t, step, inputs)
+        sensors.advance(true, t, step)
+        held = (gimbal.accel, wheel.accel, tau_d)
+        x, hint = advance(sc, x, gimbal.accel, wheel.accel, tau_d, step, tolerance, hint)
     return out

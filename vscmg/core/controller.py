@@ -6,6 +6,7 @@ Given the measured state and the reference it returns the actuator commands
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -45,3 +46,21 @@ def controller_commands(
     R = steering_matrix_R(sc, G_s, G_t, err.omega_error)
     result = steer(sc, steering_gains, G_s, G_t, omega, gamma_dot, Omega, R, tau_r, P_ref)
     return ControllerOutput(tau_r=tau_r, steering=result, error=err)
+
+
+MIN_QUATERNION_NORM = 1e-3
+"""Quaternion inputs shorter than this mean 'no attitude available'; others are normalised."""
+
+
+def controller_block(
+    sc: Spacecraft, gains: ControlGains, steering_gains: SteeringGains, beta_m, omega_m, gamma_m, gamma_dot_m,
+    Omega_m, beta_r, omega_r, omega_r_dot, P_ref: float,
+) -> ControllerOutput | None:
+    """The Controller block as the FMU runs it: both quaternions normalised, and None (command
+    nothing) when one is shorter than MIN_QUATERNION_NORM, e.g. a Jacobi master's first step."""
+    beta_r, beta_m = np.asarray(beta_r, dtype=float), np.asarray(beta_m, dtype=float)
+    norm_r, norm_m = math.sqrt(float(beta_r @ beta_r)), math.sqrt(float(beta_m @ beta_m))
+    if min(norm_r, norm_m) < MIN_QUATERNION_NORM:
+        return None
+    return controller_commands(sc, gains, steering_gains, beta_m / norm_m, omega_m, gamma_m, gamma_dot_m, Omega_m,
+                               beta_r / norm_r, omega_r, omega_r_dot, P_ref)

@@ -1,46 +1,280 @@
-"""External disturbance torques tau_d [N m] in B (SPEC §11).
+"""External disturbance torques tau_d [N m] in B (SPEC §11); models add up.
 
-``none``: zero.  ``constant``: tau_d = offset.  ``sinusoidal``: per axis
-tau_d,i = offset_i + amplitude_i sin(2 pi frequency_i t + phase_i) with t [s],
-frequency [Hz] and phase [rad].
+Every model implements one interface, :meth:`DisturbanceModel.torque`: the torque it
+applies over the step [t, t + h] given the spacecraft state at t
+(:class:`DisturbanceInputs`), and :meth:`DisturbanceModel.advance` for models with
+state.  ``DISTURBANCES`` holds:
+
+* ``none``: zero;
+* ``constant``: tau_d = offset;
+* ``sinusoidal``: tau_d,i = offset_i + amplitude_i sin(2 pi frequency_i t + phase_i);
+* ``table``: tau_d(t) from a CSV file (columns time, tau_d[1..3]), linear interpolation;
+* ``gravity_gradient``: tau = 3 mu / |r|^3  r_B x (I_T r_B), r_B = L_BN r_N / |r_N|,
+  from the attitude beta, the position r_N (Reference) and the inertia I_T (Plant);
+* ``wheel_imbalance``: each wheel's static imbalance U_s [kg m] (force U_s Omega^2 at
+  the wheel position r_W, moment r_W x F about O) and dynamic imbalance U_d [kg m^2]
+  (torque U_d Omega^2), both rotating with the wheel angle theta = integral of Omega
+  in the plane (g_t, g_g) normal to the spin axis: e(theta) = cos(theta) g_t +
+  sin(theta) g_g.  The plant holds tau_d over a step, so the model returns the mean
+  over the step, U Omega [sin(theta + Omega h) - sin(theta)] / h, ...: the angular
+  impulse is exact at any step; to see the jitter itself use h well below 1/f_wheel.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
 
 import numpy as np
 
+from .attitude import dcm_from_quaternion
 from .errors import ParameterError
+from .orbit import MU_EARTH
+from .registry import ModelRegistry, ParameterInfo
 
-MODELS = ("none", "constant", "sinusoidal")
+DISTURBANCES = ModelRegistry("disturbance")
+
+
+@dataclass
+class DisturbanceInputs:
+    """The state a disturbance model may use (SI; B components unless named _N)."""
+
+    beta: np.ndarray  # attitude N->B (4,)
+    r_N: np.ndarray  # spacecraft position [m] in N (3,)
+    I_T: np.ndarray  # total inertia [kg m^2] in B (3, 3)
+    gamma: np.ndarray  # gimbal angles [rad] (n,)
+    Omega: np.ndarray  # wheel speeds [rad/s] (n,)
 
 
 @dataclass(frozen=True)
-class Disturbance:
-    """A disturbance torque model; arrays are per body axis (3,)."""
+class VectorParameter:
+    """A vector parameter of a model: shape, default and description (unit as in ParameterInfo)."""
 
-    model: str = "none"
-    offset: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    amplitude: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    frequency: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    phase: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    shape: str  # "axes" (3,), "units" (n,), "units3" (n, 3)
+    default: float
+    unit: str | None
+    description: str
 
-    def __post_init__(self) -> None:
-        if self.model not in MODELS:
-            raise ParameterError("model", f"must be one of {', '.join(MODELS)}; got '{self.model}'")
-        for name in ("offset", "amplitude", "frequency", "phase"):
-            value = np.asarray(getattr(self, name), dtype=float)
-            if value.shape != (3,) or not np.all(np.isfinite(value)):
-                raise ParameterError(name, "must be 3 finite numbers (one per body axis)")
-            object.__setattr__(self, name, value)
-        if np.any(self.frequency < 0.0):
+
+class DisturbanceModel:
+    """One disturbance.  ``params`` maps names to floats or arrays (see PARAMETERS/VECTORS)."""
+
+    NAME = ""
+    PARAMETERS: dict[str, ParameterInfo] = {}
+    VECTORS: dict[str, VectorParameter] = {}
+    USES: tuple[str, ...] = ()  # DisturbanceInputs fields the torque depends on
+
+    def __init__(self, params: Mapping, geometry=None):
+        self.params = params
+        self.geometry = geometry  # Spacecraft-like: spin_transverse_axes(gamma) and G_g (3 x n), or None
+        self.check()
+
+    def check(self) -> None:
+        """Validate the parameters (ParameterError naming one)."""
+
+    def reset(self, t0: float) -> None:
+        """Start a run at t0."""
+
+    def torque(self, t: float, h: float, x: DisturbanceInputs) -> np.ndarray:
+        raise NotImplementedError
+
+    def advance(self, t: float, h: float, x: DisturbanceInputs) -> None:
+        """Advance the model's state over [t, t + h]."""
+
+
+def _finite(params: Mapping, *names: str) -> None:
+    for name in names:
+        if not np.all(np.isfinite(params[name])):
+            raise ParameterError(name, "must be finite")
+
+
+@DISTURBANCES.register
+class NoDisturbance(DisturbanceModel):
+    NAME = "none"
+
+    def torque(self, t, h, x):
+        return np.zeros(3)
+
+
+OFFSET = VectorParameter("axes", 0.0, "N.m", "Constant torque (models constant, sinusoidal), B component {i} [N m]")
+
+
+@DISTURBANCES.register
+class ConstantDisturbance(DisturbanceModel):
+    NAME = "constant"
+    VECTORS = {"offset": OFFSET}
+
+    def check(self):
+        _finite(self.params, "offset")
+
+    def torque(self, t, h, x):
+        return np.array(self.params["offset"], dtype=float)
+
+
+@DISTURBANCES.register
+class SinusoidalDisturbance(DisturbanceModel):
+    NAME = "sinusoidal"
+    VECTORS = {
+        "offset": OFFSET,
+        "amplitude": VectorParameter("axes", 0.0, "N.m", "Sinusoid amplitude, B component {i} [N m]"),
+        "frequency": VectorParameter("axes", 0.0, "Hz", "Sinusoid frequency, B axis {i} [Hz]"),
+        "phase": VectorParameter("axes", 0.0, "rad", "Sinusoid phase, B axis {i} [rad]"),
+    }
+
+    def check(self):
+        _finite(self.params, *self.VECTORS)
+        if np.any(np.asarray(self.params["frequency"]) < 0.0):
             raise ParameterError("frequency", "must not be negative")
 
-    def torque(self, t: float) -> np.ndarray:
-        """tau_d(t) [N m] in B."""
-        if self.model == "none":
-            return np.zeros(3)
-        if self.model == "constant":
-            return self.offset.copy()
-        return self.offset + self.amplitude * np.sin(2.0 * np.pi * self.frequency * t + self.phase)
+    def torque(self, t, h, x):
+        p = self.params
+        return np.asarray(p["offset"]) + np.asarray(p["amplitude"]) * np.sin(
+            2.0 * np.pi * np.asarray(p["frequency"]) * t + np.asarray(p["phase"]))
+
+
+TORQUE_COLUMNS = ("time", "tau_d[1]", "tau_d[2]", "tau_d[3]")
+
+
+@dataclass(frozen=True)
+class TorqueTable:
+    """tau_d(t) from a CSV file with a header naming time, tau_d[1..3] (linear interpolation)."""
+
+    time: np.ndarray
+    torque: np.ndarray  # (m, 3)
+    source: str
+
+    @classmethod
+    def from_csv(cls, path: str) -> TorqueTable:
+        from .reference import read_csv_columns
+
+        col = read_csv_columns(path, "table", "disturbance table", TORQUE_COLUMNS)
+        return cls(col["time"], np.column_stack([col[f"tau_d[{i}]"] for i in (1, 2, 3)]), str(path))
+
+    def __call__(self, t: float) -> np.ndarray:
+        if not self.time[0] <= t <= self.time[-1]:
+            raise ValueError(f"t = {t:.9g} s is outside disturbance table '{self.source}' "
+                             f"({self.time[0]:g} .. {self.time[-1]:g} s)")
+        return np.array([np.interp(t, self.time, self.torque[:, i]) for i in range(3)])
+
+
+@DISTURBANCES.register
+class TableDisturbance(DisturbanceModel):
+    NAME = "table"
+
+    def check(self):
+        table = self.params.get("table_data")
+        if table is None:
+            raise ParameterError("table", "model 'table' needs the path of a CSV file (time, tau_d[1..3])")
+        self.table = table
+
+    def torque(self, t, h, x):
+        return self.table(t)
+
+
+@DISTURBANCES.register
+class GravityGradient(DisturbanceModel):
+    NAME = "gravity_gradient"
+    PARAMETERS = {"mu_earth": ParameterInfo(MU_EARTH, "m3/s2", "Gravitational parameter of the central body "
+                                            "(gravity gradient) [m^3/s^2]")}
+    USES = ("beta", "r_N", "I_T")
+
+    def check(self):
+        if not self.params["mu_earth"] > 0.0:
+            raise ParameterError("mu_earth", "must be positive")
+
+    def torque(self, t, h, x):
+        return gravity_gradient_torque(self.params["mu_earth"], x.beta, x.r_N, x.I_T)
+
+
+def gravity_gradient_torque(mu: float, beta, r_N, I_T) -> np.ndarray:
+    """tau = 3 mu / |r|^3 r_B x (I_T r_B) [N m] in B, r_B the unit position vector in B."""
+    r_N = np.asarray(r_N, dtype=float)
+    r = float(np.linalg.norm(r_N))
+    if not r > 0.0:
+        raise ValueError("gravity gradient: the position r_N is the zero vector (is Reference.r_N connected?)")
+    r_B = dcm_from_quaternion(np.asarray(beta, dtype=float)) @ (r_N / r)
+    return 3.0 * mu / r**3 * np.cross(r_B, np.asarray(I_T, dtype=float) @ r_B)
+
+
+@DISTURBANCES.register
+class WheelImbalance(DisturbanceModel):
+    NAME = "wheel_imbalance"
+    VECTORS = {
+        "U_s": VectorParameter("units", 0.0, "kg.m", "Static imbalance of wheel {i} [kg m]"),
+        "U_d": VectorParameter("units", 0.0, "kg.m2", "Dynamic imbalance of wheel {i} [kg m^2]"),
+        "r_W": VectorParameter("units3", 0.0, "m", "Position of wheel [j,k] = {label} about O, component k in B [m] "
+                               "(lever arm of the static imbalance force)"),
+        "theta_init": VectorParameter("units", 0.0, "rad", "Wheel {i} angle at the start [rad]"),
+    }
+    USES = ("gamma", "Omega")
+
+    def check(self):
+        _finite(self.params, *self.VECTORS)
+        if self.geometry is None:
+            raise ParameterError("model", "wheel_imbalance needs the unit geometry g_g, g_s0")
+
+    def reset(self, t0):
+        self.theta = np.array(self.params["theta_init"], dtype=float)
+
+    def torque(self, t, h, x):
+        Omega = np.asarray(x.Omega, dtype=float)
+        theta = self.theta
+        if h > 0.0:  # mean of Omega^2 (cos, sin)(theta + Omega s) over [0, h]
+            c = Omega * (np.sin(theta + Omega * h) - np.sin(theta)) / h
+            s = Omega * (np.cos(theta) - np.cos(theta + Omega * h)) / h
+        else:
+            c, s = Omega**2 * np.cos(theta), Omega**2 * np.sin(theta)
+        _, G_t = self.geometry.spin_transverse_axes(np.asarray(x.gamma, dtype=float))
+        G_g = self.geometry.G_g
+        e = G_t * c + G_g * s  # 3 x n: Omega^2 e(theta), step-averaged
+        U_s, U_d = np.asarray(self.params["U_s"]), np.asarray(self.params["U_d"])
+        r_W = np.asarray(self.params["r_W"]).reshape(-1, 3)
+        force = e * U_s  # 3 x n [N]
+        return (e * U_d).sum(axis=1) + np.cross(r_W, force.T).sum(axis=0)
+
+    def advance(self, t, h, x):
+        self.theta = np.mod(self.theta + np.asarray(x.Omega, dtype=float) * h, 2.0 * np.pi)
+
+
+class DisturbanceSum:
+    """The models selected together; tau_d is their sum."""
+
+    def __init__(self, models: list[DisturbanceModel]):
+        names = [m.NAME for m in models if m.NAME != "none"]
+        for name in set(names):
+            if names.count(name) > 1:
+                raise ParameterError("model_2", f"model '{name}' is selected twice")
+        if "constant" in names and "sinusoidal" in names:
+            raise ParameterError("model_2", "'sinusoidal' already adds 'offset': do not select 'constant' too")
+        self.models = models
+
+    @property
+    def uses(self) -> set[str]:
+        return {u for m in self.models for u in m.USES}
+
+    def reset(self, t0: float) -> None:
+        for m in self.models:
+            m.reset(t0)
+
+    def torque(self, t: float, h: float, x: DisturbanceInputs) -> np.ndarray:
+        total = np.zeros(3)
+        for m in self.models:
+            total = total + m.torque(t, h, x)
+        return total
+
+    def advance(self, t: float, h: float, x: DisturbanceInputs) -> None:
+        for m in self.models:
+            m.advance(t, h, x)
+
+
+def vector_parameters() -> dict[str, VectorParameter]:
+    """Union of every model's vector parameters (first declaration wins)."""
+    out: dict[str, VectorParameter] = {}
+    for name in DISTURBANCES.names():
+        for key, info in DISTURBANCES.get(name).VECTORS.items():
+            out.setdefault(key, info)
+    return out
+
+
+__all__ = ["DISTURBANCES", "DisturbanceInputs", "DisturbanceSum", "gravity_gradient_torque", "math"]

@@ -268,6 +268,7 @@ def diagnostics(sc: Spacecraft, x: np.ndarray, gamma_ddot, Omega_dot, tau_d) -> 
         "H_N": dcm_from_quaternion(beta).T @ H_B, "H_norm": math.sqrt(float(H_B @ H_B)), "T_W": T_W,
         "P_W": P_W, "T_total": 0.5 * _dot3(omega, Iw) + _dot3(omega, h) + T_g + T_W,
         "P_shaft": P_shaft, "u_s": np.array(u_s), "u_g": np.array(u_g),
+        "I_T": sc.total_inertia(*sc.spin_transverse_axes(x[7 : 7 + n])).ravel(),  # row-major
     }
 
 

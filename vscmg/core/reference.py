@@ -103,6 +103,48 @@ TABLE_COLUMNS = ("time", "beta_r[0]", "beta_r[1]", "beta_r[2]", "beta_r[3]", "om
 TABLE_UNIT_TOLERANCE = 1e-6
 
 
+def read_csv_columns(path: str, parameter: str, what: str, required: tuple[str, ...], extra: str = "") -> dict:
+    """Columns of a CSV file with a header line (any order; '#' lines and extra columns ignored),
+    all finite, with a strictly increasing ``time`` column; ParameterError naming ``parameter``,
+    the file and the line otherwise."""
+    where = f"{what} '{path}'"
+    try:
+        with open(path, encoding="utf-8") as f:
+            lines = [line for line in f.read().splitlines() if line.strip() and not line.startswith("#")]
+    except OSError as exc:
+        raise ParameterError(parameter, f"cannot read {where}: {exc.strerror}") from None
+    except UnicodeDecodeError as exc:
+        raise ParameterError(parameter, f"{where} is not a text CSV file (byte {exc.start} is not UTF-8)") from None
+    if len(lines) < 3:
+        raise ParameterError(parameter, f"{where} needs a header line and at least two rows")
+    header = [h.strip() for h in lines[0].split(",")]
+    missing = [c for c in required if c not in header]
+    if missing:
+        raise ParameterError(parameter, f"{where} lacks the column(s) {', '.join(missing)} "
+                                        f"(needs {', '.join(required)}{' ' + extra if extra else ''})")
+    rows = []
+    for number, line in enumerate(lines[1:], start=2):
+        cells = line.split(",")
+        if len(cells) != len(header):
+            raise ParameterError(parameter, f"{where} line {number}: {len(cells)} values for {len(header)} columns")
+        try:
+            rows.append([float(c) for c in cells])
+        except ValueError:
+            raise ParameterError(parameter, f"{where} line {number}: a value is not a number") from None
+    data = np.array(rows)
+    if not np.all(np.isfinite(data)):
+        bad = int(np.argmax(~np.all(np.isfinite(data), axis=1))) + 2
+        raise ParameterError(parameter, f"{where} line {bad}: values must be finite")
+    col = {name: data[:, header.index(name)] for name in header}
+    time = col["time"]
+    steps = np.diff(time)
+    if np.any(steps <= 0.0):
+        bad = int(np.argmax(steps <= 0.0)) + 3
+        raise ParameterError(parameter, f"{where} line {bad}: time must increase strictly "
+                                        f"({time[bad - 2]:g} follows {time[bad - 3]:g})")
+    return col
+
+
 @dataclass(frozen=True)
 class TableReference:
     """A reference from a table (thesis §4.1 'user data'): linear interpolation of the rates
@@ -118,41 +160,9 @@ class TableReference:
     @classmethod
     def from_csv(cls, path: str) -> TableReference:
         """Read a CSV with a header naming the columns (any order; extra columns ignored)."""
+        col = read_csv_columns(path, "table", "reference table", TABLE_COLUMNS, "and optionally P_ref")
         where = f"reference table '{path}'"
-        try:
-            with open(path, encoding="utf-8") as f:
-                lines = [line for line in f.read().splitlines() if line.strip() and not line.startswith("#")]
-        except OSError as exc:
-            raise ParameterError("table", f"cannot read {where}: {exc.strerror}") from None
-        except UnicodeDecodeError as exc:
-            raise ParameterError("table", f"{where} is not a text CSV file (byte {exc.start} is not UTF-8)") from None
-        if len(lines) < 3:
-            raise ParameterError("table", f"{where} needs a header line and at least two rows")
-        header = [h.strip() for h in lines[0].split(",")]
-        missing = [c for c in TABLE_COLUMNS if c not in header]
-        if missing:
-            raise ParameterError("table", f"{where} lacks the column(s) {', '.join(missing)} "
-                                          f"(needs {', '.join(TABLE_COLUMNS)} and optionally P_ref)")
-        rows = []
-        for number, line in enumerate(lines[1:], start=2):
-            cells = line.split(",")
-            if len(cells) != len(header):
-                raise ParameterError("table", f"{where} line {number}: {len(cells)} values for {len(header)} columns")
-            try:
-                rows.append([float(c) for c in cells])
-            except ValueError:
-                raise ParameterError("table", f"{where} line {number}: a value is not a number") from None
-        data = np.array(rows)
-        col = {name: data[:, header.index(name)] for name in header}
-        if not np.all(np.isfinite(data)):
-            bad = int(np.argmax(~np.all(np.isfinite(data), axis=1))) + 2
-            raise ParameterError("table", f"{where} line {bad}: values must be finite")
         time = col["time"]
-        steps = np.diff(time)
-        if np.any(steps <= 0.0):
-            bad = int(np.argmax(steps <= 0.0)) + 3
-            raise ParameterError("table", f"{where} line {bad}: time must increase strictly "
-                                          f"({time[bad - 2]:g} follows {time[bad - 3]:g})")
         beta = np.column_stack([col[f"beta_r[{i}]"] for i in range(4)])
         norms = np.linalg.norm(beta, axis=1)
         if np.any(np.abs(norms - 1.0) > TABLE_UNIT_TOLERANCE):

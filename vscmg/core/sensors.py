@@ -1,22 +1,262 @@
-"""Sensor models (SPEC §10).  ``ideal``: the measurement equals the true state."""
+"""Sensor models (SPEC §10): true state -> measured (beta, omega, gamma, gamma_dot, Omega).
+
+``SENSORS`` holds two models:
+
+* ``ideal``: the measurement equals the true state;
+* ``realistic``: every effect below, each off when its parameter is 0.
+  - Gyro (omega), Farrenkopf's model: ``omega_m = omega + b_0 + b_rrw + b_gm + n_v``
+    with angle random walk ``n_v`` (white rate noise of density N = ``gyro_arw``,
+    deg/sqrt(h)), rate random walk ``b_rrw`` (density K = ``gyro_rrw``, deg/h/sqrt(h)),
+    bias instability B = ``gyro_bias_instability`` (deg/h) as a first-order Gauss-Markov
+    bias ``b_gm`` of correlation time ``gyro_bias_time`` whose Allan-deviation peak is
+    the flicker floor 0.664 B of IEEE Std 952, and a turn-on bias ``b_0`` drawn once
+    per axis with 1 sigma ``gyro_bias_turn_on`` (deg/h).
+  - Star tracker (beta): a small random rotation (1 sigma ``star_tracker_noise_xy``
+    about B x and y, ``star_tracker_noise_z`` about the boresight B z, arcsec) applied
+    to beta, which stays a unit quaternion; sampled at ``star_tracker_rate`` [Hz]
+    (0 = every step) and held in between.
+  - Every other channel c of omega, gamma (encoders), gamma_dot, Omega (tachometers):
+    white noise ``c_noise`` (1 sigma), then backlash (play of width ``c_backlash``),
+    hysteresis (the output is x -/+ w/2 on the rising/falling branch, loop width
+    ``c_hysteresis``), saturation at +-``c_max`` and quantisation to steps of
+    ``c_quantum``, in that order, in the channel's SI unit.
+
+Random numbers come from the model's own generator, seeded from the seed and the
+instance (``numpy.random.SeedSequence``), one independent stream per sensor, so the
+same seed gives the same run and switching one effect on does not change the others.
+Samples are drawn at the start and in ``advance``: reading the outputs twice in a step
+gives the same values.
+"""
 
 from __future__ import annotations
 
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+
 import numpy as np
 
+from .attitude import dcm_from_quaternion, quaternion_from_dcm
 from .errors import ParameterError
+from .registry import ModelRegistry, ParameterInfo, positive
 
-MODELS = ("ideal",)
+SENSORS = ModelRegistry("sensor")
+
+CHANNELS = ("beta", "omega", "gamma", "gamma_dot", "Omega")
+SHAPED = ("omega", "gamma", "gamma_dot", "Omega")
+"""Channels with noise, backlash, hysteresis, saturation and quantisation."""
+CHANNEL_UNITS = {"omega": "rad/s", "gamma": "rad", "gamma_dot": "rad/s", "Omega": "rad/s"}
+
+DEG = math.pi / 180.0
+ARCSEC = DEG / 3600.0
+DEG_PER_HOUR = DEG / 3600.0
+DEG_PER_ROOT_HOUR = DEG / 60.0  # deg/sqrt(h) -> rad/sqrt(s)
+DEG_PER_HOUR_ROOT_HOUR = DEG_PER_HOUR / 60.0  # deg/h/sqrt(h) -> rad/s/sqrt(s)
+FLICKER_FLOOR = math.sqrt(2.0 * math.log(2.0) / math.pi)
+"""Allan-deviation floor of flicker rate noise per unit bias instability (IEEE Std 952): 0.664."""
+
+
+def gauss_markov_allan_variance(tau, sigma: float, T: float):
+    """Allan variance of a first-order Gauss-Markov process (std sigma, correlation time T)."""
+    x = np.asarray(tau, dtype=float) / T
+    e = -np.expm1(-x)  # 1 - exp(-x)
+    return sigma**2 * ((2.0 / x) * (1.0 - e / x) - (e / x) ** 2)
+
+
+GAUSS_MARKOV_PEAK = float(np.sqrt(gauss_markov_allan_variance(1.8926704, 1.0, 1.0)))
+"""Largest Allan deviation of a unit Gauss-Markov process (at tau = 1.89 T): 0.617."""
+
+
+@dataclass
+class Measurement:
+    """One set of measured values (arrays)."""
+
+    beta: np.ndarray
+    omega: np.ndarray
+    gamma: np.ndarray
+    gamma_dot: np.ndarray
+    Omega: np.ndarray
+
+    def values(self) -> tuple[np.ndarray, ...]:
+        return tuple(getattr(self, c) for c in CHANNELS)
+
+
+class SensorModel:
+    """A sensor set for n units.  ``measure`` is pure; ``advance`` commits the step."""
+
+    NAME = ""
+    PARAMETERS: dict[str, ParameterInfo] = {}
+
+    def __init__(self, n: int, params: Mapping[str, float] | None = None, seed: int = 0, stream: int = 0,
+                 h: float = 0.1):
+        self.n = n
+        params = dict(params or {})
+        self.params = {key: float(params.get(key, info.default)) for key, info in self.PARAMETERS.items()}
+        self.seed, self.stream, self.h = int(seed), int(stream), float(h)
+        self.check()
+
+    def check(self) -> None:
+        """Validate ``self.params``."""
+
+    def reset(self, t0: float, state: Measurement) -> None:
+        """Start a run at t0 with the true state ``state``."""
+
+    def measure(self, state: Measurement, t: float) -> Measurement:
+        raise NotImplementedError
+
+    def advance(self, state: Measurement, t: float, h: float) -> None:
+        """Commit the measurement at t and draw what the next one needs."""
+
+
+@SENSORS.register
+class IdealSensors(SensorModel):
+    """Measurement = true state."""
+
+    NAME = "ideal"
+
+    def measure(self, state: Measurement, t: float) -> Measurement:
+        return Measurement(*(np.array(v, dtype=float) for v in state.values()))
+
+
+def _channel_parameters() -> dict[str, ParameterInfo]:
+    out = {
+        "gyro_arw": ParameterInfo(0.0, "deg/sqrt(h)", "Gyro angle random walk N [deg/sqrt(h)]"),
+        "gyro_rrw": ParameterInfo(0.0, "deg/h/sqrt(h)", "Gyro rate random walk K [deg/h/sqrt(h)]"),
+        "gyro_bias_instability": ParameterInfo(0.0, "deg/h", "Gyro bias instability B [deg/h] (Allan floor 0.664 B)"),
+        "gyro_bias_time": ParameterInfo(300.0, "s", "Correlation time of the bias-instability process [s]"),
+        "gyro_bias_turn_on": ParameterInfo(0.0, "deg/h", "1 sigma of the gyro's constant turn-on bias per axis "
+                                           "[deg/h]"),
+        "star_tracker_noise_xy": ParameterInfo(0.0, "arcsec", "Star tracker 1 sigma error about B x and y "
+                                               "(cross-boresight) [arcsec]"),
+        "star_tracker_noise_z": ParameterInfo(0.0, "arcsec", "Star tracker 1 sigma error about B z (boresight) "
+                                              "[arcsec]"),
+        "star_tracker_rate": ParameterInfo(0.0, "Hz", "Star tracker update rate [Hz]; held between updates "
+                                           "(0 = every step)"),
+    }
+    what = {"omega": "body rate", "gamma": "gimbal angle (encoder)", "gamma_dot": "gimbal rate",
+            "Omega": "wheel speed (tachometer)"}
+    for c in SHAPED:
+        u, w = CHANNEL_UNITS[c], what[c]
+        out[f"{c}_noise"] = ParameterInfo(0.0, u, f"White noise 1 sigma on the measured {w} [{u}]")
+        out[f"{c}_backlash"] = ParameterInfo(0.0, u, f"Backlash (play) width of the measured {w} [{u}]")
+        out[f"{c}_hysteresis"] = ParameterInfo(0.0, u, f"Hysteresis loop width of the measured {w} [{u}]")
+        out[f"{c}_max"] = ParameterInfo(0.0, u, f"Saturation: |measured {w}| <= max [{u}] (0 = none)")
+        out[f"{c}_quantum"] = ParameterInfo(0.0, u, f"Quantisation step of the measured {w} [{u}] (0 = none)")
+    return out
+
+
+def small_rotation(beta: np.ndarray, angles: np.ndarray) -> np.ndarray:
+    """beta followed by a rotation of ``angles`` [rad] about the B axes (L_B'N = L(angles) L_BN),
+    a unit quaternion with the sign of beta."""
+    angle = float(np.linalg.norm(angles))
+    if angle == 0.0:
+        return np.array(beta, dtype=float)
+    axis = angles / angle
+    delta = np.concatenate(([math.cos(angle / 2.0)], math.sin(angle / 2.0) * axis))
+    out = quaternion_from_dcm(dcm_from_quaternion(delta) @ dcm_from_quaternion(beta))
+    out /= np.linalg.norm(out)
+    return out if out @ beta >= 0.0 else -out
+
+
+@SENSORS.register
+class RealisticSensors(SensorModel):
+    """Gyro, star tracker, encoders and tachometers with the errors of the module docstring."""
+
+    NAME = "realistic"
+    PARAMETERS = _channel_parameters()
+    STREAMS = ("gyro", "star_tracker", *SHAPED)
+
+    def check(self) -> None:
+        for key, value in self.params.items():
+            positive(key, value, allow_zero=True)
+        positive("gyro_bias_time", self.params["gyro_bias_time"])
+        p = self.params
+        self.arw = p["gyro_arw"] * DEG_PER_ROOT_HOUR  # rad/sqrt(s)
+        self.rrw = p["gyro_rrw"] * DEG_PER_HOUR_ROOT_HOUR  # rad/s/sqrt(s)
+        self.gm_sigma = FLICKER_FLOOR * p["gyro_bias_instability"] * DEG_PER_HOUR / GAUSS_MARKOV_PEAK
+        self.star_sigma = np.array([p["star_tracker_noise_xy"]] * 2 + [p["star_tracker_noise_z"]]) * ARCSEC
+
+    def reset(self, t0: float, state: Measurement) -> None:
+        root = np.random.SeedSequence([self.seed & 0xFFFFFFFF, self.stream & 0xFFFFFFFF])
+        self.rng = {name: np.random.default_rng(s) for name, s in zip(self.STREAMS, root.spawn(len(self.STREAMS)),
+                                                                      strict=True)}
+        gyro = self.rng["gyro"]
+        self.bias_turn_on = gyro.standard_normal(3) * self.params["gyro_bias_turn_on"] * DEG_PER_HOUR
+        self.bias_rrw = np.zeros(3)
+        self.bias_gm = gyro.standard_normal(3) * self.gm_sigma  # stationary from the start
+        self.star_next = t0
+        self.star_held: np.ndarray | None = None
+        # per shaped channel: last input, direction of motion, backlash output
+        self.last = {c: np.array(getattr(state, c), dtype=float) for c in SHAPED}
+        self.direction = {c: np.zeros(len(self.last[c])) for c in SHAPED}
+        self.play = {c: np.array(getattr(state, c), dtype=float) for c in SHAPED}
+        self._draw()
+
+    def _draw(self) -> None:
+        """Unit normal samples for the next measurement."""
+        self.white = {c: self.rng[c].standard_normal(3 if c == "omega" else self.n) for c in SHAPED}
+        self.arw_draw = self.rng["gyro"].standard_normal(3)
+        self.star_draw = self.rng["star_tracker"].standard_normal(3)
+
+    def _star_due(self, t: float) -> bool:
+        return self.star_held is None or t >= self.star_next - 1e-9 * max(1.0, abs(t))
+
+    def _stages(self, c: str, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(backlash output, direction, measured) of channel c for the noisy input x."""
+        p = self.params
+        y = x
+        if p[f"{c}_backlash"] > 0.0:
+            half = p[f"{c}_backlash"] / 2.0
+            y = np.clip(self.play[c], y - half, y + half)
+        play = y
+        direction = self.direction[c]
+        if p[f"{c}_hysteresis"] > 0.0:
+            move = np.sign(y - self.last[c])
+            direction = np.where(move != 0.0, move, direction)
+            y = y - direction * p[f"{c}_hysteresis"] / 2.0
+        if p[f"{c}_max"] > 0.0:
+            y = np.clip(y, -p[f"{c}_max"], p[f"{c}_max"])
+        if p[f"{c}_quantum"] > 0.0:
+            q = p[f"{c}_quantum"]
+            y = q * np.round(y / q)
+        return play, direction, y
+
+    def _noisy(self, c: str, state: Measurement) -> np.ndarray:
+        x = np.array(getattr(state, c), dtype=float)
+        if c == "omega":
+            x = x + self.bias_turn_on + self.bias_rrw + self.bias_gm + self.arw / math.sqrt(self.h) * self.arw_draw
+        return x + self.params[f"{c}_noise"] * self.white[c]
+
+    def measure(self, state: Measurement, t: float) -> Measurement:
+        beta = np.array(state.beta, dtype=float)
+        if self._star_due(t):
+            beta_m = small_rotation(beta, self.star_sigma * self.star_draw)
+        else:
+            beta_m = self.star_held
+        shaped = {c: self._stages(c, self._noisy(c, state))[2] for c in SHAPED}
+        return Measurement(beta=beta_m, **shaped)
+
+    def advance(self, state: Measurement, t: float, h: float) -> None:
+        for c in SHAPED:
+            x = self._noisy(c, state)
+            self.play[c], self.direction[c], _ = self._stages(c, x)
+            self.last[c] = self.play[c]
+        if self._star_due(t):
+            self.star_held = self.measure(state, t).beta
+            rate = self.params["star_tracker_rate"]
+            self.star_next = t + (1.0 / rate if rate > 0.0 else 0.0)
+        gyro = self.rng["gyro"]
+        self.bias_rrw = self.bias_rrw + self.rrw * math.sqrt(h) * gyro.standard_normal(3)
+        phi = math.exp(-h / self.params["gyro_bias_time"])
+        self.bias_gm = phi * self.bias_gm + self.gm_sigma * math.sqrt(1.0 - phi * phi) * gyro.standard_normal(3)
+        self.h = h
+        self._draw()
 
 
 def check_model(model: str) -> str:
     """Validate a sensor model name."""
-    if model not in MODELS:
-        raise ParameterError("model", f"must be one of {', '.join(MODELS)}; got '{model}'")
+    SENSORS.get(model)
     return model
 
 
-def measure(model: str, beta, omega, gamma, gamma_dot, Omega) -> tuple[np.ndarray, ...]:
-    """Measured (beta, omega, gamma, gamma_dot, Omega) for the true state."""
-    check_model(model)
-    return tuple(np.array(v, dtype=float) for v in (beta, omega, gamma, gamma_dot, Omega))
+__all__ = ["SENSORS", "CHANNELS", "Measurement", "SensorModel", "ParameterError"]

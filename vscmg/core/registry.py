@@ -1,0 +1,78 @@
+"""Named model families: each block's models are small classes looked up by name.
+
+A family (the wheel motors, the sensors, the disturbances, ...) is a
+:class:`ModelRegistry`; a model class registers itself with ``@FAMILY.register``
+and declares the parameters it reads in ``PARAMETERS``.  The FMU adapters list the
+names as an Integer choice (``1 = first``, ...) in registration order and create
+the selected model with :meth:`ModelRegistry.create`, so adding a model is one
+class and no ``if model == ...`` anywhere.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from .errors import ParameterError
+
+
+@dataclass(frozen=True)
+class ParameterInfo:
+    """One model parameter: default, unit (FMI unit name or None) and description."""
+
+    default: float
+    unit: str | None
+    description: str
+
+
+class ModelRegistry:
+    """Model classes of one block, by name, in registration order."""
+
+    def __init__(self, family: str, parameter: str = "model"):
+        self.family = family
+        self.parameter = parameter  # the selector's name, used in error messages
+        self._models: dict[str, type] = {}
+
+    def register(self, cls: type) -> type:
+        """Class decorator: register ``cls`` under ``cls.NAME``."""
+        name = cls.NAME
+        if name in self._models:
+            raise ValueError(f"{self.family}: model '{name}' registered twice")
+        self._models[name] = cls
+        return cls
+
+    def names(self) -> tuple[str, ...]:
+        return tuple(self._models)
+
+    def get(self, name: str) -> type:
+        try:
+            return self._models[name]
+        except KeyError:
+            raise ParameterError(self.parameter, f"unknown {self.family} model '{name}'; "
+                                                 f"known: {', '.join(self._models)}") from None
+
+    def create(self, name: str, *args: Any, **kwargs: Any):
+        """An instance of the model called ``name``."""
+        return self.get(name)(*args, **kwargs)
+
+    def parameters(self) -> dict[str, ParameterInfo]:
+        """The union of the models' PARAMETERS (first declaration wins), in order."""
+        merged: dict[str, ParameterInfo] = {}
+        for cls in self._models.values():
+            for key, info in getattr(cls, "PARAMETERS", {}).items():
+                merged.setdefault(key, info)
+        return merged
+
+
+def positive(name: str, value: float, allow_zero: bool = False) -> float:
+    """``value`` if it is > 0 (or >= 0), else ParameterError naming ``name``."""
+    ok = value >= 0.0 if allow_zero else value > 0.0
+    if not ok or value != value or value == float("inf"):
+        rule = "must not be negative" if allow_zero else "must be positive"
+        raise ParameterError(name, f"{rule} and finite; got {value:g}")
+    return float(value)
+
+
+ParameterReader = Callable[[str], float]
+"""How a model reads a scalar parameter by name (the FMU passes its variable table)."""

@@ -8,6 +8,7 @@
  *   model 2 constant:         tau_d = offset
  *   model 3 gravity_gradient: tau_d = 3 mu / |r|^3  r_B x (I_T r_B) + offset,
  *                             r_B = L_BN(beta) r_N / |r_N|  (beta scalar first, N -> B)
+ *                             (the Python block's model = gravity_gradient, model_2 = constant)
  * from the current inputs (direct feedthrough).  N_UNITS (the number of VSCMGs) is set
  * when compiling; build.py writes the matching modelDescription.xml.
  *

@@ -102,6 +102,21 @@ def test_star_tracker_stays_unit_with_the_given_error_and_holds_between_updates(
     assert rms == pytest.approx(math.sqrt(3.0) * math.radians(sigma / 3600.0), rel=0.05)
 
 
+def test_small_rotation_composes_like_direction_cosine_matrices():
+    from vscmg.core.attitude import dcm_from_quaternion
+    from vscmg.core.sensors import small_rotation
+
+    rng = np.random.default_rng(4)
+    for _ in range(10):
+        beta = rng.normal(size=4)
+        beta /= np.linalg.norm(beta)
+        angles = rng.normal(size=3) * 1e-3
+        angle = np.linalg.norm(angles)
+        delta = np.concatenate(([math.cos(angle / 2)], math.sin(angle / 2) * angles / angle))
+        np.testing.assert_allclose(dcm_from_quaternion(small_rotation(beta, angles)),
+                                   dcm_from_quaternion(delta) @ dcm_from_quaternion(beta), atol=1e-14)
+
+
 def test_encoder_quantisation():
     q = 2.0 * math.pi / 4096
     m = RealisticSensors(4, {"gamma_quantum": q})

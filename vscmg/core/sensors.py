@@ -36,7 +36,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .attitude import dcm_from_quaternion, quaternion_from_dcm
 from .errors import ParameterError
 from .registry import ModelRegistry, ParameterInfo, positive
 
@@ -151,10 +150,15 @@ def small_rotation(beta: np.ndarray, angles: np.ndarray) -> np.ndarray:
     angle = float(np.linalg.norm(angles))
     if angle == 0.0:
         return np.array(beta, dtype=float)
-    axis = angles / angle
-    delta = np.concatenate(([math.cos(angle / 2.0)], math.sin(angle / 2.0) * axis))
-    out = quaternion_from_dcm(dcm_from_quaternion(delta) @ dcm_from_quaternion(beta))
-    out /= np.linalg.norm(out)
+    s = math.sin(angle / 2.0) / angle
+    d0, d1, d2, d3 = math.cos(angle / 2.0), s * angles[0], s * angles[1], s * angles[2]
+    b0, b1, b2, b3 = (float(v) for v in beta)
+    # Euler-parameter composition L(out) = L(delta) L(beta) (Schaub & Junkins, scalar first)
+    out = np.array([d0 * b0 - d1 * b1 - d2 * b2 - d3 * b3,
+                    d1 * b0 + d0 * b1 + d3 * b2 - d2 * b3,
+                    d2 * b0 - d3 * b1 + d0 * b2 + d1 * b3,
+                    d3 * b0 + d2 * b1 - d1 * b2 + d0 * b3])
+    out /= math.sqrt(float(out @ out))
     return out if out @ beta >= 0.0 else -out
 
 

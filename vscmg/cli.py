@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import signal
 import sys
 from pathlib import Path
@@ -164,6 +165,57 @@ def _write_run(result, folder, args, progress: _Progress, interrupts: Interrupts
             progress.stage("drawing power.png")
             power_figure(result, folder.path / "power.png", f"Power tracking: {label}")
     progress.done()
+
+
+def _system_for_units(ssp: Path, units: int, out: Path) -> Path:
+    """The SSP for n units: the given one for 4, else built (once) into DIR/.fmus<n>/system.ssp."""
+    if units == 4:
+        return ssp
+    target = out / f".fmus{units}"
+    root = Path(__file__).resolve().parents[1]
+    if not (root / "build_fmus.py").is_file():
+        raise ValueError(f"the study needs {units}-unit FMUs: build them with 'python build_fmus.py --vscmgs {units} "
+                         f"--out fmus{units}' in a clone of the workbench")
+    sys.path.insert(0, str(root))
+    import build_fmus
+
+    fmus = build_fmus.build_all(target, n=units, quiet=True)
+    return build_fmus.build_ssp(fmus, target / "system.ssp", n=units, quiet=True)
+
+
+def cmd_study(args, interrupts: Interrupts) -> int:
+    from .campaign import Campaign, print_progress
+    from .master import ConfigurationError
+    from .study import StudyError, load_study
+
+    try:
+        study = load_study(args.study)
+        out = Path(args.out or Path("results") / "studies" / study.name)
+        ssp = Path(args.ssp)
+        if not ssp.is_file():
+            return _fail(f"'{ssp}': no such SSP file (build it with build_fmus.py)")
+        units = {int(v.get("units", study.base.get("units", 4))) for v in study.variants}
+        others = {n: _system_for_units(ssp, n, out) for n in units if n != 4}
+        campaign = Campaign(study, ssp, out, others)
+    except (StudyError, ConfigurationError, ValueError, OSError) as exc:
+        return _fail(str(exc))
+    todo = len(campaign.records)
+    if not args.quiet:
+        where = args.scheduler or f"{args.workers or os.cpu_count()} local workers"
+        print(f"study {study.name}: {todo} runs into {out} on {where}", file=sys.stderr)
+    records = campaign.run(workers=args.workers, scheduler=args.scheduler,
+                           progress=None if args.quiet else print_progress, should_stop=interrupts.is_set)
+    if not interrupts.is_set():
+        campaign.figures()
+    done = sum(r.status in ("done", "skipped") for r in records)
+    failed = sum(r.status == "failed" for r in records)
+    skipped = sum(r.status == "skipped" for r in records)
+    print(f"study {study.name}: {done} of {len(records)} runs finished ({skipped} from an earlier run), {failed} "
+          f"failed; {out / 'summary.csv'}, {out / 'summary.md'}", file=sys.stderr)
+    if interrupts.is_set():
+        print(f"vscmg: interrupted ({interrupts.received}); rerun the same command to continue", file=sys.stderr)
+        return INTERRUPTED
+    return 1 if failed else 0
 
 
 def cmd_compare(args, interrupts: Interrupts) -> int:
@@ -332,6 +384,21 @@ def build_parser() -> argparse.ArgumentParser:
     export.add_argument("--out", "-o", required=True, metavar="FILE.ssp")
     export.add_argument("--stop", type=float, metavar="T", help="DefaultExperiment stop time [s] (default: kept)")
     export.set_defaults(func=cmd_export_ssp)
+
+    study = sub.add_parser("study", help="run a study (thesis ch. 6 batteries, Monte-Carlo campaigns) on local or "
+                                          "Dask workers")
+    study.add_argument("study", metavar="NAME_OR_FILE", help="a built-in study (controller-comparison, "
+                       "control-parameters, system-parameters, integration, actuators, three-actuators, "
+                       "monte-carlo-regulation) or a study TOML file")
+    study.add_argument("--ssp", default="system.ssp", help="SSP archive of the 4-unit system (default: system.ssp)")
+    study.add_argument("--out", "-o", metavar="DIR", help="output folder (default results/studies/<name>); a rerun "
+                       "into the same folder skips the finished runs")
+    study.add_argument("--workers", "-j", type=int, metavar="N", help="local worker processes (default: one per "
+                       "core)")
+    study.add_argument("--scheduler", metavar="ADDRESS", help="run on an existing Dask cluster, e.g. "
+                       "tcp://host:8786")
+    study.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
+    study.set_defaults(func=cmd_study)
 
     info = sub.add_parser("info", help="describe an SSP (components, parameter sets) or one component's variables")
     info.add_argument("targets", nargs="*", metavar="[SSP] [COMPONENT]",

@@ -177,3 +177,57 @@ def compare_figures(results: list[Result], labels: list[str], out_dir: Path) -> 
     fig.tight_layout()
     paths.append(_save(fig, out_dir / "compare_inputs.png"))
     return paths
+
+
+def overlay_figure(results: list[Result], labels: list[str], columns: list[str], title: str, path: Path) -> Path:
+    """The thesis' channel-by-channel overlay (Figs. 6.3-6.16): one panel per signal, one colour per
+    run, a legend on the figure."""
+    n = len(columns)
+    cols = 2 if n > 3 else 1
+    rows = int(np.ceil(n / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(11 if cols == 2 else 7, 2.0 * rows + 1.2), sharex=True,
+                             squeeze=False)
+    for k, column in enumerate(columns):
+        _overlay(axes[k % rows, k // rows], results, labels, column, column.split(".", 1)[-1])
+    for k in range(n, rows * cols):
+        axes[k % rows, k // rows].set_visible(False)
+    for c in range(cols):
+        axes[rows - 1, c].set_xlabel("time [s]", fontsize=8)
+    handles, names = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, names, loc="upper right", fontsize=8)
+    fig.suptitle(title, fontsize=11)
+    fig.tight_layout(rect=(0, 0, 0.85, 0.96))
+    return _save(fig, path)
+
+
+def histogram_figure(values: dict[str, list[float]], title: str, path: Path) -> Path:
+    """One histogram per metric of a Monte-Carlo campaign."""
+    names = [m for m, v in values.items() if len(v)]
+    cols = 2
+    rows = max(1, int(np.ceil(len(names) / cols)))
+    fig, axes = plt.subplots(rows, cols, figsize=(10, 2.6 * rows + 0.8), squeeze=False)
+    for k, name in enumerate(names):
+        ax = axes[k // cols, k % cols]
+        ax.hist(values[name], bins=min(30, max(5, len(values[name]) // 4)), color="tab:blue", alpha=0.8)
+        ax.set_title(name, fontsize=9)
+        ax.tick_params(labelsize=7)
+    for k in range(len(names), rows * cols):
+        axes[k // cols, k % cols].set_visible(False)
+    fig.suptitle(title, fontsize=11)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def work_precision_figure(labels: list[str], wall: list, error: list, path: Path) -> Path:
+    """Momentum error against wall time (a work-precision diagram), one point per run."""
+    fig, ax = plt.subplots(figsize=(7, 5))
+    for label, w, e in zip(labels, wall, error, strict=True):
+        if w is not None and e is not None and e > 0:
+            ax.loglog([w], [e], "o")
+            ax.annotate(label, (w, e), fontsize=7, xytext=(4, 4), textcoords="offset points")
+    ax.set_xlabel("wall time [s]")
+    ax.set_ylabel("relative inertial momentum drift |H_N - H_N(0)| / |H_N(0)|")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.set_title("Work-precision: communication step and plant tolerance")
+    fig.tight_layout()
+    return _save(fig, path)

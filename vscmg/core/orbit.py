@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 
 import numpy as np
 
@@ -47,7 +47,7 @@ def julian_date(epoch: str) -> float:
     except ValueError:
         raise ParameterError("epoch", f"must be an ISO 8601 UTC time like {IRIDIUM_EPOCH}; got '{epoch}'") from None
     if moment.tzinfo is None:
-        moment = moment.replace(tzinfo=timezone.utc)
+        moment = moment.replace(tzinfo=UTC)
     return 2440587.5 + moment.timestamp() / 86400.0
 
 

@@ -1,0 +1,405 @@
+"""Running a study: every run on a Dask worker, results back to the client, resumable.
+
+Each run executes in a worker process (one thread per worker: pythonfmu FMUs share their
+process's interpreter) with the master in-process, exactly as ``vscmg run`` does, and its
+files come back to the client through Dask, so workers and client need no shared
+filesystem: the SSP and any replacement FMU travel as bytes (cached on each worker by their
+digest).  The client writes ``DIR/runs/<run>/`` (what ``vscmg run`` writes, plus
+``run.json`` with the run's content hash and status), and rewrites ``DIR/summary.csv`` and
+``DIR/summary.md`` as runs finish.  A rerun into the same DIR skips every run whose
+``run.json`` has the same hash and status ``done``; failed and missing runs run again.
+
+Local execution starts a ``distributed.LocalCluster`` with one worker per core;
+``scheduler="tcp://HOST:PORT"`` sends the same tasks to an existing cluster.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+import sys
+import tempfile
+import time
+import traceback
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .output import write_atomic
+from .study import RunSpec, Study, content_hash, expand, file_digest
+
+RUNS_DIR = "runs"
+STAT_METRICS_SKIP = ("completed",)
+
+
+@dataclass
+class RunRecord:
+    """What the client knows about one run."""
+
+    spec: RunSpec
+    hash: str
+    status: str = "pending"  # pending | done | failed | skipped (done earlier)
+    summary: dict = field(default_factory=dict)
+    error: str | None = None
+    wall_s: float | None = None
+
+
+# -- worker side ----------------------------------------------------------------------------
+_CACHE = Path(tempfile.gettempdir()) / f"vscmg-worker-{os.getuid() if hasattr(os, 'getuid') else 'user'}"
+
+
+def _materialise(name: str, digest: str, data: bytes) -> Path:
+    """A local copy of a shipped file (by digest, written once per worker machine)."""
+    folder = _CACHE / digest[:24]
+    path = folder / name
+    if not path.is_file():
+        folder.mkdir(parents=True, exist_ok=True)
+        tmp = folder / f".{name}.{os.getpid()}.tmp"
+        tmp.write_bytes(data)
+        os.replace(tmp, path)
+    return path
+
+
+def execute_run(spec: RunSpec, ssp: tuple[str, bytes], replace: dict[str, tuple[str, bytes]],
+                figures: bool = True) -> dict:
+    """Run one spec in this process (on a worker) and return its files and summary.
+
+    Never raises for a failing run: the error is returned, with the files written up to it."""
+    from .master import ConfigurationError, Master, SimulationError
+    from .results import summarize, write_result
+
+    t0 = time.perf_counter()
+    ssp_path = _materialise("system.ssp", ssp[0], ssp[1])
+    replacements = {comp: str(_materialise(f"{comp}.fmu", digest, data)) for comp, (digest, data) in replace.items()}
+    out: dict = {"files": {}, "error": None, "summary": {}}
+    master = None
+    try:
+        with tempfile.TemporaryDirectory(prefix="vscmg-run-") as tmp:
+            try:
+                master = Master(ssp_path, spec.parameters, dict(spec.overrides), replacements)
+                try:
+                    result = master.run(stop_time=spec.stop, step=spec.step, output_interval=spec.output_interval)
+                except SimulationError as exc:
+                    out["error"], result = str(exc), exc.result
+            except (ConfigurationError, ValueError) as exc:
+                out["error"] = str(exc)
+                return out
+            finally:
+                if master is not None:
+                    master.close()
+            summary = result.meta["summary"] = summarize(result)
+            write_result(result, Path(tmp), summary)
+            if figures and len(result.data) > 1:
+                from .plots import power_figure, response_figure
+
+                response_figure(result, Path(tmp) / "response.png", f"{spec.label}")
+                if "Plant.P_W" in result.data.dtype.names:
+                    power_figure(result, Path(tmp) / "power.png", f"Power tracking: {spec.label}")
+            out["summary"] = summary
+            out["files"] = {p.name: p.read_bytes() for p in Path(tmp).iterdir() if p.is_file()}
+    except Exception as exc:  # anything else: record it, the campaign goes on
+        out["error"] = f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}"
+    out["wall_s"] = time.perf_counter() - t0
+    return out
+
+
+# -- client side ----------------------------------------------------------------------------
+class Campaign:
+    """A study's runs in an output folder; ``run()`` executes what is not done yet."""
+
+    def __init__(self, study: Study, ssp: str | Path, out: str | Path, ssp_by_units: dict[int, Path] | None = None):
+        from .master import Master
+        from .ssp import read_parameter_set
+
+        self.study, self.out = study, Path(out)
+        self.ssp = {4: Path(ssp)}
+        self.ssp.update(ssp_by_units or {})
+        base_values: dict[str, dict[str, str]] = {}
+        specs_probe = {v.get("parameters", study.base.get("parameters")) for v in study.variants}
+        for pset in specs_probe:
+            master = Master(self.ssp[4], pset)  # checks the set exists; gives its default name
+            base_values[pset] = {full: text for full, _, text in read_parameter_set(master.system,
+                                                                                    master.parameter_set_name)}
+            master.close()
+        self.specs = expand(study, base_values)
+        missing = sorted({s.units for s in self.specs} - set(self.ssp))
+        if missing:
+            raise ValueError(f"study '{study.name}' needs the {missing}-unit system (build it with build_fmus.py "
+                             "--vscmgs N, or let 'vscmg study' build it)")
+        self._digests: dict[Path, str] = {}
+        self.records = [RunRecord(spec, self._hash(spec)) for spec in self.specs]
+
+    def _digest(self, path: Path) -> str:
+        path = Path(path).resolve()
+        if path not in self._digests:
+            self._digests[path] = file_digest(path)
+        return self._digests[path]
+
+    def _hash(self, spec: RunSpec) -> str:
+        return content_hash(spec, self._digest(self.ssp[spec.units]),
+                            {c: self._digest(Path(p)) for c, p in spec.replace.items()})
+
+    def run_dir(self, record: RunRecord) -> Path:
+        return self.out / RUNS_DIR / record.spec.name
+
+    def _load_previous(self) -> None:
+        for rec in self.records:
+            path = self.run_dir(rec) / "run.json"
+            if not path.is_file():
+                continue
+            try:
+                old = json.loads(path.read_text())
+            except (OSError, ValueError):
+                continue
+            if old.get("hash") == rec.hash and old.get("status") == "done":
+                rec.status, rec.summary, rec.wall_s = "skipped", old.get("summary", {}), old.get("wall_s")
+
+    def pending(self) -> list[RunRecord]:
+        return [r for r in self.records if r.status not in ("done", "skipped")]
+
+    def run(self, workers: int | None = None, scheduler: str | None = None,
+            progress: Callable[[int, int, float], None] | None = None,
+            should_stop: Callable[[], bool] | None = None) -> list[RunRecord]:
+        """Execute the pending runs; returns every record (stops early when ``should_stop()``)."""
+        self.out.mkdir(parents=True, exist_ok=True)
+        (self.out / RUNS_DIR).mkdir(exist_ok=True)
+        self._load_previous()
+        todo = self.pending()
+        self.write_tables()
+        if not todo:
+            return self.records
+        from distributed import Client, LocalCluster
+
+        cluster = None
+        if scheduler:
+            client = Client(scheduler, timeout="30s")
+        else:
+            n = workers or os.cpu_count() or 1
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                                   silence_logs=40)
+            client = Client(cluster)
+        try:
+            shipped = {}
+            for units in {r.spec.units for r in todo}:
+                path = self.ssp[units]
+                shipped[units] = client.scatter((self._digest(path), path.read_bytes()), broadcast=True)
+            fmus = {}
+            for rec in todo:
+                for p in rec.spec.replace.values():
+                    key = Path(p).resolve()
+                    if key not in fmus:
+                        fmus[key] = (self._digest(key), key.read_bytes())
+            futures = {}
+            for rec in todo:
+                replace = {c: fmus[Path(p).resolve()] for c, p in rec.spec.replace.items()}
+                fut = client.submit(execute_run, rec.spec, shipped[rec.spec.units], replace,
+                                    self.study.per_run_figures, key=f"vscmg-{rec.spec.name}-{rec.hash}", pure=False)
+                futures[fut] = rec
+            t0, done = time.perf_counter(), 0
+            pending = set(futures)
+            while pending and not (should_stop is not None and should_stop()):
+                ready = [f for f in pending if f.done()]
+                if not ready:
+                    time.sleep(0.1)
+                    continue
+                for fut in ready:
+                    pending.discard(fut)
+                    rec = futures[fut]
+                    try:
+                        outcome = fut.result()
+                    except Exception as exc:  # the worker died or the task could not run
+                        outcome = {"files": {}, "summary": {}, "error": f"{type(exc).__name__}: {exc}",
+                                   "wall_s": None}
+                    self._store(rec, outcome)
+                    done += 1
+                    self.write_tables()
+                    if progress is not None:
+                        progress(done, len(todo), time.perf_counter() - t0)
+            for fut in futures:
+                if not fut.done():
+                    fut.cancel()
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+        self.write_tables()
+        return self.records
+
+    def _store(self, rec: RunRecord, outcome: dict) -> None:
+        folder = self.run_dir(rec)
+        folder.mkdir(parents=True, exist_ok=True)
+        for name, data in outcome["files"].items():
+            write_atomic(folder / name, lambda tmp, data=data: Path(tmp).write_bytes(data))
+        rec.summary, rec.error, rec.wall_s = outcome.get("summary", {}), outcome.get("error"), outcome.get("wall_s")
+        rec.status = "failed" if rec.error or not rec.summary.get("completed", False) else "done"
+        if rec.status == "failed" and not rec.error:
+            rec.error = rec.summary.get("error") or "the run did not complete"
+        info = {"name": rec.spec.name, "hash": rec.hash, "status": rec.status, "error": rec.error,
+                "wall_s": rec.wall_s, "spec": asdict(rec.spec), "summary": rec.summary,
+                "rerun": rerun_command(self, rec)}
+        write_atomic(folder / "run.json",
+                     lambda tmp: Path(tmp).write_text(json.dumps(info, indent=1, default=str, allow_nan=False)))
+
+    # -- tables and figures -------------------------------------------------------------------
+    def rows(self) -> list[dict]:
+        out = []
+        for rec in self.records:
+            row = {"run": rec.spec.name, "variant": rec.spec.variant, "status": rec.status,
+                   "overrides": rec.spec.describe()}
+            for m in self.study.metrics:
+                value = rec.summary.get(m)
+                row[m] = "" if value is None else value
+            if rec.summary and "wall_time_s" in self.study.metrics and rec.wall_s is not None:
+                row["wall_time_s"] = rec.summary.get("wall_time_s", rec.wall_s)
+            row["error"] = (rec.error or "").splitlines()[0] if rec.error else ""
+            out.append(row)
+        return out
+
+    def write_tables(self) -> None:
+        rows = self.rows()
+        columns = ["run", "variant", "status", "overrides", *self.study.metrics, "error"]
+        buf = io.StringIO()
+        writer = csv.DictWriter(buf, fieldnames=columns, extrasaction="ignore")
+        writer.writeheader()
+        writer.writerows(rows)
+        write_atomic(self.out / "summary.csv", lambda tmp: Path(tmp).write_text(buf.getvalue()))
+        write_atomic(self.out / "summary.md", lambda tmp: Path(tmp).write_text(self.markdown(rows)))
+        if self.study.runs is not None:
+            stats = self.statistics()
+            sbuf = io.StringIO()
+            w = csv.writer(sbuf)
+            w.writerow(["metric", "runs", "mean", "std", "p5", "p50", "p95", "min", "max"])
+            for m, s in stats.items():
+                w.writerow([m, s["runs"], *(s[k] for k in ("mean", "std", "p5", "p50", "p95", "min", "max"))])
+            write_atomic(self.out / "statistics.csv", lambda tmp: Path(tmp).write_text(sbuf.getvalue()))
+
+    def statistics(self) -> dict[str, dict]:
+        """mean, std and 5/50/95 % percentiles of each numeric metric over the finished runs."""
+        finished = [r for r in self.records if r.status in ("done", "skipped")]
+        out = {}
+        for m in self.study.metrics:
+            if m in STAT_METRICS_SKIP:
+                continue
+            values = np.array([r.summary[m] for r in finished if isinstance(r.summary.get(m), (int, float))
+                               and not isinstance(r.summary.get(m), bool)], dtype=float)
+            if len(values) == 0:
+                continue
+            p5, p50, p95 = np.percentile(values, [5, 50, 95])
+            out[m] = {"runs": len(values), "mean": float(values.mean()), "std": float(values.std(ddof=1))
+                      if len(values) > 1 else 0.0, "p5": float(p5), "p50": float(p50), "p95": float(p95),
+                      "min": float(values.min()), "max": float(values.max())}
+        return out
+
+    def worst(self, metric: str = "attitude_error_final_deg", count: int = 5) -> list[RunRecord]:
+        finished = [r for r in self.records if isinstance(r.summary.get(metric), (int, float))]
+        failed = [r for r in self.records if r.status == "failed"]
+        return failed + sorted(finished, key=lambda r: -r.summary[metric])[:count]
+
+    def markdown(self, rows: list[dict]) -> str:
+        s = self.study
+        lines = [f"# Study `{s.name}`", "", s.description, "",
+                 f"{sum(r['status'] in ('done', 'skipped') for r in rows)} of {len(rows)} runs finished "
+                 f"({sum(r['status'] == 'failed' for r in rows)} failed).", ""]
+        shown = [m for m in s.metrics if m != "completed"]
+        lines.append("| run | " + " | ".join(shown) + " |")
+        lines.append("|---|" + "---|" * len(shown))
+        for r in rows:
+            cells = [_fmt(r.get(m)) for m in shown]
+            lines.append(f"| {r['run']} ({r['status']}) | " + " | ".join(cells) + " |")
+        if s.runs is not None:
+            stats = self.statistics()
+            lines += ["", "## Statistics", "", "| metric | runs | mean | std | p5 | p50 | p95 |", "|---|---|---|---|"
+                      "---|---|---|"]
+            for m, st in stats.items():
+                lines.append(f"| {m} | {st['runs']} | " + " | ".join(_fmt(st[k]) for k in ("mean", "std", "p5", "p50",
+                                                                                           "p95")) + " |")
+            lines += ["", "## Worst runs (rerun one alone)", ""]
+            for rec in self.worst():
+                value = rec.summary.get("attitude_error_final_deg")
+                lines.append(f"- `{rec.spec.name}` ({rec.status}, final error {_fmt(value)} deg): "
+                             f"`{rerun_command(self, rec)}`")
+        failed = [r for r in rows if r["status"] == "failed"]
+        if failed:
+            lines += ["", "## Failed runs", ""] + [f"- `{r['run']}`: {r['error']}" for r in failed]
+        return "\n".join(lines) + "\n"
+
+    def figures(self) -> list[Path]:
+        """The study's overlay figures (one colour per variant) and, for Monte Carlo, histograms."""
+        from .plots import histogram_figure, overlay_figure
+        from .results import load_result
+
+        paths = []
+        finished = [r for r in self.records if r.status in ("done", "skipped")
+                    and (self.run_dir(r) / "results.npz").is_file()]
+        if self.study.runs is None:
+            for fig in self.study.figures:
+                chosen = [r for r in finished if not fig.variants or r.spec.variant in fig.variants]
+                if not chosen:
+                    continue
+                results = [load_result(self.run_dir(r) / "results.npz") for r in chosen]
+                paths.append(overlay_figure(results, [r.spec.label for r in chosen], list(fig.signals),
+                                            fig.title or fig.name, self.out / f"{fig.name}.png"))
+            if any(r.summary.get("momentum_drift_rel") is not None for r in finished) and \
+                    self.study.name == "integration":
+                from .plots import work_precision_figure
+
+                paths.append(work_precision_figure([r.spec.label for r in finished],
+                                                   [r.summary.get("wall_time_s") for r in finished],
+                                                   [r.summary.get("momentum_drift_rel") for r in finished],
+                                                   self.out / "work_precision.png"))
+        else:
+            stats = self.statistics()
+            metrics = [m for m in stats if m != "wall_time_s"]
+            values = {m: [r.summary[m] for r in finished if isinstance(r.summary.get(m), (int, float))]
+                      for m in metrics}
+            if metrics:
+                paths.append(histogram_figure(values, f"{self.study.name}: {len(finished)} runs",
+                                              self.out / "histograms.png"))
+        return paths
+
+
+def _fmt(value) -> str:
+    if value is None or value == "":
+        return "—"
+    if isinstance(value, bool):
+        return str(value)
+    if isinstance(value, float):
+        return "—" if not math.isfinite(value) else f"{value:.4g}"
+    return str(value)
+
+
+def rerun_command(campaign: Campaign, rec: RunRecord) -> str:
+    """One ``vscmg run`` command line that repeats this run alone."""
+    import shlex
+
+    spec = rec.spec
+    parts = ["vscmg", "run", str(campaign.ssp[spec.units])]
+    if spec.parameters:
+        parts += ["-p", spec.parameters]
+    for k, v in spec.overrides.items():
+        parts += ["--set", f"{k}={v}"]
+    for comp, path in spec.replace.items():
+        parts += ["--replace", f"{comp}={path}"]
+    for flag, value in (("--stop", spec.stop), ("--step", spec.step), ("--output-interval", spec.output_interval)):
+        if value is not None:
+            parts += [flag, repr(float(value))]
+    parts += ["--out", str(campaign.out / "rerun" / spec.name)]
+    return " ".join(shlex.quote(p) for p in parts)
+
+
+def print_progress(done: int, total: int, elapsed: float, stream=sys.stderr) -> None:
+    """A one-line progress bar over runs with the ETA."""
+    width = 30
+    filled = int(width * done / total)
+    eta = elapsed / done * (total - done) if done else float("nan")
+    text = f"[{'#' * filled}{'.' * (width - filled)}] {done}/{total} runs, {elapsed:.0f} s, ETA {eta:.0f} s"
+    if stream.isatty():
+        stream.write("\r" + text + ("\n" if done == total else ""))
+    else:
+        stream.write(text + "\n")
+    stream.flush()

@@ -165,13 +165,15 @@ class Campaign:
     def run(self, workers: int | None = None, scheduler: str | None = None,
             progress: Callable[[int, int, float], None] | None = None,
             should_stop: Callable[[], bool] | None = None) -> list[RunRecord]:
-        """Execute the pending runs; returns every record (stops early when ``should_stop()``)."""
+        """Execute the pending runs, then draw the study's figures; returns every record (stops early,
+        without figures, when ``should_stop()``)."""
         self.out.mkdir(parents=True, exist_ok=True)
         (self.out / RUNS_DIR).mkdir(exist_ok=True)
         self._load_previous()
         todo = self.pending()
         self.write_tables()
         if not todo:
+            self.figures()
             return self.records
         from distributed import Client, LocalCluster
 
@@ -228,6 +230,8 @@ class Campaign:
             if cluster is not None:
                 cluster.close()
         self.write_tables()
+        if not (should_stop is not None and should_stop()):
+            self.figures()
         return self.records
 
     def _store(self, rec: RunRecord, outcome: dict) -> None:

@@ -205,8 +205,6 @@ def cmd_study(args, interrupts: Interrupts) -> int:
         print(f"study {study.name}: {todo} runs into {out} on {where}", file=sys.stderr)
     records = campaign.run(workers=args.workers, scheduler=args.scheduler,
                            progress=None if args.quiet else print_progress, should_stop=interrupts.is_set)
-    if not interrupts.is_set():
-        campaign.figures()
     done = sum(r.status in ("done", "skipped") for r in records)
     failed = sum(r.status == "failed" for r in records)
     skipped = sum(r.status == "skipped" for r in records)

@@ -1,0 +1,261 @@
+"""Study files, Monte-Carlo dispersions and campaigns (vscmg/study.py, vscmg/campaign.py)."""
+
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from vscmg.campaign import Campaign
+from vscmg.study import StudyError, builtin_studies, expand, load_study
+
+SHORT = """
+name = "short"
+description = "two short variants"
+[base]
+parameters = "regulation-controller1"
+stop = {stop}
+[[variant]]
+name = "baseline"
+[[variant]]
+name = "k350"
+label = "k = 350"
+set = {{ "Controller.k" = 350.0 }}
+{extra}
+[[figure]]
+name = "response"
+title = "response"
+signals = ["Controller.beta_err[0..3]"]
+"""
+
+MC = """
+name = "mc"
+description = "a small campaign"
+per_run_figures = false
+[base]
+parameters = "regulation-controller1"
+stop = 2.0
+[montecarlo]
+runs = {runs}
+seed = {seed}
+[[montecarlo.disperse]]
+parameter = "Plant.I_sc[1,1]"
+distribution = "truncated_normal"
+relative = 0.1
+low = 14000.0
+high = 16000.0
+[[montecarlo.disperse]]
+parameter = "Plant.I_Ws"
+distribution = "uniform"
+relative = 0.05
+[[montecarlo.disperse]]
+parameter = "Plant.beta_init"
+distribution = "unit_quaternion"
+[[montecarlo.disperse]]
+parameter = "Sensors.seed"
+distribution = "seed"
+"""
+
+
+def study_file(tmp_path, text, name="study.toml"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def test_every_builtin_study_loads_and_expands(system_ssp, tmp_path):
+    names = set(builtin_studies())
+    assert names == {"controller-comparison", "control-parameters", "system-parameters", "integration", "actuators",
+                     "three-actuators", "monte-carlo-regulation"}
+    for name in names - {"three-actuators"}:  # that one needs the 3-unit system (built by the CLI)
+        campaign = Campaign(load_study(name), system_ssp, tmp_path / name)
+        assert campaign.records and len({r.hash for r in campaign.records}) == len(campaign.records)
+    mc = Campaign(load_study("monte-carlo-regulation"), system_ssp, tmp_path / "mc")
+    assert len(mc.records) >= 100
+    system = {r.spec.name: r.spec.overrides for r in Campaign(load_study("system-parameters"), system_ssp,
+                                                               tmp_path / "sys").records}
+    assert float(system["platform-x1.5"]["Plant.I_sc[1,1]"]) == pytest.approx(1.5 * 15053.0)
+    assert float(system["spin1-x2"]["Controller.I_Ws[1]"]) == pytest.approx(1.4)
+
+
+@pytest.mark.parametrize("text, words", [
+    ('name = "x"\nbogus = 1\n', "unknown entries bogus"),
+    ('[[variant]]\nname = "a"\n[[variant]]\nname = "a"\n', "variant name 'a' is used twice"),
+    ('[[variant]]\nname = "a b"\n', "needs a name"),
+    ('[montecarlo]\nruns = 3\n[[montecarlo.disperse]]\nparameter = "Plant.k"\ndistribution = "cauchy"\n',
+     "distribution must be one of"),
+    ('[montecarlo]\nruns = 3\n[[montecarlo.disperse]]\nparameter = "Plant.k"\ndistribution = "normal"\n',
+     "normal needs 'relative' or 'std'"),
+    ('[montecarlo]\nruns = 0\n', "runs must be a positive integer"),
+    ('name = \n', "study file"),
+])
+def test_bad_study_files_name_the_file_and_the_entry(tmp_path, text, words):
+    path = study_file(tmp_path, text)
+    with pytest.raises(StudyError, match=words) as info:
+        load_study(path)
+    assert str(path) in str(info.value)
+    with pytest.raises(StudyError, match="built-in studies are"):
+        load_study(tmp_path / "missing.toml")
+
+
+def expanded(tmp_path, runs, seed, base=None):
+    base = base or {"regulation-controller1": {"Plant.I_sc[1,1]": "15053.0",
+                                               **{f"Plant.I_Ws[{j}]": "0.7" for j in range(1, 5)}}}
+    return expand(load_study(study_file(tmp_path, MC.format(runs=runs, seed=seed), f"mc{runs}{seed}.toml")), base)
+
+
+def test_monte_carlo_is_reproducible_and_run_i_does_not_depend_on_n(tmp_path):
+    a, b, c = expanded(tmp_path, 5, 1), expanded(tmp_path, 5, 1), expanded(tmp_path, 3, 1)
+    assert [r.overrides for r in a] == [r.overrides for r in b]
+    assert [r.overrides for r in a[:3]] == [r.overrides for r in c]
+    other = expanded(tmp_path, 5, 2)
+    assert all(x.overrides != y.overrides for x, y in zip(a, other, strict=True))
+    many = expanded(tmp_path, 200, 3)
+    inertia = np.array([float(r.overrides["Plant.I_sc[1,1]"]) for r in many])
+    assert np.all((inertia >= 14000.0) & (inertia <= 16000.0))
+    spin = np.array([[float(r.overrides[f"Plant.I_Ws[{j}]"]) for j in range(1, 5)] for r in many])
+    assert np.all(np.abs(spin / 0.7 - 1.0) <= 0.05) and np.std(spin) > 0.01
+    q = np.array([[float(r.overrides[f"Plant.beta_init[{i}]"]) for i in range(4)] for r in many])
+    np.testing.assert_allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-15)
+    assert abs(q.mean(axis=0)).max() < 0.15  # no preferred attitude
+    assert len({r.overrides["Sensors.seed"] for r in many}) == 200
+
+
+def test_campaign_runs_resumes_and_reruns_what_changed(system_ssp, tmp_path):
+    out = tmp_path / "out"
+    study = load_study(study_file(tmp_path, SHORT.format(stop=3.0, extra="")))
+    records = Campaign(study, system_ssp, out).run(workers=2)
+    assert [r.status for r in records] == ["done", "done"]
+    for name in ("baseline", "k350"):
+        run = out / "runs" / name
+        assert {"results.npz", "results.csv", "summary.json", "run.json", "response.png"} <= {p.name for p in
+                                                                                               run.iterdir()}
+    rows = (out / "summary.csv").read_text().splitlines()
+    assert rows[0].startswith("run,variant,status,overrides,attitude_error_final_deg,settling_time_s")
+    assert rows[2].startswith("k350,k350,done,Controller.k=350.0,")
+    assert (out / "response.png").is_file() and "| k350 (done) |" in (out / "summary.md").read_text()
+    stamp = (out / "runs" / "baseline" / "results.npz").stat().st_mtime_ns
+    again = Campaign(study, system_ssp, out).run(workers=2)
+    assert [r.status for r in again] == ["skipped", "skipped"]
+    assert (out / "runs" / "baseline" / "results.npz").stat().st_mtime_ns == stamp
+    changed = load_study(study_file(tmp_path, SHORT.format(stop=3.0, extra="").replace("350.0", "300.0"), "b.toml"))
+    third = Campaign(changed, system_ssp, out).run(workers=1)
+    assert [r.status for r in third] == ["skipped", "done"]
+
+
+def test_a_failing_run_is_recorded_and_the_campaign_goes_on(system_ssp, tmp_path):
+    extra = '[[variant]]\nname = "broken"\nset = { "Controller.k" = -1.0 }\n'
+    study = load_study(study_file(tmp_path, SHORT.format(stop=2.0, extra=extra)))
+    records = Campaign(study, system_ssp, tmp_path / "out").run(workers=2)
+    status = {r.spec.name: r for r in records}
+    assert status["baseline"].status == status["k350"].status == "done"
+    assert status["broken"].status == "failed" and "'k'" in status["broken"].error
+    info = json.loads((tmp_path / "out" / "runs" / "broken" / "run.json").read_text()) if (
+        tmp_path / "out" / "runs" / "broken" / "run.json").exists() else None
+    assert info is not None and info["status"] == "failed"
+    assert "broken,broken,failed" in (tmp_path / "out" / "summary.csv").read_text()
+
+
+def test_worst_run_rerun_command_reproduces_it(system_ssp, tmp_path):
+    text = MC.format(runs=4, seed=5).replace('[[montecarlo.disperse]]\nparameter = "Sensors.seed"\n'
+                                             'distribution = "seed"\n', "")
+    campaign = Campaign(load_study(study_file(tmp_path, text)), system_ssp, tmp_path / "out")
+    campaign.run(workers=2)
+    worst = campaign.worst()[0]
+    command = json.loads((campaign.run_dir(worst) / "run.json").read_text())["rerun"]
+    assert command.startswith("vscmg run ")
+    args = [sys.executable, "-m", "vscmg", *__import__("shlex").split(command)[1:], "--no-plots", "--quiet"]
+    subprocess.run(args, check=True, cwd=tmp_path, capture_output=True)
+    again = json.loads((tmp_path / "out" / "rerun" / worst.spec.name / "summary.json").read_text())
+    assert again["attitude_error_final_deg"] == pytest.approx(worst.summary["attitude_error_final_deg"], rel=1e-12)
+    assert (tmp_path / "out" / "statistics.csv").read_text().startswith("metric,runs,mean,std,p5,p50,p95")
+    campaign.figures()
+    assert (tmp_path / "out" / "histograms.png").is_file()
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def dask_cluster(tmp_path):
+    """A real scheduler and two single-thread workers on 127.0.0.1, in their own folders."""
+    dask = shutil.which("dask", path=os.path.dirname(sys.executable))
+    if dask is None:
+        pytest.skip("the 'dask' command is not installed")
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    procs = []
+    env = {**os.environ}
+    try:
+        procs.append(subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port),
+                                       "--no-dashboard"], cwd=tmp_path, stdout=subprocess.DEVNULL,
+                                      stderr=subprocess.DEVNULL, env=env))
+        for k in range(2):
+            home = tmp_path / f"worker{k}"
+            home.mkdir()
+            procs.append(subprocess.Popen([dask, "worker", address, "--nthreads", "1", "--no-dashboard",
+                                           "--local-directory", str(home)], cwd=home, stdout=subprocess.DEVNULL,
+                                          stderr=subprocess.DEVNULL, env={**env, "TMPDIR": str(home)}))
+        from distributed import Client
+
+        deadline = time.time() + 60
+        with Client(address, timeout="30s") as client:
+            while len(client.scheduler_info()["workers"]) < 2:
+                if time.time() > deadline:
+                    pytest.fail("the two Dask workers did not start")
+                time.sleep(0.2)
+        yield address, [tmp_path / "worker0", tmp_path / "worker1"]
+    finally:
+        for p in reversed(procs):
+            p.send_signal(signal.SIGTERM)
+        for p in procs:
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                p.kill()
+
+
+def test_campaign_on_a_dask_cluster_with_two_workers(system_ssp, tmp_path, dask_cluster):
+    address, homes = dask_cluster
+    study = load_study(study_file(tmp_path, MC.format(runs=4, seed=9)))
+    records = Campaign(study, system_ssp, tmp_path / "out").run(scheduler=address)
+    assert [r.status for r in records] == ["done"] * 4
+    for r in records:
+        assert (tmp_path / "out" / "runs" / r.spec.name / "results.npz").is_file()
+    # the SSP reached the workers as bytes: each worker that ran something holds its own copy
+    copies = [p for home in homes for p in home.rglob("system.ssp")]
+    assert copies and all(p.stat().st_size == Path(system_ssp).stat().st_size for p in copies)
+
+
+def test_ctrl_c_stops_cleanly_and_a_rerun_continues(system_ssp, tmp_path):
+    text = SHORT.format(stop=40.0, extra="".join(f'[[variant]]\nname = "v{k}"\nset = {{ "Controller.k" = {30 + k}.0 }}'
+                                                 f"\n" for k in range(4)))
+    path = study_file(tmp_path, text)
+    out = tmp_path / "out"
+    args = [sys.executable, "-m", "vscmg", "study", str(path), "--ssp", str(system_ssp), "--out", str(out),
+            "--workers", "1"]
+    proc = subprocess.Popen(args, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 240
+    while not list(out.glob("runs/*/run.json")):
+        assert proc.poll() is None and time.time() < deadline
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "rerun the same command to continue" in err
+    finished = len(list(out.glob("runs/*/run.json")))
+    assert 1 <= finished < 6
+    done = subprocess.run(args + ["--quiet"], cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    assert f"({finished} from an earlier run)" in done.stderr
+    assert len(list(out.glob("runs/*/run.json"))) == 6

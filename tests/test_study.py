@@ -259,3 +259,20 @@ def test_ctrl_c_stops_cleanly_and_a_rerun_continues(system_ssp, tmp_path):
     assert done.returncode == 0, done.stderr
     assert f"({finished} from an earlier run)" in done.stderr
     assert len(list(out.glob("runs/*/run.json"))) == 6
+
+
+@pytest.mark.parametrize("args, words", [
+    (["nosuch"], "no study 'nosuch'"),
+    (["{mini}", "--ssp", "nosuch.ssp"], "'nosuch.ssp': no such SSP file"),
+    (["{bad}"], "has no parameter set 'nope'"),
+])
+def test_study_command_errors_are_one_line_and_write_nothing(system_ssp, tmp_path, args, words):
+    mini = study_file(tmp_path, SHORT.format(stop=1.0, extra=""), "mini.toml")
+    bad = study_file(tmp_path, 'name = "x"\n[base]\nparameters = "nope"\n', "bad.toml")
+    argv = [a.format(mini=mini, bad=bad) for a in args]
+    if "--ssp" not in argv:
+        argv += ["--ssp", str(system_ssp)]
+    done = subprocess.run([sys.executable, "-m", "vscmg", "study", *argv, "--out", str(tmp_path / "out")],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2 and words in done.stderr and len(done.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "out").exists()

@@ -182,17 +182,26 @@ def compare_figures(results: list[Result], labels: list[str], out_dir: Path) -> 
 def overlay_figure(results: list[Result], labels: list[str], columns: list[str], title: str, path: Path) -> Path:
     """The thesis' channel-by-channel overlay (Figs. 6.3-6.16): one panel per signal, one colour per
     run, a legend on the figure."""
-    n = len(columns)
-    cols = 2 if n > 3 else 1
-    rows = int(np.ceil(n / cols))
+    groups: dict[str, list[str]] = {}
+    for column in columns:  # one column of panels per signal when there are two (thesis layout)
+        groups.setdefault(column.split("[", 1)[0], []).append(column)
+    if len(groups) == 2:
+        slots = list(groups.values())
+    else:
+        half = int(np.ceil(len(columns) / 2)) if len(columns) > 3 else len(columns)
+        slots = [columns[:half], columns[half:]] if len(columns) > 3 else [columns]
+    cols, rows = len(slots), max(len(s) for s in slots)
     fig, axes = plt.subplots(rows, cols, figsize=(11 if cols == 2 else 7, 2.0 * rows + 1.2), sharex=True,
                              squeeze=False)
-    for k, column in enumerate(columns):
-        _overlay(axes[k % rows, k // rows], results, labels, column, column.split(".", 1)[-1])
-    for k in range(n, rows * cols):
-        axes[k % rows, k // rows].set_visible(False)
-    for c in range(cols):
-        axes[rows - 1, c].set_xlabel("time [s]", fontsize=8)
+    for c, slot in enumerate(slots):
+        for r in range(rows):
+            if r < len(slot):
+                _overlay(axes[r, c], results, labels, slot[r], slot[r].split(".", 1)[-1])
+            else:
+                axes[r, c].set_visible(False)
+        axes[len(slot) - 1, c].xaxis.set_tick_params(labelbottom=True)
+    for c, slot in enumerate(slots):
+        axes[len(slot) - 1, c].set_xlabel("time [s]", fontsize=8)
     handles, names = axes[0, 0].get_legend_handles_labels()
     fig.legend(handles, names, loc="upper right", fontsize=8)
     fig.suptitle(title, fontsize=11)

@@ -69,9 +69,9 @@ class SteeringResult:
     delta: float  # singularity measure sigma_min(C1) [N m s]
     W_s: float  # wheel-mode weight
     robust: int  # bit mask: ROBUST_ATTITUDE | ROBUST_POWER
-    C1: np.ndarray
-    F_pv: np.ndarray
-    C2: np.ndarray
+    C1: np.ndarray | None = None  # the matrices, for checks (the plain-float kernel leaves them out)
+    F_pv: np.ndarray | None = None
+    C2: np.ndarray | None = None
 
 
 def steering_matrices(

@@ -9,6 +9,9 @@ different run) is executed
 
 and the per-run overhead of the study machinery is the campaign's wall time per run with one
 worker minus the whole-process time of a plain ``vscmg run`` of the same variant (median of 3).
+The machine's own parallel scaling (two plain runs one after the other and at once) and the
+share of CPU time the hypervisor stole (Linux ``/proc/stat``) are printed beside, because a
+virtual machine's two vCPUs may not deliver twice the work of one.
 
     python benchmarks/study_throughput.py [--runs 16] [--stop 200] [--ssp system.ssp]
 """
@@ -44,6 +47,41 @@ parameter = "Controller.k"
 distribution = "uniform"
 relative = 0.2
 """
+
+
+def cpu_counters() -> tuple[float, float]:
+    """(busy + idle, stolen) CPU time in jiffies from /proc/stat (Linux; zeros elsewhere)."""
+    try:
+        fields = [float(x) for x in Path("/proc/stat").read_text().split("\n", 1)[0].split()[1:]]
+    except OSError:
+        return 0.0, 0.0
+    return sum(fields), fields[7] if len(fields) > 7 else 0.0
+
+
+class Stolen:
+    """Share of the machine's CPU time the hypervisor took during a block (a VM's 'steal')."""
+
+    def __enter__(self):
+        self.start = cpu_counters()
+        return self
+
+    def __exit__(self, *exc):
+        total, steal = (b - a for a, b in zip(self.start, cpu_counters(), strict=True))
+        self.share = steal / total if total else 0.0
+
+
+def machine_scaling(ssp: Path, stop: float, out: Path) -> tuple[float, float]:
+    """Wall time of two plain runs one after the other and at the same time (the hardware's own scaling)."""
+    cmd = [sys.executable, "-m", "vscmg", "run", str(ssp), "--stop", str(stop), "--overwrite", "--quiet"]
+    t0 = time.perf_counter()
+    for k in range(2):
+        subprocess.run(cmd + ["--out", str(out / f"seq{k}")], check=True)
+    sequential = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    procs = [subprocess.Popen(cmd + ["--out", str(out / f"par{k}")]) for k in range(2)]
+    for p in procs:
+        p.wait()
+    return sequential, time.perf_counter() - t0
 
 
 def campaign_time(study_path: Path, ssp: Path, out: Path, workers: int | None = None,
@@ -102,11 +140,16 @@ def main() -> int:
         study = tmp / "throughput.toml"
         study.write_text(STUDY.format(stop=args.stop, runs=args.runs))
         plain = plain_run_time(args.ssp, args.stop, tmp / "plain")
-        one = campaign_time(study, args.ssp, tmp / "one", workers=1)
-        two = campaign_time(study, args.ssp, tmp / "two", workers=2)
+        with Stolen() as steal_machine:
+            sequential, concurrent = machine_scaling(args.ssp, args.stop, tmp / "machine")
+        with Stolen() as steal_one:
+            one = campaign_time(study, args.ssp, tmp / "one", workers=1)
+        with Stolen() as steal_two:
+            two = campaign_time(study, args.ssp, tmp / "two", workers=2)
         address, procs = external_cluster(tmp)
         try:
-            dask = campaign_time(study, args.ssp, tmp / "dask", scheduler=address)
+            with Stolen() as steal_dask:
+                dask = campaign_time(study, args.ssp, tmp / "dask", scheduler=address)
         finally:
             for p in procs:
                 p.send_signal(signal.SIGTERM)
@@ -114,12 +157,15 @@ def main() -> int:
                 p.wait(timeout=30)
     per_hour = lambda wall: args.runs / wall * 3600.0  # noqa: E731
     print(f"{args.runs} runs of {args.stop:g} s regulation on {os.cpu_count()} cores")
-    print("| execution | wall [s] | runs per hour |")
-    print("|---|---|---|")
-    print(f"| 1 local worker | {one:.1f} | {per_hour(one):.0f} |")
-    print(f"| 2 local workers | {two:.1f} | {per_hour(two):.0f} |")
-    print(f"| Dask cluster (scheduler + 2 workers) | {dask:.1f} | {per_hour(dask):.0f} |")
-    print(f"speed-up of 2 local workers over 1: {one / two:.2f}x")
+    print("| execution | wall [s] | runs per hour | CPU stolen by the hypervisor |")
+    print("|---|---|---|---|")
+    print(f"| 1 local worker | {one:.1f} | {per_hour(one):.0f} | {100 * steal_one.share:.0f} % |")
+    print(f"| 2 local workers | {two:.1f} | {per_hour(two):.0f} | {100 * steal_two.share:.0f} % |")
+    print(f"| Dask cluster (scheduler + 2 workers) | {dask:.1f} | {per_hour(dask):.0f} | "
+          f"{100 * steal_dask.share:.0f} % |")
+    print(f"speed-up of 2 local workers over 1: {one / two:.2f}x; the machine itself: two plain runs take "
+          f"{sequential:.1f} s one after the other and {concurrent:.1f} s at once ({sequential / concurrent:.2f}x, "
+          f"{100 * steal_machine.share:.0f} % stolen)")
     print(f"plain 'vscmg run' of one run (whole process, median of 3): {plain:.2f} s; campaign with 1 worker: "
           f"{one / args.runs:.2f} s per run; overhead per run: {one / args.runs - plain:+.2f} s")
     return 0

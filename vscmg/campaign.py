@@ -181,9 +181,13 @@ class Campaign:
         if scheduler:
             client = Client(scheduler, timeout="30s")
         else:
+            import dask
+
             n = workers or os.cpu_count() or 1
-            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                                   silence_logs=40)
+            # the workers' statistical profiler samples the running task's stack every 10 ms: not needed here
+            with dask.config.set({"distributed.worker.profile.enabled": False}):
+                cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
+                                       silence_logs=40)
             client = Client(cluster)
         try:
             shipped = {}

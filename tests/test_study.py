@@ -242,17 +242,19 @@ def test_ctrl_c_stops_cleanly_and_a_rerun_continues(system_ssp, tmp_path):
                                                  f"\n" for k in range(4)))
     path = study_file(tmp_path, text)
     out = tmp_path / "out"
-    args = [sys.executable, "-m", "vscmg", "study", str(path), "--ssp", str(system_ssp), "--out", str(out),
-            "--workers", "1"]
-    proc = subprocess.Popen(args, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    args = [sys.executable, "-m", "vscmg", "study", str(path), "--ssp", str(system_ssp), "--out", str(out)]
+    # its own process group, signalled as a whole, as a Ctrl-C in a terminal does (the workers too)
+    proc = subprocess.Popen(args + ["--workers", "2"], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True)
     deadline = time.time() + 240
     while not list(out.glob("runs/*/run.json")):
         assert proc.poll() is None and time.time() < deadline
         time.sleep(0.2)
-    proc.send_signal(signal.SIGINT)
+    os.killpg(proc.pid, signal.SIGINT)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
     assert "rerun the same command to continue" in err
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err, err  # the workers ignore it
     finished = len(list(out.glob("runs/*/run.json")))
     assert 1 <= finished < 6
     done = subprocess.run(args + ["--quiet"], cwd=tmp_path, capture_output=True, text=True, timeout=600)

@@ -20,11 +20,13 @@ import io
 import json
 import math
 import os
+import signal
 import sys
 import tempfile
 import time
 import traceback
 from collections.abc import Callable
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -185,7 +187,7 @@ class Campaign:
 
             n = workers or os.cpu_count() or 1
             # the workers' statistical profiler samples the running task's stack every 10 ms: not needed here
-            with dask.config.set({"distributed.worker.profile.enabled": False}):
+            with dask.config.set({"distributed.worker.profile.enabled": False}), _workers_ignore_sigint():
                 cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
                                        silence_logs=40)
             client = Client(cluster)
@@ -369,6 +371,22 @@ class Campaign:
                 paths.append(histogram_figure(values, f"{self.study.name}: {len(finished)} runs",
                                               self.out / "histograms.png"))
         return paths
+
+
+@contextmanager
+def _workers_ignore_sigint():
+    """Start worker processes with SIGINT ignored (it is inherited and Python then keeps it): a
+    Ctrl-C in a terminal reaches the whole process group, and only the client should act on it
+    (it stops the campaign and closes the cluster)."""
+    try:
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    except ValueError:  # not the main thread: nothing to do
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def _fmt(value) -> str:

@@ -120,3 +120,17 @@ def test_native_fmu_that_lacks_a_connector_is_refused(system_ssp, fmus):
     with pytest.raises(ConfigurationError, match=r"--replace Disturbance=.*incompatible with component Disturbance: "
                                                  r"missing input"):
         Master(system_ssp, replace={"Disturbance": fmus["Reference"]})
+
+
+def test_disturbance_table_through_the_fmu(system_ssp, tmp_path):
+    table = tmp_path / "tau.csv"
+    table.write_text("# torque history\ntime,tau_d[1],tau_d[2],tau_d[3]\n0,0.0,0.1,0\n10,0.2,0.1,-0.05\n")
+    result = run(system_ssp, stop=3.0, set={"Disturbance.model": "table", "Disturbance.table": str(table)})
+    t = result["time"]
+    np.testing.assert_allclose(result["Disturbance.tau_d[1]"], 0.02 * t, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(result["Disturbance.tau_d[3]"], -0.005 * t, rtol=1e-12, atol=1e-15)
+    from vscmg.master import InitializationError
+
+    covers = r"Disturbance.*'table'.*covers 0 \.\. 10 s, the run needs 0 \.\. 20 s"
+    with pytest.raises(InitializationError, match=covers):
+        run(system_ssp, stop=20.0, set={"Disturbance.model": "table", "Disturbance.table": str(table)})

@@ -103,8 +103,7 @@ class Controller(WorkbenchSlave):
 
     def configure(self):
         io, v = self.io, self.io.value
-        check_finite(io, *(s for s in io.signals if io.signals[s].causality == "parameter" and
-                           io.signals[s].kind == "real"))
+        check_finite(io)
         self.sc = spacecraft_from(io, self.n)
         self.gains = ControlGains(K=v("K").reshape(3, 3), k=float(v("k")[0]), law=int(v("law")[0]))
         self.steering = SteeringGains(W_s0=float(v("W_s0")[0]), W_g0=float(v("W_g0")[0]),

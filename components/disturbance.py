@@ -15,7 +15,6 @@ from vscmg_fmu.core.disturbances import (
     vector_parameters,
 )
 from vscmg_fmu.core.errors import ParameterError
-from vscmg_fmu.core.scenarios import COMMUNICATION_STEP
 from vscmg_fmu.core.spacecraft import default_geometry, table_5_1_spacecraft
 from vscmg_fmu.support import (
     BODY_AXES,
@@ -57,8 +56,7 @@ class Disturbance(WorkbenchSlave):
                 "{label}, component k in B (wheel_imbalance)", start=g_s0.ravel())
         io.string("table", "parameter", "CSV file of model 'table' (columns time, tau_d[1..3]); relative paths: "
                   "working directory, then the FMU resources", start="")
-        io.real("h_hold", "parameter", [""], "s", "Step [s] the plant holds tau_d for, used before the first step "
-                "(then each step's own size): wheel_imbalance averages over it", start=COMMUNICATION_STEP)
+        self.declare_hold("tau_d (wheel_imbalance averages over it)")
         io.real("beta", "input", labels(QUATERNION), "1", "Attitude quaternion N->B, element {i} (gravity gradient)",
                 start=np.array([1.0, 0.0, 0.0, 0.0]))
         io.real("r_N", "input", axes, "m", "Spacecraft position, N component {i} [m] (gravity gradient)",
@@ -76,15 +74,10 @@ class Disturbance(WorkbenchSlave):
         self.tau_d = io.real("tau_d", "output", axes, "N.m", "Disturbance torque, B component {i} [N m]",
                              element_deps=uses)
         self.time = 0.0
-        self.h = None
-        self.total = None
 
     def configure(self):
         io, v = self.io, self.io.value
-        check_finite(io, *(s for s in io.signals if io.signals[s].causality == "parameter"
-                           and io.signals[s].kind == "real"))
-        if not float(v("h_hold")[0]) > 0.0:
-            raise ParameterError("h_hold", f"must be positive; got {float(v('h_hold')[0]):g}")
+        check_finite(io)
         chosen = [io.chosen(slot) for slot in SLOTS]
         params = {key: np.array(v(key)) for key in vector_parameters()}
         params.update(family_parameters(io, DISTURBANCES))
@@ -104,7 +97,7 @@ class Disturbance(WorkbenchSlave):
         self.total = DisturbanceSum([DISTURBANCES.create(name, params, geometry) for name in chosen])
 
     def initialize(self):
-        self.time, self.h = self.start_time, None
+        self.time = self.start_time
         self.total.reset(self.start_time)
 
     def _inputs(self):
@@ -113,14 +106,11 @@ class Disturbance(WorkbenchSlave):
                                  Omega=v("Omega"))
 
     def compute(self):
-        if self.total is None:
-            return
-        h = self.h if self.h is not None else float(self.io.value("h_hold")[0])
         try:
-            self.tau_d[:] = self.total.torque(self.time, h, self._inputs())
+            self.tau_d[:] = self.total.torque(self.time, self.held_step(), self._inputs())
         except ValueError as exc:
             raise ValueError(f"{self.MODEL}: at t = {self.time:.9g} s: {exc}") from None
 
     def advance(self, current_time, step_size):
         self.total.advance(current_time, step_size, self._inputs())
-        self.time, self.h = current_time + step_size, step_size
+        self.time = current_time + step_size

@@ -481,12 +481,18 @@ def spacecraft_from(io: VariableTable, n: int):
 
 
 def check_finite(io: VariableTable, *names: str) -> None:
-    """Raise ParameterError naming the first non-finite element among the given signals."""
+    """Raise ParameterError naming the first non-finite element among the given signals
+    (none given: every Real parameter)."""
+    if not names:
+        names = tuple(n for n, s in io.signals.items() if s.causality == "parameter" and s.kind == "real")
     for name in names:
         signal = io.signals[name]
         for label, value in zip(signal.labels, signal.values, strict=False):
             if not np.isfinite(value):
                 raise ParameterError(name + label, f"must be finite; got {value}")
+
+
+HOLD_PARAMETER = "h_hold"
 
 
 class WorkbenchSlave(Fmi2Slave):
@@ -509,6 +515,7 @@ class WorkbenchSlave(Fmi2Slave):
         self.n = int(self.config["n"])
         self.start_time = 0.0
         self.stop_time: float | None = None
+        self.last_step: float | None = None  # size of the last do_step (see held_step)
         self.io = VariableTable(self, configure=self._configure, compute=self.compute)
         self.declare(self.io)
 
@@ -540,6 +547,7 @@ class WorkbenchSlave(Fmi2Slave):
         self.io.params_stale = True
         self._configure()  # outputs are computed when read, once the master has set the inputs
         self.io.params_stale = False
+        self.last_step = None
         try:
             self.initialize()
         except ParameterError as exc:
@@ -548,14 +556,31 @@ class WorkbenchSlave(Fmi2Slave):
 
     def do_step(self, current_time, step_size):
         self.advance(float(current_time), float(step_size))
+        self.last_step = float(step_size)
         self.io.stale = True
         return True
 
     def _configure(self) -> None:
         try:
+            hold = float(self.io.value(HOLD_PARAMETER)[0]) if HOLD_PARAMETER in self.io.signals else 1.0
+            if not hold > 0.0:
+                raise ParameterError(HOLD_PARAMETER, f"must be positive; got {hold:g}")
             self.configure()
         except ParameterError as exc:
             raise exc.in_component(self.MODEL) from None
+
+    # -- the step the plant holds an output for ------------------------------------------
+    def declare_hold(self, what: str) -> None:
+        """Declare ``h_hold`` for a block whose outputs are held by the plant over a step."""
+        from .core.scenarios import COMMUNICATION_STEP
+
+        self.io.real(HOLD_PARAMETER, "parameter", [""], "s", f"Step [s] the plant holds {what} for, used before the "
+                     "first step (then each step's own size)", start=COMMUNICATION_STEP)
+
+    def held_step(self) -> float:
+        """The step [s] the current outputs will be held for: the last step's size, or ``h_hold``
+        before the first step."""
+        return self.last_step if self.last_step is not None else float(self.io.value(HOLD_PARAMETER)[0])
 
 
 def resolve_file(resources: str | None, name: str, text: str) -> Path:
@@ -588,8 +613,7 @@ class MotorSlave(WorkbenchSlave):
     Direct feedthrough: unit j's outputs follow its current command and axis speed; the
     DC models keep their armature currents as state, advanced in ``do_step``.  The plant
     holds the delivered acceleration over a step, so a model needs the step's length to
-    know what it delivers: it uses the size of the last step (before the first step,
-    the parameter ``h_hold``).
+    know what it delivers: ``held_step()``.
     """
 
     FAMILY = None  # the core ModelRegistry
@@ -598,8 +622,6 @@ class MotorSlave(WorkbenchSlave):
     SPEED_LIMITS: tuple[tuple[str, str], ...] = ()
 
     def declare(self, io: VariableTable) -> None:
-        from .core.scenarios import COMMUNICATION_STEP
-
         units, what, family = unit_labels(self.n), self.WHAT, self.FAMILY
         io.choice("model", f"{what.capitalize()} motor model", family.names(), start="ideal")
         declare_family_parameters(io, family)
@@ -607,9 +629,8 @@ class MotorSlave(WorkbenchSlave):
                 start=0.0)
         for name, text in self.SPEED_LIMITS:
             io.real(name, "parameter", [""], "rad/s", text, start=0.0)
-        io.real("h_hold", "parameter", [""], "s", "Step [s] the plant holds the delivered acceleration for, used "
-                "before the first step (then each step's own size): DC models average over it, speed limits look "
-                "ahead over it", start=COMMUNICATION_STEP)
+        self.declare_hold("the delivered acceleration (DC models average over it, speed limits look ahead over "
+                          "it)")
         io.real(self.INERTIA, "parameter", units, "kg.m2", f"Unit {{i}} {what} axis inertia [kg m^2]",
                 start=self.INERTIA_DEFAULT)
         io.real(self.COMMAND, "input", units, "rad/s2", f"Commanded {what} acceleration of unit {{i}} [rad/s^2]")
@@ -630,7 +651,6 @@ class MotorSlave(WorkbenchSlave):
         io.real("P_elec", "output", [""], "W", f"Electrical power drawn by the {what} motors [W] (DC: sum V i; "
                 "ideal/gain: the shaft power sum torque x speed)", depends_on=(self.COMMAND, self.SPEED))
         self.outputs = io.block([self.DELIVERED, self.TORQUE, "current", "voltage", "P_elec"])
-        self.h = None
 
     def speed_limits(self) -> tuple[float, float]:
         """(speed_min, speed_max) [rad/s] from the parameters."""
@@ -640,13 +660,10 @@ class MotorSlave(WorkbenchSlave):
         from .core.actuators import MotorLimits
 
         v = self.io.value
-        check_finite(self.io, *(s for s in self.io.signals if self.io.signals[s].causality == "parameter"
-                                and self.io.signals[s].kind == "real"))
+        check_finite(self.io)
         torque_max = float(v("torque_max")[0])
         if torque_max < 0.0:
             raise ParameterError("torque_max", f"must not be negative (0 = no limit); got {torque_max:g}")
-        if not float(v("h_hold")[0]) > 0.0:
-            raise ParameterError("h_hold", f"must be positive; got {float(v('h_hold')[0]):g}")
         low, high = self.speed_limits()
         limits = MotorLimits(torque_max=torque_max or np.inf, speed_min=low, speed_max=high)
         self.motor = self.FAMILY.create(self.io.chosen("model"), np.array(v(self.INERTIA)), limits,
@@ -654,17 +671,12 @@ class MotorSlave(WorkbenchSlave):
 
     def initialize(self) -> None:
         self.motor.reset()
-        self.h = None
-
-    def _hold(self) -> float:
-        return self.h if self.h is not None else float(self.io.value("h_hold")[0])
 
     def compute(self) -> None:
         v = self.io.value
-        out = self.motor.deliver(v(self.COMMAND), v(self.SPEED), self._hold())
+        out = self.motor.deliver(v(self.COMMAND), v(self.SPEED), self.held_step())
         self.outputs[:] = np.concatenate([out.accel, out.torque, out.current, out.voltage, (out.power,)])
 
     def advance(self, current_time: float, step_size: float) -> None:
         v = self.io.value
         self.motor.advance(v(self.COMMAND), v(self.SPEED), step_size)
-        self.h = step_size

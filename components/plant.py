@@ -95,7 +95,7 @@ class Plant(WorkbenchSlave):
 
     def initialize(self):
         io = self.io
-        check_finite(io, *(s for s in io.signals if io.signals[s].causality == "parameter"))
+        check_finite(io)
         self.sc = spacecraft_from(io, self.n)
         beta = check_unit_quaternion(io.value("beta_init"), "beta_init[0..3]")
         if not 0.0 < io.value("tolerance")[0] < 1e-3:

@@ -109,14 +109,11 @@ class Reference(WorkbenchSlave):
         self.previous = None
         self._publish(self.start_time)
 
-    def _resolve(self, name: str, text: str):
-        return resolve_file(self.resources, name, text)
-
     def _table(self) -> TableReference:
         text = str(self.io.value("table")[0])
         if not text:
             raise ParameterError("table", "mode 'table' needs the path of a reference table CSV")
-        table = TableReference.from_csv(str(self._resolve("table", text)))
+        table = TableReference.from_csv(str(resolve_file(self.resources, "table", text)))
         table.covers(self.start_time, self.stop_time if self.stop_time is not None else self.start_time)
         return table
 
@@ -165,7 +162,7 @@ class Reference(WorkbenchSlave):
                                 float(v("P_eclipse")[0]), float(v("earth_radius")[0]))
         text = str(v("power_table")[0])
         if text:
-            return PowerProfile.from_csv(str(self._resolve("power_table", text)))
+            return PowerProfile.from_csv(str(resolve_file(self.resources, "power_table", text)))
         return PowerProfile(np.array(v("power_time")), np.array(v("power_level")))
 
     def _publish(self, t):

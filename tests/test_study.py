@@ -77,6 +77,7 @@ def test_every_builtin_study_loads_and_expands(system_ssp, tmp_path):
     for name in names - {"three-actuators"}:  # that one needs the 3-unit system (built by the CLI)
         campaign = Campaign(load_study(name), system_ssp, tmp_path / name)
         assert campaign.records and len({r.hash for r in campaign.records}) == len(campaign.records)
+    assert [f.kind for f in load_study("integration").figures] == ["overlay", "work-precision"]
     mc = Campaign(load_study("monte-carlo-regulation"), system_ssp, tmp_path / "mc")
     assert len(mc.records) >= 100
     system = {r.spec.name: r.spec.overrides for r in Campaign(load_study("system-parameters"), system_ssp,
@@ -94,6 +95,7 @@ def test_every_builtin_study_loads_and_expands(system_ssp, tmp_path):
     ('[montecarlo]\nruns = 3\n[[montecarlo.disperse]]\nparameter = "Plant.k"\ndistribution = "normal"\n',
      "normal needs 'relative' or 'std'"),
     ('[montecarlo]\nruns = 0\n', "runs must be a positive integer"),
+    ('[[figure]]\nname = "f"\nkind = "pie"\n', "kind must be one of overlay, work-precision"),
     ('name = \n', "study file"),
 ])
 def test_bad_study_files_name_the_file_and_the_entry(tmp_path, text, words):

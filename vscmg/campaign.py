@@ -73,7 +73,7 @@ def execute_run(spec: RunSpec, ssp: tuple[str, bytes], replace: dict[str, tuple[
 
     Never raises for a failing run: the error is returned, with the files written up to it."""
     from .master import ConfigurationError, Master, SimulationError
-    from .results import summarize, write_result
+    from .results import write_run
 
     t0 = time.perf_counter()
     ssp_path = _materialise("system.ssp", ssp[0], ssp[1])
@@ -94,15 +94,7 @@ def execute_run(spec: RunSpec, ssp: tuple[str, bytes], replace: dict[str, tuple[
             finally:
                 if master is not None:
                     master.close()
-            summary = result.meta["summary"] = summarize(result)
-            write_result(result, Path(tmp), summary)
-            if figures and len(result.data) > 1:
-                from .plots import power_figure, response_figure
-
-                response_figure(result, Path(tmp) / "response.png", f"{spec.label}")
-                if "Plant.P_W" in result.data.dtype.names:
-                    power_figure(result, Path(tmp) / "power.png", f"Power tracking: {spec.label}")
-            out["summary"] = summary
+            out["summary"] = write_run(result, Path(tmp), spec.label, figures)
             out["files"] = {p.name: p.read_bytes() for p in Path(tmp).iterdir() if p.is_file()}
     except Exception as exc:  # anything else: record it, the campaign goes on
         out["error"] = f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}"
@@ -115,19 +107,17 @@ class Campaign:
     """A study's runs in an output folder; ``run()`` executes what is not done yet."""
 
     def __init__(self, study: Study, ssp: str | Path, out: str | Path, ssp_by_units: dict[int, Path] | None = None):
-        from .master import Master
-        from .ssp import read_parameter_set
+        from .ssp import read_parameter_set, read_system
 
         self.study, self.out = study, Path(out)
         self.ssp = {4: Path(ssp)}
         self.ssp.update(ssp_by_units or {})
+        system = read_system(self.ssp[4])
         base_values: dict[str, dict[str, str]] = {}
-        specs_probe = {v.get("parameters", study.base.get("parameters")) for v in study.variants}
-        for pset in specs_probe:
-            master = Master(self.ssp[4], pset)  # checks the set exists; gives its default name
-            base_values[pset] = {full: text for full, _, text in read_parameter_set(master.system,
-                                                                                    master.parameter_set_name)}
-            master.close()
+        for pset in {v.get("parameters", study.base.get("parameters")) for v in study.variants}:
+            name = pset if pset is not None else system.default_parameter_set
+            base_values[pset] = ({} if name is None else
+                                 {full: text for full, _, text in read_parameter_set(system, name)})
         self.specs = expand(study, base_values)
         missing = sorted({s.units for s in self.specs} - set(self.ssp))
         if missing:
@@ -264,8 +254,6 @@ class Campaign:
             for m in self.study.metrics:
                 value = rec.summary.get(m)
                 row[m] = "" if value is None else value
-            if rec.summary and "wall_time_s" in self.study.metrics and rec.wall_s is not None:
-                row["wall_time_s"] = rec.summary.get("wall_time_s", rec.wall_s)
             row["error"] = (rec.error or "").splitlines()[0] if rec.error else ""
             out.append(row)
         return out
@@ -340,7 +328,7 @@ class Campaign:
 
     def figures(self) -> list[Path]:
         """The study's overlay figures (one colour per variant) and, for Monte Carlo, histograms."""
-        from .plots import histogram_figure, overlay_figure
+        from .plots import histogram_figure, overlay_figure, work_precision_figure
         from .results import load_result
 
         paths = []
@@ -351,17 +339,15 @@ class Campaign:
                 chosen = [r for r in finished if not fig.variants or r.spec.variant in fig.variants]
                 if not chosen:
                     continue
+                path = self.out / f"{fig.name}.png"
+                labels = [r.spec.label for r in chosen]
+                if fig.kind == "work-precision":
+                    paths.append(work_precision_figure(labels, [r.summary.get("wall_time_s") for r in chosen],
+                                                       [r.summary.get("momentum_drift_rel") for r in chosen], path,
+                                                       fig.title))
+                    continue
                 results = [load_result(self.run_dir(r) / "results.npz") for r in chosen]
-                paths.append(overlay_figure(results, [r.spec.label for r in chosen], list(fig.signals),
-                                            fig.title or fig.name, self.out / f"{fig.name}.png"))
-            if any(r.summary.get("momentum_drift_rel") is not None for r in finished) and \
-                    self.study.name == "integration":
-                from .plots import work_precision_figure
-
-                paths.append(work_precision_figure([r.spec.label for r in finished],
-                                                   [r.summary.get("wall_time_s") for r in finished],
-                                                   [r.summary.get("momentum_drift_rel") for r in finished],
-                                                   self.out / "work_precision.png"))
+                paths.append(overlay_figure(results, labels, list(fig.signals), fig.title or fig.name, path))
         else:
             stats = self.statistics()
             metrics = [m for m in stats if m != "wall_time_s"]

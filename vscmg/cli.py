@@ -149,21 +149,12 @@ def cmd_run(args, interrupts: Interrupts) -> int:
 
 def _write_run(result, folder, args, progress: _Progress, interrupts: Interrupts) -> None:
     """Every result file of a run (binary first, summary.json last), then the figures."""
-    from .results import summarize, write_result
+    from .plots import run_label
+    from .results import write_run
 
     result.meta["interrupted"] = result.meta.get("interrupted", False) or interrupts.is_set()
-    summary = result.meta["summary"] = summarize(result)
-    write_result(result, folder, summary, stage=lambda name: progress.stage(f"writing {name}"))
-    if not args.no_plots and len(result.data) > 1:
-        from .plots import power_figure, response_figure, run_label
-
-        label = run_label(result.meta)
-        progress.stage("drawing response.png")
-        response_figure(result, folder.path / "response.png", f"VSCMG Workbench: {label}")
-        names = result.data.dtype.names
-        if "Plant.P_W" in names and "Reference.P_ref" in names:
-            progress.stage("drawing power.png")
-            power_figure(result, folder.path / "power.png", f"Power tracking: {label}")
+    write_run(result, folder, run_label(result.meta), figures=not args.no_plots,
+              stage=lambda name: progress.stage(name if name.startswith("drawing") else f"writing {name}"))
     progress.done()
 
 

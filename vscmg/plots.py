@@ -227,7 +227,7 @@ def histogram_figure(values: dict[str, list[float]], title: str, path: Path) -> 
     return _save(fig, path)
 
 
-def work_precision_figure(labels: list[str], wall: list, error: list, path: Path) -> Path:
+def work_precision_figure(labels: list[str], wall: list, error: list, path: Path, title: str = "") -> Path:
     """Momentum error against wall time (a work-precision diagram), one point per run."""
     fig, ax = plt.subplots(figsize=(7, 5))
     for label, w, e in zip(labels, wall, error, strict=True):
@@ -237,6 +237,6 @@ def work_precision_figure(labels: list[str], wall: list, error: list, path: Path
     ax.set_xlabel("wall time [s]")
     ax.set_ylabel("relative inertial momentum drift |H_N - H_N(0)| / |H_N(0)|")
     ax.grid(True, which="both", alpha=0.3)
-    ax.set_title("Work-precision: communication step and plant tolerance")
+    ax.set_title(title or "Work-precision: momentum error against wall time")
     fig.tight_layout()
     return _save(fig, path)

@@ -20,7 +20,7 @@ from .metrics import SETTLING_THRESHOLD_DEG, RunMetrics, finite_or_none, unit_in
 from .output import OutputFolder, write_atomic
 
 __all__ = ["SETTLING_THRESHOLD_DEG", "attitude_error_deg", "load_result", "mat_name", "summarize", "unit_count",
-           "write_result"]
+           "write_result", "write_run"]
 
 
 def _stack(data: np.ndarray, prefix: str, indices) -> np.ndarray | None:
@@ -145,6 +145,26 @@ def write_result(result: Result, out: OutputFolder | Path, summary: dict | None 
         stage(name)
         paths[name] = write_atomic(folder / name, writer)
     return paths
+
+
+def write_run(result: Result, out: OutputFolder | Path, label: str, figures: bool = True,
+              stage: Callable[[str], None] | None = None) -> dict:
+    """A run's folder as ``vscmg run`` writes it: the summary (into ``result.meta``), the result
+    files, then response.png and power.png titled with ``label`` (unless ``figures`` is false).
+    Returns the summary."""
+    stage = stage or (lambda name: None)
+    summary = result.meta["summary"] = summarize(result)
+    write_result(result, out, summary, stage=stage)
+    if figures and len(result.data) > 1:
+        from .plots import power_figure, response_figure
+
+        folder = out.path if isinstance(out, OutputFolder) else Path(out)
+        stage("drawing response.png")
+        response_figure(result, folder / "response.png", f"VSCMG Workbench: {label}")
+        if "Plant.P_W" in result.data.dtype.names and "Reference.P_ref" in result.data.dtype.names:
+            stage("drawing power.png")
+            power_figure(result, folder / "power.png", f"Power tracking: {label}")
+    return summary
 
 
 def load_result(path: str | Path) -> Result:

@@ -27,6 +27,7 @@ A study file (TOML) has
     metrics = ["attitude_error_final_deg", ...]       # the columns of summary.csv
     [[figure]]                  # channel-by-channel overlays, one colour per variant
     name = "attitude"; title = "..."; signals = ["Controller.beta_err[0..3]"]; variants = [...]
+    # kind = "work-precision": momentum drift against wall time, one point per run
 
 Run i of a Monte-Carlo campaign draws from ``SeedSequence([seed, i])``: the same file and
 seed give the same runs whatever N is.  Each run has a content hash of everything that
@@ -91,12 +92,16 @@ class Dispersion:
     per_element: bool = True
 
 
+FIGURE_KINDS = ("overlay", "work-precision")
+
+
 @dataclass(frozen=True)
 class Figure:
     name: str
     title: str
-    signals: tuple[str, ...]  # expanded column names
+    signals: tuple[str, ...]  # expanded column names (overlay)
     variants: tuple[str, ...] = ()  # empty: every variant
+    kind: str = "overlay"  # or "work-precision": momentum drift against wall time, one point per run
 
 
 @dataclass
@@ -170,11 +175,14 @@ def load_study(name_or_file: str | Path) -> Study:
     if "metrics" in doc:
         study.metrics = tuple(doc["metrics"])
     for i, f in enumerate(doc.get("figure", [])):
-        if "signals" not in f or not f["signals"]:
+        kind = f.get("kind", "overlay")
+        if kind not in FIGURE_KINDS:
+            raise StudyError(f"{where}: figure {i + 1}: kind must be one of {', '.join(FIGURE_KINDS)}; got {kind!r}")
+        if kind == "overlay" and not f.get("signals"):
             raise StudyError(f"{where}: figure {i + 1} needs 'signals'")
         study.figures.append(Figure(name=str(f.get("name", f"figure{i + 1}")), title=str(f.get("title", "")),
-                                    signals=tuple(s for text in f["signals"] for s in _expand_signal(text)),
-                                    variants=tuple(f.get("variants", ()))))
+                                    signals=tuple(s for text in f.get("signals", ()) for s in _expand_signal(text)),
+                                    variants=tuple(f.get("variants", ())), kind=kind))
         for v in study.figures[-1].variants:
             if v not in names:
                 raise StudyError(f"{where}: figure '{study.figures[-1].name}' names unknown variant '{v}'")

@@ -161,25 +161,26 @@ class GainMotor(IdealMotor):
 # Defaults: an ISS-class flywheel energy-storage motor/generator (NASA G2 flywheel class: 60 000 rpm,
 # permanent-magnet machine on a 120-160 V bus) for the wheels, and a small brushed DC motor with a
 # 100:1 harmonic drive for the gimbals; see docs/models.md for the figures and their sources.
-DC_PARAMETERS = {
-    "k_t": ParameterInfo(0.02, "N.m/A", "Motor torque constant k_t [N m/A]"),
-    "k_e": ParameterInfo(0.02, "V.s/rad", "Motor back-EMF constant k_e [V s/rad]"),
-    "R": ParameterInfo(0.1, "Ohm", "Armature resistance R [Ohm]"),
-    "L": ParameterInfo(1e-4, "H", "Armature inductance L [H] (L/R = 1 ms)"),
-    "V_max": ParameterInfo(160.0, "V", "Supply voltage limit: |V| <= V_max [V]"),
-    "i_max": ParameterInfo(30.0, "A", "Current limit of the drive: |i_c| <= i_max [A]"),
-    "friction_coulomb": ParameterInfo(1e-3, "N.m", "Coulomb friction torque at the axis [N m]"),
-    "friction_viscous": ParameterInfo(1e-7, "N.m.s/rad", "Viscous friction coefficient at the axis [N m s/rad]"),
-}
+def _dc_parameters(axis: str, k: float, R: float, L: float, V_max: float, i_max: float, coulomb: float,
+                   viscous: float) -> dict[str, ParameterInfo]:
+    """The armature, drive and friction parameters of a DC motor (defaults as given)."""
+    return {
+        "k_t": ParameterInfo(k, "N.m/A", "Motor torque constant k_t [N m/A]"),
+        "k_e": ParameterInfo(k, "V.s/rad", "Motor back-EMF constant k_e [V s/rad]"),
+        "R": ParameterInfo(R, "Ohm", "Armature resistance R [Ohm]"),
+        "L": ParameterInfo(L, "H", f"Armature inductance L [H] (L/R = {L / R * 1e3:g} ms)"),
+        "V_max": ParameterInfo(V_max, "V", "Supply voltage limit: |V| <= V_max [V]"),
+        "i_max": ParameterInfo(i_max, "A", "Current limit of the drive: |i_c| <= i_max [A]"),
+        "friction_coulomb": ParameterInfo(coulomb, "N.m", f"Coulomb friction torque at the {axis} [N m]"),
+        "friction_viscous": ParameterInfo(viscous, "N.m.s/rad", f"Viscous friction coefficient at the {axis} "
+                                          "[N m s/rad]"),
+    }
+
+
+DC_PARAMETERS = _dc_parameters("wheel axis", k=0.02, R=0.1, L=1e-4, V_max=160.0, i_max=30.0, coulomb=1e-3,
+                               viscous=1e-7)
 GEARED_DC_PARAMETERS = {
-    "k_t": ParameterInfo(0.05, "N.m/A", "Motor torque constant k_t [N m/A]"),
-    "k_e": ParameterInfo(0.05, "V.s/rad", "Motor back-EMF constant k_e [V s/rad]"),
-    "R": ParameterInfo(2.0, "Ohm", "Armature resistance R [Ohm]"),
-    "L": ParameterInfo(2e-3, "H", "Armature inductance L [H] (L/R = 1 ms)"),
-    "V_max": ParameterInfo(28.0, "V", "Supply voltage limit: |V| <= V_max [V]"),
-    "i_max": ParameterInfo(3.0, "A", "Current limit of the drive: |i_c| <= i_max [A]"),
-    "friction_coulomb": ParameterInfo(1e-4, "N.m", "Coulomb friction torque at the gimbal axis [N m]"),
-    "friction_viscous": ParameterInfo(1e-3, "N.m.s/rad", "Viscous friction at the gimbal axis [N m s/rad]"),
+    **_dc_parameters("gimbal axis", k=0.05, R=2.0, L=2e-3, V_max=28.0, i_max=3.0, coulomb=1e-4, viscous=1e-3),
     "gear_ratio": ParameterInfo(100.0, "1", "Gear ratio N = motor speed / gimbal rate"),
     "gear_efficiency": ParameterInfo(0.9, "1", "Gear efficiency eta in (0, 1]"),
     "J_m": ParameterInfo(1e-5, "kg.m2", "Motor rotor inertia J_m [kg m^2] (reflected: N^2 J_m)"),

@@ -246,7 +246,7 @@ class RealisticSensors(SensorModel):
             self.play[c], self.direction[c], _ = self._stages(c, x)
             self.last[c] = self.play[c]
         if self._star_due(t):
-            self.star_held = self.measure(state, t).beta
+            self.star_held = small_rotation(np.array(state.beta, dtype=float), self.star_sigma * self.star_draw)
             rate = self.params["star_tracker_rate"]
             self.star_next = t + (1.0 / rate if rate > 0.0 else 0.0)
         gyro = self.rng["gyro"]

@@ -14,6 +14,7 @@ with only numpy and scipy installed.  An FMU is rebuilt only when its inputs
 from __future__ import annotations
 
 import argparse
+import atexit
 import hashlib
 import json
 import shutil
@@ -52,9 +53,13 @@ def core_sources() -> list[Path]:
     return sorted(CORE.glob("*.py"))
 
 
+KERNELS = CORE / "kernels.c"
+"""The compiled kernels (vscmg/core/native.py), built into each FMU's bundle where a compiler is present."""
+
+
 def bundle_id() -> str:
     """Identifier of the shared code (core + support); equal for every FMU of a build."""
-    return _digest(core_sources() + [SUPPORT])[:16]
+    return _digest(core_sources() + [KERNELS, SUPPORT])[:16]
 
 
 def _stage_bundle(staging: Path, n: int, bid: str) -> Path:
@@ -71,12 +76,33 @@ def _stage_bundle(staging: Path, n: int, bid: str) -> Path:
     )
     for src in core_sources():
         shutil.copy2(src, bundle / "core" / src.name)
+    shutil.copy2(KERNELS, bundle / "core" / KERNELS.name)
+    _compile_kernels(bundle / "core")
     shutil.copy2(SUPPORT, bundle / "support.py")
     # free_after_failure: the slaves keep what pythonfmu would release twice after a failure
     # (fmu_support.guard_entry_points), so a host may free a failed instance
     (bundle / "build_config.json").write_text(json.dumps({"n": n, "bundle_id": bid, "free_after_failure": True},
                                                          indent=1))
     return bundle
+
+
+def _compile_kernels(directory: Path) -> None:
+    """kernels.c -> the bundle's compiled library (once per build; without a compiler the FMU
+    runs the Python kernels, a warning says so)."""
+    sys.path.insert(0, str(ROOT))
+    from vscmg.core import native
+
+    global _COMPILED
+    if _COMPILED is None:
+        _COMPILED = tempfile.mkdtemp(prefix="vscmg_kernels_")
+        atexit.register(shutil.rmtree, _COMPILED, True)
+        native.build(_COMPILED, quiet=False)
+    library = Path(_COMPILED) / native.LIBRARY_NAME
+    if library.is_file():
+        shutil.copy2(library, directory / library.name)
+
+
+_COMPILED: str | None = None
 
 
 def _forget_modules(names: list[str]) -> None:
@@ -135,7 +161,8 @@ def fix_exit(fmu: Path) -> bool:
 def stamp(model: str, n: int) -> str:
     import pythonfmu
 
-    sources = core_sources() + [SUPPORT, COMPONENTS / f"{FMUS[model]}.py", Path(__file__), ROOT / "fmu_binary.py"]
+    sources = core_sources() + [KERNELS, SUPPORT, COMPONENTS / f"{FMUS[model]}.py", Path(__file__),
+                                ROOT / "fmu_binary.py"]
     return _digest(sources, f"n={n};pythonfmu={pythonfmu.__version__}")
 
 

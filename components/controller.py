@@ -10,6 +10,7 @@ import math
 import numpy as np
 from vscmg_fmu.core.control import ControlGains
 from vscmg_fmu.core.controller import MIN_QUATERNION_NORM, controller_block
+from vscmg_fmu.core.native import CONTROL_NO_ATTITUDE, CONTROL_OK, ControllerKernel
 from vscmg_fmu.core.scenarios import Table51
 from vscmg_fmu.core.steering import SteeringGains
 from vscmg_fmu.support import (
@@ -108,24 +109,40 @@ class Controller(WorkbenchSlave):
         self.gains = ControlGains(K=v("K").reshape(3, 3), k=float(v("k")[0]), law=int(v("law")[0]))
         self.steering = SteeringGains(W_s0=float(v("W_s0")[0]), W_g0=float(v("W_g0")[0]),
                                       mu=float(v("mu")[0]), lam=float(v("lambda")[0]))
+        # the compiled block where it was built (vscmg_fmu/core/native.py), else the Python kernel
+        lib = self.compiled_kernels()
+        self.kernel = None if lib is None else ControllerKernel(lib, self.sc, self.gains, self.steering, self.inputs,
+                                                                self.outputs)
 
     def compute(self):
         v = self.io.value
         if not math.isfinite(float(self.inputs.sum())):
             bad = [name for name in ALL_INPUTS if not np.all(np.isfinite(v(name)))]
             raise ValueError(f"{MODEL}: input {bad[0]} is not finite: {list(v(bad[0]))}")
+        if self.kernel is not None:
+            status, robust = self.kernel.compute()
+            if status == CONTROL_OK:
+                self.valid[0], self.robust[0] = 1, robust
+                return
+            if status == CONTROL_NO_ATTITUDE:
+                self._command_nothing()
+                return
+            # otherwise the Gram matrix lost its digits: the Python kernel's SVD path below
         result = controller_block(
             self.sc, self.gains, self.steering, v("beta_m"), v("omega_m"), v("gamma_m"), v("gamma_dot_m"),
             v("Omega_m"), v("beta_r"), v("omega_r"), v("omega_r_dot"), float(v("P_ref")[0]),
         )
         if result is None:
-            # No attitude yet (e.g. a Jacobi master whose connections start at 0): command nothing.
-            self.outputs[:] = 0.0
-            self.robust[0] = 0
-            self.valid[0] = 0
+            self._command_nothing()
             return
         self.valid[0] = 1
         s, e = result.steering, result.error
         self.outputs[:] = np.concatenate([s.gamma_ddot_c, s.Omega_dot_c, s.gamma_dot_d, result.tau_r,
                                           (s.delta, s.W_s), e.beta_error, e.omega_error])
         self.robust[0] = s.robust
+
+    def _command_nothing(self):
+        """No attitude yet (e.g. a Jacobi master whose connections start at 0): command nothing."""
+        self.outputs[:] = 0.0
+        self.robust[0] = 0
+        self.valid[0] = 0

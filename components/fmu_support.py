@@ -569,6 +569,15 @@ class WorkbenchSlave(Fmi2Slave):
         except ParameterError as exc:
             raise exc.in_component(self.MODEL) from None
 
+    def compiled_kernels(self):
+        """The compiled kernels of this FMU's own resources (``core/native.py``), or None where
+        they were not built, do not load here or are disabled (the block then runs Python)."""
+        from .core.native import LIBRARY_NAME, library
+
+        if not self.resources:
+            return library()
+        return library(Path(self.resources) / "vscmg_fmu" / "core" / LIBRARY_NAME)
+
     # -- the step the plant holds an output for ------------------------------------------
     def declare_hold(self, what: str) -> None:
         """Declare ``h_hold`` for a block whose outputs are held by the plant over a step."""

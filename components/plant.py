@@ -1,8 +1,9 @@
 """Plant FMU: rigid spacecraft with n VSCMGs (SPEC §4-6).
 
 Inputs are held over each ``do_step`` and the exact dynamics are integrated with
-RK4 sub-steps.  No output depends on the current inputs: the state outputs are
-the state at the current time, and the acceleration-level diagnostics
+Dormand-Prince 5(4) sub-steps under error control (compiled where ``kernels.c`` was
+built, the Python kernels otherwise; see ``vscmg/core/native.py``).  No output depends on
+the current inputs: the state outputs are the state at the current time, and the acceleration-level diagnostics
 (omega_dot, P_W, u_s, u_g, P_shaft) are evaluated at the current state with the
 inputs held over the step that just ended (before the first step: the inputs'
 values at initialisation).
@@ -15,6 +16,7 @@ from vscmg_fmu.core.attitude import check_unit_quaternion
 from vscmg_fmu.core.dynamics import StateLayout, advance, diagnostics
 from vscmg_fmu.core.errors import ParameterError
 from vscmg_fmu.core.integrator import DEFAULT_TOLERANCE, IntegrationError
+from vscmg_fmu.core.native import PlantKernel
 from vscmg_fmu.core.scenarios import table_5_1_initial_state
 from vscmg_fmu.support import (
     BODY_AXES,
@@ -90,6 +92,7 @@ class Plant(WorkbenchSlave):
             out[name] = io.real(name, "output", lab, unit, text, display_unit=disp, initial_depends_on=held)
         self.out = out
         self.outputs = io.block(list(out))  # every output, written at once by _publish
+        self.held_inputs = io.block(["gamma_ddot", "Omega_dot", "tau_d"])
         self.x = None
         self.sc = None
 
@@ -104,20 +107,40 @@ class Plant(WorkbenchSlave):
         self.hint = None
         v = io.value
         self.x = self.layout.pack(beta, v("omega_init"), v("gamma_init"), v("gamma_dot_init"), v("Omega_init"))
+        # the compiled step where it was built (vscmg_fmu/core/native.py), else the Python kernels
+        lib = self.compiled_kernels()
+        self.kernel = None
+        if lib is not None:
+            self.held = np.empty(2 * self.n + 3)
+            self.kernel = PlantKernel(lib, self.sc, self.x, self.held, self.outputs)
         self._publish(*self._held_inputs(0.0))
 
     def _held_inputs(self, time):
-        total = float(self.gamma_ddot.sum() + self.Omega_dot.sum() + self.tau_d.sum())
-        if math.isfinite(total):  # one check for the common case; name the culprit otherwise
-            return self.gamma_ddot.copy(), self.Omega_dot.copy(), self.tau_d.copy()
-        for name, values in (("gamma_ddot", self.gamma_ddot), ("Omega_dot", self.Omega_dot), ("tau_d", self.tau_d)):
-            if not np.all(np.isfinite(values)):
-                j = int(np.argmin(np.isfinite(values)))
-                label = self.io.signals[name].labels[j]
-                raise ValueError(f"{MODEL}: input {name}{label} is not finite ({values[j]}) at t = {time:.9g} s")
+        """Copies of the inputs held over the next step (a non-finite one is named)."""
+        self._check_inputs(time)
         return self.gamma_ddot.copy(), self.Omega_dot.copy(), self.tau_d.copy()
 
+    def _check_inputs(self, time):
+        if not math.isfinite(float(self.held_inputs.sum())):  # one check for the common case
+            for name, values in (("gamma_ddot", self.gamma_ddot), ("Omega_dot", self.Omega_dot),
+                                 ("tau_d", self.tau_d)):
+                if not np.all(np.isfinite(values)):
+                    j = int(np.argmin(np.isfinite(values)))
+                    label = self.io.signals[name].labels[j]
+                    raise ValueError(f"{MODEL}: input {name}{label} is not finite ({values[j]}) at t = {time:.9g} s")
+
     def advance(self, current_time, step_size):
+        if self.kernel is not None:
+            self._check_inputs(current_time)
+            self.held[:] = self.held_inputs
+            try:
+                self.kernel.step(step_size, self.tolerance)
+            except IntegrationError as exc:
+                raise ValueError(f"{MODEL}: in the step from t = {current_time:.9g} s {exc}") from None
+            if not math.isfinite(float(self.x.sum())):
+                raise ValueError(f"{MODEL}: the state became non-finite in the step from t = {current_time:.9g} s")
+            self.kernel.publish()
+            return
         gamma_ddot, Omega_dot, tau_d = self._held_inputs(current_time)
         with np.errstate(over="ignore", invalid="ignore"):  # a blow-up is reported below, by name
             try:
@@ -130,5 +153,9 @@ class Plant(WorkbenchSlave):
         self._publish(gamma_ddot, Omega_dot, tau_d)
 
     def _publish(self, gamma_ddot, Omega_dot, tau_d):
+        if self.kernel is not None:
+            self.held[:] = np.concatenate([gamma_ddot, Omega_dot, tau_d])
+            self.kernel.publish()
+            return
         d = diagnostics(self.sc, self.x, gamma_ddot, Omega_dot, tau_d)
         self.outputs[:] = np.concatenate([np.atleast_1d(d[name]) for name in self.out])

@@ -134,8 +134,12 @@ def cmd_run(args, interrupts: Interrupts) -> int:
               file=sys.stderr)
         return 1
     if interrupts.is_set():
-        print(f"vscmg: interrupted ({interrupts.received}) at t = {end} s; results up to then written to "
-              f"{folder.path}", file=sys.stderr)
+        if meta.get("interrupted"):
+            print(f"vscmg: interrupted ({interrupts.received}) at t = {end} s; results up to then written to "
+                  f"{folder.path}", file=sys.stderr)
+        else:  # the signal came after the last communication point: the run itself is complete
+            print(f"vscmg: interrupted ({interrupts.received}) while writing; the run was complete (t = {end} s) "
+                  f"and its results were written to {folder.path}", file=sys.stderr)
         return INTERRUPTED
     if not args.quiet:
         summary = meta["summary"]
@@ -148,12 +152,11 @@ def cmd_run(args, interrupts: Interrupts) -> int:
 
 
 def _write_run(result, folder, args, progress: _Progress, interrupts: Interrupts) -> None:
-    """Every result file of a run (binary first, summary.json last), then the figures."""
-    from .plots import run_label
-    from .results import write_run
+    """Every result file of a run (binary first, summary.json last), then the figures.  A signal
+    now does not stop the writing (``interrupts`` only sets a flag): what was computed is kept."""
+    from .results import run_label, write_run
 
-    result.meta["interrupted"] = result.meta.get("interrupted", False) or interrupts.is_set()
-    write_run(result, folder, run_label(result.meta), figures=not args.no_plots,
+    write_run(result, folder, run_label(result.meta), figures=not args.no_plots, parallel=True,
               stage=lambda name: progress.stage(name if name.startswith("drawing") else f"writing {name}"))
     progress.done()
 

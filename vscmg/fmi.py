@@ -8,12 +8,14 @@ the folder the FMU was extracted to.
 
 from __future__ import annotations
 
+import ctypes
 import re
 import shutil
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from ctypes import byref
 from pathlib import Path
 
+import numpy as np
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import (
     FMU2Slave,
@@ -223,6 +225,52 @@ class Slave:
 
     def set_real(self, vrs: list[int], values: list[float]) -> None:
         self._call("fmi2SetReal", self._fmu.setReal, vrs, values)
+
+    # -- the exchange of a run: value references and buffers bound once ----------------
+    def real_reader(self, vrs: list[int], target: np.ndarray) -> Callable[[], None]:
+        """A call that reads the Real variables ``vrs`` into ``target`` (contiguous float64)."""
+        return self._bound("fmi2GetReal", vrs, target, np.float64)
+
+    def integer_reader(self, vrs: list[int], target: np.ndarray) -> Callable[[], None]:
+        """A call that reads the Integer variables ``vrs`` into ``target`` (contiguous int32)."""
+        return self._bound("fmi2GetInteger", vrs, target, np.int32)
+
+    def real_writer(self, vrs: list[int], source: np.ndarray) -> Callable[[], None]:
+        """A call that sets the Real variables ``vrs`` from ``source`` (contiguous float64)."""
+        return self._bound("fmi2SetReal", vrs, source, np.float64)
+
+    def stepper(self) -> Callable[[float, float], None]:
+        """A call ``step(t, h)`` = fmi2DoStep(t, h, noSetFMUStatePriorToCurrentPoint = true)."""
+        fn = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int)(
+            ctypes.cast(self._fmu.dll.fmi2DoStep, ctypes.c_void_p).value)
+        component = self._fmu.component
+
+        def step(t: float, h: float) -> None:
+            self.time = t
+            if fn(component, t, h, 1) > 1:
+                self._raise_failure("fmi2DoStep")
+
+        return step
+
+    def _bound(self, call: str, vrs: list[int], buffer: np.ndarray, dtype) -> Callable[[], None]:
+        if buffer.dtype != dtype or not buffer.flags.c_contiguous or len(buffer) != len(vrs):
+            raise ValueError(f"{self.name}: {call} needs a contiguous {np.dtype(dtype).name} buffer of {len(vrs)}")
+        n = len(vrs)
+        refs = (ctypes.c_uint * n)(*vrs)
+        fn = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t, ctypes.c_void_p)(
+            ctypes.cast(getattr(self._fmu.dll, call), ctypes.c_void_p).value)
+        component, address, data = self._fmu.component, ctypes.addressof(refs), buffer.ctypes.data
+
+        def exchange() -> None:
+            if fn(component, address, n, data) > 1:
+                self._raise_failure(call)
+
+        exchange.keep = (refs, buffer)  # the arrays live as long as the call
+        return exchange
+
+    def _raise_failure(self, call: str):
+        self._failed = True
+        raise FmuError(self.name, call, self.time, self._last_message() or f"{call} returned an error status")
 
     # -- life cycle ----------------------------------------------------------------
     def initialize(self, start_time: float, stop_time: float | None = None,

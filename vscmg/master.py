@@ -89,18 +89,43 @@ class _Component:
     outputs: list[str]  # Real outputs first, then Integer/Boolean flags (recorded only)
     n_real: int
     dependencies: dict[str, list[str]]  # output -> inputs it depends on (ModelStructure)
-    output_vrs: list[int] = field(default_factory=list)  # the Real outputs
-    flag_vrs: list[int] = field(default_factory=list)
-    index: dict[str, int] = field(default_factory=dict)  # output -> position in the values read
     early_inputs: list[tuple[str, tuple[str, str]]] = field(default_factory=list)  # (input, (src comp, src var))
     late_inputs: list[tuple[str, tuple[str, str]]] = field(default_factory=list)
-    early_vrs: list[int] = field(default_factory=list)
-    late_vrs: list[int] = field(default_factory=list)
     seconds: float = 0.0
 
     @property
     def feedthrough_inputs(self) -> set[str]:
         return {i for inputs in self.dependencies.values() for i in inputs}
+
+
+class _Exchange:
+    """The bound calls of one component for a run: its outputs are read straight into their
+    columns of the master's row; its inputs are gathered from the row into one buffer and set
+    with one call (value references and buffers are resolved once, before the first step)."""
+
+    def __init__(self, comp: _Component, row: np.ndarray, offset: int, column_of: dict[tuple[str, str], int]):
+        slave = comp.slave
+        self.comp = comp
+        self.offset = offset
+        self.read_real = slave.real_reader(slave.value_references(comp.outputs[:comp.n_real]),
+                                           row[offset:offset + comp.n_real])
+        n_flags = len(comp.outputs) - comp.n_real
+        self.flags = np.zeros(n_flags, dtype=np.int32)
+        self.read_flags = (slave.integer_reader(slave.value_references(comp.outputs[comp.n_real:]), self.flags)
+                           if n_flags else None)
+        self.flag_columns = slice(offset + comp.n_real, offset + len(comp.outputs))
+        self.early = self._writer(comp.early_inputs, column_of)
+        self.late = self._writer(comp.late_inputs, column_of)
+        self.every = self._writer(comp.early_inputs + comp.late_inputs, column_of)
+        self.step = slave.stepper()
+
+    def _writer(self, inputs, column_of):
+        if not inputs:
+            return None
+        columns = np.array([column_of[src] for _, src in inputs], dtype=np.intp)
+        buffer = np.zeros(len(inputs))
+        write = self.comp.slave.real_writer(self.comp.slave.value_references(i for i, _ in inputs), buffer)
+        return columns, buffer, write
 
 
 def _connector_kind(kind: str) -> str:
@@ -224,6 +249,7 @@ class Master:
         replace: Mapping[str, str | Path] | None = None,
     ):
         self.components: dict[str, _Component] = {}
+        self._row: np.ndarray | None = None
         self._ran = False
         self._workdir: Path | None = None
         try:
@@ -448,10 +474,20 @@ class Master:
             raise ConfigurationError(str(exc)) from None
         lag = self._power_lag(mode)
         metrics = RunMetrics(columns, grid.step, lag)
-        row = np.empty(len(columns))
-        chunk = np.empty((min(CHUNK_ROWS, grid.rows), len(columns)))
-        filled = recorded = 0
-        values = {name: [] for name in self.components}
+        row = np.zeros(len(columns))  # time, then every component's outputs: what the FMUs read into
+        exchanges = self._bind(order, row)
+        exchange = self._propagate if mode == "propagate" else self._jacobi
+        # every communication point goes through ``points`` (the metrics see all of them); the
+        # recorded ones (every ``every``-th, the last, an interrupted one) go on to the recorder
+        points = np.empty((min(CHUNK_ROWS, grid.steps + 1), len(columns)))
+        recorded = np.zeros(len(points), dtype=bool)
+        filled = 0
+
+        def flush():
+            if filled:
+                metrics.update_rows(points[:filled])
+                recorder.append(points[:filled][recorded[:filled]])
+
         error: FmuError | None = None
         interrupted = False
         t = grid.start
@@ -459,39 +495,28 @@ class Master:
         try:
             for k in range(grid.steps + 1):
                 t = grid.start + k * grid.step
-                if mode == "propagate":
-                    self._propagate(order, values)
-                else:
-                    self._jacobi(order, values)
+                exchange(exchanges)
                 row[0] = t
-                col = 1
-                for name in order:
-                    v = values[name]
-                    row[col:col + len(v)] = v
-                    col += len(v)
-                metrics.update(row.tolist())
+                points[filled] = row
                 interrupted = should_stop is not None and should_stop()
-                if k % grid.every == 0 or k == grid.steps or interrupted:
-                    chunk[filled] = row
-                    filled += 1
-                    recorded += 1
-                    if filled == len(chunk):
-                        recorder.append(chunk)
-                        filled = 0
-                if k == grid.steps or interrupted:
+                last = k == grid.steps or interrupted
+                recorded[filled] = last or k % grid.every == 0
+                filled += 1
+                if filled == len(points):
+                    flush()
+                    filled = 0
+                if last:
                     break
-                for name in order:
-                    comp = self.components[name]
+                for ex in exchanges:
                     t0 = _time.perf_counter()
-                    comp.slave.do_step(t, grid.step)
-                    comp.seconds += _time.perf_counter() - t0
+                    ex.step(t, grid.step)
+                    ex.comp.seconds += _time.perf_counter() - t0
                 if progress is not None:
                     progress(t + grid.step - grid.start, grid.stop - grid.start)
         except FmuError as exc:
             error = exc
         finally:
-            if filled:
-                recorder.append(chunk[:filled])
+            flush()
             wall = _time.perf_counter() - wall0
             timings = {name: c.seconds for name, c in self.components.items()}
             self.close()
@@ -581,45 +606,59 @@ class Master:
                 if src is None:
                     continue
                 (comp.early_inputs if position[src[0]] < position[name] else comp.late_inputs).append((inp, src))
-            comp.early_vrs = comp.slave.value_references(i for i, _ in comp.early_inputs)
-            comp.late_vrs = comp.slave.value_references(i for i, _ in comp.late_inputs)
-            comp.output_vrs = comp.slave.value_references(comp.outputs[:comp.n_real])
-            comp.flag_vrs = comp.slave.value_references(comp.outputs[comp.n_real:])
-            comp.index = {out: i for i, out in enumerate(comp.outputs)}
         return order
 
-    def _read(self, comp: _Component, values) -> None:
-        t0 = _time.perf_counter()
-        v = comp.slave.get_real(comp.output_vrs) if comp.output_vrs else []
-        if comp.flag_vrs:
-            v = list(v) + [float(x) for x in comp.slave.get_integer(comp.flag_vrs)]
-        values[comp.name] = v
-        comp.seconds += _time.perf_counter() - t0
+    def _bind(self, order: list[str], row: np.ndarray) -> list[_Exchange]:
+        """Each component's exchange on ``row`` (columns: time, then the outputs in ``order``)."""
+        column_of, offset, offsets = {}, 1, {}
+        for name in order:
+            comp = self.components[name]
+            offsets[name] = offset
+            for i, out in enumerate(comp.outputs):
+                column_of[(name, out)] = offset + i
+            offset += len(comp.outputs)
+        self._row = row
+        return [_Exchange(self.components[name], row, offsets[name], column_of) for name in order]
 
-    def _write(self, comp: _Component, vrs, inputs, values) -> None:
-        if not vrs:
+    @staticmethod
+    def _read(ex: _Exchange) -> None:
+        t0 = _time.perf_counter()
+        ex.read_real()
+        if ex.read_flags is not None:
+            ex.read_flags()
+        ex.comp.seconds += _time.perf_counter() - t0
+
+    @staticmethod
+    def _write(ex: _Exchange, writer, row: np.ndarray) -> None:
+        if writer is None:
             return
-        data = [values[src][self.components[src].index[out]] for _, (src, out) in inputs]
+        columns, buffer, write = writer
+        np.take(row, columns, out=buffer)
         t0 = _time.perf_counter()
-        comp.slave.set_real(vrs, data)
-        comp.seconds += _time.perf_counter() - t0
+        write()
+        ex.comp.seconds += _time.perf_counter() - t0
 
-    def _propagate(self, order, values) -> None:
-        for name in order:
-            comp = self.components[name]
-            self._write(comp, comp.early_vrs, comp.early_inputs, values)
-            self._read(comp, values)
-        for name in order:
-            comp = self.components[name]
-            self._write(comp, comp.late_vrs, comp.late_inputs, values)
+    def _propagate(self, exchanges: list[_Exchange]) -> None:
+        """Inputs from components earlier in the order, then the outputs, one component at a
+        time; then the inputs from later components (feedthrough-free: read a step late)."""
+        row = self._row
+        for ex in exchanges:
+            self._write(ex, ex.early, row)
+            self._read(ex)
+            if ex.read_flags is not None:
+                row[ex.flag_columns] = ex.flags
+        for ex in exchanges:
+            self._write(ex, ex.late, row)
 
-    def _jacobi(self, order, values) -> None:
-        for name in order:
-            self._read(self.components[name], values)
-        for name in order:
-            comp = self.components[name]
-            vrs = comp.early_vrs + comp.late_vrs
-            self._write(comp, vrs, comp.early_inputs + comp.late_inputs, values)
+    def _jacobi(self, exchanges: list[_Exchange]) -> None:
+        """Every output as the last step left it, then every input from those."""
+        row = self._row
+        for ex in exchanges:
+            self._read(ex)
+            if ex.read_flags is not None:
+                row[ex.flag_columns] = ex.flags
+        for ex in exchanges:
+            self._write(ex, ex.every, row)
 
     def close(self) -> None:
         """Free every FMU instance and delete the extracted archive (safe to call again)."""

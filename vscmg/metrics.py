@@ -87,69 +87,87 @@ class RunMetrics:
         columns = list(data.dtype.names)
         metrics = cls(columns, step, lag)
         table = np.column_stack([data[c] for c in columns]) if len(data) else np.zeros((0, len(columns)))
-        for row in table.tolist():
-            metrics.update(row)
+        for first in range(0, len(table), 4096):
+            metrics.update_rows(table[first:first + 4096])
         return metrics
 
     def update(self, row: list[float]) -> None:
         """One communication point: ``row`` holds time and every column, as the master records them."""
-        t = row[0]
-        if self.points == 0:
-            self.t_first = t
-        self.t_last = t
-        self.points += 1
+        self.update_rows(np.asarray([row], dtype=float))
+
+    def update_rows(self, rows: np.ndarray) -> None:
+        """The next communication points, one row each (time, then every column), in order."""
+        if len(rows) == 0:
+            return
+        t = rows[:, 0]
+        first = self.points  # global index of rows[0]
+        if first == 0:
+            self.t_first = float(t[0])
+        self.t_last = float(t[-1])
+        self.points += len(rows)
         if self._beta is not None and self._beta_r is not None:
-            b = [row[i] for i in self._beta]
-            r = [row[i] for i in self._beta_r]
-            nb, nr = math.sqrt(sum(x * x for x in b)), math.sqrt(sum(x * x for x in r))
-            if nb > 0 and nr > 0:
-                dot = min(1.0, abs(sum(x * y for x, y in zip(b, r, strict=True))) / (nb * nr))
-                err = math.degrees(2.0 * math.acos(dot))
-                if self._above_at_last:
-                    self._last_above_next = t
-                self._above_at_last = err > SETTLING_THRESHOLD_DEG
-                self.err_last = err
-                self.err_max = err if self.err_max is None else max(self.err_max, err)
-                if t >= LATE_WINDOW_START_S:
-                    self.err_late_max = err if self.err_late_max is None else max(self.err_late_max, err)
+            b, r = rows[:, self._beta], rows[:, self._beta_r]
+            nb, nr = np.sqrt(np.sum(b * b, axis=1)), np.sqrt(np.sum(r * r, axis=1))
+            valid = (nb > 0) & (nr > 0)
+            if valid.any():
+                b, r, nb, nr, tv = b[valid], r[valid], nb[valid], nr[valid], t[valid]
+                dot = np.minimum(1.0, np.abs(np.sum(b * r, axis=1)) / (nb * nr))
+                err = np.degrees(2.0 * np.arccos(dot))
+                above = err > SETTLING_THRESHOLD_DEG
+                # settling: the time of the point after the last one above the threshold
+                after_above = np.flatnonzero(np.concatenate(([self._above_at_last], above[:-1])))
+                if len(after_above):
+                    self._last_above_next = float(tv[after_above[-1]])
+                self._above_at_last = bool(above[-1])
+                self.err_last = float(err[-1])
+                self.err_max = _max(self.err_max, err)
+                late = err[tv >= LATE_WINDOW_START_S]
+                if len(late):
+                    self.err_late_max = _max(self.err_late_max, late)
         if self._w_err is not None:
-            self.rate_err_last = math.sqrt(sum(row[i] ** 2 for i in self._w_err))
+            self.rate_err_last = math.sqrt(float(np.sum(rows[-1, self._w_err] ** 2)))
         if self._gdot:
-            peak = max(abs(row[i]) for i in self._gdot)
-            self.gimbal_rate_peak = peak if self.gimbal_rate_peak is None else max(self.gimbal_rate_peak, peak)
+            self.gimbal_rate_peak = _max(self.gimbal_rate_peak, np.abs(rows[:, self._gdot]))
         if self._delta is not None:
-            d = row[self._delta]
-            self.delta_min = d if self.delta_min is None else min(self.delta_min, d)
-            if self._Hnorm is not None and d < SINGULAR_FRACTION * row[self._Hnorm]:
-                self.singular_points += 1
-        if self._robust is not None and row[self._robust] != 0:
-            self.robust_points += 1
+            d = rows[:, self._delta]
+            self.delta_min = _min(self.delta_min, d)
+            if self._Hnorm is not None:
+                self.singular_points += int(np.count_nonzero(d < SINGULAR_FRACTION * rows[:, self._Hnorm]))
+        if self._robust is not None:
+            self.robust_points += int(np.count_nonzero(rows[:, self._robust] != 0))
         for j, i in enumerate(self._Omega):
-            if abs(row[i]) < WHEEL_AT_REST_RAD_S:
-                self.rest_points[j] += 1
+            self.rest_points[j] += int(np.count_nonzero(np.abs(rows[:, i]) < WHEEL_AT_REST_RAD_S))
         if self._P_W is not None and self._P_ref is not None:
-            p_w, p_ref = row[self._P_W], row[self._P_ref]
-            if self.points > 1:
-                same = abs(p_w - p_ref)
-                self.power_same_time_max = same if self.power_same_time_max is None else max(
-                    self.power_same_time_max, same)
-                if self.lag is not None and len(self._P_ref_history) > self.lag - 1 >= 0:
-                    e = abs(p_w - self._P_ref_history[-self.lag])
-                    self.power_err_max = e if self.power_err_max is None else max(self.power_err_max, e)
+            p_w, p_ref = rows[:, self._P_W], rows[:, self._P_ref]
+            history = np.array(self._P_ref_history)  # the P_ref of the points before these
+            p_ref_all = np.concatenate((history, p_ref))
+            k = np.arange(first, first + len(rows))
+            later = k >= 1
+            if later.any():
+                self.power_same_time_max = _max(self.power_same_time_max, np.abs(p_w - p_ref)[later])
+                if self.lag is not None and self.lag >= 1:
+                    lagged = k >= self.lag
+                    if lagged.any():
+                        source = np.flatnonzero(lagged) + len(history) - self.lag
+                        self.power_err_max = _max(self.power_err_max, np.abs(p_w[lagged] - p_ref_all[source]))
                 if self.step:
-                    self.energy_commanded += self.step * self._P_ref_prev
-            self._P_ref_history.append(p_ref)
-            self._P_ref_prev = p_ref
+                    previous = p_ref_all[len(history) - 1:len(p_ref_all) - 1] if first else p_ref[:-1]
+                    energy = self.energy_commanded
+                    for p in previous.tolist():  # the running sum, in time order
+                        energy += self.step * p
+                    self.energy_commanded = energy
+            self._P_ref_history.extend(p_ref[-self._P_ref_history.maxlen:].tolist())
+            self._P_ref_prev = float(p_ref[-1])
         if self._T_W is not None:
             if self.T_W_first is None:
-                self.T_W_first = row[self._T_W]
-            self.T_W_last = row[self._T_W]
+                self.T_W_first = float(rows[0, self._T_W])
+            self.T_W_last = float(rows[-1, self._T_W])
         if self._H is not None:
-            H = [row[i] for i in self._H]
+            H = rows[:, self._H]
             if self.H0 is None:
-                self.H0 = H
-            else:
-                self.H_drift_max = max(self.H_drift_max, math.dist(H, self.H0))
+                self.H0 = H[0].tolist()
+            drift = np.sqrt(np.sum((H - np.asarray(self.H0)) ** 2, axis=1))
+            self.H_drift_max = max(self.H_drift_max, float(np.max(drift)))
 
     def summary(self) -> tuple[dict, list[str]]:
         """(figures, warnings); figures are SI unless the name says otherwise; never NaN or infinite."""
@@ -203,6 +221,16 @@ class RunMetrics:
                                 f"{self.points} points ({count * h:g} s): no wheel torque or power from it")
         out["warnings"] = warnings
         return finite_or_none(out), warnings
+
+
+def _max(current: float | None, values: np.ndarray) -> float:
+    peak = float(np.max(values))
+    return peak if current is None else max(current, peak)
+
+
+def _min(current: float | None, values: np.ndarray) -> float:
+    low = float(np.min(values))
+    return low if current is None else min(current, low)
 
 
 def finite_or_none(value):

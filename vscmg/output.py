@@ -197,3 +197,46 @@ class OutputFolder:
                 return
             if folder == self.created_from:
                 return
+
+
+class ForkedTask:
+    """``work()`` run in a forked child process beside the caller (POSIX), its failure carried back.
+
+    The writing of a run uses the second core this way: the child draws the figures (and
+    formats part of the CSV) while the parent writes the other files.  ``finish()`` waits and
+    raises ``RuntimeError`` with the child's own message if ``work`` failed.  The child
+    leaves with ``os._exit`` (no atexit handlers or finalizers of the parent run twice).
+    """
+
+    def __init__(self, work: Callable[[], None], what: str):
+        self.what = what
+        read, write = os.pipe()
+        pid = os.fork()
+        if pid == 0:  # the child
+            os.close(read)
+            status = 0
+            try:
+                work()
+            except BaseException as exc:  # noqa: BLE001 - everything is reported to the parent
+                os.write(write, f"{type(exc).__name__}: {exc}".encode("utf-8", "replace")[:65536])
+                status = 1
+            finally:
+                os._exit(status)
+        os.close(write)
+        self._pid, self._pipe = pid, read
+
+    @staticmethod
+    def available() -> bool:
+        """Whether this platform can fork (not Windows) and a second CPU is there to use."""
+        return hasattr(os, "fork") and (os.cpu_count() or 1) > 1
+
+    def finish(self) -> None:
+        """Wait for the child; RuntimeError naming the task if it failed."""
+        chunks = []
+        while chunk := os.read(self._pipe, 65536):
+            chunks.append(chunk)
+        os.close(self._pipe)
+        _, status = os.waitpid(self._pid, 0)
+        if os.waitstatus_to_exitcode(status) != 0:
+            message = b"".join(chunks).decode("utf-8", "replace") or f"exit status {os.waitstatus_to_exitcode(status)}"
+            raise RuntimeError(f"{self.what} failed: {message}")

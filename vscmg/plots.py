@@ -12,7 +12,7 @@ import numpy as np  # noqa: E402
 
 from .master import Result  # noqa: E402
 from .output import write_atomic  # noqa: E402
-from .results import unit_count  # noqa: E402
+from .results import run_label, unit_count  # noqa: E402,F401 - run_label: where figures get it
 
 RPM_PER_RAD_S = 60.0 / (2.0 * np.pi)
 
@@ -23,25 +23,6 @@ def _save(fig, path: Path) -> Path:
         return write_atomic(Path(path), lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
     finally:
         plt.close(fig)
-
-
-def run_label(meta: dict, limit: int = 90) -> str:
-    """What a figure title says of a run: parameter set, units, overrides, replacements, completion."""
-    parts = [meta.get("parameter_set") or "run"]
-    if meta.get("units"):
-        parts.append(f"n = {meta['units']}")
-    overrides = [f"{k}={v}" for k, v in (meta.get("overrides") or {}).items()]
-    replaced = [f"{k} replaced" for k in (meta.get("replacements") or {})]
-    extra = ", ".join(overrides + replaced)
-    if len(extra) > limit:
-        extra = extra[:limit - 1] + "…"
-    details = parts[1:] + ([extra] if extra else [])
-    label = parts[0] + (f" ({'; '.join(details)})" if details else "")
-    if meta.get("interrupted"):
-        label += " (interrupted)"
-    elif meta.get("completed") is False:
-        label += " (incomplete)"
-    return label
 
 
 MAX_POINTS = 100_000
@@ -94,7 +75,8 @@ def response_figure(result: Result, path: Path, title: str = "") -> Path:
     for ax in axes[-1]:
         ax.set_xlabel("time [s]", fontsize=8)
     fig.suptitle(title or "VSCMG Workbench response", fontsize=11)
-    fig.tight_layout()
+    # fixed margins: tight_layout would lay the ticks out twice (half the drawing time)
+    fig.subplots_adjust(left=0.075, right=0.985, bottom=0.05, top=0.935, hspace=0.3, wspace=0.2)
     return _save(fig, path)
 
 
@@ -127,7 +109,7 @@ def power_figure(result: Result, path: Path, title: str = "") -> Path:
     bottom.set_xlabel("time [s]")
     bottom.grid(True, alpha=0.3)
     fig.suptitle(title or "Power tracking", fontsize=11)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.11, right=0.98, bottom=0.09, top=0.92, hspace=0.12)
     return _save(fig, path)
 
 

@@ -9,7 +9,10 @@ complete.  A failed or interrupted run is still written, with ``"completed": fal
 from __future__ import annotations
 
 import json
+import os
 import re
+import shutil
+import zipfile
 from collections.abc import Callable
 from pathlib import Path
 
@@ -17,10 +20,10 @@ import numpy as np
 
 from .master import Result
 from .metrics import SETTLING_THRESHOLD_DEG, RunMetrics, finite_or_none, unit_indices
-from .output import OutputFolder, write_atomic
+from .output import ForkedTask, OutputFolder, write_atomic
 
-__all__ = ["SETTLING_THRESHOLD_DEG", "attitude_error_deg", "load_result", "mat_name", "summarize", "unit_count",
-           "write_result", "write_run"]
+__all__ = ["SETTLING_THRESHOLD_DEG", "attitude_error_deg", "load_result", "mat_name", "run_label", "summarize",
+           "unit_count", "write_result", "write_run"]
 
 
 def _stack(data: np.ndarray, prefix: str, indices) -> np.ndarray | None:
@@ -90,6 +93,26 @@ def summarize(result: Result) -> dict:
     return finite_or_none(out)
 
 
+def run_label(meta: dict, limit: int = 90) -> str:
+    """What a figure title says of a run: parameter set, units, overrides, replacements, completion."""
+    parts = [meta.get("parameter_set") or "run"]
+    if meta.get("units"):
+        parts.append(f"n = {meta['units']}")
+    overrides = [f"{k}={v}" for k, v in (meta.get("overrides") or {}).items()]
+    replaced = [f"{k} replaced" for k in (meta.get("replacements") or {})]
+    extra = ", ".join(overrides + replaced)
+    if len(extra) > limit:
+        extra = extra[:limit - 1] + "…"
+    details = parts[1:] + ([extra] if extra else [])
+    label = parts[0] + (f" ({'; '.join(details)})" if details else "")
+    if meta.get("interrupted"):
+        label += " (interrupted)"
+    elif meta.get("completed") is False:
+        label += " (incomplete)"
+    return label
+
+
+
 # -- writing ------------------------------------------------------------------------
 def mat_name(column: str) -> str:
     """A valid MATLAB identifier for a column: ``Plant.beta[0]`` -> ``Plant_beta_0``."""
@@ -99,6 +122,49 @@ def mat_name(column: str) -> str:
 
 
 CSV_CHUNK_ROWS = 4096
+CSV_SECONDS_PER_VALUE = 0.65e-6
+"""Rough cost of formatting one CSV value (this machine); only used to share the work of
+writing a run between two processes (``write_run``)."""
+FIGURE_SECONDS = 1.3
+"""Rough cost of importing matplotlib and drawing a run's two figures (same use)."""
+
+
+def _write_npz(path: Path, data: np.ndarray, meta: dict) -> None:
+    """``results.npz`` (np.load reads it): ``data`` and ``meta`` (JSON text), deflated at level 1
+    (as small as numpy's default level within 1 %, in a fraction of the time)."""
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED, compresslevel=1) as z:
+        for name, array in (("data", np.asarray(data)), ("meta", np.array(json.dumps(meta, default=str)))):
+            with z.open(f"{name}.npy", "w", force_zip64=True) as f:
+                np.lib.format.write_array(f, array, allow_pickle=False)
+
+
+def _write_mat(path: Path, data: np.ndarray) -> None:
+    from scipy.io import savemat
+
+    names = list(data.dtype.names)
+    content = {mat_name(c): np.asarray(data[c]) for c in names}
+    content["column_names"] = np.array(names, dtype=object)
+    with open(path, "wb") as f:
+        savemat(f, content, do_compression=True, oned_as="column")
+
+
+def _write_csv_rows(f, data: np.ndarray, first: int, stop: int) -> None:
+    """Rows [first, stop) of the table as CSV lines; repr() is the shortest text that reads
+    back to the same double."""
+    names = list(data.dtype.names)
+    line = ",".join(["%r"] * len(names)) + "\n"
+    for start in range(first, stop, CSV_CHUNK_ROWS):
+        part = data[start:min(stop, start + CSV_CHUNK_ROWS)]
+        table = np.column_stack([part[c] for c in names])
+        f.writelines(line % tuple(row) for row in table.tolist())
+
+
+def _csv_header(data: np.ndarray) -> str:
+    return ",".join(data.dtype.names) + "\n"
+
+
+def _write_summary(path: Path, summary: dict) -> None:
+    Path(path).write_text(json.dumps(finite_or_none(summary), indent=2, default=str, allow_nan=False) + "\n")
 
 
 def write_result(result: Result, out: OutputFolder | Path, summary: dict | None = None,
@@ -108,63 +174,129 @@ def write_result(result: Result, out: OutputFolder | Path, summary: dict | None 
     The binary files come first; the CSV is written in chunks of rows, so a table spooled to
     disk is never held in memory at once.  ``stage(name)`` is called before each file.
     """
-    from scipy.io import savemat
-
-    folder = out.path if isinstance(out, OutputFolder) else Path(out)
-    folder.mkdir(parents=True, exist_ok=True)
+    folder = _folder(out)
     data = result.data
-    names = list(data.dtype.names)
     summary = summary if summary is not None else summarize(result)
     stage = stage or (lambda name: None)
 
-    def npz(tmp):
-        with open(tmp, "wb") as f:
-            np.savez_compressed(f, data=data, meta=np.array(json.dumps(result.meta, default=str)))
-
-    def mat(tmp):
-        content = {mat_name(c): np.asarray(data[c]) for c in names}
-        content["column_names"] = np.array(names, dtype=object)
-        with open(tmp, "wb") as f:
-            savemat(f, content, do_compression=True, oned_as="column")
-
     def csv(tmp):
-        # repr() is the shortest text that reads back to the same double
         with open(tmp, "w", encoding="utf-8") as f:
-            f.write(",".join(names) + "\n")
-            for first in range(0, len(data), CSV_CHUNK_ROWS):
-                part = data[first:first + CSV_CHUNK_ROWS]
-                table = np.column_stack([part[c] for c in names])
-                f.writelines(",".join(map(repr, row)) + "\n" for row in table.tolist())
-
-    def js(tmp):
-        Path(tmp).write_text(json.dumps(finite_or_none(summary), indent=2, default=str, allow_nan=False) + "\n")
+            f.write(_csv_header(data))
+            _write_csv_rows(f, data, 0, len(data))
 
     paths = {}
-    for name, writer in (("results.npz", npz), ("results.mat", mat), ("results.csv", csv),
-                         ("summary.json", js)):  # summary.json last: its presence marks a finished write
-        stage(name)
+    for name, writer in (("results.npz", lambda tmp: _write_npz(tmp, data, result.meta)),
+                         ("results.mat", lambda tmp: _write_mat(tmp, data)), ("results.csv", csv),
+                         ("summary.json", lambda tmp: _write_summary(tmp, summary))):
+        stage(name)  # summary.json last: its presence marks a finished write
         paths[name] = write_atomic(folder / name, writer)
     return paths
 
 
+def _folder(out: OutputFolder | Path) -> Path:
+    folder = out.path if isinstance(out, OutputFolder) else Path(out)
+    folder.mkdir(parents=True, exist_ok=True)
+    return folder
+
+
+def _draw_figures(result: Result, folder: Path, label: str, stage: Callable[[str], None]) -> None:
+    from .plots import power_figure, response_figure
+
+    stage("drawing response.png")
+    response_figure(result, folder / "response.png", f"VSCMG Workbench: {label}")
+    if "Plant.P_W" in result.data.dtype.names and "Reference.P_ref" in result.data.dtype.names:
+        stage("drawing power.png")
+        power_figure(result, folder / "power.png", f"Power tracking: {label}")
+
+
 def write_run(result: Result, out: OutputFolder | Path, label: str, figures: bool = True,
-              stage: Callable[[str], None] | None = None) -> dict:
+              stage: Callable[[str], None] | None = None, parallel: bool = False) -> dict:
     """A run's folder as ``vscmg run`` writes it: the summary (into ``result.meta``), the result
     files, then response.png and power.png titled with ``label`` (unless ``figures`` is false).
-    Returns the summary."""
+    Returns the summary.
+
+    ``parallel``: share the work with a forked child process where the platform can (the
+    child draws the figures and formats the first rows of the CSV, sized so both finish at
+    about the same time; the files are the same as written one after another).  Not for a
+    process that runs threads of its own (a Dask worker)."""
     stage = stage or (lambda name: None)
     summary = result.meta["summary"] = summarize(result)
-    write_result(result, out, summary, stage=stage)
-    if figures and len(result.data) > 1:
-        from .plots import power_figure, response_figure
-
-        folder = out.path if isinstance(out, OutputFolder) else Path(out)
-        stage("drawing response.png")
-        response_figure(result, folder / "response.png", f"VSCMG Workbench: {label}")
-        if "Plant.P_W" in result.data.dtype.names and "Reference.P_ref" in result.data.dtype.names:
-            stage("drawing power.png")
-            power_figure(result, folder / "power.png", f"Power tracking: {label}")
+    draw = figures and len(result.data) > 1
+    if not (parallel and ForkedTask.available()) or not (draw or len(result.data) > CSV_CHUNK_ROWS):
+        write_result(result, out, summary, stage=stage)
+        if draw:
+            _draw_figures(result, _folder(out), label, stage)
+        return summary
+    _write_shared(result, _folder(out), label, summary, draw, stage)
     return summary
+
+
+def _write_shared(result: Result, folder: Path, label: str, summary: dict, draw: bool,
+                  stage: Callable[[str], None]) -> None:
+    """write_run's files with a forked child: it draws the figures and writes CSV rows
+    [0, split) to a part file; this process writes the binary files and rows [split, end),
+    then joins the CSV and writes summary.json.  A child that fails costs no file: the
+    missing rows are written here, and the figures' error is raised at the end."""
+    data = result.data
+    values = len(data) * len(data.dtype.names)
+    csv_seconds = values * CSV_SECONDS_PER_VALUE
+    binary_seconds = values * 0.05e-6
+    child_csv = max(0.0, min(csv_seconds, (binary_seconds + csv_seconds - (FIGURE_SECONDS if draw else 0.0)) / 2))
+    split = int(len(data) * child_csv / csv_seconds) if csv_seconds else 0
+    head = folder / ".results.csv.head"
+    tail = folder / ".results.csv.tail"
+
+    def child() -> None:
+        if split:
+            part = head.with_suffix(".writing")
+            with open(part, "w", encoding="utf-8") as f:
+                _write_csv_rows(f, data, 0, split)
+            os.replace(part, head)
+        if draw:
+            _draw_figures(result, folder, label, lambda name: None)
+
+    task = ForkedTask(child, "drawing the figures")
+    failure: RuntimeError | None = None
+    try:
+        stage("results.npz")
+        write_atomic(folder / "results.npz", lambda tmp: _write_npz(tmp, data, result.meta))
+        stage("results.mat")
+        write_atomic(folder / "results.mat", lambda tmp: _write_mat(tmp, data))
+        stage("results.csv")
+        with open(tail, "w", encoding="utf-8") as f:
+            _write_csv_rows(f, data, split, len(data))
+        stage("drawing figures" if draw else "results.csv")
+        try:
+            task.finish()
+        except RuntimeError as exc:
+            failure = exc
+        task = None
+
+        def csv(tmp):
+            with open(tmp, "w", encoding="utf-8") as f:
+                f.write(_csv_header(data))
+                if split and head.is_file():
+                    with open(head, encoding="utf-8") as part:
+                        shutil.copyfileobj(part, f, 1 << 20)
+                elif split:  # the child did not get there: its rows are written here
+                    _write_csv_rows(f, data, 0, split)
+                with open(tail, encoding="utf-8") as part:
+                    shutil.copyfileobj(part, f, 1 << 20)
+
+        write_atomic(folder / "results.csv", csv)
+        stage("summary.json")
+        write_atomic(folder / "summary.json", lambda tmp: _write_summary(tmp, summary))
+    finally:
+        if task is not None:
+            try:
+                task.finish()
+            except RuntimeError:
+                pass
+        for path in (head, tail, head.with_suffix(".writing")):
+            if path.exists():
+                path.unlink()
+    if failure is not None:
+        raise failure
 
 
 def load_result(path: str | Path) -> Result:

@@ -9,11 +9,14 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 
 REPETITIONS = 12
+STOP = 1000.0
 
 
-def _interrupt_once(system_ssp, command, index: int, delay: float, sig: int) -> None:
+def _interrupt_once(system_ssp, command, index: int, delay: float, sig: int) -> bool:
+    """Interrupt one run after ``delay``; True if the signal landed in the simulation (a partial
+    result), False if it came while the complete result was being written."""
     out = command.cwd / f"run{index}"
-    proc = command.start("run", system_ssp, "--stop", "300", "--no-plots", "--out", out.name)
+    proc = command.start("run", system_ssp, "--stop", str(STOP), "--no-plots", "--out", out.name)
     lock = out / ".vscmg.lock"
     deadline = time.monotonic() + 120
     while not lock.exists():  # the output folder is claimed just before the FMUs are instantiated
@@ -23,24 +26,32 @@ def _interrupt_once(system_ssp, command, index: int, delay: float, sig: int) -> 
     time.sleep(delay)
     proc.send_signal(sig)
     stdout, stderr = proc.communicate(timeout=120)
+    if proc.returncode == 0:
+        return False  # the run had finished before the signal
     assert proc.returncode == 130, (index, delay, stderr)
     assert "vscmg: interrupted" in stderr and "Traceback" not in stderr, stderr
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["interrupted"] is True and summary["completed"] is False, summary
     data = np.load(out / "results.npz")["data"]
     assert len(data) == summary["rows"] >= 1
-    assert data["time"][-1] == summary["end_time_s"] < 300.0
+    partial = summary["interrupted"]
+    if partial:
+        assert summary["completed"] is False, summary
+        assert data["time"][-1] == summary["end_time_s"] < STOP
+    else:  # after the last point: the run is complete and says so
+        assert summary["completed"] is True and "while writing" in stderr, (summary, stderr)
+        assert data["time"][-1] == summary["end_time_s"] == STOP
     np.testing.assert_allclose(np.diff(data["time"]), 0.1, atol=1e-9)  # every point up to the interrupt
     assert np.all(np.isfinite(data["Plant.beta[0]"]))
     csv_rows = (out / "results.csv").read_text().count("\n") - 1
     assert csv_rows == len(data)
     assert sorted(p.name for p in out.iterdir()) == ["results.csv", "results.mat", "results.npz", "summary.json"]
+    return partial
 
 
 def test_interrupts_at_random_times_always_leave_a_complete_partial_result(system_ssp, command):
     rng = random.Random(20261213)
-    plan = [(i, rng.uniform(0.0, 3.0), signal.SIGTERM if i % 4 == 3 else signal.SIGINT) for i in range(REPETITIONS)]
+    plan = [(i, rng.uniform(0.0, 2.0), signal.SIGTERM if i % 4 == 3 else signal.SIGINT) for i in range(REPETITIONS)]
     with ThreadPoolExecutor(max_workers=2) as pool:
-        for future in [pool.submit(_interrupt_once, system_ssp, command, *p) for p in plan]:
-            future.result()
+        partial = [future.result() for future in [pool.submit(_interrupt_once, system_ssp, command, *p) for p in plan]]
     assert command.leftovers() == []
+    assert any(partial), "no signal landed inside a simulation: the runs are too short for this test"

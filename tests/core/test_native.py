@@ -1,0 +1,166 @@
+"""The compiled kernels (kernels.c via native.py) against the Python kernels they transcribe."""
+
+import numpy as np
+import pytest
+
+from vscmg.core import native
+from vscmg.core.control import ControlGains
+from vscmg.core.controller import controller_block
+from vscmg.core.dynamics import StateLayout, advance, diagnostics, state_derivative
+from vscmg.core.integrator import DEFAULT_TOLERANCE, IntegrationError, dormand_prince
+from vscmg.core.scenarios import Table51, table_5_1_initial_state
+from vscmg.core.steering import SteeringGains
+
+PLANT_OUTPUTS = ("beta", "omega", "gamma", "gamma_dot", "Omega", "omega_dot", "H_B", "H_N", "H_norm", "T_W", "P_W",
+                 "T_total", "P_shaft", "u_s", "u_g", "I_T")
+"""The Plant FMU's output order (components/plant.py), which vscmg_plant_outputs writes."""
+
+
+@pytest.fixture(scope="module")
+def lib(tmp_path_factory):
+    path = native.build(tmp_path_factory.mktemp("kernels"), quiet=False)
+    assert path is not None, "kernels.c did not compile: a C compiler (cc, gcc or clang) is needed for these tests"
+    loaded = native.library(path)
+    assert loaded is not None
+    return loaded
+
+
+def _close(a, b, rel):
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    scale = np.maximum(np.abs(b), 1.0)
+    return float(np.max(np.abs(a - b) / scale)) <= rel
+
+
+def _state(sc, rng):
+    n = sc.n
+    init = table_5_1_initial_state(n)
+    beta = rng.normal(size=4)
+    return StateLayout(n).pack(beta / np.linalg.norm(beta), rng.normal(size=3) * 0.05, rng.uniform(-np.pi, np.pi, n),
+                               rng.normal(size=n) * 0.1, init.Omega * rng.uniform(0.5, 1.5, n))
+
+
+def test_plant_step_and_outputs_equal_the_python_kernels(lib):
+    sc = Table51().spacecraft
+    n = sc.n
+    rng = np.random.default_rng(11)
+    for trial in range(20):
+        x0 = _state(sc, rng)
+        held = np.concatenate([rng.normal(size=n) * 0.01, rng.normal(size=n) * 0.5, rng.normal(size=3) * 0.01])
+        x, out = x0.copy(), np.zeros(30 + 5 * n)
+        kernel = native.PlantKernel(lib, sc, x, held, out)
+        xp, hint = x0.copy(), None
+        for _ in range(30):  # the hint carried between steps, as in a run
+            xp, hint = advance(sc, xp, held[:n], held[n:2 * n], held[2 * n:], 0.1, DEFAULT_TOLERANCE, hint)
+            kernel.step(0.1, DEFAULT_TOLERANCE)
+        # the same method and step-size rule: equal to round-off, far inside the 1e-12 tolerance
+        assert _close(x, xp, 1e-13), (trial, np.max(np.abs(x - xp)))
+        kernel.publish()
+        d = diagnostics(sc, xp, held[:n], held[n:2 * n], held[2 * n:])
+        expected = np.concatenate([np.atleast_1d(d[name]) for name in PLANT_OUTPUTS])
+        assert out.shape == expected.shape
+        assert _close(out, expected, 1e-12), (trial, np.argmax(np.abs(out - expected)))
+
+
+def test_plant_step_makes_the_derivative_evaluations_of_the_python_integrator(lib):
+    sc = Table51().spacecraft
+    n = sc.n
+    rng = np.random.default_rng(12)
+    x0 = _state(sc, rng)
+    held = np.concatenate([rng.normal(size=n) * 0.05, rng.normal(size=n), rng.normal(size=3) * 0.1])
+    calls = []
+
+    def f(z):
+        calls.append(1)
+        return state_derivative(sc, z, held[:n], held[n:2 * n], held[2 * n:])
+
+    x = x0.copy()
+    kernel = native.PlantKernel(lib, sc, x, held, np.zeros(30 + 5 * n))
+    xp, hint = x0.copy(), None
+    for _ in range(20):
+        xp, hint, _ = dormand_prince(f, xp, 0.1, DEFAULT_TOLERANCE, hint)
+        xp[0:4] /= np.linalg.norm(xp[0:4])
+        kernel.step(0.1, DEFAULT_TOLERANCE)
+    assert kernel.evaluations == len(calls) > 20 * 7  # these inputs need more than one sub-step a step
+
+
+def test_plant_step_reports_a_diverging_state_as_the_python_kernel_does(lib):
+    sc = Table51().spacecraft
+    n = sc.n
+    x0 = _state(sc, np.random.default_rng(3))
+    held = np.concatenate([np.zeros(2 * n), [1e300, 0.0, 0.0]])  # omega overflows within the step
+    with pytest.raises(IntegrationError) as python:
+        advance(sc, x0.copy(), held[:n], held[n:2 * n], held[2 * n:], 0.1, DEFAULT_TOLERANCE)
+    x = x0.copy()
+    kernel = native.PlantKernel(lib, sc, x, held, np.zeros(30 + 5 * n))
+    with pytest.raises(IntegrationError) as compiled:
+        kernel.step(0.1, DEFAULT_TOLERANCE)
+    assert str(compiled.value) == str(python.value)
+    assert np.array_equal(x, x0)  # a failed step leaves the state as it was
+
+
+def test_plant_kernel_refuses_buffers_of_the_wrong_size(lib):
+    sc = Table51().spacecraft
+    with pytest.raises(ValueError, match="buffer sizes"):
+        native.PlantKernel(lib, sc, np.zeros(5), np.zeros(2 * sc.n + 3), np.zeros(30 + 5 * sc.n))
+
+
+def _controller_inputs(rng, n, Omega_scale=1.0, omega_scale=1.0):
+    return np.concatenate([rng.normal(size=4), rng.normal(size=3) * 0.01, rng.normal(size=3) * 1e-4,
+                           [rng.normal() * 1000.0], rng.normal(size=4), rng.normal(size=3) * 0.05 * omega_scale,
+                           rng.uniform(-3, 3, n), rng.normal(size=n) * 0.1, rng.uniform(500, 7000, n) * Omega_scale])
+
+
+def _python_controller(sc, gains, steering, inp):
+    n = sc.n
+    return controller_block(sc, gains, steering, inp[11:15], inp[15:18], inp[18:18 + n], inp[18 + n:18 + 2 * n],
+                            inp[18 + 2 * n:], inp[0:4], inp[4:7], inp[7:10], float(inp[10]))
+
+
+@pytest.mark.parametrize("law", [1, 2])
+def test_controller_equals_the_python_kernel(lib, law):
+    t51 = Table51()
+    sc, n = t51.spacecraft, t51.spacecraft.n
+    gains = ControlGains(K=t51.K, k=t51.k, law=law)
+    steering = SteeringGains(W_s0=t51.W_s0, W_g0=t51.W_g0, mu=t51.mu, lam=t51.lam)
+    inputs, outputs = np.zeros(18 + 3 * n), np.zeros(3 * n + 12)
+    kernel = native.ControllerKernel(lib, sc, gains, steering, inputs, outputs)
+    rng = np.random.default_rng(20 + law)
+    flags = set()
+    for trial in range(300):
+        inputs[:] = _controller_inputs(rng, n)
+        status, robust = kernel.compute()
+        r = _python_controller(sc, gains, steering, inputs)
+        s, e = r.steering, r.error
+        expected = np.concatenate([s.gamma_ddot_c, s.Omega_dot_c, s.gamma_dot_d, r.tau_r, (s.delta, s.W_s),
+                                   e.beta_error, e.omega_error])
+        assert status == native.CONTROL_OK and robust == s.robust, (trial, status, robust, s.robust)
+        flags.add(robust)
+        # a few elements are differences of large terms: relative to the largest of their kind
+        assert _close(outputs, expected, 1e-11), (trial, np.argmax(np.abs(outputs - expected)))
+
+
+def test_controller_hands_the_degenerate_cases_back(lib):
+    t51 = Table51()
+    sc, n = t51.spacecraft, t51.spacecraft.n
+    gains = ControlGains(K=t51.K, k=t51.k, law=1)
+    steering = SteeringGains(W_s0=t51.W_s0, W_g0=t51.W_g0, mu=t51.mu, lam=t51.lam)
+    inputs, outputs = np.zeros(18 + 3 * n), np.full(3 * n + 12, 7.0)
+    kernel = native.ControllerKernel(lib, sc, gains, steering, inputs, outputs)
+    inputs[:] = _controller_inputs(np.random.default_rng(5), n)
+    inputs[11:15] = 1e-4  # |beta_m| below MIN_QUATERNION_NORM: no attitude
+    assert kernel.compute()[0] == native.CONTROL_NO_ATTITUDE
+    assert _python_controller(sc, gains, steering, inputs) is None
+    # wheels, body and reference at rest (D = 0) and every spin axis in the B x-y plane (E of rank 2):
+    # C1 C1^T is singular, its smallest eigenvalue is round-off
+    inputs[:] = _controller_inputs(np.random.default_rng(6), n, Omega_scale=0.0, omega_scale=0.0)
+    inputs[4:10] = 0.0
+    inputs[18:18 + n] = np.arctan2(-sc.G_s0[2], sc.G_t0[2])  # g_s,j . z = 0
+    assert kernel.compute()[0] == native.CONTROL_GRAM_LOST
+    assert np.all(outputs == 7.0)  # nothing written: the caller takes the Python kernel's SVD path
+    assert _python_controller(sc, gains, steering, inputs) is not None
+
+
+def test_library_is_none_when_absent_or_disabled(lib, tmp_path, monkeypatch):
+    assert native.library(tmp_path / "missing.so") is None
+    monkeypatch.setenv(native.DISABLE_VARIABLE, "0")
+    assert native.library() is None

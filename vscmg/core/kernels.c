@@ -1,0 +1,436 @@
+/* Compiled form of the two hot kernels of the workbench (loaded by vscmg/core/native.py).
+ *
+ * Each function is a line-by-line transcription of a Python kernel, which stays the
+ * reference and the fallback where no compiler was present at build time:
+ *
+ *   vscmg_plant_step     dynamics.advance: Dormand-Prince 5(4) over one communication step
+ *                        (integrator.dormand_prince, same tableau, error norm and step-size
+ *                        rule) of dynamics.state_derivative, then the quaternion renormalised.
+ *   vscmg_plant_outputs  dynamics.diagnostics, written in the Plant FMU's output order.
+ *   vscmg_controller     controller.controller_block = controller_kernel.controller_kernel:
+ *                        required torque (law I or II), weighted steering, singularity measure
+ *                        and null-motion power tracking, in the Controller FMU's output order.
+ *
+ * Constants of the spacecraft ("k"): I_fixed = I_sc + sum J_g g_g g_g^T as its upper triangle
+ * (a11 a12 a13 a22 a23 a33), then per unit s0(3) t0(3) g(3) J_s J_t J_g I_Ws: 6 + 13 n values
+ * (native.spacecraft_constants).  SI units; vectors in B unless the name says N or R.
+ * tests/core/test_native.py checks every function against its Python kernel.
+ */
+#include <math.h>
+#include <string.h>
+
+#define UNIT(k, j) ((k) + 6 + 13 * (j))
+
+/* ---------------------------------------------------------------- dynamics -- */
+
+/* omega_dot from Euler's equation (dynamics._omega_dot); optionally I_T (upper triangle),
+ * I_T omega and h for the diagnostics. */
+static void omega_dot(int n, const double *k, const double *w, const double *gamma, const double *gamma_dot,
+                      const double *Omega, const double *gdd, const double *Od, const double *tau, double *w_dot,
+                      double *I_out, double *Iw_out, double *h_out)
+{
+    double a11 = k[0], a12 = k[1], a13 = k[2], a22 = k[3], a23 = k[4], a33 = k[5];
+    double h1 = 0, h2 = 0, h3 = 0, m1 = 0, m2 = 0, m3 = 0;
+    const double w1 = w[0], w2 = w[1], w3 = w[2];
+    for (int j = 0; j < n; j++) {
+        const double *u = UNIT(k, j), *s0 = u, *t0 = u + 3, *g = u + 6;
+        const double J_s = u[9], J_t = u[10], J_g = u[11], I_Ws = u[12];
+        const double c = cos(gamma[j]), s = sin(gamma[j]);
+        const double gs1 = c * s0[0] + s * t0[0], gs2 = c * s0[1] + s * t0[1], gs3 = c * s0[2] + s * t0[2];
+        const double gt1 = c * t0[0] - s * s0[0], gt2 = c * t0[1] - s * s0[1], gt3 = c * t0[2] - s * s0[2];
+        a11 += J_s * gs1 * gs1 + J_t * gt1 * gt1;
+        a12 += J_s * gs1 * gs2 + J_t * gt1 * gt2;
+        a13 += J_s * gs1 * gs3 + J_t * gt1 * gt3;
+        a22 += J_s * gs2 * gs2 + J_t * gt2 * gt2;
+        a23 += J_s * gs2 * gs3 + J_t * gt2 * gt3;
+        a33 += J_s * gs3 * gs3 + J_t * gt3 * gt3;
+        const double gd = gamma_dot[j], h_wheel = I_Ws * Omega[j], h_gimbal = J_g * gd;
+        h1 += h_gimbal * g[0] + h_wheel * gs1;
+        h2 += h_gimbal * g[1] + h_wheel * gs2;
+        h3 += h_gimbal * g[2] + h_wheel * gs3;
+        const double w_s = w1 * gs1 + w2 * gs2 + w3 * gs3, w_t = w1 * gt1 + w2 * gt2 + w3 * gt3;
+        const double rate = (J_s - J_t) * gd;
+        const double along_t = rate * w_s + h_wheel * gd, along_s = rate * w_t + I_Ws * Od[j], along_g = J_g * gdd[j];
+        m1 += along_t * gt1 + along_s * gs1 + along_g * g[0];
+        m2 += along_t * gt2 + along_s * gs2 + along_g * g[1];
+        m3 += along_t * gt3 + along_s * gs3 + along_g * g[2];
+    }
+    const double Iw1 = a11 * w1 + a12 * w2 + a13 * w3, Iw2 = a12 * w1 + a22 * w2 + a23 * w3,
+                 Iw3 = a13 * w1 + a23 * w2 + a33 * w3;
+    const double H1 = Iw1 + h1, H2 = Iw2 + h2, H3 = Iw3 + h3;
+    const double r1 = tau[0] - (w2 * H3 - w3 * H2) - m1, r2 = tau[1] - (w3 * H1 - w1 * H3) - m2,
+                 r3 = tau[2] - (w1 * H2 - w2 * H1) - m3;
+    const double c11 = a22 * a33 - a23 * a23, c12 = a13 * a23 - a12 * a33, c13 = a12 * a23 - a13 * a22;
+    const double c22 = a11 * a33 - a13 * a13, c23 = a12 * a13 - a11 * a23, c33 = a11 * a22 - a12 * a12;
+    const double inv = 1.0 / (a11 * c11 + a12 * c12 + a13 * c13);
+    w_dot[0] = (c11 * r1 + c12 * r2 + c13 * r3) * inv;
+    w_dot[1] = (c12 * r1 + c22 * r2 + c23 * r3) * inv;
+    w_dot[2] = (c13 * r1 + c23 * r2 + c33 * r3) * inv;
+    if (I_out) {
+        I_out[0] = a11; I_out[1] = a12; I_out[2] = a13; I_out[3] = a22; I_out[4] = a23; I_out[5] = a33;
+    }
+    if (Iw_out) { Iw_out[0] = Iw1; Iw_out[1] = Iw2; Iw_out[2] = Iw3; }
+    if (h_out) { h_out[0] = h1; h_out[1] = h2; h_out[2] = h3; }
+}
+
+/* dx/dt (dynamics.state_derivative) */
+static void derivative(int n, const double *k, const double *x, const double *gdd, const double *Od,
+                       const double *tau, double *dx)
+{
+    const double b0 = x[0], b1 = x[1], b2 = x[2], b3 = x[3], w1 = x[4], w2 = x[5], w3 = x[6];
+    dx[0] = 0.5 * (-b1 * w1 - b2 * w2 - b3 * w3);
+    dx[1] = 0.5 * (b0 * w1 - b3 * w2 + b2 * w3);
+    dx[2] = 0.5 * (b3 * w1 + b0 * w2 - b1 * w3);
+    dx[3] = 0.5 * (-b2 * w1 + b1 * w2 + b0 * w3);
+    omega_dot(n, k, x + 4, x + 7, x + 7 + n, x + 7 + 2 * n, gdd, Od, tau, dx + 4, NULL, NULL, NULL);
+    memcpy(dx + 7, x + 7 + n, n * sizeof(double));
+    memcpy(dx + 7 + n, gdd, n * sizeof(double));
+    memcpy(dx + 7 + 2 * n, Od, n * sizeof(double));
+}
+
+/* Dormand & Prince (1980) tableau, as integrator._A and integrator._E */
+static const double A[7][6] = {
+    {0},
+    {1.0 / 5},
+    {3.0 / 40, 9.0 / 40},
+    {44.0 / 45, -56.0 / 15, 32.0 / 9},
+    {19372.0 / 6561, -25360.0 / 2187, 64448.0 / 6561, -212.0 / 729},
+    {9017.0 / 3168, -355.0 / 33, 46732.0 / 5247, 49.0 / 176, -5103.0 / 18656},
+    {35.0 / 384, 0.0, 500.0 / 1113, 125.0 / 192, -2187.0 / 6784, 11.0 / 84},
+};
+static const double E[7] = {71.0 / 57600, 0.0, -71.0 / 16695, 71.0 / 1920, -17253.0 / 339200, 22.0 / 525,
+                            -1.0 / 40};
+
+enum { STEP_OK = 0, STEP_DIVERGED = 1, STEP_TOO_MANY = 2, STEP_TOO_LARGE = 3 };
+#define MAX_STATE 256
+
+/* Advance x (7 + 3n) by h with the inputs held; *hint: sub-step hint in/out (0: none);
+ * *substeps: accepted sub-steps; *evaluations: incremented by the derivative evaluations made.
+ * Returns STEP_OK, STEP_DIVERGED or STEP_TOO_MANY. */
+int vscmg_plant_step(int n, const double *k, double *x, const double *gdd, const double *Od, const double *tau,
+                     double h, double tol, double *hint, int max_substeps, int *substeps, long long *evaluations)
+{
+    const int size = 7 + 3 * n;
+    double K[7][MAX_STATE], y[MAX_STATE], xc[MAX_STATE];
+    if (size > MAX_STATE) return STEP_TOO_LARGE;
+    *substeps = 0;
+    if (h == 0.0) return STEP_OK;
+    const double direction = h > 0 ? 1.0 : -1.0, span = fabs(h);
+    double dt = *hint != 0.0 ? fmin(fabs(*hint), span) : span;
+    double done = 0.0, hint_out = *hint;
+    int steps = 0, tries = 0;
+    memcpy(xc, x, size * sizeof(double));
+    derivative(n, k, xc, gdd, Od, tau, K[0]);
+    *evaluations += 1;
+    while (span - done > 1e-13 * span) {
+        dt = fmin(dt, span - done);
+        const int final = dt >= span - done;
+        const double s = direction * dt;
+        for (int i = 1; i < 7; i++) {
+            for (int e = 0; e < size; e++) {
+                double acc = 0.0;
+                for (int m = 0; m < i; m++) acc += A[i][m] * K[m][e];
+                y[e] = xc[e] + s * acc;
+            }
+            derivative(n, k, y, gdd, Od, tau, K[i]);
+        }
+        *evaluations += 6;
+        double norm = 0.0;
+        int nan = 0;
+        for (int e = 0; e < size; e++) {
+            double acc = 0.0;
+            for (int m = 0; m < 7; m++) acc += E[m] * K[m][e];
+            const double scale = tol * (1.0 + fmax(fabs(xc[e]), fabs(y[e])));
+            const double r = fabs(s * acc) / scale;
+            if (isnan(r) || isnan(scale)) nan = 1;
+            else if (r > norm) norm = r;
+        }
+        if (nan) norm = NAN;
+        tries++;
+        if (!isfinite(norm) && dt < 1e-9 * span) return STEP_DIVERGED;
+        if (tries > max_substeps) return STEP_TOO_MANY;
+        double grow;
+        if (!isfinite(norm)) grow = 0.2;
+        else if (norm == 0.0) grow = 5.0;
+        else grow = fmin(5.0, fmax(0.2, 0.9 * pow(norm, -0.2)));
+        if (norm <= 1.0) {
+            done += dt;
+            memcpy(xc, y, size * sizeof(double));
+            memcpy(K[0], K[6], size * sizeof(double));
+            steps++;
+            hint_out = final ? fmax(hint_out, dt * grow) : dt * grow;
+            dt *= grow;
+        } else {
+            dt *= grow;
+            hint_out = dt;
+        }
+    }
+    const double q = sqrt(xc[0] * xc[0] + xc[1] * xc[1] + xc[2] * xc[2] + xc[3] * xc[3]);
+    for (int e = 0; e < 4; e++) xc[e] /= q;
+    memcpy(x, xc, size * sizeof(double));
+    *hint = hint_out;
+    *substeps = steps;
+    return STEP_OK;
+}
+
+/* The Plant's outputs (dynamics.diagnostics) at x for the inputs held over the last step:
+ * beta(4) omega(3) gamma(n) gamma_dot(n) Omega(n) omega_dot(3) H_B(3) H_N(3) H_norm T_W P_W
+ * T_total P_shaft u_s(n) u_g(n) I_T(9, row-major): 30 + 5n values. */
+void vscmg_plant_outputs(int n, const double *k, const double *x, const double *gdd, const double *Od,
+                         const double *tau, double *out)
+{
+    const double *omega = x + 4, *gamma = x + 7, *gamma_dot = x + 7 + n, *Omega = x + 7 + 2 * n;
+    double w_dot[3], I[6], Iw[3], h[3];
+    omega_dot(n, k, omega, gamma, gamma_dot, Omega, gdd, Od, tau, w_dot, I, Iw, h);
+    double *o = out;
+    memcpy(o, x, (7 + 3 * n) * sizeof(double));
+    o += 7 + 3 * n;
+    o[0] = w_dot[0]; o[1] = w_dot[1]; o[2] = w_dot[2];
+    const double H1 = Iw[0] + h[0], H2 = Iw[1] + h[1], H3 = Iw[2] + h[2];
+    o[3] = H1; o[4] = H2; o[5] = H3;
+    /* H_N = L_BN^T H_B (attitude.dcm_from_quaternion) */
+    const double b0 = x[0], b1 = x[1], b2 = x[2], b3 = x[3];
+    const double d = b0 * b0 - (b1 * b1 + b2 * b2 + b3 * b3);
+    const double L[3][3] = {
+        {d + 2 * b1 * b1, 2 * b1 * b2 + 2 * b0 * b3, 2 * b1 * b3 - 2 * b0 * b2},
+        {2 * b2 * b1 - 2 * b0 * b3, d + 2 * b2 * b2, 2 * b2 * b3 + 2 * b0 * b1},
+        {2 * b3 * b1 + 2 * b0 * b2, 2 * b3 * b2 - 2 * b0 * b1, d + 2 * b3 * b3},
+    };
+    for (int i = 0; i < 3; i++) o[6 + i] = L[0][i] * H1 + L[1][i] * H2 + L[2][i] * H3;
+    o[9] = sqrt(H1 * H1 + H2 * H2 + H3 * H3);
+    double T_W = 0, T_g = 0, P_W = 0, P_shaft = 0;
+    double *u_s = o + 14, *u_g = o + 14 + n;
+    for (int j = 0; j < n; j++) {
+        const double *u = UNIT(k, j), *g = u + 6;
+        const double J_s = u[9], J_t = u[10], J_g = u[11], I_Ws = u[12];
+        const double c = cos(gamma[j]), s = sin(gamma[j]);
+        double a[6];
+        for (int i = 0; i < 3; i++) { a[i] = c * u[i] + s * u[3 + i]; a[3 + i] = c * u[3 + i] - s * u[i]; }
+        const double w_s = omega[0] * a[0] + omega[1] * a[1] + omega[2] * a[2];
+        const double w_t = omega[0] * a[3] + omega[1] * a[4] + omega[2] * a[5];
+        const double us = I_Ws * (Od[j] + (w_dot[0] * a[0] + w_dot[1] * a[1] + w_dot[2] * a[2]) + gamma_dot[j] * w_t);
+        const double ug = J_g * ((w_dot[0] * g[0] + w_dot[1] * g[1] + w_dot[2] * g[2]) + gdd[j])
+                          - (J_s - J_t) * w_s * w_t - I_Ws * Omega[j] * w_t;
+        u_s[j] = us;
+        u_g[j] = ug;
+        T_W += 0.5 * I_Ws * Omega[j] * Omega[j];
+        T_g += 0.5 * J_g * gamma_dot[j] * gamma_dot[j];
+        P_W += I_Ws * Omega[j] * Od[j];
+        P_shaft += us * Omega[j] + ug * gamma_dot[j];
+    }
+    o[10] = T_W;
+    o[11] = P_W;
+    o[12] = 0.5 * (omega[0] * Iw[0] + omega[1] * Iw[1] + omega[2] * Iw[2])
+            + (omega[0] * h[0] + omega[1] * h[1] + omega[2] * h[2]) + T_g + T_W;
+    o[13] = P_shaft;
+    double *IT = o + 14 + 2 * n;
+    IT[0] = I[0]; IT[1] = I[1]; IT[2] = I[2];
+    IT[3] = I[1]; IT[4] = I[3]; IT[5] = I[4];
+    IT[6] = I[2]; IT[7] = I[4]; IT[8] = I[5];
+}
+
+/* -------------------------------------------------------------- controller -- */
+
+/* (lowest, highest) eigenvalue of the symmetric [[a b c] [b d e] [c e f]] (controller_kernel._eigen_extremes) */
+static void eigen_extremes(double a, double b, double c, double d, double e, double f, double *low, double *high)
+{
+    const double p1 = b * b + c * c + e * e, q = (a + d + f) / 3.0;
+    if (p1 <= 1e-30 * (a * a + d * d + f * f)) {
+        *low = fmin(a, fmin(d, f));
+        *high = fmax(a, fmax(d, f));
+        return;
+    }
+    const double p = sqrt(((a - q) * (a - q) + (d - q) * (d - q) + (f - q) * (f - q) + 2.0 * p1) / 6.0);
+    const double a_ = (a - q) / p, d_ = (d - q) / p, f_ = (f - q) / p, b_ = b / p, c_ = c / p, e_ = e / p;
+    const double r = 0.5 * (a_ * (d_ * f_ - e_ * e_) - b_ * (b_ * f_ - e_ * c_) + c_ * (b_ * e_ - d_ * c_));
+    const double phi = acos(fmin(1.0, fmax(-1.0, r))) / 3.0;
+    *low = q + 2.0 * p * cos(phi + 2.0943951023931953 /* 2.0 * math.pi / 3.0 */);
+    *high = q + 2.0 * p * cos(phi);
+}
+
+/* x of [[a b c] [b d e] [c e f]] x = r (cofactors) */
+static void solve_sym(const double *S, const double *r, double *x)
+{
+    const double a = S[0], b = S[1], c = S[2], d = S[3], e = S[4], f = S[5];
+    const double c11 = d * f - e * e, c12 = c * e - b * f, c13 = b * e - c * d;
+    const double c22 = a * f - c * c, c23 = b * c - a * e, c33 = a * d - b * b;
+    const double inv = 1.0 / (a * c11 + b * c12 + c * c13);
+    x[0] = (c11 * r[0] + c12 * r[1] + c13 * r[2]) * inv;
+    x[1] = (c12 * r[0] + c22 * r[1] + c23 * r[2]) * inv;
+    x[2] = (c13 * r[0] + c23 * r[1] + c33 * r[2]) * inv;
+}
+
+static void dcm(double b0, double b1, double b2, double b3, double L[3][3])
+{
+    L[0][0] = b0 * b0 + b1 * b1 - b2 * b2 - b3 * b3; L[0][1] = 2.0 * (b1 * b2 + b0 * b3); L[0][2] = 2.0 * (b1 * b3 - b0 * b2);
+    L[1][0] = 2.0 * (b1 * b2 - b0 * b3); L[1][1] = b0 * b0 - b1 * b1 + b2 * b2 - b3 * b3; L[1][2] = 2.0 * (b2 * b3 + b0 * b1);
+    L[2][0] = 2.0 * (b1 * b3 + b0 * b2); L[2][1] = 2.0 * (b2 * b3 - b0 * b1); L[2][2] = b0 * b0 - b1 * b1 - b2 * b2 + b3 * b3;
+}
+
+enum { CONTROL_OK = 0, CONTROL_GRAM_LOST = 1, CONTROL_NO_ATTITUDE = 2, CONTROL_TOO_LARGE = 3 };
+#define MAX_UNITS 64
+
+/* The Controller block.  gains: K(9, row-major) k law; steer: W_s0 W_g0 mu lambda CONDITION_LIMIT
+ * POWER_PIVOT_LIMIT MIN_QUATERNION_NORM; in: beta_r(4) omega_r(3) omega_r_dot(3) P_ref beta_m(4)
+ * omega_m(3) gamma_m(n) gamma_dot_m(n) Omega_m(n); out: gamma_ddot_c(n) Omega_dot_c(n)
+ * gamma_dot_d(n) tau_r(3) delta W_s beta_err(4) omega_err(3); *robust: 1 = C1 W C1^T damped,
+ * 2 = C2 P_N C2^T damped.  CONTROL_GRAM_LOST: the Gram matrix lost its digits (the caller takes
+ * the SVD path of the Python kernel); CONTROL_NO_ATTITUDE: a quaternion is too short (the caller
+ * commands nothing); out is then not written. */
+int vscmg_controller(int n, const double *k, const double *gains, const double *steer, const double *in,
+                     double *out, int *robust_out)
+{
+    if (n > MAX_UNITS) return CONTROL_TOO_LARGE;
+    const double *beta_r_in = in, *wr = in + 4, *wrd = in + 7, P_ref = in[10], *beta_in = in + 11,
+                 *omega = in + 15, *gamma = in + 18, *gamma_dot = in + 18 + n, *Omega = in + 18 + 2 * n;
+    const double nr = sqrt(beta_r_in[0] * beta_r_in[0] + beta_r_in[1] * beta_r_in[1] + beta_r_in[2] * beta_r_in[2]
+                           + beta_r_in[3] * beta_r_in[3]);
+    const double nm = sqrt(beta_in[0] * beta_in[0] + beta_in[1] * beta_in[1] + beta_in[2] * beta_in[2]
+                           + beta_in[3] * beta_in[3]);
+    if (fmin(nr, nm) < steer[6]) return CONTROL_NO_ATTITUDE;
+    const double b0 = beta_in[0] / nm, b1 = beta_in[1] / nm, b2 = beta_in[2] / nm, b3 = beta_in[3] / nm;
+    const double r0 = beta_r_in[0] / nr, r1 = beta_r_in[1] / nr, r2 = beta_r_in[2] / nr, r3 = beta_r_in[3] / nr;
+    const double w1 = omega[0], w2 = omega[1], w3 = omega[2];
+    double a11 = k[0], a12 = k[1], a13 = k[2], a22 = k[3], a23 = k[4], a33 = k[5];
+    double gs[MAX_UNITS][3], gt[MAX_UNITS][3];
+    for (int j = 0; j < n; j++) {
+        const double *u = UNIT(k, j), J_s = u[9], J_t = u[10];
+        const double c = cos(gamma[j]), s = sin(gamma[j]);
+        for (int i = 0; i < 3; i++) { gs[j][i] = c * u[i] + s * u[3 + i]; gt[j][i] = c * u[3 + i] - s * u[i]; }
+        a11 += J_s * gs[j][0] * gs[j][0] + J_t * gt[j][0] * gt[j][0];
+        a12 += J_s * gs[j][0] * gs[j][1] + J_t * gt[j][0] * gt[j][1];
+        a13 += J_s * gs[j][0] * gs[j][2] + J_t * gt[j][0] * gt[j][2];
+        a22 += J_s * gs[j][1] * gs[j][1] + J_t * gt[j][1] * gt[j][1];
+        a23 += J_s * gs[j][1] * gs[j][2] + J_t * gt[j][1] * gt[j][2];
+        a33 += J_s * gs[j][2] * gs[j][2] + J_t * gt[j][2] * gt[j][2];
+    }
+#define I_T(x1, x2, x3, o) do { (o)[0] = a11 * (x1) + a12 * (x2) + a13 * (x3); \
+        (o)[1] = a12 * (x1) + a22 * (x2) + a23 * (x3); (o)[2] = a13 * (x1) + a23 * (x2) + a33 * (x3); } while (0)
+    double Iw[3], gyro[3], tau[3], dw[3], Iwrd[3], beta_err[4];
+    I_T(w1, w2, w3, Iw);
+    gyro[0] = w2 * Iw[2] - w3 * Iw[1];
+    gyro[1] = w3 * Iw[0] - w1 * Iw[2];
+    gyro[2] = w1 * Iw[1] - w2 * Iw[0];
+    const double *K = gains, kk = gains[9];
+    if ((int)gains[10] == 1) {
+        dw[0] = w1 - wr[0]; dw[1] = w2 - wr[1]; dw[2] = w3 - wr[2];
+        const double qtr[3] = {-b1 * r0 + b0 * r1 + b3 * r2 - b2 * r3, -b2 * r0 - b3 * r1 + b0 * r2 + b1 * r3,
+                               -b3 * r0 + b2 * r1 - b1 * r2 + b0 * r3};
+        I_T(wrd[0], wrd[1], wrd[2], Iwrd);
+        for (int i = 0; i < 3; i++)
+            tau[i] = K[3 * i] * dw[0] + K[3 * i + 1] * dw[1] + K[3 * i + 2] * dw[2] - kk * qtr[i] - Iwrd[i] - gyro[i];
+        beta_err[0] = b0 - r0; beta_err[1] = b1 - r1; beta_err[2] = b2 - r2; beta_err[3] = b3 - r3;
+    } else {
+        double LB[3][3], LR[3][3], L[3][3], wrB[3], wrdB[3], wxwr[3], Iwxwr[3];
+        dcm(b0, b1, b2, b3, LB);
+        dcm(r0, r1, r2, r3, LR);
+        for (int i = 0; i < 3; i++)
+            for (int j = 0; j < 3; j++) L[i][j] = LB[i][0] * LR[j][0] + LB[i][1] * LR[j][1] + LB[i][2] * LR[j][2];
+        for (int i = 0; i < 3; i++) {
+            wrB[i] = L[i][0] * wr[0] + L[i][1] * wr[1] + L[i][2] * wr[2];
+            wrdB[i] = L[i][0] * wrd[0] + L[i][1] * wrd[1] + L[i][2] * wrd[2];
+        }
+        dw[0] = w1 - wrB[0]; dw[1] = w2 - wrB[1]; dw[2] = w3 - wrB[2];
+        double d[4] = {b0 * r0 + b1 * r1 + b2 * r2 + b3 * r3, r0 * b1 - b0 * r1 + (b2 * r3 - b3 * r2),
+                       r0 * b2 - b0 * r2 + (b3 * r1 - b1 * r3), r0 * b3 - b0 * r3 + (b1 * r2 - b2 * r1)};
+        if (d[0] < 0.0)
+            for (int i = 0; i < 4; i++) d[i] = -d[i];
+        I_T(wrdB[0], wrdB[1], wrdB[2], Iwrd);
+        wxwr[0] = w2 * wrB[2] - w3 * wrB[1];
+        wxwr[1] = w3 * wrB[0] - w1 * wrB[2];
+        wxwr[2] = w1 * wrB[1] - w2 * wrB[0];
+        I_T(wxwr[0], wxwr[1], wxwr[2], Iwxwr);
+        for (int i = 0; i < 3; i++)
+            tau[i] = K[3 * i] * dw[0] + K[3 * i + 1] * dw[1] + K[3 * i + 2] * dw[2] + kk * d[i + 1] - gyro[i] - Iwrd[i]
+                     + Iwxwr[i];
+        memcpy(beta_err, d, sizeof d);
+    }
+#undef I_T
+    /* C1 = [E D] column by column, E Omega */
+    double cols[2 * MAX_UNITS][3];
+    double e1 = 0, e2 = 0, e3 = 0;
+    for (int j = 0; j < n; j++) {
+        const double I_Ws = UNIT(k, j)[12];
+        for (int i = 0; i < 3; i++) cols[j][i] = gs[j][i] * I_Ws;
+        e1 += gs[j][0] * I_Ws * Omega[j];
+        e2 += gs[j][1] * I_Ws * Omega[j];
+        e3 += gs[j][2] * I_Ws * Omega[j];
+    }
+    for (int j = 0; j < n; j++) {
+        const double *u = UNIT(k, j), *g = u + 6, J_s = u[9], J_t = u[10], J_g = u[11], I_Ws = u[12];
+        const double dJ = J_s - J_t;
+        const double w_s = w1 * gs[j][0] + w2 * gs[j][1] + w3 * gs[j][2];
+        const double w_t = w1 * gt[j][0] + w2 * gt[j][1] + w3 * gt[j][2];
+        const double e_s = dw[0] * gs[j][0] + dw[1] * gs[j][1] + dw[2] * gs[j][2];
+        const double e_t = dw[0] * gt[j][0] + dw[1] * gt[j][1] + dw[2] * gt[j][2];
+        const double along_t = I_Ws * Omega[j] + dJ * w_s - 0.5 * dJ * e_s, along_s = dJ * w_t - 0.5 * dJ * e_t;
+        const double wxg[3] = {w2 * g[2] - w3 * g[1], w3 * g[0] - w1 * g[2], w1 * g[1] - w2 * g[0]};
+        for (int i = 0; i < 3; i++) cols[n + j][i] = gt[j][i] * along_t + gs[j][i] * along_s + wxg[i] * J_g;
+    }
+    const double F_pv[3] = {tau[0] - (w2 * e3 - w3 * e2), tau[1] - (w3 * e1 - w1 * e3), tau[2] - (w1 * e2 - w2 * e1)};
+    double G[6] = {0};
+    for (int c = 0; c < 2 * n; c++) {
+        const double x = cols[c][0], y = cols[c][1], z = cols[c][2];
+        G[0] += x * x; G[1] += x * y; G[2] += x * z; G[3] += y * y; G[4] += y * z; G[5] += z * z;
+    }
+    double low, high;
+    eigen_extremes(G[0], G[1], G[2], G[3], G[4], G[5], &low, &high);
+    if (!(low > 1e-8 * high)) return CONTROL_GRAM_LOST;
+    const double delta = sqrt(low);
+    const double W_s = steer[0] * exp(-steer[2] * delta);
+    double weights[2 * MAX_UNITS];
+    for (int j = 0; j < n; j++) { weights[j] = W_s; weights[n + j] = steer[1]; }
+    double S[6] = {0};
+    for (int c = 0; c < 2 * n; c++) {
+        const double w = weights[c], x = cols[c][0], y = cols[c][1], z = cols[c][2];
+        S[0] += w * x * x; S[1] += w * x * y; S[2] += w * x * z; S[3] += w * y * y; S[4] += w * y * z; S[5] += w * z * z;
+    }
+    int robust = 0;
+    double a_low, a_high;
+    eigen_extremes(S[0], S[1], S[2], S[3], S[4], S[5], &a_low, &a_high);
+    a_high = fmax(a_high, 1e-300);
+    if (!(a_low > a_high / steer[4])) {
+        const double damp = a_high / steer[4];
+        S[0] += damp; S[3] += damp; S[5] += damp;
+        robust |= 1;
+    }
+    double y[3], z_[3], u0[2 * MAX_UNITS], v[2 * MAX_UNITS], C2[2 * MAX_UNITS], c1c2[3] = {0, 0, 0};
+    solve_sym(S, F_pv, y);
+    for (int c = 0; c < 2 * n; c++)
+        u0[c] = weights[c] * (cols[c][0] * y[0] + cols[c][1] * y[1] + cols[c][2] * y[2]);
+    for (int j = 0; j < n; j++) { C2[j] = UNIT(k, j)[12] * Omega[j]; C2[n + j] = 0.0; }
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < n; j++) c1c2[i] += cols[j][i] * C2[j];
+    solve_sym(S, c1c2, z_);
+    for (int c = 0; c < 2 * n; c++)
+        v[c] = C2[c] - weights[c] * (cols[c][0] * z_[0] + cols[c][1] * z_[1] + cols[c][2] * z_[2]);
+    double pivot = 0, scale = 0, P_m = P_ref;
+    for (int c = 0; c < n; c++) { pivot += C2[c] * v[c]; scale += C2[c] * C2[c]; }
+    for (int c = 0; c < n; c++) P_m -= C2[c] * u0[c];
+    double *gamma_ddot_c = out, *Omega_dot_c = out + n, *gamma_dot_d = out + 2 * n;
+    double uu[2 * MAX_UNITS];
+    if (scale == 0.0) {
+        memcpy(uu, u0, 2 * n * sizeof(double));
+        if (P_m != 0.0) robust |= 2;
+    } else {
+        if (!(pivot > steer[5] * scale)) {
+            pivot += steer[5] * scale;
+            robust |= 2;
+        }
+        const double f = P_m / pivot;
+        for (int c = 0; c < 2 * n; c++) uu[c] = u0[c] + v[c] * f;
+    }
+    for (int j = 0; j < n; j++) {
+        gamma_dot_d[j] = uu[n + j];
+        Omega_dot_c[j] = uu[j];
+        gamma_ddot_c[j] = steer[3] * (uu[n + j] - gamma_dot[j]);
+    }
+    double *rest = out + 3 * n;
+    rest[0] = tau[0]; rest[1] = tau[1]; rest[2] = tau[2];
+    rest[3] = delta;
+    rest[4] = W_s;
+    for (int i = 0; i < 4; i++) rest[5 + i] = beta_err[i];
+    for (int i = 0; i < 3; i++) rest[9 + i] = dw[i];
+    *robust_out = robust;
+    return CONTROL_OK;
+}

@@ -1,0 +1,185 @@
+"""The compiled kernels of ``kernels.c`` through ctypes, where they were built.
+
+``build_fmus.py`` compiles ``kernels.c`` with the C compiler it finds (``$CC``, ``cc``,
+``gcc`` or ``clang``) into ``_kernels<suffix>`` next to this module inside each FMU's
+bundle.  Where no compiler was present, the library does not load on this platform, or
+``VSCMG_NATIVE=0`` is set, :func:`library` returns None and the blocks use the Python
+kernels (``dynamics``, ``integrator``, ``controller_kernel``), which remain the reference:
+``tests/core/test_native.py`` checks the two against each other.
+
+:class:`PlantKernel` and :class:`ControllerKernel` bind the FMU's fixed buffers (state,
+held inputs, the outputs block) once, so a step is one foreign call without conversions.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from .integrator import MAX_SUBSTEPS, IntegrationError
+from .spacecraft import Spacecraft
+
+SOURCE = Path(__file__).with_name("kernels.c")
+LIBRARY_NAME = "_kernels" + {"win32": ".dll", "darwin": ".dylib"}.get(sys.platform, ".so")
+DISABLE_VARIABLE = "VSCMG_NATIVE"
+"""Set to 0 to run the Python kernels even where the compiled ones are present."""
+
+_STEP_ERRORS = {
+    1: "the state became non-finite (diverging) within a step of {h:g} s",
+    2: "more than {max_substeps} sub-steps in a step of {h:g} s",
+    3: "the state has more elements than the compiled kernel supports",
+}
+CONTROL_OK, CONTROL_GRAM_LOST, CONTROL_NO_ATTITUDE = 0, 1, 2
+
+_loaded: dict[str, ctypes.CDLL | None] = {}
+
+
+def compilers() -> list[str]:
+    """C compilers to try, in order: $CC, cc, gcc, clang (those on the PATH)."""
+    names = [os.environ["CC"]] if os.environ.get("CC") else []
+    names += ["cc", "gcc", "clang"]
+    return [name for name in dict.fromkeys(names) if shutil.which(name)]
+
+
+def build(directory: str | Path, quiet: bool = True) -> Path | None:
+    """Compile ``kernels.c`` into ``directory/_kernels<suffix>``; None (and why, unless
+    ``quiet``) when no compiler is present or none succeeds."""
+    target = Path(directory) / LIBRARY_NAME
+    errors = []
+    for cc in compilers():
+        with tempfile.TemporaryDirectory(prefix="vscmg_cc_") as tmp:
+            out = Path(tmp) / LIBRARY_NAME
+            cmd = [cc, "-O2", "-std=c99", "-fPIC", "-shared", "-o", str(out), str(SOURCE), "-lm"]
+            proc = subprocess.run(cmd, capture_output=True, text=True)
+            if proc.returncode == 0 and out.is_file():
+                shutil.copyfile(out, target)
+                return target
+            errors.append(f"{cc}: {proc.stderr.strip() or proc.returncode}")
+    if not quiet:
+        reason = "; ".join(errors) if errors else "no C compiler ($CC, cc, gcc, clang) on the PATH"
+        print(f"kernels.c not compiled ({reason}); the FMUs use the Python kernels", file=sys.stderr)
+    return None
+
+
+def library(path: str | Path | None = None) -> ctypes.CDLL | None:
+    """The compiled kernels (``path``, default next to this module), or None where they are
+    absent, fail to load or are disabled by ``VSCMG_NATIVE=0``."""
+    if os.environ.get(DISABLE_VARIABLE, "1").strip() == "0":
+        return None
+    file = str(Path(path) if path is not None else Path(__file__).with_name(LIBRARY_NAME))
+    if file not in _loaded:
+        lib = None
+        if os.path.isfile(file):
+            try:
+                lib = _declare(ctypes.CDLL(file))
+            except (OSError, AttributeError):
+                lib = None
+        _loaded[file] = lib
+    return _loaded[file]
+
+
+def _declare(lib: ctypes.CDLL) -> ctypes.CDLL:
+    p, i, d = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
+    lib.vscmg_plant_step.argtypes = [i, p, p, p, p, p, d, d, p, i, p, p]
+    lib.vscmg_plant_step.restype = i
+    lib.vscmg_plant_outputs.argtypes = [i, p, p, p, p, p, p]
+    lib.vscmg_plant_outputs.restype = None
+    lib.vscmg_controller.argtypes = [i, p, p, p, p, p, p]
+    lib.vscmg_controller.restype = i
+    return lib
+
+
+def spacecraft_constants(sc: Spacecraft) -> np.ndarray:
+    """The kernels' constants of ``sc``: I_fixed's upper triangle, then per unit s0 t0 g J_s J_t J_g I_Ws."""
+    k = sc.kernel_constants
+    (a11, a12, a13), (_, a22, a23), (_, _, a33) = k.I_fixed
+    values = [a11, a12, a13, a22, a23, a33]
+    for s0, t0, g, J_s, J_t, J_g, I_Ws in k.units:
+        values += [*s0, *t0, *g, J_s, J_t, J_g, I_Ws]
+    return np.array(values, dtype=float)
+
+
+def _address(array: np.ndarray) -> int:
+    if array.dtype != np.float64 or not array.flags.c_contiguous:
+        raise ValueError("the compiled kernels need contiguous float64 buffers")
+    return array.ctypes.data
+
+
+class PlantKernel:
+    """One Plant's step and outputs in compiled code, on buffers bound once.
+
+    ``x`` (7 + 3n) is advanced in place; ``held`` = [gamma_ddot(n), Omega_dot(n), tau_d(3)] are
+    the inputs held over the step; ``outputs`` receives ``dynamics.diagnostics`` in the Plant
+    FMU's order (30 + 5n values, see kernels.c).
+    """
+
+    def __init__(self, lib: ctypes.CDLL, sc: Spacecraft, x: np.ndarray, held: np.ndarray, outputs: np.ndarray):
+        n = sc.n
+        if x.shape != (7 + 3 * n,) or held.shape != (2 * n + 3,) or outputs.shape != (30 + 5 * n,):
+            raise ValueError("PlantKernel: buffer sizes do not match the spacecraft")
+        self._lib, self.n = lib, n
+        self._constants = spacecraft_constants(sc)
+        self.x, self.held, self.outputs = x, held, outputs
+        self._hint = ctypes.c_double(0.0)
+        self._substeps = ctypes.c_int(0)
+        self._evaluations = ctypes.c_longlong(0)
+        base = _address(held)
+        self._args = (n, _address(self._constants), _address(x), base, base + 8 * n, base + 16 * n)
+        self._step_refs = (ctypes.addressof(self._hint), ctypes.addressof(self._substeps),
+                           ctypes.addressof(self._evaluations))
+        self._out = _address(outputs)
+
+    def step(self, h: float, tol: float, max_substeps: int = MAX_SUBSTEPS) -> int:
+        """Advance ``x`` by h [s]; returns the accepted sub-steps (IntegrationError as in Python)."""
+        hint, substeps, evaluations = self._step_refs
+        status = self._lib.vscmg_plant_step(*self._args, h, tol, hint, max_substeps, substeps, evaluations)
+        if status:
+            raise IntegrationError(_STEP_ERRORS[status].format(h=h, max_substeps=max_substeps))
+        return self._substeps.value
+
+    @property
+    def evaluations(self) -> int:
+        """Derivative evaluations made by every ``step`` so far (accepted and rejected sub-steps)."""
+        return self._evaluations.value
+
+    def publish(self) -> None:
+        """Write the outputs at ``x`` for the ``held`` inputs."""
+        self._lib.vscmg_plant_outputs(*self._args, self._out)
+
+
+class ControllerKernel:
+    """The Controller block in compiled code on its FMU's input and output blocks.
+
+    ``inputs``: beta_r(4) omega_r(3) omega_r_dot(3) P_ref beta_m(4) omega_m(3) gamma_m(n)
+    gamma_dot_m(n) Omega_m(n); ``outputs``: gamma_ddot_c(n) Omega_dot_c(n) gamma_dot_d(n) tau_r(3)
+    delta W_s beta_err(4) omega_err(3).
+    """
+
+    def __init__(self, lib: ctypes.CDLL, sc: Spacecraft, gains, steering, inputs: np.ndarray, outputs: np.ndarray):
+        from .controller import MIN_QUATERNION_NORM
+        from .steering import CONDITION_LIMIT, POWER_PIVOT_LIMIT
+
+        n = sc.n
+        if inputs.shape != (18 + 3 * n,) or outputs.shape != (3 * n + 12,):
+            raise ValueError("ControllerKernel: buffer sizes do not match the spacecraft")
+        self._lib = lib
+        self._constants = spacecraft_constants(sc)
+        self._gains = np.array([*np.asarray(gains.K, float).ravel(), gains.k, float(gains.law)])
+        self._steering = np.array([steering.W_s0, steering.W_g0, steering.mu, steering.lam, CONDITION_LIMIT,
+                                   POWER_PIVOT_LIMIT, MIN_QUATERNION_NORM], dtype=float)
+        self._robust = ctypes.c_int(0)
+        self._args = (n, _address(self._constants), _address(self._gains), _address(self._steering),
+                      _address(inputs), _address(outputs), ctypes.addressof(self._robust))
+
+    def compute(self) -> tuple[int, int]:
+        """(status, robust flags): CONTROL_OK, CONTROL_GRAM_LOST (outputs not written: use the
+        Python kernel) or CONTROL_NO_ATTITUDE (a quaternion input is too short)."""
+        status = self._lib.vscmg_controller(*self._args)
+        return status, self._robust.value

@@ -134,12 +134,11 @@ class Plant(WorkbenchSlave):
             self._check_inputs(current_time)
             self.held[:] = self.held_inputs
             try:
-                self.kernel.step(step_size, self.tolerance)
+                finite = self.kernel.step(step_size, self.tolerance, publish=True)
             except IntegrationError as exc:
                 raise ValueError(f"{MODEL}: in the step from t = {current_time:.9g} s {exc}") from None
-            if not math.isfinite(float(self.x.sum())):
+            if not finite:
                 raise ValueError(f"{MODEL}: the state became non-finite in the step from t = {current_time:.9g} s")
-            self.kernel.publish()
             return
         gamma_ddot, Omega_dot, tau_d = self._held_inputs(current_time)
         with np.errstate(over="ignore", invalid="ignore"):  # a blow-up is reported below, by name

@@ -80,5 +80,6 @@ class Sensors(WorkbenchSlave):
         self.outputs[:] = np.concatenate(self.model.measure(self._state(), self.time).values())
 
     def advance(self, current_time, step_size):
-        self.model.advance(self._state(), current_time, step_size)
+        if self.model.STATEFUL:
+            self.model.advance(self._state(), current_time, step_size)
         self.time = current_time + step_size

@@ -92,8 +92,9 @@ def cmd_run(args, interrupts: Interrupts) -> int:
     from .master import ConfigurationError, Master, SimulationError, parse_assignments
     from .output import OutputError, OutputFolder
     from .recording import SpoolRecorder
+    from .writer import BackgroundWriter
 
-    master = folder = recorder = None
+    master = folder = recorder = helper = None
     try:
         try:
             overrides = parse_assignments(args.set)
@@ -102,7 +103,9 @@ def cmd_run(args, interrupts: Interrupts) -> int:
             master.grid(args.stop, args.step, args.start, args.output_interval)  # checked before the folder
             folder = OutputFolder.claim(args.out, Path("results") / (master.parameter_set_name or "run"),
                                         args.overwrite)
-            recorder = SpoolRecorder(folder.path / ".results.spool")
+            # the second core formats the CSV while the run goes on (forked before the FMUs load)
+            helper = BackgroundWriter(folder.path) if BackgroundWriter.available() else None
+            recorder = SpoolRecorder(folder.path / ".results.spool", on_open=helper.started if helper else None)
             progress = _Progress(sys.stderr.isatty() and not args.quiet)
             failed = None
             try:
@@ -112,13 +115,17 @@ def cmd_run(args, interrupts: Interrupts) -> int:
             except SimulationError as exc:
                 failed, result = exc, exc.result
         except (ConfigurationError, OutputError, ValueError) as exc:
+            if helper is not None:
+                helper.abandon()
             if recorder is not None:
                 recorder.discard()
             if folder is not None:
                 folder.abandon()
             return _fail(str(exc))
-        _write_run(result, folder, args, progress, interrupts)
+        _write_run(result, folder, args, progress, interrupts, helper)
     finally:
+        if helper is not None:
+            helper.abandon()
         if master is not None:
             master.close()
         if recorder is not None:
@@ -151,12 +158,12 @@ def cmd_run(args, interrupts: Interrupts) -> int:
     return 0
 
 
-def _write_run(result, folder, args, progress: _Progress, interrupts: Interrupts) -> None:
+def _write_run(result, folder, args, progress: _Progress, interrupts: Interrupts, helper=None) -> None:
     """Every result file of a run (binary first, summary.json last), then the figures.  A signal
     now does not stop the writing (``interrupts`` only sets a flag): what was computed is kept."""
     from .results import run_label, write_run
 
-    write_run(result, folder, run_label(result.meta), figures=not args.no_plots, parallel=True,
+    write_run(result, folder, run_label(result.meta), figures=not args.no_plots, helper=helper,
               stage=lambda name: progress.stage(name if name.startswith("drawing") else f"writing {name}"))
     progress.done()
 

@@ -250,6 +250,7 @@ class Master:
     ):
         self.components: dict[str, _Component] = {}
         self._row: np.ndarray | None = None
+        self._visiting: list[str] = []
         self._ran = False
         self._workdir: Path | None = None
         try:
@@ -490,11 +491,11 @@ class Master:
 
         error: FmuError | None = None
         interrupted = False
-        t = grid.start
+        t, h, clock = grid.start, grid.step, _time.perf_counter
         k = 0
         try:
             for k in range(grid.steps + 1):
-                t = grid.start + k * grid.step
+                t = grid.start + k * h
                 exchange(exchanges)
                 row[0] = t
                 points[filled] = row
@@ -508,11 +509,11 @@ class Master:
                 if last:
                     break
                 for ex in exchanges:
-                    t0 = _time.perf_counter()
-                    ex.step(t, grid.step)
-                    ex.comp.seconds += _time.perf_counter() - t0
+                    t0 = clock()
+                    ex.step(t, h)
+                    ex.comp.seconds += clock() - t0
                 if progress is not None:
-                    progress(t + grid.step - grid.start, grid.stop - grid.start)
+                    progress(t + h - grid.start, grid.stop - grid.start)
         except FmuError as exc:
             error = exc
         finally:
@@ -599,7 +600,8 @@ class Master:
                 raise ConfigurationError(f"connection {sc_}.{so} -> {dc}.{di}: {sc_}.{so} is not a Real output "
                                          "(only Real signals are exchanged)")
         order = self._schedule()
-        position = {name: i for i, name in enumerate(order)}
+        self._visiting = self._visiting_order(order)
+        position = {name: i for i, name in enumerate(self._visiting)}
         for name, comp in self.components.items():
             for inp in comp.slave.names("input"):
                 src = sources.get((name, inp))
@@ -608,8 +610,18 @@ class Master:
                 (comp.early_inputs if position[src[0]] < position[name] else comp.late_inputs).append((inp, src))
         return order
 
+    def _visiting_order(self, order: list[str]) -> list[str]:
+        """The order the components are visited in at each point: those without direct
+        feedthrough first (their outputs at t_k depend on no input, so they can be read before
+        any input is set), then the others in ``order``.  Every input whose source comes earlier
+        is set with the block's other early inputs in one call, so this leaves fewer 'late'
+        inputs to set in a second call (the Plant's, from the Disturbance)."""
+        free = [name for name in order if not self.components[name].feedthrough_inputs]
+        return free + [name for name in order if name not in free]
+
     def _bind(self, order: list[str], row: np.ndarray) -> list[_Exchange]:
-        """Each component's exchange on ``row`` (columns: time, then the outputs in ``order``)."""
+        """Each component's exchange on ``row`` (columns: time, then the outputs in ``order``),
+        in the visiting order."""
         column_of, offset, offsets = {}, 1, {}
         for name in order:
             comp = self.components[name]
@@ -618,47 +630,47 @@ class Master:
                 column_of[(name, out)] = offset + i
             offset += len(comp.outputs)
         self._row = row
-        return [_Exchange(self.components[name], row, offsets[name], column_of) for name in order]
+        return [_Exchange(self.components[name], row, offsets[name], column_of) for name in self._visiting]
 
     @staticmethod
-    def _read(ex: _Exchange) -> None:
-        t0 = _time.perf_counter()
+    def _read(ex: _Exchange, row: np.ndarray, clock=_time.perf_counter) -> None:
+        t0 = clock()
         ex.read_real()
         if ex.read_flags is not None:
             ex.read_flags()
-        ex.comp.seconds += _time.perf_counter() - t0
+            ex.comp.seconds += clock() - t0
+            row[ex.flag_columns] = ex.flags
+        else:
+            ex.comp.seconds += clock() - t0
 
     @staticmethod
-    def _write(ex: _Exchange, writer, row: np.ndarray) -> None:
-        if writer is None:
-            return
+    def _write(ex: _Exchange, writer, row: np.ndarray, clock=_time.perf_counter) -> None:
         columns, buffer, write = writer
-        np.take(row, columns, out=buffer)
-        t0 = _time.perf_counter()
+        row.take(columns, out=buffer)
+        t0 = clock()
         write()
-        ex.comp.seconds += _time.perf_counter() - t0
+        ex.comp.seconds += clock() - t0
 
     def _propagate(self, exchanges: list[_Exchange]) -> None:
-        """Inputs from components earlier in the order, then the outputs, one component at a
-        time; then the inputs from later components (feedthrough-free: read a step late)."""
-        row = self._row
+        """Inputs from components visited earlier, then the outputs, one component at a time;
+        then the inputs from components visited later (on which no output depends)."""
+        row, read, write = self._row, self._read, self._write
         for ex in exchanges:
-            self._write(ex, ex.early, row)
-            self._read(ex)
-            if ex.read_flags is not None:
-                row[ex.flag_columns] = ex.flags
+            if ex.early is not None:
+                write(ex, ex.early, row)
+            read(ex, row)
         for ex in exchanges:
-            self._write(ex, ex.late, row)
+            if ex.late is not None:
+                write(ex, ex.late, row)
 
     def _jacobi(self, exchanges: list[_Exchange]) -> None:
         """Every output as the last step left it, then every input from those."""
-        row = self._row
+        row, read, write = self._row, self._read, self._write
         for ex in exchanges:
-            self._read(ex)
-            if ex.read_flags is not None:
-                row[ex.flag_columns] = ex.flags
+            read(ex, row)
         for ex in exchanges:
-            self._write(ex, ex.every, row)
+            if ex.every is not None:
+                write(ex, ex.every, row)
 
     def close(self) -> None:
         """Free every FMU instance and delete the extracted archive (safe to call again)."""

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import os
 import shutil
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -73,10 +74,11 @@ class MemoryRecorder(Recorder):
 class SpoolRecorder(Recorder):
     """Appends rows to a raw float64 file and returns a read-only memory map of it."""
 
-    def __init__(self, path: str | Path):
+    def __init__(self, path: str | Path, on_open: Callable[[list[str], Path], None] | None = None):
         self.path = Path(path)
         self._file = None
         self.rows = 0
+        self._on_open = on_open  # told (columns, path) once the file exists (vscmg.writer follows it)
 
     def open(self, columns: list[str], max_rows: int) -> None:
         super().open(columns, max_rows)
@@ -87,9 +89,12 @@ class SpoolRecorder(Recorder):
                           f"{free / 2**30:.1f} GiB free; record less often (--output-interval)")
         self._file = open(self.path, "wb")  # noqa: SIM115 - closed in close()/discard()
         self.rows = 0
+        if self._on_open is not None:
+            self._on_open(self.columns, self.path)
 
     def append(self, rows: np.ndarray) -> None:
         self._file.write(np.ascontiguousarray(rows, dtype=np.float64).tobytes())
+        self._file.flush()  # whole rows reach the file as they come (a reader may follow it)
         self.rows += len(rows)
 
     def close(self) -> np.ndarray:

@@ -9,9 +9,7 @@ complete.  A failed or interrupted run is still written, with ``"completed": fal
 from __future__ import annotations
 
 import json
-import os
 import re
-import shutil
 import zipfile
 from collections.abc import Callable
 from pathlib import Path
@@ -20,7 +18,7 @@ import numpy as np
 
 from .master import Result
 from .metrics import SETTLING_THRESHOLD_DEG, RunMetrics, finite_or_none, unit_indices
-from .output import ForkedTask, OutputFolder, write_atomic
+from .output import OutputFolder, write_atomic
 
 __all__ = ["SETTLING_THRESHOLD_DEG", "attitude_error_deg", "load_result", "mat_name", "run_label", "summarize",
            "unit_count", "write_result", "write_run"]
@@ -122,11 +120,6 @@ def mat_name(column: str) -> str:
 
 
 CSV_CHUNK_ROWS = 4096
-CSV_SECONDS_PER_VALUE = 0.65e-6
-"""Rough cost of formatting one CSV value (this machine); only used to share the work of
-writing a run between two processes (``write_run``)."""
-FIGURE_SECONDS = 1.3
-"""Rough cost of importing matplotlib and drawing a run's two figures (same use)."""
 
 
 def _write_npz(path: Path, data: np.ndarray, meta: dict) -> None:
@@ -139,13 +132,15 @@ def _write_npz(path: Path, data: np.ndarray, meta: dict) -> None:
 
 
 def _write_mat(path: Path, data: np.ndarray) -> None:
+    """``results.mat`` (MATLAB 5), one column vector per column, uncompressed: compression saved
+    about a third of the size of these tables at 60 times the writing time."""
     from scipy.io import savemat
 
     names = list(data.dtype.names)
     content = {mat_name(c): np.asarray(data[c]) for c in names}
     content["column_names"] = np.array(names, dtype=object)
     with open(path, "wb") as f:
-        savemat(f, content, do_compression=True, oned_as="column")
+        savemat(f, content, do_compression=False, oned_as="column")
 
 
 def _write_csv_rows(f, data: np.ndarray, first: int, stop: int) -> None:
@@ -210,93 +205,24 @@ def _draw_figures(result: Result, folder: Path, label: str, stage: Callable[[str
 
 
 def write_run(result: Result, out: OutputFolder | Path, label: str, figures: bool = True,
-              stage: Callable[[str], None] | None = None, parallel: bool = False) -> dict:
+              stage: Callable[[str], None] | None = None, helper=None) -> dict:
     """A run's folder as ``vscmg run`` writes it: the summary (into ``result.meta``), the result
     files, then response.png and power.png titled with ``label`` (unless ``figures`` is false).
     Returns the summary.
 
-    ``parallel``: share the work with a forked child process where the platform can (the
-    child draws the figures and formats the first rows of the CSV, sized so both finish at
-    about the same time; the files are the same as written one after another).  Not for a
-    process that runs threads of its own (a Dask worker)."""
+    ``helper``: a :class:`vscmg.writer.BackgroundWriter` started before the run, which has been
+    formatting the CSV meanwhile and draws the figures while this process writes the binary
+    files (the same files)."""
     stage = stage or (lambda name: None)
     summary = result.meta["summary"] = summarize(result)
     draw = figures and len(result.data) > 1
-    if not (parallel and ForkedTask.available()) or not (draw or len(result.data) > CSV_CHUNK_ROWS):
-        write_result(result, out, summary, stage=stage)
-        if draw:
-            _draw_figures(result, _folder(out), label, stage)
+    if helper is not None:
+        helper.finish(result, label, draw, summary, stage)
         return summary
-    _write_shared(result, _folder(out), label, summary, draw, stage)
+    write_result(result, out, summary, stage=stage)
+    if draw:
+        _draw_figures(result, _folder(out), label, stage)
     return summary
-
-
-def _write_shared(result: Result, folder: Path, label: str, summary: dict, draw: bool,
-                  stage: Callable[[str], None]) -> None:
-    """write_run's files with a forked child: it draws the figures and writes CSV rows
-    [0, split) to a part file; this process writes the binary files and rows [split, end),
-    then joins the CSV and writes summary.json.  A child that fails costs no file: the
-    missing rows are written here, and the figures' error is raised at the end."""
-    data = result.data
-    values = len(data) * len(data.dtype.names)
-    csv_seconds = values * CSV_SECONDS_PER_VALUE
-    binary_seconds = values * 0.05e-6
-    child_csv = max(0.0, min(csv_seconds, (binary_seconds + csv_seconds - (FIGURE_SECONDS if draw else 0.0)) / 2))
-    split = int(len(data) * child_csv / csv_seconds) if csv_seconds else 0
-    head = folder / ".results.csv.head"
-    tail = folder / ".results.csv.tail"
-
-    def child() -> None:
-        if split:
-            part = head.with_suffix(".writing")
-            with open(part, "w", encoding="utf-8") as f:
-                _write_csv_rows(f, data, 0, split)
-            os.replace(part, head)
-        if draw:
-            _draw_figures(result, folder, label, lambda name: None)
-
-    task = ForkedTask(child, "drawing the figures")
-    failure: RuntimeError | None = None
-    try:
-        stage("results.npz")
-        write_atomic(folder / "results.npz", lambda tmp: _write_npz(tmp, data, result.meta))
-        stage("results.mat")
-        write_atomic(folder / "results.mat", lambda tmp: _write_mat(tmp, data))
-        stage("results.csv")
-        with open(tail, "w", encoding="utf-8") as f:
-            _write_csv_rows(f, data, split, len(data))
-        stage("drawing figures" if draw else "results.csv")
-        try:
-            task.finish()
-        except RuntimeError as exc:
-            failure = exc
-        task = None
-
-        def csv(tmp):
-            with open(tmp, "w", encoding="utf-8") as f:
-                f.write(_csv_header(data))
-                if split and head.is_file():
-                    with open(head, encoding="utf-8") as part:
-                        shutil.copyfileobj(part, f, 1 << 20)
-                elif split:  # the child did not get there: its rows are written here
-                    _write_csv_rows(f, data, 0, split)
-                with open(tail, encoding="utf-8") as part:
-                    shutil.copyfileobj(part, f, 1 << 20)
-
-        write_atomic(folder / "results.csv", csv)
-        stage("summary.json")
-        write_atomic(folder / "summary.json", lambda tmp: _write_summary(tmp, summary))
-    finally:
-        if task is not None:
-            try:
-                task.finish()
-            except RuntimeError:
-                pass
-        for path in (head, tail, head.with_suffix(".writing")):
-            if path.exists():
-                path.unlink()
-    if failure is not None:
-        raise failure
 
 
 def load_result(path: str | Path) -> Result:

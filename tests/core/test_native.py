@@ -51,14 +51,16 @@ def test_plant_step_and_outputs_equal_the_python_kernels(lib):
         xp, hint = x0.copy(), None
         for _ in range(30):  # the hint carried between steps, as in a run
             xp, hint = advance(sc, xp, held[:n], held[n:2 * n], held[2 * n:], 0.1, DEFAULT_TOLERANCE, hint)
-            kernel.step(0.1, DEFAULT_TOLERANCE)
+            assert kernel.step(0.1, DEFAULT_TOLERANCE, publish=True)
         # the same method and step-size rule: equal to round-off, far inside the 1e-12 tolerance
         assert _close(x, xp, 1e-13), (trial, np.max(np.abs(x - xp)))
-        kernel.publish()
         d = diagnostics(sc, xp, held[:n], held[n:2 * n], held[2 * n:])
         expected = np.concatenate([np.atleast_1d(d[name]) for name in PLANT_OUTPUTS])
         assert out.shape == expected.shape
         assert _close(out, expected, 1e-12), (trial, np.argmax(np.abs(out - expected)))
+        published = out.copy()
+        kernel.publish()  # the outputs alone, at the same state: what the step wrote
+        assert np.array_equal(out, published)
 
 
 def test_plant_step_makes_the_derivative_evaluations_of_the_python_integrator(lib):

@@ -80,6 +80,8 @@ class Motor:
 
     NAME = ""
     PARAMETERS: dict[str, ParameterInfo] = {}
+    STATEFUL = True
+    """False for a model without state: ``advance`` then has nothing to do."""
 
     def __init__(self, inertia, limits: MotorLimits | None = None, params: Mapping[str, float] | None = None):
         inertia = np.asarray(inertia, dtype=float)
@@ -87,6 +89,10 @@ class Motor:
             raise ParameterError("inertia", "axis inertias must be positive and finite")
         self.inertia = inertia
         self.limits = limits or MotorLimits()
+        self._limits_torque = math.isfinite(self.limits.torque_max)
+        self._limits_speed = self.limits.uses_speed
+        self._zero = np.zeros(len(inertia))
+        self._zero.flags.writeable = False
         params = dict(params or {})
         self.params = {key: float(params.get(key, info.default)) for key, info in self.PARAMETERS.items()}
         self.check()
@@ -108,6 +114,8 @@ class Motor:
 
     def advance(self, command: np.ndarray, speed: np.ndarray, h: float) -> None:
         """Move the model's state over the step [t, t + h] (the same inputs as ``deliver``)."""
+        if not self.STATEFUL:
+            return
         command = self._limit(np.asarray(command, dtype=float), np.asarray(speed, dtype=float), h)
         self._accelerate(command, np.asarray(speed, dtype=float), h, advance=True)
 
@@ -116,10 +124,10 @@ class Motor:
 
     def _limit(self, accel: np.ndarray, speed: np.ndarray, h: float) -> np.ndarray:
         lim = self.limits
-        if math.isfinite(lim.torque_max):
+        if self._limits_torque:
             torque = np.abs(self.inertia * accel)
             accel = accel * np.minimum(1.0, lim.torque_max / np.maximum(torque, 1e-300))
-        if lim.uses_speed:
+        if self._limits_speed:
             low, high = lim.acceleration_range(speed, h)
             accel = np.clip(accel, low, high)
         return accel
@@ -135,10 +143,10 @@ class IdealMotor(Motor):
     """Delivered = command (thesis "identity gain")."""
 
     NAME = "ideal"
+    STATEFUL = False
 
     def _accelerate(self, command, speed, h, advance):
-        zero = np.zeros_like(command)
-        return command, zero, zero
+        return command, self._zero, self._zero
 
 
 @WHEEL_MOTORS.register
@@ -154,8 +162,7 @@ class GainMotor(IdealMotor):
             raise ParameterError("gain", "must be finite")
 
     def _accelerate(self, command, speed, h, advance):
-        zero = np.zeros_like(command)
-        return self.params["gain"] * command, zero, zero
+        return self.params["gain"] * command, self._zero, self._zero
 
 
 # Defaults: an ISS-class flywheel energy-storage motor/generator (NASA G2 flywheel class: 60 000 rpm,

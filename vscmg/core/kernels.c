@@ -101,14 +101,20 @@ static const double A[7][6] = {
 static const double E[7] = {71.0 / 57600, 0.0, -71.0 / 16695, 71.0 / 1920, -17253.0 / 339200, 22.0 / 525,
                             -1.0 / 40};
 
-enum { STEP_OK = 0, STEP_DIVERGED = 1, STEP_TOO_MANY = 2, STEP_TOO_LARGE = 3 };
+enum { STEP_OK = 0, STEP_DIVERGED = 1, STEP_TOO_MANY = 2, STEP_TOO_LARGE = 3, STEP_NOT_FINITE = 4 };
 #define MAX_STATE 256
 
+void vscmg_plant_outputs(int n, const double *k, const double *x, const double *gdd, const double *Od,
+                         const double *tau, double *out);
+
 /* Advance x (7 + 3n) by h with the inputs held; *hint: sub-step hint in/out (0: none);
- * *substeps: accepted sub-steps; *evaluations: incremented by the derivative evaluations made.
- * Returns STEP_OK, STEP_DIVERGED or STEP_TOO_MANY. */
+ * *substeps: accepted sub-steps; *evaluations: incremented by the derivative evaluations made;
+ * out (unless NULL): vscmg_plant_outputs at the new state.  Returns STEP_OK, STEP_DIVERGED,
+ * STEP_TOO_MANY or STEP_NOT_FINITE (the new state has a NaN or infinity); x is left as it
+ * was unless STEP_OK. */
 int vscmg_plant_step(int n, const double *k, double *x, const double *gdd, const double *Od, const double *tau,
-                     double h, double tol, double *hint, int max_substeps, int *substeps, long long *evaluations)
+                     double h, double tol, double *hint, int max_substeps, int *substeps, long long *evaluations,
+                     double *out)
 {
     const int size = 7 + 3 * n;
     double K[7][MAX_STATE], y[MAX_STATE], xc[MAX_STATE];
@@ -167,9 +173,12 @@ int vscmg_plant_step(int n, const double *k, double *x, const double *gdd, const
     }
     const double q = sqrt(xc[0] * xc[0] + xc[1] * xc[1] + xc[2] * xc[2] + xc[3] * xc[3]);
     for (int e = 0; e < 4; e++) xc[e] /= q;
+    *substeps = steps;
+    for (int e = 0; e < size; e++)
+        if (!isfinite(xc[e])) return STEP_NOT_FINITE;
     memcpy(x, xc, size * sizeof(double));
     *hint = hint_out;
-    *substeps = steps;
+    if (out) vscmg_plant_outputs(n, k, x, gdd, Od, tau, out);
     return STEP_OK;
 }
 

@@ -36,6 +36,7 @@ _STEP_ERRORS = {
     2: "more than {max_substeps} sub-steps in a step of {h:g} s",
     3: "the state has more elements than the compiled kernel supports",
 }
+STEP_NOT_FINITE = 4
 CONTROL_OK, CONTROL_GRAM_LOST, CONTROL_NO_ATTITUDE = 0, 1, 2
 
 _loaded: dict[str, ctypes.CDLL | None] = {}
@@ -87,7 +88,7 @@ def library(path: str | Path | None = None) -> ctypes.CDLL | None:
 
 def _declare(lib: ctypes.CDLL) -> ctypes.CDLL:
     p, i, d = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
-    lib.vscmg_plant_step.argtypes = [i, p, p, p, p, p, d, d, p, i, p, p]
+    lib.vscmg_plant_step.argtypes = [i, p, p, p, p, p, d, d, p, i, p, p, p]
     lib.vscmg_plant_step.restype = i
     lib.vscmg_plant_outputs.argtypes = [i, p, p, p, p, p, p]
     lib.vscmg_plant_outputs.restype = None
@@ -136,12 +137,21 @@ class PlantKernel:
                            ctypes.addressof(self._evaluations))
         self._out = _address(outputs)
 
-    def step(self, h: float, tol: float, max_substeps: int = MAX_SUBSTEPS) -> int:
-        """Advance ``x`` by h [s]; returns the accepted sub-steps (IntegrationError as in Python)."""
+    def step(self, h: float, tol: float, max_substeps: int = MAX_SUBSTEPS, publish: bool = False) -> bool:
+        """Advance ``x`` by h [s] (and write the outputs there if ``publish``); False if the new
+        state is not finite (``x`` is then left as it was); IntegrationError as in Python."""
         hint, substeps, evaluations = self._step_refs
-        status = self._lib.vscmg_plant_step(*self._args, h, tol, hint, max_substeps, substeps, evaluations)
+        status = self._lib.vscmg_plant_step(*self._args, h, tol, hint, max_substeps, substeps, evaluations,
+                                            self._out if publish else None)
+        if status == STEP_NOT_FINITE:
+            return False
         if status:
             raise IntegrationError(_STEP_ERRORS[status].format(h=h, max_substeps=max_substeps))
+        return True
+
+    @property
+    def substeps(self) -> int:
+        """Sub-steps accepted in the last ``step``."""
         return self._substeps.value
 
     @property

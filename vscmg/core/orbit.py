@@ -91,6 +91,10 @@ class KeplerOrbit:
         ci, si = math.cos(self.inclination), math.sin(self.inclination)
         object.__setattr__(self, "_P", np.array([cO * cw - sO * sw * ci, sO * cw + cO * sw * ci, sw * si]))
         object.__setattr__(self, "_Q", np.array([-cO * sw - sO * cw * ci, -sO * sw + cO * cw * ci, cw * si]))
+        a = self.semi_major_axis
+        # plain-float copies for state(), which runs at every step of a run
+        object.__setattr__(self, "_constants", (a, math.sqrt(1.0 - self.eccentricity**2), math.sqrt(self.mu * a),
+                                                tuple(self._P.tolist()), tuple(self._Q.tolist())))
 
     @property
     def semi_major_axis(self) -> float:
@@ -115,15 +119,26 @@ class KeplerOrbit:
         return E
 
     def state(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Position [m], velocity [m/s] and acceleration [m/s^2] in N at time t [s] after the epoch."""
-        a, e = self.semi_major_axis, self.eccentricity
+        """Position [m], velocity [m/s] and acceleration [m/s^2] in N at time t [s] after the epoch
+        (read-only arrays: the last instant's are kept for the next caller at the same t)."""
+        last = self.__dict__.get("_last_state")
+        if last is not None and last[0] == t:
+            return last[1]
+        a, root, h, P, Q = self._constants
+        e = self.eccentricity
         E = self.eccentric_anomaly(t)
         cE, sE = math.cos(E), math.sin(E)
-        root = math.sqrt(1.0 - e * e)
-        r_vec = a * (cE - e) * self._P + a * root * sE * self._Q
+        x, y = a * (cE - e), a * root * sE
         r = a * (1.0 - e * cE)
-        v_vec = (math.sqrt(self.mu * a) / r) * (-sE * self._P + root * cE * self._Q)
-        return r_vec, v_vec, -self.mu / r**3 * r_vec
+        k, vx, vy = h / r, -sE, root * cE
+        g = -self.mu / r**3
+        r_vec = np.array([x * P[0] + y * Q[0], x * P[1] + y * Q[1], x * P[2] + y * Q[2]])
+        v_vec = np.array([k * (vx * P[0] + vy * Q[0]), k * (vx * P[1] + vy * Q[1]), k * (vx * P[2] + vy * Q[2])])
+        state = (r_vec, v_vec, g * r_vec)
+        for vector in state:
+            vector.flags.writeable = False
+        object.__setattr__(self, "_last_state", (t, state))
+        return state
 
 
 def rotating_target(r0: np.ndarray, rate: float, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

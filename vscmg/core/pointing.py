@@ -37,14 +37,16 @@ def _dot(a: Vec, b: Vec) -> float:
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
-def _comb(*terms: tuple[float, Vec]) -> Vec:
-    return tuple(sum(c * v[i] for c, v in terms) for i in range(3))
+def _comb(c1: float, a: Vec, c2: float = 0.0, b: Vec = (0.0, 0.0, 0.0), c3: float = 0.0,
+          c: Vec = (0.0, 0.0, 0.0)) -> Vec:
+    """c1 a + c2 b + c3 c (written out: this runs a dozen times per reference sample)."""
+    return (c1 * a[0] + c2 * b[0] + c3 * c[0], c1 * a[1] + c2 * b[1] + c3 * c[1], c1 * a[2] + c2 * b[2] + c3 * c[2])
 
 
 def _cross(a: Jet, b: Jet) -> Jet:
     """(a x b) and its derivatives by the product rule."""
-    return (_x(a[0], b[0]), _comb((1.0, _x(a[1], b[0])), (1.0, _x(a[0], b[1]))),
-            _comb((1.0, _x(a[2], b[0])), (2.0, _x(a[1], b[1])), (1.0, _x(a[0], b[2]))))
+    return (_x(a[0], b[0]), _comb(1.0, _x(a[1], b[0]), 1.0, _x(a[0], b[1])),
+            _comb(1.0, _x(a[2], b[0]), 2.0, _x(a[1], b[1]), 1.0, _x(a[0], b[2])))
 
 
 def _normalize(a: Jet) -> tuple[Jet, float]:
@@ -55,8 +57,7 @@ def _normalize(a: Jet) -> tuple[Jet, float]:
     r0 = s0**-0.5
     r1 = -0.5 * s0**-1.5 * s1
     r2 = 0.75 * s0**-2.5 * s1 * s1 - 0.5 * s0**-1.5 * s2
-    return ((_comb((r0, a[0])), _comb((r0, a[1]), (r1, a[0])), _comb((r0, a[2]), (2.0 * r1, a[1]), (r2, a[0]))),
-            s0**0.5)
+    return ((_comb(r0, a[0]), _comb(r0, a[1], r1, a[0]), _comb(r0, a[2], 2.0 * r1, a[1], r2, a[0])), s0**0.5)
 
 
 def _vee(M: np.ndarray) -> np.ndarray:

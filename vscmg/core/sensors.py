@@ -85,6 +85,8 @@ class SensorModel:
 
     NAME = ""
     PARAMETERS: dict[str, ParameterInfo] = {}
+    STATEFUL = True
+    """False for a model whose ``advance`` has nothing to do (the caller may skip it)."""
 
     def __init__(self, n: int, params: Mapping[str, float] | None = None, seed: int = 0, stream: int = 0,
                  h: float = 0.1):
@@ -112,6 +114,7 @@ class IdealSensors(SensorModel):
     """Measurement = true state."""
 
     NAME = "ideal"
+    STATEFUL = False
 
     def measure(self, state: Measurement, t: float) -> Measurement:
         return Measurement(*(np.array(v, dtype=float) for v in state.values()))

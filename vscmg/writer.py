@@ -1,0 +1,202 @@
+"""A run's files written with the machine's second core: a helper process forked before the run.
+
+``vscmg run`` simulates in one thread, so while it runs a second core is idle.  The helper,
+forked before the FMUs are loaded (the safest moment to fork), imports matplotlib meanwhile,
+follows the results spooled to disk and formats ``results.csv`` as the rows arrive; when the
+run ends it formats the last rows and draws the figures, while this process writes
+``results.npz`` and ``results.mat``.  This process then moves the CSV into place and writes
+``summary.json`` last, as :func:`vscmg.results.write_run` does.  The files are the same as
+written one after another.
+
+Nothing computed is lost to the helper: if it fails or dies, this process writes the CSV
+(and draws the figures) itself; an error of the figures is raised after every result file is
+written.  POSIX only (``fork``); elsewhere ``vscmg run`` writes sequentially.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import select
+import signal
+import struct
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+POLL_SECONDS = 0.05
+"""How often the helper looks for new rows in the spool file while the run goes on."""
+ROWS_PER_WRITE = 2048
+
+
+def _send(fd: int, message: dict) -> None:
+    data = json.dumps(message, default=str).encode()
+    os.write(fd, struct.pack("<I", len(data)) + data)
+
+
+def _read_exactly(fd: int, size: int) -> bytes | None:
+    chunks, got = [], 0
+    while got < size:
+        chunk = os.read(fd, size - got)
+        if not chunk:
+            return None
+        chunks.append(chunk)
+        got += len(chunk)
+    return b"".join(chunks)
+
+
+def _receive(fd: int) -> dict | None:
+    """The next message, or None at end of file (the parent is gone or gave up)."""
+    head = _read_exactly(fd, 4)
+    if head is None:
+        return None
+    body = _read_exactly(fd, struct.unpack("<I", head)[0])
+    return None if body is None else json.loads(body)
+
+
+class BackgroundWriter:
+    """The helper process of one run folder (see the module docstring)."""
+
+    def __init__(self, folder: Path):
+        self.folder = Path(folder)
+        self.part = self.folder / f".results.csv.{os.getpid()}.background"
+        from_parent, to_child = os.pipe()
+        from_child, to_parent = os.pipe()
+        pid = os.fork()
+        if pid == 0:  # the helper
+            os.close(to_child)
+            os.close(from_child)
+            signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides what an interrupt stops
+            report: dict = {"csv": False}
+            try:
+                _helper(from_parent, self.part, report)
+            except BaseException as exc:  # noqa: BLE001 - reported to the parent, which carries on
+                report["error"] = f"{type(exc).__name__}: {exc}"
+            finally:
+                try:
+                    os.write(to_parent, json.dumps(report).encode()[:60000])
+                finally:
+                    os._exit(0)
+        os.close(from_parent)
+        os.close(to_parent)
+        self._pid, self._to_child, self._from_child = pid, to_child, from_child
+        self._done = False
+
+    @staticmethod
+    def available() -> bool:
+        """Whether this platform can fork and has a second CPU to give the helper."""
+        return hasattr(os, "fork") and (os.cpu_count() or 1) > 1
+
+    def started(self, columns: list[str], spool: Path) -> None:
+        """The run records ``columns`` into ``spool`` (raw float64 rows): the helper may begin."""
+        self._tell({"columns": list(columns), "spool": str(spool)})
+
+    def _tell(self, message: dict) -> None:
+        try:
+            _send(self._to_child, message)
+        except OSError:  # the helper is gone: finish() does its work here
+            pass
+
+    def finish(self, result, label: str, figures: bool, summary: dict, stage: Callable[[str], None]) -> None:
+        """Write the run's folder with the helper (``result.data`` is the spooled table)."""
+        from .output import write_atomic
+        from .results import _csv_header, _draw_figures, _write_csv_rows, _write_mat, _write_npz, _write_summary
+
+        data = result.data
+        self._tell({"rows": len(data), "meta": result.meta, "label": label, "figures": figures})
+        stage("results.npz")
+        write_atomic(self.folder / "results.npz", lambda tmp: _write_npz(tmp, data, result.meta))
+        stage("results.mat")
+        write_atomic(self.folder / "results.mat", lambda tmp: _write_mat(tmp, data))
+        stage("drawing figures" if figures else "results.csv")
+        report = self._wait()
+        target = self.folder / "results.csv"
+        if report.get("csv") and self.part.is_file():
+            os.chmod(self.part, 0o666 & ~_umask())
+            os.replace(self.part, target)
+        else:  # the helper did not get there: the rows are written here
+
+            def csv(tmp):
+                with open(tmp, "w", encoding="utf-8") as f:
+                    f.write(_csv_header(data))
+                    _write_csv_rows(f, data, 0, len(data))
+
+            write_atomic(target, csv)
+        figure_error = report.get("figures_error")
+        if figures and not report.get("figures") and figure_error is None:
+            _draw_figures(result, self.folder, label, stage)  # the helper died before drawing
+        stage("summary.json")
+        write_atomic(self.folder / "summary.json", lambda tmp: _write_summary(tmp, summary))
+        if figure_error is not None:
+            raise RuntimeError(f"drawing the figures failed: {figure_error}")
+
+    def _wait(self) -> dict:
+        if self._done:
+            return {}
+        os.close(self._to_child)
+        chunks = []
+        while chunk := os.read(self._from_child, 65536):
+            chunks.append(chunk)
+        os.close(self._from_child)
+        os.waitpid(self._pid, 0)
+        self._done = True
+        try:
+            return json.loads(b"".join(chunks) or b"{}")
+        except ValueError:
+            return {}
+
+    def abandon(self) -> None:
+        """Stop the helper (end of file on its pipe) and remove what it wrote (safe to call again)."""
+        self._wait()
+        if self.part.exists():
+            self.part.unlink()
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def _helper(inbox: int, part: Path, report: dict) -> None:
+    """The helper's work: CSV rows as they are spooled, then the last rows and the figures."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from . import plots  # noqa: F401 - imported while the run goes on
+    from .master import Result
+    from .results import _draw_figures, _write_csv_rows
+
+    start = _receive(inbox)
+    if start is None:
+        return  # the run never began
+    columns, spool = start["columns"], Path(start["spool"])
+    dtype = np.dtype([(c, np.float64) for c in columns])
+    done, finish = 0, None
+    with open(part, "w", encoding="utf-8") as f:
+        f.write(",".join(columns) + "\n")
+        while True:
+            if select.select([inbox], [], [], POLL_SECONDS)[0]:
+                finish = _receive(inbox)
+                if finish is None:
+                    return  # the parent gave up (abandon removes the part)
+            available = finish["rows"] if finish else os.path.getsize(spool) // dtype.itemsize
+            while done < available:
+                stop = min(available, done + ROWS_PER_WRITE)
+                rows = np.memmap(spool, dtype=dtype, mode="r", offset=done * dtype.itemsize, shape=(stop - done,))
+                _write_csv_rows(f, rows, 0, len(rows))
+                del rows
+                done = stop
+            if finish:
+                break
+    report["csv"] = True
+    if finish["figures"]:
+        data = np.memmap(spool, dtype=dtype, mode="r", shape=(finish["rows"],)) if finish["rows"] else \
+            np.zeros(0, dtype=dtype)
+        try:
+            _draw_figures(Result(data, finish["meta"]), part.parent, finish["label"], lambda name: None)
+        except Exception as exc:  # noqa: BLE001 - reported as the figures' error
+            report["figures_error"] = f"{type(exc).__name__}: {exc}"
+            return
+        report["figures"] = True

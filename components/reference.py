@@ -25,6 +25,7 @@ from vscmg_fmu.core.orbit import (
     julian_date,
     sun_direction,
 )
+from vscmg_fmu.core.native import CompiledPointing
 from vscmg_fmu.core.pointing import TargetPointing, continue_sign
 from vscmg_fmu.core.reference import (
     ATTITUDE_MODES,
@@ -148,7 +149,10 @@ class Reference(WorkbenchSlave):
         if mode == "table":
             return table
         orbit_, target, rate, sun = orbit
-        return TargetPointing(orbit_, target, rate, sun)
+        pointing = TargetPointing(orbit_, target, rate, sun)
+        # the compiled pointing where it was built (vscmg_fmu/core/native.py), else the Python one
+        lib = self.compiled_kernels()
+        return pointing if lib is None else CompiledPointing(lib, pointing)
 
     def _power(self, power_mode, orbit, table):
         v = self.io.value
@@ -176,7 +180,8 @@ class Reference(WorkbenchSlave):
         self.omega_r[:] = omega_r
         self.omega_r_dot[:] = omega_r_dot
         self.P_ref[:] = P_ref
-        self.r_N[:] = self.kepler.state(t)[0]
+        self.r_N[:] = self.attitude.position(t) if isinstance(self.attitude, CompiledPointing) else \
+            self.kepler.state(t)[0]
 
     def advance(self, current_time, step_size):
         self._publish(current_time + step_size)

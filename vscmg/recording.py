@@ -16,8 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
-CHUNK_ROWS = 2048
-"""Rows the master collects before handing them to the recorder."""
+CHUNK_ROWS = 256
+"""Rows the master collects before handing them to the recorder (small enough that a reader
+following a spool file, vscmg.writer, is never far behind; large enough to cost nothing)."""
 
 
 def _dtype(columns: list[str]) -> np.dtype:

@@ -8,6 +8,7 @@ from vscmg.core.control import ControlGains
 from vscmg.core.controller import controller_block
 from vscmg.core.dynamics import StateLayout, advance, diagnostics, state_derivative
 from vscmg.core.integrator import DEFAULT_TOLERANCE, IntegrationError, dormand_prince
+from vscmg.core.pointing import PointingSingularity, TargetPointing
 from vscmg.core.scenarios import Table51, table_5_1_initial_state
 from vscmg.core.steering import SteeringGains
 
@@ -166,3 +167,39 @@ def test_library_is_none_when_absent_or_disabled(lib, tmp_path, monkeypatch):
     assert native.library(tmp_path / "missing.so") is None
     monkeypatch.setenv(native.DISABLE_VARIABLE, "0")
     assert native.library() is None
+
+
+def test_pointing_equals_the_python_reference_over_an_orbit(lib):
+    from vscmg.core.orbit import (
+        CAPE_CANAVERAL,
+        EARTH_RATE,
+        IRIDIUM_ELEMENTS,
+        IRIDIUM_EPOCH,
+        KeplerOrbit,
+        julian_date,
+        sun_direction,
+    )
+
+    orbit = KeplerOrbit(**IRIDIUM_ELEMENTS)
+    python = TargetPointing(orbit, np.array(CAPE_CANAVERAL), EARTH_RATE, sun_direction(julian_date(IRIDIUM_EPOCH)))
+    compiled = native.CompiledPointing(lib, python)
+    for t in np.random.default_rng(8).uniform(0.0, orbit.period, 2000):
+        for ours, theirs in zip(compiled(t), python(t), strict=True):  # beta_r, omega_r, omega_r_dot
+            assert np.max(np.abs(ours - theirs)) <= 1e-13 * np.max(np.abs(theirs)), t
+        r = compiled.position(t)
+        assert np.max(np.abs(r - orbit.state(t)[0])) <= 1e-15 * np.linalg.norm(r)
+    assert np.array_equal(compiled.position(-1.0), orbit.state(-1.0)[0])  # not the last call's t: Python's
+
+
+def test_pointing_reports_the_sun_on_the_line_of_sight_as_the_python_reference(lib):
+    from vscmg.core.orbit import CAPE_CANAVERAL, EARTH_RATE, IRIDIUM_ELEMENTS, KeplerOrbit, rotating_target
+
+    orbit = KeplerOrbit(**IRIDIUM_ELEMENTS)
+    r, _, _ = orbit.state(100.0)
+    target, _, _ = rotating_target(np.array(CAPE_CANAVERAL), EARTH_RATE, 100.0)
+    python = TargetPointing(orbit, np.array(CAPE_CANAVERAL), EARTH_RATE, (target - r) / np.linalg.norm(target - r))
+    with pytest.raises(PointingSingularity) as theirs:
+        python(100.0)
+    with pytest.raises(PointingSingularity) as ours:
+        native.CompiledPointing(lib, python)(100.0)
+    assert str(ours.value) == str(theirs.value)

@@ -10,6 +10,8 @@
  *   vscmg_controller     controller.controller_block = controller_kernel.controller_kernel:
  *                        required torque (law I or II), weighted steering, singularity measure
  *                        and null-motion power tracking, in the Controller FMU's output order.
+ *   vscmg_pointing       pointing.TargetPointing (with orbit.KeplerOrbit.state): the tracking
+ *                        reference attitude, its rate and acceleration, and the orbit position.
  *
  * Constants of the spacecraft ("k"): I_fixed = I_sc + sum J_g g_g g_g^T as its upper triangle
  * (a11 a12 a13 a22 a23 a33), then per unit s0(3) t0(3) g(3) J_s J_t J_g I_Ws: 6 + 13 n values
@@ -442,4 +444,142 @@ int vscmg_controller(int n, const double *k, const double *gains, const double *
     for (int i = 0; i < 3; i++) rest[9 + i] = dw[i];
     *robust_out = robust;
     return CONTROL_OK;
+}
+
+/* ---------------------------------------------------------------- pointing -- */
+
+typedef struct { double v[3][3]; } Jet;  /* value, first and second time derivative of a vector */
+
+static void cross3(const double *a, const double *b, double *o)
+{
+    o[0] = a[1] * b[2] - a[2] * b[1];
+    o[1] = a[2] * b[0] - a[0] * b[2];
+    o[2] = a[0] * b[1] - a[1] * b[0];
+}
+
+static double dot3(const double *a, const double *b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+
+/* (a x b) and its derivatives by the product rule (pointing._cross) */
+static Jet jet_cross(const Jet *a, const Jet *b)
+{
+    Jet o;
+    double p[3], q[3], r[3];
+    cross3(a->v[0], b->v[0], o.v[0]);
+    cross3(a->v[1], b->v[0], p);
+    cross3(a->v[0], b->v[1], q);
+    for (int i = 0; i < 3; i++) o.v[1][i] = p[i] + q[i];
+    cross3(a->v[2], b->v[0], p);
+    cross3(a->v[1], b->v[1], q);
+    cross3(a->v[0], b->v[2], r);
+    for (int i = 0; i < 3; i++) o.v[2][i] = p[i] + 2.0 * q[i] + r[i];
+    return o;
+}
+
+/* a/|a| as a jet (pointing._normalize) */
+static Jet jet_normalize(const Jet *a)
+{
+    const double s0 = dot3(a->v[0], a->v[0]), s1 = 2.0 * dot3(a->v[0], a->v[1]);
+    const double s2 = 2.0 * (dot3(a->v[1], a->v[1]) + dot3(a->v[0], a->v[2]));
+    const double r0 = pow(s0, -0.5), r1 = -0.5 * pow(s0, -1.5) * s1;
+    const double r2 = 0.75 * pow(s0, -2.5) * s1 * s1 - 0.5 * pow(s0, -1.5) * s2;
+    Jet o;
+    for (int i = 0; i < 3; i++) {
+        o.v[0][i] = r0 * a->v[0][i];
+        o.v[1][i] = r0 * a->v[1][i] + r1 * a->v[0][i];
+        o.v[2][i] = r0 * a->v[2][i] + 2.0 * r1 * a->v[1][i] + r2 * a->v[0][i];
+    }
+    return o;
+}
+
+/* Euler parameters of a rotation matrix, b0 >= 0 (attitude.quaternion_from_dcm) */
+static void quaternion_from_dcm(const double c[3][3], double *b)
+{
+    const double trace = c[0][0] + c[1][1] + c[2][2];
+    const double sq[4] = {(1.0 + trace) / 4.0, (1.0 + 2.0 * c[0][0] - trace) / 4.0,
+                          (1.0 + 2.0 * c[1][1] - trace) / 4.0, (1.0 + 2.0 * c[2][2] - trace) / 4.0};
+    int i = 0;
+    for (int j = 1; j < 4; j++)
+        if (sq[j] > sq[i]) i = j;
+    b[i] = sqrt(sq[i]);
+    const double p01 = (c[1][2] - c[2][1]) / 4.0, p02 = (c[2][0] - c[0][2]) / 4.0, p03 = (c[0][1] - c[1][0]) / 4.0;
+    const double p12 = (c[0][1] + c[1][0]) / 4.0, p13 = (c[2][0] + c[0][2]) / 4.0, p23 = (c[1][2] + c[2][1]) / 4.0;
+    if (i == 0) { b[1] = p01 / b[0]; b[2] = p02 / b[0]; b[3] = p03 / b[0]; }
+    else if (i == 1) { b[0] = p01 / b[1]; b[2] = p12 / b[1]; b[3] = p13 / b[1]; }
+    else if (i == 2) { b[0] = p02 / b[2]; b[1] = p12 / b[2]; b[3] = p23 / b[2]; }
+    else { b[0] = p03 / b[3]; b[1] = p13 / b[3]; b[2] = p23 / b[3]; }
+    if (b[0] < 0.0)
+        for (int j = 0; j < 4; j++) b[j] = -b[j];
+    const double norm = sqrt(b[0] * b[0] + b[1] * b[1] + b[2] * b[2] + b[3] * b[3]);
+    for (int j = 0; j < 4; j++) b[j] /= norm;
+}
+
+enum { POINTING_OK = 0, POINTING_SINGULAR = 1 };
+
+/* The target-pointing reference at t (pointing.TargetPointing.__call__ with orbit.KeplerOrbit.state
+ * and orbit.rotating_target).  orbit: a e n M0 mu sqrt(1-e^2) sqrt(mu a) P(3) Q(3); target:
+ * r0(3) earth_rate sun(3) SINGULAR_LIMIT.  out: beta_r(4) omega_r(3) omega_r_dot(3) r(3) (the
+ * spacecraft position).  POINTING_SINGULAR: |z_R x l_s| < SINGULAR_LIMIT, its value in *size. */
+int vscmg_pointing(const double *orbit, const double *target, double t, double *out, double *size)
+{
+    const double a = orbit[0], e = orbit[1], n = orbit[2], M0 = orbit[3], mu = orbit[4], root = orbit[5],
+                 h = orbit[6], *P = orbit + 7, *Q = orbit + 10;
+    /* eccentric anomaly (KeplerOrbit.eccentric_anomaly) */
+    const double M = remainder(M0 + n * t, 2.0 * 3.141592653589793);
+    double E = M + e * sin(M);
+    for (int it = 0; it < 50; it++) {
+        const double step = (E - e * sin(E) - M) / (1.0 - e * cos(E));
+        E -= step;
+        if (fabs(step) <= 4e-16 * fmax(1.0, fabs(E))) break;
+    }
+    const double cE = cos(E), sE = sin(E);
+    const double x = a * (cE - e), y = a * root * sE, r = a * (1.0 - e * cE);
+    const double k = h / r, vx = -sE, vy = root * cE, g = -mu / (r * r * r);
+    double rs[3], vs[3], as[3];
+    for (int i = 0; i < 3; i++) {
+        rs[i] = x * P[i] + y * Q[i];
+        vs[i] = k * (vx * P[i] + vy * Q[i]);
+        as[i] = g * rs[i];
+    }
+    /* the ground target (rotating_target) */
+    const double *r0 = target, rate = target[3], *sun = target + 4, limit = target[7];
+    const double c = cos(rate * t), s = sin(rate * t);
+    const double rt[3] = {c * r0[0] - s * r0[1], s * r0[0] + c * r0[1], r0[2]};
+    const double vt[3] = {rate * -rt[1], rate * rt[0], rate * 0.0};
+    const double at[3] = {rate * -vt[1], rate * vt[0], rate * 0.0};
+    Jet line, sun_jet;
+    for (int i = 0; i < 3; i++) {
+        line.v[0][i] = rt[i] - rs[i];
+        line.v[1][i] = vt[i] - vs[i];
+        line.v[2][i] = at[i] - as[i];
+        sun_jet.v[0][i] = sun[i];
+        sun_jet.v[1][i] = sun_jet.v[2][i] = 0.0;
+    }
+    const Jet zj = jet_normalize(&line);
+    const Jet y_raw = jet_cross(&zj, &sun_jet);
+    *size = pow(dot3(y_raw.v[0], y_raw.v[0]), 0.5);
+    if (*size < limit) return POINTING_SINGULAR;
+    const Jet yj = jet_normalize(&y_raw);
+    const Jet xj = jet_cross(&yj, &zj);
+    double L[3][3][3];  /* L[d][row][col]: d-th derivative of L_RN = [x; y; z] */
+    for (int d = 0; d < 3; d++)
+        for (int i = 0; i < 3; i++) {
+            L[d][0][i] = xj.v[d][i];
+            L[d][1][i] = yj.v[d][i];
+            L[d][2][i] = zj.v[d][i];
+        }
+    double M1[3][3], M2[3][3];  /* -L' L^T and -L'' L^T - L' L'^T */
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++) {
+            M1[i][j] = -dot3(L[1][i], L[0][j]);
+            M2[i][j] = -dot3(L[2][i], L[0][j]) - dot3(L[1][i], L[1][j]);
+        }
+    quaternion_from_dcm(L[0], out);
+    out[4] = 0.5 * (M1[2][1] - M1[1][2]);
+    out[5] = 0.5 * (M1[0][2] - M1[2][0]);
+    out[6] = 0.5 * (M1[1][0] - M1[0][1]);
+    out[7] = 0.5 * (M2[2][1] - M2[1][2]);
+    out[8] = 0.5 * (M2[0][2] - M2[2][0]);
+    out[9] = 0.5 * (M2[1][0] - M2[0][1]);
+    out[10] = rs[0]; out[11] = rs[1]; out[12] = rs[2];
+    return POINTING_OK;
 }

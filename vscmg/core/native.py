@@ -94,6 +94,8 @@ def _declare(lib: ctypes.CDLL) -> ctypes.CDLL:
     lib.vscmg_plant_outputs.restype = None
     lib.vscmg_controller.argtypes = [i, p, p, p, p, p, p]
     lib.vscmg_controller.restype = i
+    lib.vscmg_pointing.argtypes = [p, p, d, p, p]
+    lib.vscmg_pointing.restype = i
     return lib
 
 
@@ -193,3 +195,40 @@ class ControllerKernel:
         Python kernel) or CONTROL_NO_ATTITUDE (a quaternion input is too short)."""
         status = self._lib.vscmg_controller(*self._args)
         return status, self._robust.value
+
+
+class CompiledPointing:
+    """A :class:`pointing.TargetPointing` evaluated by ``vscmg_pointing``: the same call,
+    ``(beta_r, omega_r, omega_r_dot) = pointing(t)``, and the orbit position of the last call."""
+
+    def __init__(self, lib: ctypes.CDLL, pointing):
+        from .pointing import SINGULAR_LIMIT
+
+        orbit = pointing.orbit
+        a, root, h, P, Q = orbit._constants
+        self.pointing = pointing
+        self._lib = lib
+        self._orbit = np.array([a, orbit.eccentricity, orbit.mean_motion, orbit.mean_anomaly, orbit.mu, root, h,
+                                *P, *Q])
+        self._target = np.array([*np.asarray(pointing.target, float), pointing.earth_rate,
+                                 *np.asarray(pointing.sun, float), SINGULAR_LIMIT])
+        self._out = np.zeros(13)
+        self._size = ctypes.c_double(0.0)
+        self._args = (_address(self._orbit), _address(self._target))
+        self._refs = (_address(self._out), ctypes.addressof(self._size))
+        self._at: float | None = None
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        if self._lib.vscmg_pointing(*self._args, t, *self._refs):
+            self._at = None
+            from .pointing import singular_pointing
+
+            raise singular_pointing(t, self._size.value)
+        self._at = t
+        out = self._out
+        return out[0:4].copy(), out[4:7].copy(), out[7:10].copy()
+
+    def position(self, t: float) -> np.ndarray:
+        """The spacecraft position [m] in N at t (from the last call when it was at t)."""
+        return self._out[10:13].copy() if self._at == t else np.array(self.pointing.orbit.state(t)[0])
+

@@ -60,6 +60,12 @@ def _normalize(a: Jet) -> tuple[Jet, float]:
     return ((_comb(r0, a[0]), _comb(r0, a[1], r1, a[0]), _comb(r0, a[2], 2.0 * r1, a[1], r2, a[0])), s0**0.5)
 
 
+def singular_pointing(t: float, size: float) -> PointingSingularity:
+    """The error for a line of sight within asin(size) of the sun at t [s]."""
+    return PointingSingularity(f"the pointing frame is undefined at t = {t:.9g} s: the sun is within "
+                               f"{np.degrees(np.arcsin(min(size, 1.0))):.2g} deg of the line of sight to the target")
+
+
 def _vee(M: np.ndarray) -> np.ndarray:
     """The vector of the skew-symmetric part of M."""
     return 0.5 * np.array([M[2, 1] - M[1, 2], M[0, 2] - M[2, 0], M[1, 0] - M[0, 1]])
@@ -83,9 +89,7 @@ class TargetPointing:
         y_raw = _cross(z, (tuple(self.sun.tolist()), zero, zero))
         size = _dot(y_raw[0], y_raw[0]) ** 0.5
         if size < SINGULAR_LIMIT:
-            raise PointingSingularity(
-                f"the pointing frame is undefined at t = {t:.9g} s: the sun is within "
-                f"{np.degrees(np.arcsin(min(size, 1.0))):.2g} deg of the line of sight to the target")
+            raise singular_pointing(t, size)
         y, _ = _normalize(y_raw)
         x = _cross(y, z)
         return tuple(np.array([x[k], y[k], z[k]]) for k in range(3))

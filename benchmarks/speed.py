@@ -8,7 +8,7 @@ runs, alternating between the two trees so that both meet the same machine:
   master's wall time), time per FMU, peak memory;
 * the one-orbit tracking run (``-p tracking-controller1 --stop 5927``): the same;
 * fmpy's ``simulate_ssp`` on each tree's ``system.ssp`` (default set, 1000 s, h = 0.1 s), whole
-  process, against that tree's default run;
+  process, against that tree's default run (in the same repetitions);
 * accuracy: this tree's trajectories against the reference's (beta and gamma [rad], Omega relative)
   and the inertial momentum drift of each;
 * derivative evaluations per communication step: the Plant's inputs recorded in the default run
@@ -140,6 +140,25 @@ def _checkout(commit: str, where: Path) -> Tree:
     return tree
 
 
+_STEAL_START: list[int] = []
+
+
+def _cpu_times() -> tuple[int, int]:
+    """(total, stolen) CPU ticks since boot (Linux /proc/stat; zeros elsewhere)."""
+    try:
+        fields = [int(x) for x in Path("/proc/stat").read_text().split("\n")[0].split()[1:9]]
+    except (OSError, ValueError):
+        return 0, 0
+    return sum(fields), fields[7]
+
+
+def _steal() -> float:
+    """Percentage of the CPU time the hypervisor took since the benchmark started."""
+    total, stolen = _cpu_times()
+    t0, s0 = _STEAL_START or (0, 0)
+    return 100.0 * (stolen - s0) / max(1, total - t0)
+
+
 def _median(records: list[dict], key: str) -> float:
     return statistics.median(r[key] for r in records)
 
@@ -174,31 +193,33 @@ def main() -> int:
     parser.add_argument("--out", type=Path, help="also write the table to this Markdown file")
     args = parser.parse_args()
 
+    _STEAL_START[:] = _cpu_times()
     work = Path(tempfile.mkdtemp(prefix="vscmg_speed_"))
     reference = None
     try:
         reference = _checkout(args.reference, work / "reference")
         new = Tree("this tree", ROOT)
         trees = (reference, new)
-        for i in range(args.repeat):
+        fmpy: dict[str, list[dict]] = {tree.label: [] for tree in trees}
+        for i in range(args.repeat):  # each repetition: both trees' default runs and fmpy on both SSPs
             for tree in trees:
                 print(f"default run {i + 1}/{args.repeat}: {tree.label} ...", file=sys.stderr)
                 tree.vscmg_run("default", work / f"default-{tree.label}-{i}", [])
+            for tree in trees:
+                print(f"fmpy simulate_ssp {i + 1}/{args.repeat} on {tree.label}'s system.ssp ...", file=sys.stderr)
+                fmpy[tree.label].append(tree.process(["-c", FMPY_CODE, str(tree.root / "system.ssp"),
+                                                      "regulation-controller1", "1000"]))
         for i in range(args.orbit_repeat):
             for tree in trees:
                 print(f"one-orbit run {i + 1}/{args.orbit_repeat}: {tree.label} ...", file=sys.stderr)
                 tree.vscmg_run("orbit", work / f"orbit-{tree.label}-{i}", ["-p", "tracking-controller1", "--stop",
                                                                            str(ORBIT_STOP)])
-        fmpy = {}
-        for tree in trees:
-            print(f"fmpy simulate_ssp on {tree.label}'s system.ssp ...", file=sys.stderr)
-            fmpy[tree.label] = tree.process(["-c", FMPY_CODE, str(tree.root / "system.ssp"),
-                                             "regulation-controller1", "1000"])
         default_ref, default_new = _best(reference.runs["default"]), _best(new.runs["default"])
         orbit_ref, orbit_new = _best(reference.runs["orbit"]), _best(new.runs["orbit"])
         print("replaying the Plant inputs through each integrator ...", file=sys.stderr)
-        replay_ref = _replay(reference, default_new["folder"], "python")
-        replay_new = _replay(new, default_new["folder"], "compiled")
+        recorded = default_new["folder"] / "results.npz"
+        replay_ref = _replay(reference, recorded, "python")
+        replay_new = _replay(new, recorded, "compiled")
         accuracy = {kind: _trajectory_difference(pair[1]["folder"], pair[0]["folder"])
                     for kind, pair in (("default", (default_ref, default_new)), ("orbit", (orbit_ref, orbit_new)))}
         table = _table(args, reference, new, fmpy, replay_ref, replay_new, accuracy)
@@ -217,8 +238,8 @@ def _table(args, reference: Tree, new: Tree, fmpy: dict, replay_ref: dict, repla
     ref, cur = reference.runs, new.runs
     lines = [f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, Python "
              f"{platform.python_version()}, {platform.system()} {platform.release()}; reference "
-             f"{args.reference}; medians of {args.repeat} default / {args.orbit_repeat} one-orbit runs per tree, "
-             "alternating.", "",
+             f"{args.reference}; medians of {args.repeat} default runs and fmpy runs / {args.orbit_repeat} one-orbit "
+             f"runs per tree, alternating; CPU time stolen by the hypervisor meanwhile: {_steal():.0f} %.", "",
              f"| measurement | reference ({reference.label}) | this tree | speed-up |", "|---|---|---|---|"]
 
     def row(text, a, b, unit="s", fmt="{:.2f}"):
@@ -235,9 +256,9 @@ def _table(args, reference: Tree, new: Tree, fmpy: dict, replay_ref: dict, repla
     lines.append(f"| one-orbit run, peak memory | {_median(ref['orbit'], 'peak_MB'):.0f} MB | "
                  f"{_median(cur['orbit'], 'peak_MB'):.0f} MB | |")
     for tree, runs in ((reference, ref), (new, cur)):
-        theirs, ours = fmpy[tree.label]["whole_s"], _median(runs["default"], "whole_s")
-        lines.append(f"| fmpy `simulate_ssp` on {tree.label}'s SSP, whole process | {theirs:.2f} s | | "
-                     f"{theirs / ours:.2f}× slower than {tree.label}'s `vscmg run` |")
+        theirs, ours = _median(fmpy[tree.label], "whole_s"), _median(runs["default"], "whole_s")
+        lines.append(f"| fmpy `simulate_ssp` on {tree.label}'s SSP (default set, 1000 s), whole process | "
+                     f"{theirs:.2f} s | | {theirs / ours:.2f}× the time of {tree.label}'s `vscmg run` |")
     lines.append(f"| derivative evaluations per step (replayed default run) | "
                  f"{replay_ref['evaluations'] / replay_ref['steps']:.3f} (Python) | "
                  f"{replay_new['evaluations'] / replay_new['steps']:.3f} (compiled) | replay error "

@@ -683,8 +683,7 @@ class MotorSlave(WorkbenchSlave):
 
     def compute(self) -> None:
         v = self.io.value
-        out = self.motor.deliver(v(self.COMMAND), v(self.SPEED), self.held_step())
-        self.outputs[:] = np.concatenate([out.accel, out.torque, out.current, out.voltage, (out.power,)])
+        self.motor.deliver_into(v(self.COMMAND), v(self.SPEED), self.held_step(), self.outputs)
 
     def advance(self, current_time: float, step_size: float) -> None:
         v = self.io.value

@@ -7,7 +7,6 @@ hysteresis states change only in ``do_step``.
 
 import zlib
 
-import numpy as np
 from vscmg_fmu.core import sensors
 from vscmg_fmu.core.errors import ParameterError
 from vscmg_fmu.core.scenarios import COMMUNICATION_STEP, table_5_1_initial_state
@@ -53,6 +52,7 @@ class Sensors(WorkbenchSlave):
             deps = ["beta"] if name == "beta" else None  # the star tracker rotates the whole quaternion
             io.real(name + "_m", "output", lab, unit, "Measured " + text, display_unit=disp,
                     element_deps=(lambda i, d=deps: d) if deps else (lambda i, name=name: [(name, i)]))
+        self.inputs = io.block(list(sensors.CHANNELS))
         self.outputs = io.block([c + "_m" for c in sensors.CHANNELS])
         self.time = None
 
@@ -77,7 +77,7 @@ class Sensors(WorkbenchSlave):
     def compute(self):
         if self.time is None:  # outputs read during initialisation
             self.initialize()
-        self.outputs[:] = np.concatenate(self.model.measure(self._state(), self.time).values())
+        self.model.measure_into(self.inputs, self.time, self.outputs)
 
     def advance(self, current_time, step_size):
         if self.model.STATEFUL:

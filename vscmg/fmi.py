@@ -111,15 +111,22 @@ def _free_after_failure(unzip_dir: Path) -> bool:
     return config.get("free_after_failure") is True
 
 
+def _needed_here(name: str) -> bool:
+    from fmpy import platform
+
+    return not name.startswith("binaries/") or name.startswith(f"binaries/{platform}/")
+
+
 class Slave:
     """One instance of an FMI 2.0 co-simulation FMU, addressed by variable names."""
 
-    def __init__(self, path: str | Path, instance_name: str | None = None):
+    def __init__(self, path: str | Path, instance_name: str | None = None, model_description=None):
+        """``model_description``: the FMU's, when the caller has read it already."""
         self.path = Path(path)
         if not self.path.is_file():
             raise FileNotFoundError(f"FMU '{self.path}' does not exist")
         try:
-            self.model_description = read_model_description(str(self.path), validate=False)
+            self.model_description = model_description or read_model_description(str(self.path), validate=False)
         except Exception as exc:  # fmpy raises several types for a corrupt archive
             raise ValueError(f"FMU '{self.path}' cannot be read: {exc}") from None
         md = self.model_description
@@ -128,7 +135,8 @@ class Slave:
         self.name = instance_name or md.modelName
         self.variables = {v.name: v for v in md.modelVariables}
         self.messages: list[tuple[int, str]] = []
-        self._unzip_dir = extract(str(self.path))
+        # this platform's binaries, the resources and the description (not other platforms' binaries)
+        self._unzip_dir = extract(str(self.path), include=_needed_here)
         self._callbacks = self._make_callbacks()
         self._fmu = FMU2Slave(
             guid=md.guid,

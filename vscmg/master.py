@@ -577,7 +577,7 @@ class Master:
         sources = self._sources
         for name, path in self.fmu_paths.items():
             try:
-                slave = Slave(path, instance_name=name)
+                slave = Slave(path, instance_name=name, model_description=self.descriptions.get(name))
             except (FmuError, OSError, ValueError) as exc:
                 raise InitializationError(_initialization_message(name, exc)) from None
             md = slave.model_description

@@ -38,13 +38,47 @@ def _thin(data):
     return data[np.unique(rows)]
 
 
+def warm_up() -> None:
+    """Draw a small figure into memory: matplotlib loads its fonts and sets up its renderer on
+    the first drawing, which a process that draws later (vscmg.writer's helper) can do early."""
+    import io
+
+    fig, axes = plt.subplots(2, 1, figsize=(2, 2))
+    axes[0].plot([0.0, 1.0], [0.0, 1.0], label="βγ̇ωδΩ")
+    axes[0].legend(fontsize=6)
+    axes[0].set_title("β − β_r", fontsize=9)
+    axes[1].set_ylabel("[rad/s]", fontsize=8)
+    axes[1].tick_params(labelsize=7)
+    fig.suptitle("VSCMG", fontsize=11)
+    fig.savefig(io.BytesIO(), dpi=40, format="png")
+    plt.close(fig)
+
+
+DRAWN_BUCKETS = 1000
+"""A line with more points is drawn from the lowest and highest point of each of this many
+buckets (about two per pixel column of a panel): the same picture, drawn faster."""
+
+
+def _envelope(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(t, y) reduced to each bucket's extremes, in time order (every peak and spike is kept)."""
+    n = len(t)
+    if n <= 4 * DRAWN_BUCKETS:
+        return t, y
+    size = -(-n // DRAWN_BUCKETS)
+    padded = np.concatenate([y, np.full(size * DRAWN_BUCKETS - n, y[-1])]).reshape(DRAWN_BUCKETS, size)
+    base = np.arange(DRAWN_BUCKETS) * size
+    keep = np.unique(np.concatenate([[0, n - 1], np.minimum(base + np.argmin(padded, axis=1), n - 1),
+                                     np.minimum(base + np.argmax(padded, axis=1), n - 1)]))
+    return t[keep], y[keep]
+
+
 def _columns(data, prefix, indices):
     return [(i, data[f"{prefix}[{i}]"]) for i in indices if f"{prefix}[{i}]" in data.dtype.names]
 
 
 def _panel(ax, t, series, title, ylabel, scale=1.0, label_fmt="{}"):
     for i, y in series:
-        ax.plot(t, y * scale, lw=1.0, label=label_fmt.format(i))
+        ax.plot(*_envelope(t, np.asarray(y) * scale), lw=1.0, label=label_fmt.format(i))
     ax.set_title(title, fontsize=9)
     ax.set_ylabel(ylabel, fontsize=8)
     ax.grid(True, alpha=0.3)
@@ -93,18 +127,18 @@ def power_figure(result: Result, path: Path, title: str = "") -> Path:
     d = result.data if every_point else _thin(result.data)
     t = d["time"]
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(9, 6), sharex=True, height_ratios=(3, 1))
-    top.plot(t, d["Reference.P_ref"], "k--", lw=1.2, label="P_ref (profile)")
-    top.plot(t, d["Plant.P_W"], lw=1.0, label="P_W (wheels)")
+    top.plot(*_envelope(t, np.asarray(d["Reference.P_ref"])), "k--", lw=1.2, label="P_ref (profile)")
+    top.plot(*_envelope(t, np.asarray(d["Plant.P_W"])), lw=1.0, label="P_W (wheels)")
     top.set_ylabel("power [W]")
     top.grid(True, alpha=0.3)
     top.legend(fontsize=8)
     P_W, P_ref = np.asarray(d["Plant.P_W"]), np.asarray(d["Reference.P_ref"])
     if every_point and lag and len(t) > lag:
         # P_W(t_k) is the power over the step that ended at t_k, commanded for P_ref(t_k-lag)
-        bottom.plot(t[lag:], P_W[lag:] - P_ref[:-lag], lw=0.8)
+        bottom.plot(*_envelope(t[lag:], P_W[lag:] - P_ref[:-lag]), lw=0.8)
         bottom.set_ylabel(f"P_W(t_k) − P_ref(t_k−{lag}) [W]", fontsize=8)
     else:
-        bottom.plot(t[1:], P_W[1:] - P_ref[1:], lw=0.8)
+        bottom.plot(*_envelope(t[1:], P_W[1:] - P_ref[1:]), lw=0.8)
         bottom.set_ylabel("P_W(t) − P_ref(t), same time [W]", fontsize=8)
     bottom.set_xlabel("time [s]")
     bottom.grid(True, alpha=0.3)

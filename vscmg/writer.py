@@ -3,13 +3,13 @@
 ``vscmg run`` simulates in one thread, so while it runs a second core is idle.  The helper,
 forked before the FMUs are loaded (the safest moment to fork), imports matplotlib meanwhile,
 follows the results spooled to disk and formats ``results.csv`` as the rows arrive; when the
-run ends it formats the last rows and draws the figures, while this process writes
-``results.npz`` and ``results.mat``.  This process then moves the CSV into place and writes
-``summary.json`` last, as :func:`vscmg.results.write_run` does.  The files are the same as
+run ends it formats the last rows, writes ``results.mat`` and draws the figures, while this
+process writes ``results.npz``.  This process then moves the CSV and MAT files into place and
+writes ``summary.json`` last, as :func:`vscmg.results.write_run` does.  The files are the same as
 written one after another.
 
-Nothing computed is lost to the helper: if it fails or dies, this process writes the CSV
-(and draws the figures) itself; an error of the figures is raised after every result file is
+Nothing computed is lost to the helper: if it fails or dies, this process writes what it
+did not (and draws the figures); an error of the figures is raised after every result file is
 written.  POSIX only (``fork``); elsewhere ``vscmg run`` writes sequentially.
 """
 
@@ -61,6 +61,7 @@ class BackgroundWriter:
     def __init__(self, folder: Path):
         self.folder = Path(folder)
         self.part = self.folder / f".results.csv.{os.getpid()}.background"
+        self.mat_part = self.folder / f".results.mat.{os.getpid()}.background"
         from_parent, to_child = os.pipe()
         from_child, to_parent = os.pipe()
         pid = os.fork()
@@ -70,7 +71,7 @@ class BackgroundWriter:
             signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides what an interrupt stops
             report: dict = {"csv": False}
             try:
-                _helper(from_parent, self.part, report)
+                _helper(from_parent, self.part, self.mat_part, report)
             except BaseException as exc:  # noqa: BLE001 - reported to the parent, which carries on
                 report["error"] = f"{type(exc).__name__}: {exc}"
             finally:
@@ -107,22 +108,23 @@ class BackgroundWriter:
         self._tell({"rows": len(data), "meta": result.meta, "label": label, "figures": figures})
         stage("results.npz")
         write_atomic(self.folder / "results.npz", lambda tmp: _write_npz(tmp, data, result.meta))
-        stage("results.mat")
-        write_atomic(self.folder / "results.mat", lambda tmp: _write_mat(tmp, data))
         stage("drawing figures" if figures else "results.csv")
         report = self._wait()
-        target = self.folder / "results.csv"
-        if report.get("csv") and self.part.is_file():
-            os.chmod(self.part, 0o666 & ~_umask())
-            os.replace(self.part, target)
-        else:  # the helper did not get there: the rows are written here
 
-            def csv(tmp):
-                with open(tmp, "w", encoding="utf-8") as f:
-                    f.write(_csv_header(data))
-                    _write_csv_rows(f, data, 0, len(data))
+        def csv(tmp):
+            with open(tmp, "w", encoding="utf-8") as f:
+                f.write(_csv_header(data))
+                _write_csv_rows(f, data, 0, len(data))
 
-            write_atomic(target, csv)
+        # what the helper did not get to is written here
+        for name, part, done, writer in (("results.csv", self.part, report.get("csv"), csv),
+                                         ("results.mat", self.mat_part, report.get("mat"),
+                                          lambda tmp: _write_mat(tmp, data))):
+            if done and part.is_file():
+                os.chmod(part, 0o666 & ~_umask())
+                os.replace(part, self.folder / name)
+            else:
+                write_atomic(self.folder / name, writer)
         figure_error = report.get("figures_error")
         if figures and not report.get("figures") and figure_error is None:
             _draw_figures(result, self.folder, label, stage)  # the helper died before drawing
@@ -149,8 +151,8 @@ class BackgroundWriter:
     def abandon(self) -> None:
         """Stop the helper (end of file on its pipe) and remove what it wrote (safe to call again)."""
         self._wait()
-        if self.part.exists():
-            self.part.unlink()
+        for part in (self.part, self.mat_part):
+            part.unlink(missing_ok=True)
 
 
 def _umask() -> int:
@@ -159,14 +161,19 @@ def _umask() -> int:
     return mask
 
 
-def _helper(inbox: int, part: Path, report: dict) -> None:
-    """The helper's work: CSV rows as they are spooled, then the last rows and the figures."""
+def _helper(inbox: int, part: Path, mat_part: Path, report: dict) -> None:
+    """The helper's work: CSV rows as they are spooled, then the last rows, results.mat and the
+    figures."""
     import matplotlib
 
     matplotlib.use("Agg")
-    from . import plots  # noqa: F401 - imported while the run goes on
+    import scipy.io  # noqa: F401 - imported while the run goes on
+
+    from . import plots
     from .master import Result
-    from .results import _draw_figures, _write_csv_rows
+    from .results import _draw_figures, _write_csv_rows, _write_mat
+
+    plots.warm_up()
 
     start = _receive(inbox)
     if start is None:
@@ -179,8 +186,10 @@ def _helper(inbox: int, part: Path, report: dict) -> None:
         while True:
             if select.select([inbox], [], [], POLL_SECONDS)[0]:
                 finish = _receive(inbox)
-                if finish is None:
-                    return  # the parent gave up (abandon removes the part)
+                if finish is None:  # the parent gave up or is gone: leave nothing behind
+                    f.close()
+                    part.unlink(missing_ok=True)
+                    return
             available = finish["rows"] if finish else os.path.getsize(spool) // dtype.itemsize
             while done < available:
                 stop = min(available, done + ROWS_PER_WRITE)
@@ -191,9 +200,11 @@ def _helper(inbox: int, part: Path, report: dict) -> None:
             if finish:
                 break
     report["csv"] = True
+    data = np.memmap(spool, dtype=dtype, mode="r", shape=(finish["rows"],)) if finish["rows"] else \
+        np.zeros(0, dtype=dtype)
+    _write_mat(mat_part, data)
+    report["mat"] = True
     if finish["figures"]:
-        data = np.memmap(spool, dtype=dtype, mode="r", shape=(finish["rows"],)) if finish["rows"] else \
-            np.zeros(0, dtype=dtype)
         try:
             _draw_figures(Result(data, finish["meta"]), part.parent, finish["label"], lambda name: None)
         except Exception as exc:  # noqa: BLE001 - reported as the figures' error

@@ -115,3 +115,19 @@ def test_friction_opposes_motion():
         m.advance(np.zeros(2), speed, 0.1)
     accel = m.deliver(np.zeros(2), speed, 0.1).accel
     np.testing.assert_allclose(accel, -np.sign(speed) * (1e-3 + 1e-7 * 5000.0) / 0.7, rtol=1e-9)
+
+
+@pytest.mark.parametrize("model", ["ideal", "gain", "dc_motor"])
+@pytest.mark.parametrize("limits", [None, MotorLimits(torque_max=0.05, speed_min=-1.0, speed_max=2.0)])
+def test_deliver_into_writes_what_deliver_returns(model, limits):
+    from vscmg.core.actuators import WHEEL_MOTORS
+
+    rng = np.random.default_rng(3)
+    inertia = rng.uniform(0.1, 1.0, 4)
+    motor = WHEEL_MOTORS.create(model, inertia, limits, {"gain": 0.9})
+    for _ in range(5):
+        command, speed = rng.normal(size=4), rng.normal(size=4)
+        o = motor.deliver(command, speed, 0.1)
+        out = np.full(4 * 4 + 1, np.nan)
+        motor.deliver_into(command, speed, 0.1, out)
+        np.testing.assert_array_equal(out, np.concatenate([o.accel, o.torque, o.current, o.voltage, [o.power]]))

@@ -157,3 +157,19 @@ def test_turn_on_bias_is_constant():
     rates = np.array([y.omega for y in run(m, 10, 0.1)])
     np.testing.assert_array_equal(rates, np.broadcast_to(rates[0], rates.shape))
     assert 0.0 < np.abs(rates[0]).max() < 10.0 * DEG_PER_HOUR * 6
+
+
+@pytest.mark.parametrize("model", ["ideal", "realistic"])
+def test_measure_into_writes_what_measure_returns(model):
+    from vscmg.core.sensors import SENSORS, Measurement
+
+    n = 4
+    rng = np.random.default_rng(9)
+    params = {"gyro_arw": 0.03, "gamma_noise": 1e-4, "star_tracker_noise_xy": 5.0} if model == "realistic" else {}
+    sensor = SENSORS.create(model, n, params, seed=3)
+    state = np.concatenate([[0.5, 0.5, 0.5, 0.5], rng.normal(size=3 + 3 * n)])
+    sensor.reset(0.0, Measurement.from_block(state, n))
+    out = np.zeros_like(state)
+    sensor.measure_into(state, 0.0, out)
+    expected = np.concatenate(sensor.measure(Measurement.from_block(state, n), 0.0).values())
+    np.testing.assert_array_equal(out, expected)

@@ -112,6 +112,11 @@ class Motor:
         accel = self._limit(accel, speed, h)  # a model may overshoot its command: the limits still hold
         return self._output(accel, speed, current, voltage)
 
+    def deliver_into(self, command: np.ndarray, speed: np.ndarray, h: float, out: np.ndarray) -> None:
+        """``deliver`` written into ``out`` = [accel(n), torque(n), current(n), voltage(n), power]."""
+        o = self.deliver(command, speed, h)
+        out[:] = np.concatenate([o.accel, o.torque, o.current, o.voltage, (o.power,)])
+
     def advance(self, command: np.ndarray, speed: np.ndarray, h: float) -> None:
         """Move the model's state over the step [t, t + h] (the same inputs as ``deliver``)."""
         if not self.STATEFUL:
@@ -148,6 +153,17 @@ class IdealMotor(Motor):
     def _accelerate(self, command, speed, h, advance):
         return command, self._zero, self._zero
 
+    def deliver_into(self, command: np.ndarray, speed: np.ndarray, h: float, out: np.ndarray) -> None:
+        if self._limits_torque or self._limits_speed:
+            super().deliver_into(command, speed, h, out)
+            return
+        n = len(self.inertia)  # no limit to apply: delivered = command
+        out[:n] = command
+        torque = out[n:2 * n]
+        np.multiply(self.inertia, command, out=torque)
+        out[2 * n:4 * n] = 0.0
+        out[4 * n] = float(torque @ speed)
+
 
 @WHEEL_MOTORS.register
 @GIMBAL_MOTORS.register
@@ -163,6 +179,8 @@ class GainMotor(IdealMotor):
 
     def _accelerate(self, command, speed, h, advance):
         return self.params["gain"] * command, self._zero, self._zero
+
+    deliver_into = Motor.deliver_into  # not the ideal model's shortcut
 
 
 # Defaults: an ISS-class flywheel energy-storage motor/generator (NASA G2 flywheel class: 60 000 rpm,

@@ -79,6 +79,11 @@ class Measurement:
     def values(self) -> tuple[np.ndarray, ...]:
         return tuple(getattr(self, c) for c in CHANNELS)
 
+    @classmethod
+    def from_block(cls, block: np.ndarray, n: int) -> Measurement:
+        """The channels (views) of one array holding them one after another in CHANNELS order."""
+        return cls(block[0:4], block[4:7], block[7:7 + n], block[7 + n:7 + 2 * n], block[7 + 2 * n:7 + 3 * n])
+
 
 class SensorModel:
     """A sensor set for n units.  ``measure`` is pure; ``advance`` commits the step."""
@@ -105,6 +110,11 @@ class SensorModel:
     def measure(self, state: Measurement, t: float) -> Measurement:
         raise NotImplementedError
 
+    def measure_into(self, state: np.ndarray, t: float, out: np.ndarray) -> None:
+        """``measure`` on blocks: the true channels one after another (CHANNELS order) in, the
+        measured ones, in the same layout, written into ``out``."""
+        out[:] = np.concatenate(self.measure(Measurement.from_block(state, self.n), t).values())
+
     def advance(self, state: Measurement, t: float, h: float) -> None:
         """Commit the measurement at t and draw what the next one needs."""
 
@@ -118,6 +128,9 @@ class IdealSensors(SensorModel):
 
     def measure(self, state: Measurement, t: float) -> Measurement:
         return Measurement(*(np.array(v, dtype=float) for v in state.values()))
+
+    def measure_into(self, state: np.ndarray, t: float, out: np.ndarray) -> None:
+        out[:] = state
 
 
 def _channel_parameters() -> dict[str, ParameterInfo]:

@@ -6,9 +6,10 @@ with error control), ``control`` (controllers I and II), ``steering`` (velocity
 steering + power tracking), ``controller`` (the Controller block), ``actuators``,
 ``sensors``, ``disturbances``, ``reference`` (regulation, tables, power profiles),
 ``orbit`` and ``pointing`` (the Iridium 25578 tracking reference), ``scenarios``
-(Table 5.1), ``closed_loop`` (the whole loop without FMI) and ``linalg3``.  Only
-relative imports are used, so the package can be bundled into FMUs under another
-name.
+(Table 5.1), ``closed_loop`` (the whole loop without FMI) and ``linalg3``;
+``native`` binds the compiled forms of the hot kernels (``kernels.c``) where they
+were built.  Only relative imports are used, so the package can be bundled into
+FMUs under another name.
 """
 
 from .errors import ParameterError

@@ -106,11 +106,15 @@ class Disturbance(WorkbenchSlave):
                                  Omega=v("Omega"))
 
     def compute(self):
+        if self.total.idle:
+            self.tau_d[:] = 0.0
+            return
         try:
             self.tau_d[:] = self.total.torque(self.time, self.held_step(), self._inputs())
         except ValueError as exc:
             raise ValueError(f"{self.MODEL}: at t = {self.time:.9g} s: {exc}") from None
 
     def advance(self, current_time, step_size):
-        self.total.advance(current_time, step_size, self._inputs())
+        if not self.total.idle:
+            self.total.advance(current_time, step_size, self._inputs())
         self.time = current_time + step_size

@@ -27,7 +27,7 @@ import numpy as np
 
 POLL_SECONDS = 0.05
 """How often the helper looks for new rows in the spool file while the run goes on."""
-ROWS_PER_WRITE = 2048
+ROWS_PER_WRITE = 512
 
 
 def _send(fd: int, message: dict) -> None:
@@ -69,14 +69,14 @@ class BackgroundWriter:
             os.close(to_child)
             os.close(from_child)
             signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides what an interrupt stops
-            report: dict = {"csv": False}
+            report: dict = {"kind": "report"}
             try:
-                _helper(from_parent, self.part, self.mat_part, report)
+                _helper(from_parent, to_parent, self.part, self.mat_part, report)
             except BaseException as exc:  # noqa: BLE001 - reported to the parent, which carries on
-                report["error"] = f"{type(exc).__name__}: {exc}"
+                report["error"] = f"{type(exc).__name__}: {exc}"[:60000]
             finally:
                 try:
-                    os.write(to_parent, json.dumps(report).encode()[:60000])
+                    _send(to_parent, report)
                 finally:
                     os._exit(0)
         os.close(from_parent)
@@ -108,8 +108,18 @@ class BackgroundWriter:
         self._tell({"rows": len(data), "meta": result.meta, "label": label, "figures": figures})
         stage("results.npz")
         write_atomic(self.folder / "results.npz", lambda tmp: _write_npz(tmp, data, result.meta))
-        stage("drawing figures" if figures else "results.csv")
-        report = self._wait()
+        stage("results.csv")
+        # the helper stops the CSV where it is and goes on to the MAT file and the figures;
+        # the rows it had not reached are appended here
+        csv_done = False
+        message = self._next()
+        if message is not None and message.get("kind") == "csv" and self.part.is_file():
+            with open(self.part, "a", encoding="utf-8") as f:
+                _write_csv_rows(f, data, int(message["rows"]), len(data))
+            csv_done = True
+            message = None
+        stage("drawing figures" if figures else "results.mat")
+        report = message if message is not None else self._wait()
 
         def csv(tmp):
             with open(tmp, "w", encoding="utf-8") as f:
@@ -117,7 +127,7 @@ class BackgroundWriter:
                 _write_csv_rows(f, data, 0, len(data))
 
         # what the helper did not get to is written here
-        for name, part, done, writer in (("results.csv", self.part, report.get("csv"), csv),
+        for name, part, done, writer in (("results.csv", self.part, csv_done, csv),
                                          ("results.mat", self.mat_part, report.get("mat"),
                                           lambda tmp: _write_mat(tmp, data))):
             if done and part.is_file():
@@ -133,20 +143,27 @@ class BackgroundWriter:
         if figure_error is not None:
             raise RuntimeError(f"drawing the figures failed: {figure_error}")
 
+    def _next(self) -> dict | None:
+        """The helper's next message, or None if it is gone."""
+        if self._done:
+            return None
+        try:
+            return _receive(self._from_child)
+        except (OSError, ValueError):
+            return None
+
     def _wait(self) -> dict:
+        """The helper's final report ({} if it died), once it has exited."""
         if self._done:
             return {}
         os.close(self._to_child)
-        chunks = []
-        while chunk := os.read(self._from_child, 65536):
-            chunks.append(chunk)
+        report = None
+        while (message := self._next()) is not None:  # up to its last message, then end of file
+            report = message
         os.close(self._from_child)
         os.waitpid(self._pid, 0)
         self._done = True
-        try:
-            return json.loads(b"".join(chunks) or b"{}")
-        except ValueError:
-            return {}
+        return report if report is not None and report.get("kind") == "report" else {}
 
     def abandon(self) -> None:
         """Stop the helper (end of file on its pipe) and remove what it wrote (safe to call again)."""
@@ -161,9 +178,9 @@ def _umask() -> int:
     return mask
 
 
-def _helper(inbox: int, part: Path, mat_part: Path, report: dict) -> None:
-    """The helper's work: CSV rows as they are spooled, then the last rows, results.mat and the
-    figures."""
+def _helper(inbox: int, outbox: int, part: Path, mat_part: Path, report: dict) -> None:
+    """The helper's work: CSV rows as they are spooled; at the end of the run it says how far
+    it got (the parent writes the rest), then results.mat and the figures."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -180,26 +197,26 @@ def _helper(inbox: int, part: Path, mat_part: Path, report: dict) -> None:
         return  # the run never began
     columns, spool = start["columns"], Path(start["spool"])
     dtype = np.dtype([(c, np.float64) for c in columns])
-    done, finish = 0, None
+    done = available = 0
+    finish = None
     with open(part, "w", encoding="utf-8") as f:
         f.write(",".join(columns) + "\n")
-        while True:
-            if select.select([inbox], [], [], POLL_SECONDS)[0]:
+        while finish is None:
+            if select.select([inbox], [], [], 0.0 if done < available else POLL_SECONDS)[0]:
                 finish = _receive(inbox)
                 if finish is None:  # the parent gave up or is gone: leave nothing behind
                     f.close()
                     part.unlink(missing_ok=True)
                     return
-            available = finish["rows"] if finish else os.path.getsize(spool) // dtype.itemsize
-            while done < available:
+                break
+            available = os.path.getsize(spool) // dtype.itemsize
+            if done < available:  # one block at a time, so that the end of the run is seen soon
                 stop = min(available, done + ROWS_PER_WRITE)
                 rows = np.memmap(spool, dtype=dtype, mode="r", offset=done * dtype.itemsize, shape=(stop - done,))
                 _write_csv_rows(f, rows, 0, len(rows))
                 del rows
                 done = stop
-            if finish:
-                break
-    report["csv"] = True
+    _send(outbox, {"kind": "csv", "rows": done})
     data = np.memmap(spool, dtype=dtype, mode="r", shape=(finish["rows"],)) if finish["rows"] else \
         np.zeros(0, dtype=dtype)
     _write_mat(mat_part, data)

@@ -248,6 +248,12 @@ class DisturbanceSum:
         if "constant" in names and "sinusoidal" in names:
             raise ParameterError("model_2", "'sinusoidal' already adds 'offset': do not select 'constant' too")
         self.models = models
+        self._acting = [m for m in models if m.NAME != "none"]
+
+    @property
+    def idle(self) -> bool:
+        """Whether every selected model is 'none' (tau_d = 0 whatever the inputs)."""
+        return not self._acting
 
     @property
     def uses(self) -> set[str]:
@@ -257,14 +263,15 @@ class DisturbanceSum:
         for m in self.models:
             m.reset(t0)
 
-    def torque(self, t: float, h: float, x: DisturbanceInputs) -> np.ndarray:
+    def torque(self, t: float, h: float, x: DisturbanceInputs | None) -> np.ndarray:
+        """The summed torque [N m] in B (``x`` may be None when ``idle``)."""
         total = np.zeros(3)
-        for m in self.models:
+        for m in self._acting:
             total = total + m.torque(t, h, x)
         return total
 
-    def advance(self, t: float, h: float, x: DisturbanceInputs) -> None:
-        for m in self.models:
+    def advance(self, t: float, h: float, x: DisturbanceInputs | None) -> None:
+        for m in self._acting:
             m.advance(t, h, x)
 
 

@@ -38,20 +38,25 @@ def _thin(data):
     return data[np.unique(rows)]
 
 
-def warm_up() -> None:
-    """Draw a small figure into memory: matplotlib loads its fonts and sets up its renderer on
-    the first drawing, which a process that draws later (vscmg.writer's helper) can do early."""
-    import io
+def warm_up(columns: list[str]) -> None:
+    """Draw both run figures once from three rows of zeros with these ``columns``, into a
+    temporary folder: matplotlib loads fonts, renders glyphs and sets up its artists on first
+    use, which a process that draws later (vscmg.writer's helper) can do while the run goes on."""
+    import shutil
+    import tempfile
 
-    fig, axes = plt.subplots(2, 1, figsize=(2, 2))
-    axes[0].plot([0.0, 1.0], [0.0, 1.0], label="βγ̇ωδΩ")
-    axes[0].legend(fontsize=6)
-    axes[0].set_title("β − β_r", fontsize=9)
-    axes[1].set_ylabel("[rad/s]", fontsize=8)
-    axes[1].tick_params(labelsize=7)
-    fig.suptitle("VSCMG", fontsize=11)
-    fig.savefig(io.BytesIO(), dpi=40, format="png")
-    plt.close(fig)
+    data = np.zeros(3, dtype=[(c, np.float64) for c in columns])
+    data["time"] = [0.0, 1.0, 2.0]
+    for name in ("Plant.beta[0]", "Reference.beta_r[0]"):
+        if name in data.dtype.names:
+            data[name] = 1.0
+    folder = Path(tempfile.mkdtemp(prefix="vscmg_warm_"))
+    try:
+        response_figure(Result(data, {}), folder / "response.png", "VSCMG Workbench: warm-up")
+        if "Plant.P_W" in data.dtype.names and "Reference.P_ref" in data.dtype.names:
+            power_figure(Result(data, {}), folder / "power.png", "Power tracking: warm-up")
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
 
 
 DRAWN_BUCKETS = 1000

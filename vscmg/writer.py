@@ -190,12 +190,11 @@ def _helper(inbox: int, outbox: int, part: Path, mat_part: Path, report: dict) -
     from .master import Result
     from .results import _draw_figures, _write_csv_rows, _write_mat
 
-    plots.warm_up()
-
     start = _receive(inbox)
     if start is None:
         return  # the run never began
     columns, spool = start["columns"], Path(start["spool"])
+    plots.warm_up(columns)  # the figures' first drawing is slower: done now, while the run goes on
     dtype = np.dtype([(c, np.float64) for c in columns])
     done = available = 0
     finish = None

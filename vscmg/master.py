@@ -634,6 +634,7 @@ class Master:
 
     @staticmethod
     def _read(ex: _Exchange, row: np.ndarray, clock=_time.perf_counter) -> None:
+        """The component's outputs into their columns of ``row`` (its time: the FMI calls)."""
         t0 = clock()
         ex.read_real()
         if ex.read_flags is not None:
@@ -643,47 +644,35 @@ class Master:
         else:
             ex.comp.seconds += clock() - t0
 
-    def _propagate(self, exchanges: list[_Exchange], clock=_time.perf_counter) -> None:
-        """Inputs from components visited earlier, then the outputs, one component at a time;
-        then the inputs from components visited later (on which no output depends).  Each
-        component's time counts its FMI calls only."""
-        row = self._row
-        take = row.take
-        for ex in exchanges:
-            early = ex.early
-            if early is not None:
-                take(early[0], out=early[1])
-                t0 = clock()
-                early[2]()
-            else:
-                t0 = clock()
-            ex.read_real()
-            if ex.read_flags is not None:
-                ex.read_flags()
-                ex.comp.seconds += clock() - t0
-                row[ex.flag_columns] = ex.flags
-            else:
-                ex.comp.seconds += clock() - t0
-        for ex in exchanges:
-            late = ex.late
-            if late is not None:
-                take(late[0], out=late[1])
-                t0 = clock()
-                late[2]()
-                ex.comp.seconds += clock() - t0
+    @staticmethod
+    def _write(ex: _Exchange, writer, row: np.ndarray, clock=_time.perf_counter) -> None:
+        """One of the component's input sets from ``row`` (gathered, then set with one call)."""
+        columns, buffer, write = writer
+        row.take(columns, out=buffer)
+        t0 = clock()
+        write()
+        ex.comp.seconds += clock() - t0
 
-    def _jacobi(self, exchanges: list[_Exchange], clock=_time.perf_counter) -> None:
+    def _propagate(self, exchanges: list[_Exchange]) -> None:
+        """Inputs from components visited earlier, then the outputs, one component at a time;
+        then the inputs from components visited later (on which no output depends)."""
+        row, read, write = self._row, self._read, self._write
+        for ex in exchanges:
+            if ex.early is not None:
+                write(ex, ex.early, row)
+            read(ex, row)
+        for ex in exchanges:
+            if ex.late is not None:
+                write(ex, ex.late, row)
+
+    def _jacobi(self, exchanges: list[_Exchange]) -> None:
         """Every output as the last step left it, then every input from those."""
-        row = self._row
+        row, read, write = self._row, self._read, self._write
         for ex in exchanges:
-            self._read(ex, row)
+            read(ex, row)
         for ex in exchanges:
-            every = ex.every
-            if every is not None:
-                row.take(every[0], out=every[1])
-                t0 = clock()
-                every[2]()
-                ex.comp.seconds += clock() - t0
+            if ex.every is not None:
+                write(ex, ex.every, row)
 
     def close(self) -> None:
         """Free every FMU instance and delete the extracted archive (safe to call again)."""

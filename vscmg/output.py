@@ -197,4 +197,3 @@ class OutputFolder:
                 return
             if folder == self.created_from:
                 return
-

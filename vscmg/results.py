@@ -110,7 +110,6 @@ def run_label(meta: dict, limit: int = 90) -> str:
     return label
 
 
-
 # -- writing ------------------------------------------------------------------------
 def mat_name(column: str) -> str:
     """A valid MATLAB identifier for a column: ``Plant.beta[0]`` -> ``Plant_beta_0``."""

@@ -101,7 +101,7 @@ class BackgroundWriter:
 
     def finish(self, result, label: str, figures: bool, summary: dict, stage: Callable[[str], None]) -> None:
         """Write the run's folder with the helper (``result.data`` is the spooled table)."""
-        from .output import write_atomic
+        from .output import _umask, write_atomic
         from .results import _csv_header, _draw_figures, _write_csv_rows, _write_mat, _write_npz, _write_summary
 
         data = result.data
@@ -119,7 +119,9 @@ class BackgroundWriter:
             csv_done = True
             message = None
         stage("drawing figures" if figures else "results.mat")
-        report = message if message is not None else self._wait()
+        report = self._wait()
+        if not report and message is not None and message.get("kind") == "report":
+            report = message  # it failed before the CSV was handed over
 
         def csv(tmp):
             with open(tmp, "w", encoding="utf-8") as f:
@@ -170,12 +172,6 @@ class BackgroundWriter:
         self._wait()
         for part in (self.part, self.mat_part):
             part.unlink(missing_ok=True)
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
 
 
 def _helper(inbox: int, outbox: int, part: Path, mat_part: Path, report: dict) -> None:

@@ -2,11 +2,11 @@
 
 Inputs are held over each ``do_step`` and the exact dynamics are integrated with
 Dormand-Prince 5(4) sub-steps under error control (compiled where ``kernels.c`` was
-built, the Python kernels otherwise; see ``vscmg/core/native.py``).  No output depends on
-the current inputs: the state outputs are the state at the current time, and the acceleration-level diagnostics
-(omega_dot, P_W, u_s, u_g, P_shaft) are evaluated at the current state with the
-inputs held over the step that just ended (before the first step: the inputs'
-values at initialisation).
+built, the Python kernels otherwise; see ``vscmg/core/native.py``).  No output depends
+on the current inputs: the state outputs are the state at the current time, and the
+acceleration-level diagnostics (omega_dot, P_W, u_s, u_g, P_shaft) are evaluated at the
+current state with the inputs held over the step that just ended (before the first step:
+the inputs' values at initialisation).
 """
 
 import math
@@ -108,11 +108,9 @@ class Plant(WorkbenchSlave):
         v = io.value
         self.x = self.layout.pack(beta, v("omega_init"), v("gamma_init"), v("gamma_dot_init"), v("Omega_init"))
         # the compiled step where it was built (vscmg_fmu/core/native.py), else the Python kernels
+        # (it reads the inputs where the master sets them: a step and its outputs use them at once)
         lib = self.compiled_kernels()
-        self.kernel = None
-        if lib is not None:
-            self.held = np.empty(2 * self.n + 3)
-            self.kernel = PlantKernel(lib, self.sc, self.x, self.held, self.outputs)
+        self.kernel = None if lib is None else PlantKernel(lib, self.sc, self.x, self.held_inputs, self.outputs)
         self._publish(*self._held_inputs(0.0))
 
     def _held_inputs(self, time):
@@ -132,7 +130,6 @@ class Plant(WorkbenchSlave):
     def advance(self, current_time, step_size):
         if self.kernel is not None:
             self._check_inputs(current_time)
-            self.held[:] = self.held_inputs
             try:
                 finite = self.kernel.step(step_size, self.tolerance, publish=True)
             except IntegrationError as exc:
@@ -152,8 +149,7 @@ class Plant(WorkbenchSlave):
         self._publish(gamma_ddot, Omega_dot, tau_d)
 
     def _publish(self, gamma_ddot, Omega_dot, tau_d):
-        if self.kernel is not None:
-            self.held[:] = np.concatenate([gamma_ddot, Omega_dot, tau_d])
+        if self.kernel is not None:  # the same inputs, read where they are set
             self.kernel.publish()
             return
         d = diagnostics(self.sc, self.x, gamma_ddot, Omega_dot, tau_d)

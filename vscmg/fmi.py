@@ -228,12 +228,6 @@ class Slave:
     def get_real(self, vrs: list[int]) -> list[float]:
         return self._call("fmi2GetReal", self._fmu.getReal, vrs)
 
-    def get_integer(self, vrs: list[int]) -> list[int]:
-        return self._call("fmi2GetInteger", self._fmu.getInteger, vrs)
-
-    def set_real(self, vrs: list[int], values: list[float]) -> None:
-        self._call("fmi2SetReal", self._fmu.setReal, vrs, values)
-
     # -- the exchange of a run: value references and buffers bound once ----------------
     def real_reader(self, vrs: list[int], target: np.ndarray) -> Callable[[], None]:
         """A call that reads the Real variables ``vrs`` into ``target`` (contiguous float64)."""

@@ -100,13 +100,17 @@ class _Component:
 
 class _Exchange:
     """The bound calls of one component for a run: its outputs are read straight into their
-    columns of the master's row; its inputs are gathered from the row into one buffer and set
-    with one call (value references and buffers are resolved once, before the first step)."""
+    columns of the master's row; its inputs are gathered from the row and set with one call
+    per set (value references and buffers are resolved once, before the first step).
 
-    def __init__(self, comp: _Component, row: np.ndarray, offset: int, column_of: dict[tuple[str, str], int]):
+    ``early``: the inputs set before its outputs are read (their sources were read before it:
+    propagate mode); ``late``: the inputs set once every output is read (from components read
+    after it; in Jacobi mode every input)."""
+
+    def __init__(self, comp: _Component, row: np.ndarray, offset: int, column_of: dict[tuple[str, str], int],
+                 jacobi: bool):
         slave = comp.slave
         self.comp = comp
-        self.offset = offset
         self.read_real = slave.real_reader(slave.value_references(comp.outputs[:comp.n_real]),
                                            row[offset:offset + comp.n_real])
         n_flags = len(comp.outputs) - comp.n_real
@@ -114,9 +118,9 @@ class _Exchange:
         self.read_flags = (slave.integer_reader(slave.value_references(comp.outputs[comp.n_real:]), self.flags)
                            if n_flags else None)
         self.flag_columns = slice(offset + comp.n_real, offset + len(comp.outputs))
-        self.early = self._writer(comp.early_inputs, column_of)
-        self.late = self._writer(comp.late_inputs, column_of)
-        self.every = self._writer(comp.early_inputs + comp.late_inputs, column_of)
+        early, late = ([], comp.early_inputs + comp.late_inputs) if jacobi else (comp.early_inputs, comp.late_inputs)
+        self.early = self._writer(early, column_of)
+        self.late = self._writer(late, column_of)
         self.step = slave.stepper()
 
     def _writer(self, inputs, column_of):
@@ -476,8 +480,7 @@ class Master:
         lag = self._power_lag(mode)
         metrics = RunMetrics(columns, grid.step, lag)
         row = np.zeros(len(columns))  # time, then every component's outputs: what the FMUs read into
-        exchanges = self._bind(order, row)
-        exchange = self._propagate if mode == "propagate" else self._jacobi
+        exchanges = self._bind(order, row, jacobi=mode == "jacobi")
         # every communication point goes through ``points`` (the metrics see all of them); the
         # recorded ones (every ``every``-th, the last, an interrupted one) go on to the recorder
         points = np.empty((min(CHUNK_ROWS, grid.steps + 1), len(columns)))
@@ -496,7 +499,7 @@ class Master:
         try:
             for k in range(grid.steps + 1):
                 t = grid.start + k * h
-                exchange(exchanges)
+                self._exchange(exchanges)
                 row[0] = t
                 points[filled] = row
                 interrupted = should_stop is not None and should_stop()
@@ -613,13 +616,13 @@ class Master:
     def _visiting_order(self, order: list[str]) -> list[str]:
         """The order the components are visited in at each point: those without direct
         feedthrough first (their outputs at t_k depend on no input, so they can be read before
-        any input is set), then the others in ``order``.  Every input whose source comes earlier
-        is set with the block's other early inputs in one call, so this leaves fewer 'late'
-        inputs to set in a second call (the Plant's, from the Disturbance)."""
+        any input is set), then the others in ``order``.  Every input whose source is visited
+        earlier is set with the block's other early inputs in one call; the Plant, visited
+        first, gets all of its inputs in the late pass: one call per block either way."""
         free = [name for name in order if not self.components[name].feedthrough_inputs]
         return free + [name for name in order if name not in free]
 
-    def _bind(self, order: list[str], row: np.ndarray) -> list[_Exchange]:
+    def _bind(self, order: list[str], row: np.ndarray, jacobi: bool) -> list[_Exchange]:
         """Each component's exchange on ``row`` (columns: time, then the outputs in ``order``),
         in the visiting order."""
         column_of, offset, offsets = {}, 1, {}
@@ -630,7 +633,7 @@ class Master:
                 column_of[(name, out)] = offset + i
             offset += len(comp.outputs)
         self._row = row
-        return [_Exchange(self.components[name], row, offsets[name], column_of) for name in self._visiting]
+        return [_Exchange(self.components[name], row, offsets[name], column_of, jacobi) for name in self._visiting]
 
     @staticmethod
     def _read(ex: _Exchange, row: np.ndarray, clock=_time.perf_counter) -> None:
@@ -653,9 +656,9 @@ class Master:
         write()
         ex.comp.seconds += clock() - t0
 
-    def _propagate(self, exchanges: list[_Exchange]) -> None:
-        """Inputs from components visited earlier, then the outputs, one component at a time;
-        then the inputs from components visited later (on which no output depends)."""
+    def _exchange(self, exchanges: list[_Exchange]) -> None:
+        """One communication point: each component's early inputs, then its outputs, in the
+        visiting order; then every late input (see _Exchange and the module docstring)."""
         row, read, write = self._row, self._read, self._write
         for ex in exchanges:
             if ex.early is not None:
@@ -664,15 +667,6 @@ class Master:
         for ex in exchanges:
             if ex.late is not None:
                 write(ex, ex.late, row)
-
-    def _jacobi(self, exchanges: list[_Exchange]) -> None:
-        """Every output as the last step left it, then every input from those."""
-        row, read, write = self._row, self._read, self._write
-        for ex in exchanges:
-            read(ex, row)
-        for ex in exchanges:
-            if ex.every is not None:
-                write(ex, ex.every, row)
 
     def close(self) -> None:
         """Free every FMU instance and delete the extracted archive (safe to call again)."""

@@ -44,7 +44,7 @@ def unit_indices(columns: list[str], prefix: str) -> list[int]:
 
 
 class RunMetrics:
-    """Accumulates the summary figures of a run, one communication point at a time."""
+    """Accumulates the summary figures of a run, block of communication points by block (``update_rows``)."""
 
     def __init__(self, columns: list[str], step: float | None, lag: int | None = 1):
         self.step = step
@@ -76,7 +76,6 @@ class RunMetrics:
         self.power_err_max = None
         self.power_same_time_max = None
         self.energy_commanded = 0.0
-        self._P_ref_prev = None
         self.T_W_first = self.T_W_last = None
         self.H0 = None
         self.H_drift_max = 0.0
@@ -90,10 +89,6 @@ class RunMetrics:
         for first in range(0, len(table), 4096):
             metrics.update_rows(table[first:first + 4096])
         return metrics
-
-    def update(self, row: list[float]) -> None:
-        """One communication point: ``row`` holds time and every column, as the master records them."""
-        self.update_rows(np.asarray([row], dtype=float))
 
     def update_rows(self, rows: np.ndarray) -> None:
         """The next communication points, one row each (time, then every column), in order."""
@@ -157,7 +152,6 @@ class RunMetrics:
                         energy += self.step * p
                     self.energy_commanded = energy
             self._P_ref_history.extend(p_ref[-self._P_ref_history.maxlen:].tolist())
-            self._P_ref_prev = float(p_ref[-1])
         if self._T_W is not None:
             if self.T_W_first is None:
                 self.T_W_first = float(rows[0, self._T_W])

@@ -12,7 +12,7 @@ import numpy as np  # noqa: E402
 
 from .master import Result  # noqa: E402
 from .output import write_atomic  # noqa: E402
-from .results import run_label, unit_count  # noqa: E402,F401 - run_label: where figures get it
+from .results import unit_count  # noqa: E402
 
 RPM_PER_RAD_S = 60.0 / (2.0 * np.pi)
 

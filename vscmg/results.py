@@ -153,8 +153,15 @@ def _write_csv_rows(f, data: np.ndarray, first: int, stop: int) -> None:
         f.writelines(line % tuple(row) for row in table.tolist())
 
 
-def _csv_header(data: np.ndarray) -> str:
-    return ",".join(data.dtype.names) + "\n"
+def _csv_header(columns) -> str:
+    return ",".join(columns) + "\n"
+
+
+def _write_csv(path: Path, data: np.ndarray) -> None:
+    """``results.csv``: a header of the column names, then every row."""
+    with open(path, "w", encoding="utf-8") as f:
+        f.write(_csv_header(data.dtype.names))
+        _write_csv_rows(f, data, 0, len(data))
 
 
 def _write_summary(path: Path, summary: dict) -> None:
@@ -173,14 +180,10 @@ def write_result(result: Result, out: OutputFolder | Path, summary: dict | None 
     summary = summary if summary is not None else summarize(result)
     stage = stage or (lambda name: None)
 
-    def csv(tmp):
-        with open(tmp, "w", encoding="utf-8") as f:
-            f.write(_csv_header(data))
-            _write_csv_rows(f, data, 0, len(data))
-
     paths = {}
     for name, writer in (("results.npz", lambda tmp: _write_npz(tmp, data, result.meta)),
-                         ("results.mat", lambda tmp: _write_mat(tmp, data)), ("results.csv", csv),
+                         ("results.mat", lambda tmp: _write_mat(tmp, data)),
+                         ("results.csv", lambda tmp: _write_csv(tmp, data)),
                          ("summary.json", lambda tmp: _write_summary(tmp, summary))):
         stage(name)  # summary.json last: its presence marks a finished write
         paths[name] = write_atomic(folder / name, writer)

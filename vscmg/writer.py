@@ -102,7 +102,7 @@ class BackgroundWriter:
     def finish(self, result, label: str, figures: bool, summary: dict, stage: Callable[[str], None]) -> None:
         """Write the run's folder with the helper (``result.data`` is the spooled table)."""
         from .output import _umask, write_atomic
-        from .results import _csv_header, _draw_figures, _write_csv_rows, _write_mat, _write_npz, _write_summary
+        from .results import _draw_figures, _write_csv, _write_csv_rows, _write_mat, _write_npz, _write_summary
 
         data = result.data
         self._tell({"rows": len(data), "meta": result.meta, "label": label, "figures": figures})
@@ -123,13 +123,8 @@ class BackgroundWriter:
         if not report and message is not None and message.get("kind") == "report":
             report = message  # it failed before the CSV was handed over
 
-        def csv(tmp):
-            with open(tmp, "w", encoding="utf-8") as f:
-                f.write(_csv_header(data))
-                _write_csv_rows(f, data, 0, len(data))
-
         # what the helper did not get to is written here
-        for name, part, done, writer in (("results.csv", self.part, csv_done, csv),
+        for name, part, done, writer in (("results.csv", self.part, csv_done, lambda tmp: _write_csv(tmp, data)),
                                          ("results.mat", self.mat_part, report.get("mat"),
                                           lambda tmp: _write_mat(tmp, data))):
             if done and part.is_file():
@@ -184,7 +179,7 @@ def _helper(inbox: int, outbox: int, part: Path, mat_part: Path, report: dict) -
 
     from . import plots
     from .master import Result
-    from .results import _draw_figures, _write_csv_rows, _write_mat
+    from .results import _csv_header, _draw_figures, _write_csv_rows, _write_mat
 
     start = _receive(inbox)
     if start is None:
@@ -195,7 +190,7 @@ def _helper(inbox: int, outbox: int, part: Path, mat_part: Path, report: dict) -
     done = available = 0
     finish = None
     with open(part, "w", encoding="utf-8") as f:
-        f.write(",".join(columns) + "\n")
+        f.write(_csv_header(columns))
         while finish is None:
             if select.select([inbox], [], [], 0.0 if done < available else POLL_SECONDS)[0]:
                 finish = _receive(inbox)

@@ -119,7 +119,7 @@ class PlantKernel:
     """One Plant's step and outputs in compiled code, on buffers bound once.
 
     ``x`` (7 + 3n) is advanced in place; ``held`` = [gamma_ddot(n), Omega_dot(n), tau_d(3)] are
-    the inputs held over the step; ``outputs`` receives ``dynamics.diagnostics`` in the Plant
+    the inputs held over the step, read at each call; ``outputs`` receives ``dynamics.diagnostics`` in the Plant
     FMU's order (30 + 5n values, see kernels.c).
     """
 
@@ -150,11 +150,6 @@ class PlantKernel:
         if status:
             raise IntegrationError(_STEP_ERRORS[status].format(h=h, max_substeps=max_substeps))
         return True
-
-    @property
-    def substeps(self) -> int:
-        """Sub-steps accepted in the last ``step``."""
-        return self._substeps.value
 
     @property
     def evaluations(self) -> int:

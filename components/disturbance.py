@@ -14,6 +14,7 @@ from vscmg_fmu.core.disturbances import (
     TorqueTable,
     vector_parameters,
 )
+from vscmg_fmu.core.csvfile import check_covers
 from vscmg_fmu.core.errors import ParameterError
 from vscmg_fmu.core.spacecraft import default_geometry, table_5_1_spacecraft
 from vscmg_fmu.support import (
@@ -87,9 +88,7 @@ class Disturbance(WorkbenchSlave):
                 raise ParameterError("table", "model 'table' needs the path of a CSV file (time, tau_d[1..3])")
             table = TorqueTable.from_csv(str(resolve_file(self.resources, "table", text)))
             end = self.stop_time if self.stop_time is not None else self.start_time
-            if self.start_time < table.time[0] or end > table.time[-1]:
-                raise ParameterError("table", f"disturbance table '{text}' covers {table.time[0]:g} .. "
-                                              f"{table.time[-1]:g} s, the run needs {self.start_time:g} .. {end:g} s")
+            check_covers(table.time, self.start_time, end, "table", f"disturbance table '{text}'")
             params["table_data"] = table
         geometry = None
         if "wheel_imbalance" in chosen:

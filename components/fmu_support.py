@@ -493,6 +493,8 @@ def check_finite(io: VariableTable, *names: str) -> None:
 
 
 HOLD_PARAMETER = "h_hold"
+REQUIREMENTS = "Runs in the host's Python (pythonfmu): Python >= 3.11 with numpy"
+"""What every FMU states in its modelDescription (the bundle refuses older Pythons in one line)."""
 
 
 class WorkbenchSlave(Fmi2Slave):
@@ -516,6 +518,7 @@ class WorkbenchSlave(Fmi2Slave):
         self.start_time = 0.0
         self.stop_time: float | None = None
         self.last_step: float | None = None  # size of the last do_step (see held_step)
+        self.running = False  # Initialization Mode left: the state is the FMU's own from here on
         self.io = VariableTable(self, configure=self._configure, compute=self.compute)
         self.declare(self.io)
 
@@ -537,21 +540,23 @@ class WorkbenchSlave(Fmi2Slave):
 
     # -- FMI entry points -------------------------------------------------------------
     def to_xml(self, model_options=dict()):
-        return self.io.complete_model_description(super().to_xml(model_options))
+        root = self.io.complete_model_description(super().to_xml(model_options))
+        root.set("description", f"{root.get('description', self.MODEL)}. {REQUIREMENTS}")
+        return root
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self.start_time = float(start_time)
         self.stop_time = None if stop_time is None else float(stop_time)
 
     def exit_initialization_mode(self):
+        # set up once more from the final parameters and inputs (a host may have changed either
+        # after reading outputs in Initialization Mode); outputs are computed when read
+        self.running = False
         self.io.params_stale = True
-        self._configure()  # outputs are computed when read, once the master has set the inputs
+        self._configure()
         self.io.params_stale = False
+        self.running = True
         self.last_step = None
-        try:
-            self.initialize()
-        except ParameterError as exc:
-            raise exc.in_component(self.MODEL) from None
         self.io.stale = True
 
     def do_step(self, current_time, step_size):
@@ -561,11 +566,16 @@ class WorkbenchSlave(Fmi2Slave):
         return True
 
     def _configure(self) -> None:
+        """``configure`` from the current parameters and, until the first step, ``initialize``:
+        a host may read outputs in Initialization Mode (FMI 2.0 InitialUnknowns), and they are
+        then computed from the parameters, start values and inputs set so far."""
         try:
             hold = float(self.io.value(HOLD_PARAMETER)[0]) if HOLD_PARAMETER in self.io.signals else 1.0
             if not hold > 0.0:
                 raise ParameterError(HOLD_PARAMETER, f"must be positive; got {hold:g}")
             self.configure()
+            if not self.running:
+                self.initialize()
         except ParameterError as exc:
             raise exc.in_component(self.MODEL) from None
 

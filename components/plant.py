@@ -113,6 +113,10 @@ class Plant(WorkbenchSlave):
         self.kernel = None if lib is None else PlantKernel(lib, self.sc, self.x, self.held_inputs, self.outputs)
         self._publish(*self._held_inputs(0.0))
 
+    def compute(self):
+        if not self.running:  # Initialization Mode: the diagnostics follow the inputs set so far
+            self._publish(*self._held_inputs(self.start_time))
+
     def _held_inputs(self, time):
         """Copies of the inputs held over the next step (a non-finite one is named)."""
         self._check_inputs(time)

@@ -75,9 +75,10 @@ class Sensors(WorkbenchSlave):
         self.model.reset(self.start_time, self._state())
 
     def compute(self):
-        if self.time is None:  # outputs read during initialisation
-            self.initialize()
-        self.model.measure_into(self.inputs, self.time, self.outputs)
+        try:
+            self.model.measure_into(self.inputs, self.time, self.outputs)
+        except ValueError as exc:
+            raise ValueError(f"{self.MODEL}: at t = {self.time:.9g} s: {exc}") from None
 
     def advance(self, current_time, step_size):
         if self.model.STATEFUL:

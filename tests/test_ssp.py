@@ -9,6 +9,7 @@ from fmpy.ssp.ssd import read_ssd, read_ssv
 from lxml import etree
 
 from vscmg import workbench
+from vscmg.output import _umask
 from vscmg.ssp import NS, SspError, read_parameter_set, read_system
 
 SCHEMA_DIR = __import__("fmpy.ssp", fromlist=["x"]).__path__[0] + "/schema"
@@ -22,7 +23,9 @@ def test_validates_against_both_ssp_schemas(system_ssp, tmp_path):
     assert schema10.validate(etree.parse(str(ssd))), schema10.error_log
     xmlschema.XMLSchema11(f"{SCHEMA_DIR}/SystemStructureDescription11.xsd").validate(str(ssd))
     schema_ssv = etree.XMLSchema(file=f"{SCHEMA_DIR}/SystemStructureParameterValues.xsd")
-    for ssv in (tmp_path / "resources").glob("*.ssv"):
+    files = list((tmp_path / "resources").glob("**/*.ssv"))
+    assert len(files) > len(workbench.PARAMETER_SETS)  # the whole sets and their per-component shares
+    for ssv in files:
         assert schema_ssv.validate(etree.parse(str(ssv))), (ssv, schema_ssv.error_log)
 
 
@@ -65,11 +68,37 @@ def test_every_connector_is_declared_with_type_and_unit(system_ssp, fmus):
     assert {"rad/s", "N.m", "kg.m2", "W"} <= units
 
 
+def bindings(ssp) -> dict[str, list[str]]:
+    """Binding sources of the system (key '') and of each component."""
+    root = etree.fromstring(zipfile.ZipFile(ssp).read("SystemStructure.ssd"))
+    system = root.find("ssd:System", namespaces=NS)
+    out = {"": [b.get("source") for b in system.findall("ssd:ParameterBindings/ssd:ParameterBinding", namespaces=NS)]}
+    for element in system.findall("ssd:Elements/ssd:Component", namespaces=NS):
+        out[element.get("name")] = [b.get("source") for b in element.findall(
+            "ssd:ParameterBindings/ssd:ParameterBinding", namespaces=NS)]
+    return out
+
+
+def assert_bound_to(ssp, name: str) -> None:
+    """Every component that the set gives values is bound to its share of the set, nothing else is
+    bound, and each share holds exactly the set's values of that component, by its own names."""
+    info = read_system(ssp)
+    values = {full: value for full, _, value in read_parameter_set(info, name)}
+    found = bindings(ssp)
+    assert found.pop("") == []
+    with zipfile.ZipFile(ssp) as z:
+        for comp, sources in found.items():
+            own = {full.split(".", 1)[1]: v for full, v in values.items() if full.startswith(comp + ".")}
+            assert sources == ([f"resources/{name}/{comp}.ssv"] if own else []), comp
+            if own:
+                share = read_ssv(str(ssp), resource=sources[0])
+                assert share.name == name
+                assert {p.name: p.value for p in share.parameters} == own, comp
+                assert z.getinfo(sources[0]).external_attr >> 16 == 0o644
+
+
 def test_exactly_the_default_set_is_bound_and_every_set_is_shipped(system_ssp, fmus):
-    root = etree.fromstring(zipfile.ZipFile(system_ssp).read("SystemStructure.ssd"))
-    sources = [b.get("source") for b in root.findall("ssd:System/ssd:ParameterBindings/ssd:ParameterBinding",
-                                                     namespaces=NS)]
-    assert sources == ["resources/regulation-controller1.ssv"]
+    assert_bound_to(system_ssp, "regulation-controller1")
     info = read_system(system_ssp)
     assert info.default_parameter_set == "regulation-controller1"
     assert sorted(info.parameter_sets) == sorted(workbench.PARAMETER_SETS)
@@ -119,6 +148,8 @@ def test_export_binds_the_chosen_set(system_ssp, tmp_path):
     from vscmg.ssp import export_ssp
 
     out = export_ssp(system_ssp, tmp_path / "track.ssp", "tracking-controller2", stop_time=5927.0)
+    assert out.stat().st_mode & 0o777 == 0o666 & ~_umask()
+    assert_bound_to(out, "tracking-controller2")
     info = read_system(out)
     assert info.default_parameter_set == "tracking-controller2" and info.stop_time == 5927.0
     assert sorted(info.parameter_sets) == sorted(read_system(system_ssp).parameter_sets)
@@ -130,6 +161,27 @@ def test_export_binds_the_chosen_set(system_ssp, tmp_path):
     xmlschema.XMLSchema11(f"{SCHEMA_DIR}/SystemStructureDescription11.xsd").validate(str(ssd))
     with pytest.raises(SspError, match="has no parameter set 'nope'"):
         export_ssp(system_ssp, tmp_path / "x.ssp", "nope")
+
+
+def test_system_ssp_is_readable_like_every_result(system_ssp):
+    assert system_ssp.stat().st_mode & 0o777 == 0o666 & ~_umask()  # 0644 under the usual umask 022
+
+
+def test_a_system_level_binding_of_another_tool_still_names_the_default(system_ssp, tmp_path):
+    from tests.faults.conftest import rewrite_ssp
+
+    def edit(root):
+        system = root.find("ssd:System", namespaces=NS)
+        for element in system.findall("ssd:Elements/ssd:Component", namespaces=NS):
+            for b in element.findall("ssd:ParameterBindings", namespaces=NS):
+                element.remove(b)
+        b = etree.SubElement(system, f"{{{NS['ssd']}}}ParameterBindings")
+        etree.SubElement(b, f"{{{NS['ssd']}}}ParameterBinding", source="resources/actuators-dc.ssv")
+        system.remove(b)
+        system.insert(0, b)
+
+    ssp = rewrite_ssp(system_ssp, tmp_path / "system-level.ssp", edit=edit)
+    assert read_system(ssp).default_parameter_set == "actuators-dc"
 
 
 def test_every_fmu_has_a_default_experiment(fmus):

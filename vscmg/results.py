@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .core.csvfile import header_line
 from .master import Result
 from .metrics import SETTLING_THRESHOLD_DEG, RunMetrics, finite_or_none, unit_indices
 from .output import OutputFolder, write_atomic
@@ -153,14 +154,10 @@ def _write_csv_rows(f, data: np.ndarray, first: int, stop: int) -> None:
         f.writelines(line % tuple(row) for row in table.tolist())
 
 
-def _csv_header(columns) -> str:
-    return ",".join(columns) + "\n"
-
-
 def _write_csv(path: Path, data: np.ndarray) -> None:
     """``results.csv``: a header of the column names, then every row."""
     with open(path, "w", encoding="utf-8") as f:
-        f.write(_csv_header(data.dtype.names))
+        f.write(header_line(data.dtype.names))
         _write_csv_rows(f, data, 0, len(data))
 
 

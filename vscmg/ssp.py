@@ -1,24 +1,28 @@
 """Writing and reading the workbench's SSP 1.0 archive (``system.ssp``).
 
-Layout: ``SystemStructure.ssd`` + ``resources/<Component>.fmu`` + one parameter
-set per scenario in ``resources/<name>.ssv``.  The SSD declares every connector of
-every component (inputs, outputs and non-String parameters) with its type and unit,
-the connections of the block diagram, exactly one system-level
-``ssd:ParameterBinding`` (the default set; :func:`export_ssp` writes a copy that
-binds another), a ``DefaultExperiment`` and the fixed-step annotation that
-OMSimulator reads.
+Layout: ``SystemStructure.ssd`` + ``resources/<Component>.fmu`` + one parameter set per
+scenario, twice: ``resources/<set>.ssv`` (every value, ``Component.variable`` names: what
+fmpy's ``read_ssv`` and ``vscmg run -p`` read) and ``resources/<set>/<Component>.ssv`` (that
+component's values, its own variable names).  The SSD declares every connector of every
+component (inputs, outputs and non-String parameters) with its type and unit, the
+connections of the block diagram, one ``ssd:ParameterBinding`` per component to the bound
+set's ``resources/<set>/<Component>.ssv`` (the form OMSimulator, libcosim and ecos all apply;
+none of the three applies a system-level binding the same way), a ``DefaultExperiment`` and
+the fixed-step annotation that OMSimulator reads.  :func:`export_ssp` writes a copy that
+binds another set.
 """
 
 from __future__ import annotations
 
 import shutil
-import tempfile
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from xml.etree.ElementTree import Element, SubElement, indent, register_namespace, tostring
 
 from fmpy import read_model_description
+
+from .output import write_atomic
 
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
@@ -82,9 +86,7 @@ def write_ssp(
     sets = sorted(parameter_sets, key=lambda s: s.name == default_set)  # default last
     if default_set not in {ps.name for ps in sets}:
         raise ValueError(f"the default parameter set '{default_set}' is not among the sets")
-    bindings = SubElement(system, _q("ssd", "ParameterBindings"))
-    # exactly one binding: tools disagree on how several combine (export_ssp binds another set)
-    SubElement(bindings, _q("ssd", "ParameterBinding"), source=f"resources/{default_set}.ssv")
+    bound = {ps.name: ps for ps in sets}[default_set]
     elements = SubElement(system, _q("ssd", "Elements"))
     units: dict[str, object] = {}
     for comp, md in descriptions.items():
@@ -106,6 +108,8 @@ def write_ssp(
             typed = SubElement(c, _q("ssc", _connector_type(v)))
             if v.type == "Real" and v.unit:
                 typed.set("unit", v.unit)
+        if _component_values(bound, comp):
+            _bind(element, component_set_member(default_set, comp))
     conns = SubElement(system, _q("ssd", "Connections"))
     for src, dst, bases in connections:
         outputs = [v.name for v in descriptions[src].modelVariables
@@ -135,21 +139,51 @@ def write_ssp(
     experiment = SubElement(root, _q("ssd", "DefaultExperiment"), startTime="0.0", stopTime=_fmt(float(stop_time)))
     _oms_annotation(experiment, step)
 
+    def write(tmp: Path) -> None:
+        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+            _write_member(z, SSD_NAME, _xml(root))
+            for comp, p in fmus.items():
+                _write_member(z, f"resources/{comp}.fmu", Path(p).read_bytes())
+            for ps in sets:
+                _write_member(z, f"resources/{ps.name}.ssv", _xml(_parameter_set_xml(ps, descriptions)))
+                for comp in fmus:
+                    if _component_values(ps, comp):
+                        _write_member(z, component_set_member(ps.name, comp),
+                                      _xml(_parameter_set_xml(ps, descriptions, comp)))
+
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.NamedTemporaryFile(dir=path.parent, prefix=path.name, suffix=".tmp", delete=False) as tmp:
-        tmp_path = Path(tmp.name)
-    try:
-        with zipfile.ZipFile(tmp_path, "w", zipfile.ZIP_DEFLATED) as z:
-            z.writestr(SSD_NAME, _xml(root))
-            for comp, p in fmus.items():
-                z.write(p, f"resources/{comp}.fmu")
-            for ps in sets:
-                z.writestr(f"resources/{ps.name}.ssv", _xml(_parameter_set_xml(ps, descriptions, units)))
-        tmp_path.replace(path)
-    finally:
-        tmp_path.unlink(missing_ok=True)
-    return path
+    return write_atomic(path, write)
+
+
+def _write_member(z: zipfile.ZipFile, name: str, data: bytes) -> None:
+    """One archive member, readable by everyone (mode 0644) once extracted."""
+    info = zipfile.ZipInfo(name, date_time=(2001, 1, 1, 0, 0, 0))
+    info.external_attr = 0o644 << 16
+    info.compress_type = zipfile.ZIP_DEFLATED
+    z.writestr(info, data)
+
+
+def component_set_member(set_name: str, component: str) -> str:
+    """The archive member of one component's share of a parameter set."""
+    return f"resources/{set_name}/{component}.ssv"
+
+
+def _component_values(ps: ParameterSetSpec, component: str) -> dict:
+    """The values of ``ps`` for ``component``, by the component's own variable names."""
+    prefix = component + "."
+    return {name[len(prefix):]: value for name, value in ps.values.items() if name.startswith(prefix)}
+
+
+def _bind(element, source: str, factory=SubElement) -> None:
+    """Bind a component element to a parameter-set file: its ``ParameterBindings`` right after
+    its ``Connectors`` (the SSD schema's order)."""
+    bindings = factory(element, _q("ssd", "ParameterBindings"))
+    factory(bindings, _q("ssd", "ParameterBinding"), source=source)
+    connectors = element.find("ssd:Connectors", namespaces=NS)
+    if connectors is not None:
+        element.remove(bindings)
+        element.insert(list(element).index(connectors) + 1, bindings)
 
 
 def _oms_annotation(parent: Element, step: float) -> None:
@@ -164,36 +198,36 @@ def _oms_annotation(parent: Element, step: float) -> None:
 
 
 def export_ssp(source: str | Path, target: str | Path, parameter_set: str, stop_time: float | None = None) -> Path:
-    """Copy an SSP archive so that its SystemStructure.ssd binds ``parameter_set`` (and nothing
-    else), for tools that apply the bound set; the other sets stay in ``resources/``.
-    ``stop_time`` replaces the DefaultExperiment's stop time."""
+    """Copy an SSP archive so that every component of its SystemStructure.ssd is bound to
+    ``parameter_set`` (and nothing else is), for tools that apply the bound set; the other sets
+    stay in ``resources/``.  ``stop_time`` replaces the DefaultExperiment's stop time."""
     from lxml import etree
 
     system = read_system(source)
     if parameter_set not in system.parameter_sets:
         known = ", ".join(system.parameter_sets) or "none"
         raise SspError(f"'{system.path}' has no parameter set '{parameter_set}' (available: {known})")
+    with zipfile.ZipFile(system.path) as z:
+        members = set(z.namelist())
     root = parse_xml(read_member(system.path, SSD_NAME), f"'{system.path}': {SSD_NAME}")
     sys_el = root.find("ssd:System", namespaces=NS)
-    bindings = sys_el.find("ssd:ParameterBindings", namespaces=NS)
-    if bindings is None:
-        bindings = etree.Element(_q("ssd", "ParameterBindings"))
-        sys_el.insert(0, bindings)
-    for child in list(bindings):
-        bindings.remove(child)
-    etree.SubElement(bindings, _q("ssd", "ParameterBinding"), source=system.parameter_sets[parameter_set])
+    for holder in [sys_el, *sys_el.findall("ssd:Elements/ssd:Component", namespaces=NS)]:
+        for bindings in holder.findall("ssd:ParameterBindings", namespaces=NS):
+            holder.remove(bindings)
+    for element in sys_el.findall("ssd:Elements/ssd:Component", namespaces=NS):
+        member = component_set_member(parameter_set, element.get("name"))
+        if member in members:
+            _bind(element, member, etree.SubElement)
     if stop_time is not None:
         experiment = root.find("ssd:DefaultExperiment", namespaces=NS)
         experiment.set("stopTime", _fmt(float(stop_time)))
     ssd = etree.tostring(root, xml_declaration=True, encoding="UTF-8")
-    from .output import write_atomic
 
     def write(tmp: Path) -> None:
         with zipfile.ZipFile(system.path) as zin, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zout:
             for info in zin.infolist():
                 _check_size(system.path, info)
-                zout.writestr(info, ssd if info.filename == SSD_NAME else zin.read(info),
-                              compress_type=zipfile.ZIP_DEFLATED)
+                _write_member(zout, info.filename, ssd if info.filename == SSD_NAME else zin.read(info))
 
     return write_atomic(Path(target), write)
 
@@ -203,16 +237,20 @@ def _xml(root: Element) -> bytes:
     return b'<?xml version="1.0" encoding="UTF-8"?>\n' + tostring(root, encoding="utf-8")
 
 
-def _parameter_set_xml(ps: ParameterSetSpec, descriptions, units) -> Element:
+def _parameter_set_xml(ps: ParameterSetSpec, descriptions, component: str | None = None) -> Element:
+    """The SSV of a parameter set: every value by ``Component.variable``, or (``component``
+    given) that component's values by its own variable names."""
     root = Element(_q("ssv", "ParameterSet"), version="1.0", name=ps.name, description=ps.description)
     params = SubElement(root, _q("ssv", "Parameters"))
     for full_name, value in ps.values.items():
         comp, var = full_name.split(".", 1)
+        if component is not None and comp != component:
+            continue
         variables = {v.name: v for v in descriptions[comp].modelVariables}
         if var not in variables or variables[var].causality != "parameter":
             raise ValueError(f"parameter set '{ps.name}': {comp} has no parameter '{var}'")
         v = variables[var]
-        p = SubElement(params, _q("ssv", "Parameter"), name=full_name)
+        p = SubElement(params, _q("ssv", "Parameter"), name=full_name if component is None else var)
         kind = _connector_type(v)
         attrs = {"value": str(value).lower() if kind == "Boolean" else _fmt(value)}
         if kind == "Real" and v.unit:
@@ -344,18 +382,26 @@ def read_system(path: str | Path) -> SystemInfo:
         components[element.name] = info
     connections = [(c.startElement, c.startConnector, c.endElement, c.endConnector) for c in system.connections]
     check_connections(path, components, connections)
-    bound = []
-    for binding in system.parameterBindings:
-        if binding.source:
+    # every parameter set in the archive can be picked by name; the bound one is the default
+    sets = {Path(m).stem: m for m in sorted(names)
+            if m.startswith("resources/") and m.count("/") == 1 and m.endswith(".ssv")}
+    default = None
+    for owner, bindings in [(None, system.parameterBindings)] + [(e.name, e.parameterBindings)
+                                                                   for e in system.elements]:
+        for binding in bindings:
+            if not binding.source:
+                continue
             source = _member_path(path, binding.source, "parameter binding source")
             if source not in names:
                 raise SspError(f"'{path}': parameter binding refers to missing '{binding.source}'")
-            bound.append(source)
-    # every parameter set in the archive can be picked by name; the bound one is the default
-    sets = {Path(m).stem: m for m in sorted(names) if m.startswith("resources/") and m.endswith(".ssv")}
-    sets.update({Path(m).stem: m for m in bound})
+            if owner is None:  # a system-level binding of the whole set (older archives, other tools)
+                sets[Path(source).stem] = source
+                default = Path(source).stem
+            elif source == component_set_member(Path(source).parent.name, owner):
+                default = Path(source).parent.name
+    if default is not None and default not in sets:
+        raise SspError(f"'{path}': the bound parameter set '{default}' has no resources/{default}.ssv")
     stop, step = _experiment(path, root)
-    default = Path(bound[-1]).stem if bound else None
     return SystemInfo(path, components, connections, sets, default, stop, step)
 
 

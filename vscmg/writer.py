@@ -178,8 +178,9 @@ def _helper(inbox: int, outbox: int, part: Path, mat_part: Path, report: dict) -
     import scipy.io  # noqa: F401 - imported while the run goes on
 
     from . import plots
+    from .core.csvfile import header_line
     from .master import Result
-    from .results import _csv_header, _draw_figures, _write_csv_rows, _write_mat
+    from .results import _draw_figures, _write_csv_rows, _write_mat
 
     start = _receive(inbox)
     if start is None:
@@ -190,7 +191,7 @@ def _helper(inbox: int, outbox: int, part: Path, mat_part: Path, report: dict) -
     done = available = 0
     finish = None
     with open(part, "w", encoding="utf-8") as f:
-        f.write(_csv_header(columns))
+        f.write(header_line(columns))
         while finish is None:
             if select.select([inbox], [], [], 0.0 if done < available else POLL_SECONDS)[0]:
                 finish = _receive(inbox)

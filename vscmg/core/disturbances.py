@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .attitude import dcm_from_quaternion
+from .csvfile import read_columns, table_time
 from .errors import ParameterError
 from .orbit import MU_EARTH
 from .registry import ModelRegistry, ParameterInfo
@@ -146,15 +147,11 @@ class TorqueTable:
 
     @classmethod
     def from_csv(cls, path: str) -> TorqueTable:
-        from .reference import read_csv_columns
-
-        col = read_csv_columns(path, "table", "disturbance table", TORQUE_COLUMNS)
+        col = read_columns(path, "table", "disturbance table", TORQUE_COLUMNS)
         return cls(col["time"], np.column_stack([col[f"tau_d[{i}]"] for i in (1, 2, 3)]), str(path))
 
     def __call__(self, t: float) -> np.ndarray:
-        if not self.time[0] <= t <= self.time[-1]:
-            raise ValueError(f"t = {t:.9g} s is outside disturbance table '{self.source}' "
-                             f"({self.time[0]:g} .. {self.time[-1]:g} s)")
+        t = table_time(t, self.time, f"disturbance table '{self.source}'")
         return np.array([np.interp(t, self.time, self.torque[:, i]) for i in range(3)])
 
 

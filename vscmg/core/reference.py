@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .attitude import check_unit_quaternion
+from .csvfile import check_covers, header_line, read_columns, table_time
 from .errors import ParameterError
 
 ATTITUDE_MODES = ("regulation", "orbit", "table")
@@ -55,7 +56,7 @@ class PowerProfile:
     def from_csv(cls, path: str) -> PowerProfile:
         """Read a two-column CSV (time [s], power [W]); a header line is allowed."""
         try:
-            data = np.genfromtxt(path, delimiter=",", comments="#", dtype=float, encoding="utf-8")
+            data = np.genfromtxt(path, delimiter=",", comments="#", dtype=float, encoding="utf-8-sig")
         except OSError as exc:
             raise ParameterError("power_table", f"cannot read '{path}': {exc}") from None
         except UnicodeDecodeError as exc:
@@ -103,48 +104,6 @@ TABLE_COLUMNS = ("time", "beta_r[0]", "beta_r[1]", "beta_r[2]", "beta_r[3]", "om
 TABLE_UNIT_TOLERANCE = 1e-6
 
 
-def read_csv_columns(path: str, parameter: str, what: str, required: tuple[str, ...], extra: str = "") -> dict:
-    """Columns of a CSV file with a header line (any order; '#' lines and extra columns ignored),
-    all finite, with a strictly increasing ``time`` column; ParameterError naming ``parameter``,
-    the file and the line otherwise."""
-    where = f"{what} '{path}'"
-    try:
-        with open(path, encoding="utf-8") as f:
-            lines = [line for line in f.read().splitlines() if line.strip() and not line.startswith("#")]
-    except OSError as exc:
-        raise ParameterError(parameter, f"cannot read {where}: {exc.strerror}") from None
-    except UnicodeDecodeError as exc:
-        raise ParameterError(parameter, f"{where} is not a text CSV file (byte {exc.start} is not UTF-8)") from None
-    if len(lines) < 3:
-        raise ParameterError(parameter, f"{where} needs a header line and at least two rows")
-    header = [h.strip() for h in lines[0].split(",")]
-    missing = [c for c in required if c not in header]
-    if missing:
-        raise ParameterError(parameter, f"{where} lacks the column(s) {', '.join(missing)} "
-                                        f"(needs {', '.join(required)}{' ' + extra if extra else ''})")
-    rows = []
-    for number, line in enumerate(lines[1:], start=2):
-        cells = line.split(",")
-        if len(cells) != len(header):
-            raise ParameterError(parameter, f"{where} line {number}: {len(cells)} values for {len(header)} columns")
-        try:
-            rows.append([float(c) for c in cells])
-        except ValueError:
-            raise ParameterError(parameter, f"{where} line {number}: a value is not a number") from None
-    data = np.array(rows)
-    if not np.all(np.isfinite(data)):
-        bad = int(np.argmax(~np.all(np.isfinite(data), axis=1))) + 2
-        raise ParameterError(parameter, f"{where} line {bad}: values must be finite")
-    col = {name: data[:, header.index(name)] for name in header}
-    time = col["time"]
-    steps = np.diff(time)
-    if np.any(steps <= 0.0):
-        bad = int(np.argmax(steps <= 0.0)) + 3
-        raise ParameterError(parameter, f"{where} line {bad}: time must increase strictly "
-                                        f"({time[bad - 2]:g} follows {time[bad - 3]:g})")
-    return col
-
-
 @dataclass(frozen=True)
 class TableReference:
     """A reference from a table (thesis §4.1 'user data'): linear interpolation of the rates
@@ -160,7 +119,7 @@ class TableReference:
     @classmethod
     def from_csv(cls, path: str) -> TableReference:
         """Read a CSV with a header naming the columns (any order; extra columns ignored)."""
-        col = read_csv_columns(path, "table", "reference table", TABLE_COLUMNS, "and optionally P_ref")
+        col = read_columns(path, "table", "reference table", TABLE_COLUMNS, "and optionally P_ref")
         where = f"reference table '{path}'"
         time = col["time"]
         beta = np.column_stack([col[f"beta_r[{i}]"] for i in range(4)])
@@ -182,14 +141,10 @@ class TableReference:
 
     def covers(self, start: float, stop: float) -> None:
         """Raise ParameterError when [start, stop] is not inside the table."""
-        if start < self.time[0] or stop > self.time[-1]:
-            raise ParameterError("table", f"reference table '{self.source}' covers {self.time[0]:g} .. "
-                                          f"{self.time[-1]:g} s, the run needs {start:g} .. {stop:g} s")
+        check_covers(self.time, start, stop, "table", f"reference table '{self.source}'")
 
     def _locate(self, t: float) -> tuple[int, float]:
-        if not self.time[0] <= t <= self.time[-1]:
-            raise ValueError(f"t = {t:.9g} s is outside reference table '{self.source}' "
-                             f"({self.time[0]:g} .. {self.time[-1]:g} s)")
+        t = table_time(t, self.time, f"reference table '{self.source}'")
         k = min(int(np.searchsorted(self.time, t, side="right")) - 1, len(self.time) - 2)
         return k, (t - self.time[k]) / (self.time[k + 1] - self.time[k])
 
@@ -212,7 +167,8 @@ def write_reference_table(path: str, time: np.ndarray, beta_r: np.ndarray, omega
     """Write a reference table that ``TableReference.from_csv`` reads back."""
     columns = list(TABLE_COLUMNS) + (["P_ref"] if P_ref is not None else [])
     parts = [time[:, None], beta_r, omega_r, omega_r_dot] + ([P_ref[:, None]] if P_ref is not None else [])
-    np.savetxt(path, np.hstack(parts), delimiter=",", header=",".join(columns), comments="", fmt="%.17g")
+    np.savetxt(path, np.hstack(parts), delimiter=",", header=header_line(columns).rstrip("\n"), comments="",
+               fmt="%.17g")
 
 
 @dataclass(frozen=True)

@@ -160,6 +160,21 @@ def _channel_parameters() -> dict[str, ParameterInfo]:
     return out
 
 
+MIN_ATTITUDE_NORM = 1e-3
+"""A true-attitude input shorter than this is no attitude (e.g. a host that has not yet set it)."""
+
+
+def attitude_input(beta) -> np.ndarray:
+    """The true attitude input as an array; ValueError naming it when it is no rotation (a star
+    tracker cannot measure a zero quaternion)."""
+    beta = np.array(beta, dtype=float)
+    norm = float(np.sqrt(beta @ beta))
+    if not norm >= MIN_ATTITUDE_NORM:  # also NaN
+        raise ValueError(f"input beta[0..3] = {beta.tolist()} is not an attitude quaternion (|beta| = {norm:g}); "
+                         "connect it to the Plant's beta and set it before reading the measurement")
+    return beta
+
+
 def small_rotation(beta: np.ndarray, angles: np.ndarray) -> np.ndarray:
     """beta followed by a rotation of ``angles`` [rad] about the B axes (L_B'N = L(angles) L_BN),
     a unit quaternion with the sign of beta."""
@@ -248,7 +263,7 @@ class RealisticSensors(SensorModel):
         return x + self.params[f"{c}_noise"] * self.white[c]
 
     def measure(self, state: Measurement, t: float) -> Measurement:
-        beta = np.array(state.beta, dtype=float)
+        beta = attitude_input(state.beta)
         if self._star_due(t):
             beta_m = small_rotation(beta, self.star_sigma * self.star_draw)
         else:
@@ -262,7 +277,7 @@ class RealisticSensors(SensorModel):
             self.play[c], self.direction[c], _ = self._stages(c, x)
             self.last[c] = self.play[c]
         if self._star_due(t):
-            self.star_held = small_rotation(np.array(state.beta, dtype=float), self.star_sigma * self.star_draw)
+            self.star_held = small_rotation(attitude_input(state.beta), self.star_sigma * self.star_draw)
             rate = self.params["star_tracker_rate"]
             self.star_next = t + (1.0 / rate if rate > 0.0 else 0.0)
         gyro = self.rng["gyro"]

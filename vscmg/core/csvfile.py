@@ -1,0 +1,89 @@
+"""CSV files the workbench writes and reads (RFC 4180: a field with a comma, a quote or a line
+break is quoted, quotes doubled).  Column names such as ``Plant.I_T[1,2]`` contain commas, so
+every header goes through :func:`header_line` and every header is read back with :mod:`csv`.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from collections.abc import Iterable
+
+import numpy as np
+
+from .errors import ParameterError
+
+
+def header_line(names: Iterable[str]) -> str:
+    """One CSV header line (with its line end) of the given column names, quoted where needed."""
+    buffer = io.StringIO()
+    csv.writer(buffer, lineterminator="\n").writerow(list(names))
+    return buffer.getvalue()
+
+
+def read_columns(path: str, parameter: str, what: str, required: tuple[str, ...], extra: str = "") -> dict:
+    """Columns of a CSV file with a header line (any order; '#' lines, blank lines and extra columns
+    ignored; a UTF-8 byte-order mark accepted), all finite, with a strictly increasing ``time``
+    column; ParameterError naming ``parameter``, the file and the line otherwise."""
+    where = f"{what} '{path}'"
+    try:
+        with open(path, encoding="utf-8-sig", newline="") as f:
+            numbered = [(number, row) for number, row in enumerate(csv.reader(f), start=1)
+                        if row and any(c.strip() for c in row) and not row[0].lstrip().startswith("#")]
+    except OSError as exc:
+        raise ParameterError(parameter, f"cannot read {where}: {exc.strerror}") from None
+    except UnicodeDecodeError as exc:
+        raise ParameterError(parameter, f"{where} is not a text CSV file (byte {exc.start} is not UTF-8)") from None
+    except csv.Error as exc:
+        raise ParameterError(parameter, f"{where} is not a valid CSV file: {exc}") from None
+    if len(numbered) < 3:
+        raise ParameterError(parameter, f"{where} needs a header line and at least two rows")
+    header = [h.strip() for h in numbered[0][1]]
+    missing = [c for c in required if c not in header]
+    if missing:
+        raise ParameterError(parameter, f"{where} lacks the column(s) {', '.join(missing)} "
+                                        f"(needs {', '.join(required)}{' ' + extra if extra else ''})")
+    rows = []
+    for number, cells in numbered[1:]:
+        if len(cells) != len(header):
+            raise ParameterError(parameter, f"{where} line {number}: {len(cells)} values for {len(header)} columns")
+        try:
+            rows.append([float(c) for c in cells])
+        except ValueError:
+            raise ParameterError(parameter, f"{where} line {number}: a value is not a number") from None
+    data = np.array(rows)
+    lines = [number for number, _ in numbered[1:]]
+    if not np.all(np.isfinite(data)):
+        bad = int(np.argmax(~np.all(np.isfinite(data), axis=1)))
+        raise ParameterError(parameter, f"{where} line {lines[bad]}: values must be finite")
+    col = {name: data[:, header.index(name)] for name in header}
+    time = col["time"]
+    steps = np.diff(time)
+    if np.any(steps <= 0.0):
+        bad = int(np.argmax(steps <= 0.0)) + 1
+        raise ParameterError(parameter, f"{where} line {lines[bad]}: time must increase strictly "
+                                        f"({time[bad]:g} follows {time[bad - 1]:g})")
+    return col
+
+
+TIME_RESOLUTION = 1e-9
+"""Relative time resolution of a table: a time this close to its first or last row (relative to
+max(1 s, |t|)) is that row; a run's grid time ``start + k h`` misses an end point by round-off."""
+
+
+def table_time(t: float, time: np.ndarray, what: str) -> float:
+    """``t`` inside [time[0], time[-1]] (an end point within TIME_RESOLUTION is the end point);
+    ValueError naming the table ``what`` outside."""
+    slack = TIME_RESOLUTION * max(1.0, abs(t))
+    if time[0] - slack <= t <= time[-1] + slack:
+        return min(max(t, float(time[0])), float(time[-1]))
+    raise ValueError(f"t = {t:.9g} s is outside {what} ({time[0]:g} .. {time[-1]:g} s)")
+
+
+def check_covers(time: np.ndarray, start: float, stop: float, parameter: str, what: str) -> None:
+    """ParameterError naming ``parameter`` when [start, stop] is not inside the table's times
+    (within TIME_RESOLUTION)."""
+    slack = TIME_RESOLUTION * max(1.0, abs(start), abs(stop))
+    if start < time[0] - slack or stop > time[-1] + slack:
+        raise ParameterError(parameter, f"{what} covers {time[0]:g} .. {time[-1]:g} s, the run needs "
+                                        f"{start:g} .. {stop:g} s")

@@ -538,6 +538,16 @@ class WorkbenchSlave(Fmi2Slave):
     def advance(self, current_time: float, step_size: float) -> None:
         """Advance the state over [current_time, current_time + step_size]."""
 
+    @property
+    def component_name(self) -> str:
+        """The instance's name in its system: the instance name, or the file stem where a host
+        passes the FMU's path as the instance name (ecos passes '<its temporary folder>/
+        resources/Sensors.fmu', a different folder each run)."""
+        name = self.instance_name
+        if "/" not in name and "\\" not in name:
+            return name
+        return Path(name.replace("\\", "/")).stem
+
     # -- FMI entry points -------------------------------------------------------------
     def to_xml(self, model_options=dict()):
         root = self.io.complete_model_description(super().to_xml(model_options))

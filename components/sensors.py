@@ -61,7 +61,7 @@ class Sensors(WorkbenchSlave):
         h = float(v("h_sample")[0])
         if not h > 0.0:
             raise ParameterError("h_sample", f"must be positive; got {h:g}")
-        stream = zlib.crc32(self.instance_name.encode())  # two instances never share a stream
+        stream = zlib.crc32(self.component_name.encode())  # two instances never share a stream
         params = family_parameters(self.io, sensors.SENSORS)
         self.model = sensors.SENSORS.create(self.io.chosen("model"), self.n, params, seed=int(v("seed")[0]),
                                             stream=stream, h=h)

@@ -278,11 +278,18 @@ class Slave:
     def initialize(self, start_time: float, stop_time: float | None = None,
                    parameters: Mapping[str, float | int | bool | str] | None = None) -> None:
         """setupExperiment, enter init, apply parameters/start values, exit init."""
+        self.enter_initialization_mode(start_time, stop_time)
+        if parameters:
+            self.set_values(parameters)
+        self.exit_initialization_mode()
+
+    def enter_initialization_mode(self, start_time: float, stop_time: float | None = None) -> None:
+        """fmi2SetupExperiment, then fmi2EnterInitializationMode (outputs may be read from here on)."""
         self.time = start_time
         self._call("fmi2SetupExperiment", self._fmu.setupExperiment, None, start_time, stop_time)
         self._call("fmi2EnterInitializationMode", self._fmu.enterInitializationMode)
-        if parameters:
-            self.set_values(parameters)
+
+    def exit_initialization_mode(self) -> None:
         self._call("fmi2ExitInitializationMode", self._fmu.exitInitializationMode)
 
     def do_step(self, time: float, step: float) -> None:

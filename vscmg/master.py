@@ -8,7 +8,9 @@ At each communication point t_k = t0 + k h (never accumulated):
   measurement and reference at t_k are therefore applied over [t_k, t_k + h].
 * ``jacobi``: every input is set from the outputs as they were read right after
   the previous step, i.e. without re-evaluating feedthrough at t_k (one step of
-  delay per feedthrough block, like fmpy's ``simulate_ssp``).
+  delay per feedthrough block).  The inputs at t0 are consistent (feedthrough
+  propagated once), as hosts that step every FMU at once (libcosim, ecos) make them
+  in Initialization Mode; fmpy's ``simulate_ssp`` starts its connections at zero.
 
 Then every FMU steps from t_k to t_k + h.  Each FMU gets one batched setReal and
 one batched getReal per step; value references are resolved once.
@@ -481,6 +483,7 @@ class Master:
         metrics = RunMetrics(columns, grid.step, lag)
         row = np.zeros(len(columns))  # time, then every component's outputs: what the FMUs read into
         exchanges = self._bind(order, row, jacobi=mode == "jacobi")
+        initial = self._bind(order, row, jacobi=False) if mode == "jacobi" else exchanges  # consistent at t0
         # every communication point goes through ``points`` (the metrics see all of them); the
         # recorded ones (every ``every``-th, the last, an interrupted one) go on to the recorder
         points = np.empty((min(CHUNK_ROWS, grid.steps + 1), len(columns)))
@@ -499,7 +502,7 @@ class Master:
         try:
             for k in range(grid.steps + 1):
                 t = grid.start + k * h
-                self._exchange(exchanges)
+                self._exchange(exchanges if k else initial)
                 row[0] = t
                 points[filled] = row
                 interrupted = should_stop is not None and should_stop()

@@ -161,18 +161,17 @@ def _channel_parameters() -> dict[str, ParameterInfo]:
 
 
 MIN_ATTITUDE_NORM = 1e-3
-"""A true-attitude input shorter than this is no attitude (e.g. a host that has not yet set it)."""
+"""A true-attitude input shorter than this is 'no attitude available' (the Controller's rule too):
+a host that starts its connections at zero (fmpy) sets one before the Plant's first output."""
 
 
-def attitude_input(beta) -> np.ndarray:
-    """The true attitude input as an array; ValueError naming it when it is no rotation (a star
-    tracker cannot measure a zero quaternion)."""
+def attitude_input(beta) -> np.ndarray | None:
+    """The true attitude input as an array, or None for 'no attitude available' (shorter than
+    MIN_ATTITUDE_NORM); ValueError naming the input when it is not finite."""
     beta = np.array(beta, dtype=float)
-    norm = float(np.sqrt(beta @ beta))
-    if not norm >= MIN_ATTITUDE_NORM:  # also NaN
-        raise ValueError(f"input beta[0..3] = {beta.tolist()} is not an attitude quaternion (|beta| = {norm:g}); "
-                         "connect it to the Plant's beta and set it before reading the measurement")
-    return beta
+    if not np.all(np.isfinite(beta)):
+        raise ValueError(f"input beta[0..3] = {beta.tolist()} is not finite")
+    return beta if float(np.sqrt(beta @ beta)) >= MIN_ATTITUDE_NORM else None
 
 
 def small_rotation(beta: np.ndarray, angles: np.ndarray) -> np.ndarray:
@@ -264,7 +263,9 @@ class RealisticSensors(SensorModel):
 
     def measure(self, state: Measurement, t: float) -> Measurement:
         beta = attitude_input(state.beta)
-        if self._star_due(t):
+        if beta is None and self.star_held is None:  # nothing to measure yet: no attitude either
+            beta_m = np.zeros(4)
+        elif self._star_due(t) and beta is not None:
             beta_m = small_rotation(beta, self.star_sigma * self.star_draw)
         else:
             beta_m = self.star_held
@@ -276,8 +277,9 @@ class RealisticSensors(SensorModel):
             x = self._noisy(c, state)
             self.play[c], self.direction[c], _ = self._stages(c, x)
             self.last[c] = self.play[c]
-        if self._star_due(t):
-            self.star_held = small_rotation(attitude_input(state.beta), self.star_sigma * self.star_draw)
+        beta = attitude_input(state.beta)
+        if self._star_due(t) and beta is not None:  # no attitude: the first real one is sampled at once
+            self.star_held = small_rotation(beta, self.star_sigma * self.star_draw)
             rate = self.params["star_tracker_rate"]
             self.star_next = t + (1.0 / rate if rate > 0.0 else 0.0)
         gyro = self.rng["gyro"]

@@ -73,9 +73,10 @@ def test_jacobi_mode_against_fmpy_simulate_ssp(system_ssp):
     1. fmpy labels each row with the time at the *start* of the step but records the outputs read
        after it, so its row k holds t_{k+1} values (P_ref of row k is the profile at t_{k+1}).
     2. fmpy starts every connection at 0: the Controller sees no attitude (inputs_valid = 0) for
-       two steps, so its commands reach the plant two steps later than ours, which start from the
-       FMUs' initial outputs.  With the spacecraft at rest meanwhile, its trajectory is ours shifted
-       by 2 rows, up to the effect of the power profile being sampled 2 steps apart.
+       two steps, so its commands reach the plant three steps later than ours, which start from
+       consistent inputs (feedthrough propagated once at t0).  With the spacecraft at rest
+       meanwhile, its trajectory is ours shifted by 3 rows, up to the effect of the power profile
+       being sampled 3 steps apart (tests/interop/test_python_hosts.py compares every set).
     3. fmpy accumulates time (t += h) where we use t0 + k h.
     """
     from fmpy.ssp.simulation import simulate_ssp
@@ -93,10 +94,10 @@ def test_jacobi_mode_against_fmpy_simulate_ssp(system_ssp):
     assert np.all(ours["Controller.inputs_valid"] == 1)
     assert np.any(theirs["time"] != 0.1 * np.arange(len(theirs)))  # accumulated round-off
     np.testing.assert_array_equal(ours["time"], 0.1 * np.arange(len(ours["time"])))
-    m = len(ours["time"]) - 3
+    m = len(ours["time"]) - 4
     for name, tol in (("Plant.omega[1]", 1e-5), ("Plant.omega[3]", 1e-5), ("Plant.beta[0]", 1e-5),
                       ("Plant.gamma[2]", 1e-3)):
-        np.testing.assert_allclose(theirs[name][2:2 + m], ours[name][:m], atol=tol, err_msg=name)
+        np.testing.assert_allclose(theirs[name][3:3 + m], ours[name][:m], atol=tol, err_msg=name)
     # and Jacobi differs from propagation by the extra delay per feedthrough block
     prop = run(system_ssp, stop=stop, step=0.1)
     assert np.max(np.abs(prop["Plant.omega[1]"] - ours["Plant.omega[1]"])) > 1e-5

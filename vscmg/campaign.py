@@ -268,13 +268,16 @@ class Campaign:
         write_atomic(self.out / "summary.csv", lambda tmp: Path(tmp).write_text(buf.getvalue()))
         write_atomic(self.out / "summary.md", lambda tmp: Path(tmp).write_text(self.markdown(rows)))
         if self.study.runs is not None:
-            stats = self.statistics()
-            sbuf = io.StringIO()
-            w = csv.writer(sbuf)
-            w.writerow(["metric", "runs", "mean", "std", "p5", "p50", "p95", "min", "max"])
-            for m, s in stats.items():
-                w.writerow([m, s["runs"], *(s[k] for k in ("mean", "std", "p5", "p50", "p95", "min", "max"))])
-            write_atomic(self.out / "statistics.csv", lambda tmp: Path(tmp).write_text(sbuf.getvalue()))
+            self.write_statistics()
+
+    def write_statistics(self) -> None:
+        """statistics.csv: one row per numeric metric over the finished runs."""
+        sbuf = io.StringIO()
+        w = csv.writer(sbuf)
+        w.writerow(["metric", "runs", "mean", "std", "p5", "p50", "p95", "min", "max"])
+        for m, s in self.statistics().items():
+            w.writerow([m, s["runs"], *(s[k] for k in ("mean", "std", "p5", "p50", "p95", "min", "max"))])
+        write_atomic(self.out / "statistics.csv", lambda tmp: Path(tmp).write_text(sbuf.getvalue()))
 
     def statistics(self) -> dict[str, dict]:
         """mean, std and 5/50/95 % percentiles of each numeric metric over the finished runs."""

@@ -1,24 +1,28 @@
 """OMSimulator runs every shipped parameter set (an SSP exported to bind it) with no error or warning,
-and its trajectories equal the workbench's own run of the same set."""
+and its trajectories equal the workbench's own run of the same set (propagation, as its master)."""
 
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
 
+from vscmg import workbench
+from vscmg.master import run
 from vscmg.ssp import export_ssp
 
 from .conftest import find_tool, read_dsres, run_tool
 
-SETS = ("regulation-controller1", "regulation-controller2", "tracking-controller1", "tracking-controller2")
-STOP = 1000.0
+SETS = workbench.PARAMETER_SETS
+STOPS = {name: (1000.0 if name.startswith(("regulation", "tracking")) else 200.0) for name in SETS}
+"""The scenarios' own length where the session's long runs exist to compare with; 200 s for the
+hardware sets (compared with a run made here)."""
 STATE = [f"beta[{i}]" for i in range(4)] + [f"omega[{i}]" for i in (1, 2, 3)] + [
     f"{name}[{j}]" for name in ("gamma", "gamma_dot", "Omega") for j in range(1, 5)]
 
 
-def _run(omsimulator, ssp, folder):
+def _run(omsimulator, ssp, folder, stop):
     folder.mkdir()
-    done = run_tool([omsimulator, f"--stopTime={STOP:g}", "--emitEvents=false", "--resultFile=result.mat",
+    done = run_tool([omsimulator, f"--stopTime={stop:g}", "--emitEvents=false", "--resultFile=result.mat",
                      "--tempDir=tmp", ssp], cwd=folder, timeout=1800)
     return done, folder / "result.mat"
 
@@ -30,8 +34,8 @@ def start_runs(system_ssp, base):
     if omsimulator is None:
         return None
     pool = ThreadPoolExecutor(max_workers=1)
-    futures = {name: pool.submit(_run, omsimulator, export_ssp(system_ssp, base / f"{name}.ssp", name), base / name)
-               for name in SETS}
+    futures = {name: pool.submit(_run, omsimulator, export_ssp(system_ssp, base / f"{name}.ssp", name), base / name,
+                                 STOPS[name]) for name in SETS}
     pool.shutdown(wait=False)
     return futures
 
@@ -44,7 +48,7 @@ def oms_runs(omsimulator_runs):
 
 
 @pytest.mark.parametrize("name", SETS)
-def test_omsimulator_reproduces_the_workbench(oms_runs, regulation_runs, tracking_runs, name):
+def test_omsimulator_reproduces_the_workbench(oms_runs, regulation_runs, tracking_runs, system_ssp, name):
     done, result_file = oms_runs[name]
     assert done.returncode == 0, done.stdout[-3000:]
     problems = [line for line in done.stdout.splitlines() if line.startswith(("error", "warning"))]
@@ -52,12 +56,17 @@ def test_omsimulator_reproduces_the_workbench(oms_runs, regulation_runs, trackin
     theirs = read_dsres(result_file)
     after_start = theirs["time"] > 0.0  # OMSimulator's t = 0 sample is written before initialisation
     theirs = {k: v[after_start] for k, v in theirs.items()}
-    law = int(name[-1])
-    ours = regulation_runs[law] if name.startswith("regulation") else tracking_runs[law]
+    stop = STOPS[name]
+    if name.startswith("regulation"):
+        ours = regulation_runs[int(name[-1])]
+    elif name.startswith("tracking"):
+        ours = tracking_runs[int(name[-1])]
+    else:
+        ours = run(system_ssp, parameters=name, stop=stop)
     t = ours["time"]
     ours_rows = np.rint(theirs["time"] / 0.1).astype(int)  # OMSimulator accumulates time: t += h
-    assert np.allclose(t[ours_rows], theirs["time"], atol=1e-9) and theirs["time"][-1] == pytest.approx(STOP)
-    assert len(ours_rows) == round(STOP / 0.1)
+    assert np.allclose(t[ours_rows], theirs["time"], atol=1e-9) and theirs["time"][-1] == pytest.approx(stop)
+    assert len(ours_rows) == round(stop / 0.1)
     for signal in STATE:
         a = theirs[f"VSCMGWorkbench.Workbench.Plant.{signal}"]
         b = ours[f"Plant.{signal}"][ours_rows]

@@ -2,6 +2,7 @@
 
 import json
 import os
+import re
 import shutil
 import signal
 import socket
@@ -86,21 +87,48 @@ def test_every_builtin_study_loads_and_expands(system_ssp, tmp_path):
     assert float(system["spin1-x2"]["Controller.I_Ws[1]"]) == pytest.approx(1.4)
 
 
-@pytest.mark.parametrize("text, words", [
-    ('name = "x"\nbogus = 1\n', "unknown entries bogus"),
+DISPERSE = '[montecarlo]\nruns = 3\n[[montecarlo.disperse]]\nparameter = "Plant.I_sc"\n'
+BAD_STUDY_FILES = [  # (file text, what the one line must say)
+    ('name = "x"\nbogus = 1\n', "unknown entry 'bogus' (known: name, description"),
+    ('[base]\nstpo = 10.0\n', "[base]: unknown entry 'stpo' (did you mean 'stop'?)"),
+    ('[montecarlo]\nruns = 2\nsede = 1\n', "[montecarlo]: unknown entry 'sede' (did you mean 'seed'?)"),
+    (DISPERSE + 'distribution = "normal"\nrelativ = 0.1\n', "unknown entry 'relativ' (did you mean 'relative'?)"),
+    ('metrics = "wall_time_s"\n', "metrics: must be an array of strings; got 'wall_time_s'"),
+    ('metrics = []\n', "metrics: must name at least one metric"),
+    ('per_run_figures = "no"\n', "per_run_figures: must be true or false; got 'no'"),
+    ('[montecarlo]\nruns = 2\nseed = 1.7\n', "[montecarlo] seed: must be an integer >= 0; got 1.7"),
+    ('[montecarlo]\nruns = 2\nseed = "abc"\n', "[montecarlo] seed: must be an integer >= 0; got 'abc'"),
+    (DISPERSE + 'distribution = "normal"\nstd = -100.0\n', "std: must be a number > 0; got -100.0"),
+    ('[variant]\nname = "a"\n', "variant: must be an array of tables, written [[variant]] (one per entry)"),
+    ('[base]\nunits = "three"\n', "[base] units: must be an integer >= 3 (the number of VSCMG units); got 'three'"),
+    ('[base]\nunits = 0\n', "[base] units: must be an integer >= 3 (the number of VSCMG units); got 0"),
+    ('[base]\nstop = -5.0\n', "[base] stop: must be a number > 0"),
+    ('[base]\nset = { "Controller.k" = [1, 2] }\n', "'Controller.k': must be a number, a boolean or a string"),
+    ('[base]\nset = { "k" = 1.0 }\n', "'k' is not a Component.variable name"),
+    ('[montecarlo]\nruns = 1000000000\n', "[montecarlo] runs: must be an integer from 1 to 100000"),
+    ('[montecarlo]\nruns = 60000\n[[variant]]\nname = "a"\n[[variant]]\nname = "b"\n',
+     "60000 runs x 2 variants is more than 100000 runs"),
+    ('[montecarlo]\nseed = 1\n', "[montecarlo] needs 'runs'"),
+    ('name = "../../../../x"\n', "name: must be a name of letters, digits and _.+-"),
+    ('name = ".."\n', "name: must be a name of letters, digits and _.+-"),
     ('[[variant]]\nname = "a"\n[[variant]]\nname = "a"\n', "variant name 'a' is used twice"),
-    ('[[variant]]\nname = "a b"\n', "needs a name"),
-    ('[montecarlo]\nruns = 3\n[[montecarlo.disperse]]\nparameter = "Plant.k"\ndistribution = "cauchy"\n',
-     "distribution must be one of"),
-    ('[montecarlo]\nruns = 3\n[[montecarlo.disperse]]\nparameter = "Plant.k"\ndistribution = "normal"\n',
-     "normal needs 'relative' or 'std'"),
-    ('[montecarlo]\nruns = 0\n', "runs must be a positive integer"),
-    ('[[figure]]\nname = "f"\nkind = "pie"\n', "kind must be one of overlay, work-precision"),
+    ('[[variant]]\nname = "a b"\n', "[[variant]] 1 name: must be a name of letters"),
+    ('[[variant]]\nlabel = "x"\n', "[[variant]] 1 needs a name"),
+    (DISPERSE + 'distribution = "cauchy"\n', "distribution: must be one of normal, uniform"),
+    (DISPERSE + 'distribution = "normal"\n', "normal needs 'relative' or 'std'"),
+    (DISPERSE + 'distribution = "seed"\nstd = 1.0\n', "seed takes no std"),
+    (DISPERSE + 'distribution = "uniform"\nlow = 2.0\nhigh = 1.0\n', "low must be below high"),
+    ('[montecarlo]\nruns = 0\n', "runs: must be an integer from 1 to 100000; got 0"),
+    ('[[figure]]\nname = "f"\nkind = "pie"\n', "kind: must be one of overlay, work-precision"),
+    ('[[figure]]\nname = "f"\n', "[[figure]] 1 needs 'signals'"),
     ('name = \n', "study file"),
-])
+]
+
+
+@pytest.mark.parametrize("text, words", BAD_STUDY_FILES)
 def test_bad_study_files_name_the_file_and_the_entry(tmp_path, text, words):
     path = study_file(tmp_path, text)
-    with pytest.raises(StudyError, match=words) as info:
+    with pytest.raises(StudyError, match=re.escape(words)) as info:
         load_study(path)
     assert str(path) in str(info.value)
     with pytest.raises(StudyError, match="built-in studies are"):
@@ -268,7 +296,7 @@ def test_ctrl_c_stops_cleanly_and_a_rerun_continues(system_ssp, tmp_path):
 @pytest.mark.parametrize("args, words", [
     (["nosuch"], "no study 'nosuch'"),
     (["{mini}", "--ssp", "nosuch.ssp"], "'nosuch.ssp': no such SSP file"),
-    (["{bad}"], "has no parameter set 'nope'"),
+    (["{bad}"], "[base] parameters: 'nope' is not a parameter set"),
 ])
 def test_study_command_errors_are_one_line_and_write_nothing(system_ssp, tmp_path, args, words):
     mini = study_file(tmp_path, SHORT.format(stop=1.0, extra=""), "mini.toml")

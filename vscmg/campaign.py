@@ -72,7 +72,9 @@ def execute_run(spec: RunSpec, ssp: tuple[str, bytes], replace: dict[str, tuple[
     """Run one spec in this process (on a worker) and return its files and summary.
 
     Never raises for a failing run: the error is returned, with the files written up to it."""
+    from . import supervisor
     from .master import ConfigurationError, Master, SimulationError
+    from .recording import SpoolRecorder
     from .results import write_run
 
     t0 = time.perf_counter()
@@ -82,10 +84,16 @@ def execute_run(spec: RunSpec, ssp: tuple[str, bytes], replace: dict[str, tuple[
     master = None
     try:
         with tempfile.TemporaryDirectory(prefix="vscmg-run-") as tmp:
+            recorder = SpoolRecorder(Path(tmp) / ".results.spool")
+            settings = {"stop_time": spec.stop, "step": spec.step, "output_interval": spec.output_interval}
             try:
                 master = Master(ssp_path, spec.parameters, dict(spec.overrides), replacements)
-                try:
-                    result = master.run(stop_time=spec.stop, step=spec.step, output_interval=spec.output_interval)
+                try:  # the FMUs in a child process where it can fork: a crash or hang fails this run only
+                    if supervisor.available():
+                        result = supervisor.run_supervised(master, recorder, step_timeout=spec.step_timeout,
+                                                           **settings)
+                    else:
+                        result = master.run(**settings)
                 except SimulationError as exc:
                     out["error"], result = str(exc), exc.result
             except (ConfigurationError, ValueError) as exc:
@@ -95,6 +103,8 @@ def execute_run(spec: RunSpec, ssp: tuple[str, bytes], replace: dict[str, tuple[
                 if master is not None:
                     master.close()
             out["summary"] = write_run(result, Path(tmp), spec.label, figures)
+            del result
+            recorder.discard()
             out["files"] = {p.name: p.read_bytes() for p in Path(tmp).iterdir() if p.is_file()}
     except Exception as exc:  # anything else: record it, the campaign goes on
         out["error"] = f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}"
@@ -107,12 +117,15 @@ class Campaign:
     """A study's runs in an output folder; ``run()`` executes what is not done yet."""
 
     def __init__(self, study: Study, ssp: str | Path, out: str | Path, ssp_by_units: dict[int, Path] | None = None):
+        from .results import SUMMARY_METRICS
         from .ssp import read_parameter_set, read_system
+        from .study import check_against_system
 
         self.study, self.out = study, Path(out)
         self.ssp = {4: Path(ssp)}
         self.ssp.update(ssp_by_units or {})
         system = read_system(self.ssp[4])
+        check_against_system(study, system, SUMMARY_METRICS)
         base_values: dict[str, dict[str, str]] = {}
         for pset in {v.get("parameters", study.base.get("parameters")) for v in study.variants}:
             name = pset if pset is not None else system.default_parameter_set

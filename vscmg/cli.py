@@ -89,6 +89,7 @@ def _replacements(items: list[str]) -> dict[str, str]:
 
 
 def cmd_run(args, interrupts: Interrupts) -> int:
+    from . import supervisor
     from .master import ConfigurationError, Master, SimulationError, parse_assignments
     from .output import OutputError, OutputFolder
     from .recording import SpoolRecorder
@@ -105,13 +106,20 @@ def cmd_run(args, interrupts: Interrupts) -> int:
                                         args.overwrite)
             # the second core formats the CSV while the run goes on (forked before the FMUs load)
             helper = BackgroundWriter(folder.path) if BackgroundWriter.available() else None
-            recorder = SpoolRecorder(folder.path / ".results.spool", on_open=helper.started if helper else None)
+            recorder = SpoolRecorder(folder.path / ".results.spool")
             progress = _Progress(sys.stderr.isatty() and not args.quiet)
             failed = None
+            settings = {"stop_time": args.stop, "step": args.step, "start_time": args.start,
+                        "output_interval": args.output_interval, "mode": args.mode, "progress": progress,
+                        "should_stop": interrupts.is_set}
             try:
-                result = master.run(stop_time=args.stop, step=args.step, start_time=args.start,
-                                    output_interval=args.output_interval, mode=args.mode, progress=progress,
-                                    recorder=recorder, should_stop=interrupts.is_set)
+                if supervisor.available():  # the FMUs in a child process: a crash or a hang costs no row
+                    started = (lambda columns: helper.started(columns, recorder.path)) if helper else None
+                    result = supervisor.run_supervised(master, recorder, step_timeout=args.step_timeout,
+                                                       on_columns=started, **settings)
+                else:
+                    recorder.on_open = helper.started if helper else None
+                    result = master.run(recorder=recorder, **settings)
             except SimulationError as exc:
                 failed, result = exc, exc.result
         except (ConfigurationError, OutputError, ValueError) as exc:
@@ -141,7 +149,7 @@ def cmd_run(args, interrupts: Interrupts) -> int:
               file=sys.stderr)
         return 1
     if interrupts.is_set():
-        if meta.get("interrupted"):
+        if meta.get("interrupted"):  # (a component that did not return was named among the warnings)
             print(f"vscmg: interrupted ({interrupts.received}) at t = {end} s; results up to then written to "
                   f"{folder.path}", file=sys.stderr)
         else:  # the signal came after the last communication point: the run itself is complete
@@ -187,7 +195,9 @@ def _system_for_units(ssp: Path, units: int, out: Path) -> Path:
 def cmd_study(args, interrupts: Interrupts) -> int:
     from .campaign import Campaign, print_progress
     from .master import ConfigurationError
-    from .study import StudyError, load_study
+    from .results import SUMMARY_METRICS
+    from .ssp import SspError, read_system
+    from .study import StudyError, check_against_system, load_study
 
     try:
         study = load_study(args.study)
@@ -195,10 +205,11 @@ def cmd_study(args, interrupts: Interrupts) -> int:
         ssp = Path(args.ssp)
         if not ssp.is_file():
             return _fail(f"'{ssp}': no such SSP file (build it with build_fmus.py)")
+        check_against_system(study, read_system(ssp), SUMMARY_METRICS)  # before anything is built or written
         units = {int(v.get("units", study.base.get("units", 4))) for v in study.variants}
         others = {n: _system_for_units(ssp, n, out) for n in units if n != 4}
         campaign = Campaign(study, ssp, out, others)
-    except (StudyError, ConfigurationError, ValueError, OSError) as exc:
+    except (StudyError, SspError, ConfigurationError, ValueError, OSError) as exc:
         return _fail(str(exc))
     todo = len(campaign.records)
     if not args.quiet:
@@ -358,6 +369,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--overwrite", action="store_true", help="allow writing into a folder that holds results")
     run.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     run.add_argument("--quiet", "-q", action="store_true", help="no progress bar or summary line")
+    run.add_argument("--step-timeout", type=float, metavar="SECONDS",
+                     help="fail the run when one FMI call takes longer (a hung FMU); default: wait")
     run.set_defaults(func=cmd_run)
 
     compare = sub.add_parser("compare", help="overlay runs channel by channel (thesis Figs. 6.3/6.4)")

@@ -100,6 +100,23 @@ class _Component:
         return {i for inputs in self.dependencies.values() for i in inputs}
 
 
+ACTIVITY_SLOTS = 2
+CALLS = ("fmi2Instantiate", "initialisation", "fmi2SetReal", "fmi2GetReal", "fmi2DoStep")
+"""What a component may be doing when the master records its activity (see Master.activity)."""
+CALL_CODES = {name: i for i, name in enumerate(CALLS)}
+
+
+def activity_code(component_index: int, call: str) -> float:
+    """One number for (component, FMI call): the activity slot the master writes before a call."""
+    return float(component_index * 8 + CALL_CODES[call])
+
+
+def decode_activity(code: float) -> tuple[int, str]:
+    """(component index, call) of an activity code."""
+    index, call = divmod(int(code), 8)
+    return index, CALLS[call]
+
+
 class _Exchange:
     """The bound calls of one component for a run: its outputs are read straight into their
     columns of the master's row; its inputs are gathered from the row and set with one call
@@ -110,9 +127,11 @@ class _Exchange:
     after it; in Jacobi mode every input)."""
 
     def __init__(self, comp: _Component, row: np.ndarray, offset: int, column_of: dict[tuple[str, str], int],
-                 jacobi: bool):
+                 jacobi: bool, index: int):
         slave = comp.slave
         self.comp = comp
+        self.code_set, self.code_get, self.code_step = (activity_code(index, c) for c in
+                                                        ("fmi2SetReal", "fmi2GetReal", "fmi2DoStep"))
         self.read_real = slave.real_reader(slave.value_references(comp.outputs[:comp.n_real]),
                                            row[offset:offset + comp.n_real])
         n_flags = len(comp.outputs) - comp.n_real
@@ -255,6 +274,9 @@ class Master:
         replace: Mapping[str, str | Path] | None = None,
     ):
         self.components: dict[str, _Component] = {}
+        self.activity = np.zeros(ACTIVITY_SLOTS)
+        """[time of the current point, activity code of the call under way (activity_code)]; a
+        supervisor (vscmg.supervisor) puts it in memory it shares with the process running this."""
         self._row: np.ndarray | None = None
         self._visiting: list[str] = []
         self._ran = False
@@ -292,6 +314,11 @@ class Master:
         except BaseException:
             self.close()
             raise
+
+    @property
+    def workdir(self) -> Path:
+        """The folder the system's FMUs are extracted into (removed by ``close``)."""
+        return self._workdir
 
     def _describe(self, name: str, path: Path, origin: str | None = None):
         """The modelDescription of component ``name``'s FMU, or a ConfigurationError naming it."""
@@ -490,24 +517,30 @@ class Master:
         recorded = np.zeros(len(points), dtype=bool)
         filled = 0
 
+        streaming = recorder.streaming  # each recorded row handed over at once (it survives a crash)
+
         def flush():
             if filled:
                 metrics.update_rows(points[:filled])
-                recorder.append(points[:filled][recorded[:filled]])
+                if not streaming:
+                    recorder.append(points[:filled][recorded[:filled]])
 
         error: FmuError | None = None
         interrupted = False
-        t, h, clock = grid.start, grid.step, _time.perf_counter
+        t, h, clock, activity = grid.start, grid.step, _time.perf_counter, self.activity
         k = 0
         try:
             for k in range(grid.steps + 1):
                 t = grid.start + k * h
+                activity[0] = t
                 self._exchange(exchanges if k else initial)
                 row[0] = t
                 points[filled] = row
                 interrupted = should_stop is not None and should_stop()
                 last = k == grid.steps or interrupted
                 recorded[filled] = last or k % grid.every == 0
+                if streaming and recorded[filled]:
+                    recorder.append(points[filled:filled + 1])
                 filled += 1
                 if filled == len(points):
                     flush()
@@ -515,6 +548,7 @@ class Master:
                 if last:
                     break
                 for ex in exchanges:
+                    activity[1] = ex.code_step
                     t0 = clock()
                     ex.step(t, h)
                     ex.comp.seconds += clock() - t0
@@ -529,23 +563,27 @@ class Master:
             self.close()
         data = recorder.close()
         figures, warnings = metrics.summary()
-        meta = {
-            "ssp": str(self.system.path.resolve()), "parameter_set": self.parameter_set_name, "mode": mode,
-            "start_time": grid.start, "stop_time": grid.stop, "step": grid.step,
-            "output_interval": grid.every * grid.step, "steps_done": k,
-            "units": self.unit_count, "overrides": self.overrides, "replacements": self.replacements,
-            "components": self._component_sources(),
-            "wall_time_s": wall, "fmu_time_s": timings, "master_time_s": wall - sum(timings.values()),
+        meta = self.run_meta(grid, mode)
+        meta.update({
+            "steps_done": k, "wall_time_s": wall, "fmu_time_s": timings, "master_time_s": wall - sum(timings.values()),
             "completed": error is None and not interrupted, "interrupted": interrupted,
-            "end_time": t if error is None else error.time,
-            "parameters": {f"{c}.{k}": v for c, vals in self.parameters.items() for k, v in vals.items()},
-            "metrics": figures, "warnings": warnings,
-        }
+            "end_time": t if error is None else error.time, "metrics": figures, "warnings": warnings,
+        })
         result = Result(data, meta)
         if error is not None:
             meta["error"] = str(error)
             raise SimulationError(str(error), result)
         return result
+
+    def run_meta(self, grid: Grid, mode: str) -> dict:
+        """What a run's metadata says of its set-up (the run adds how it went)."""
+        return {
+            "ssp": str(self.system.path.resolve()), "parameter_set": self.parameter_set_name, "mode": mode,
+            "start_time": grid.start, "stop_time": grid.stop, "step": grid.step,
+            "output_interval": grid.every * grid.step, "units": self.unit_count, "overrides": self.overrides,
+            "replacements": self.replacements, "components": self._component_sources(),
+            "parameters": {f"{c}.{k}": v for c, vals in self.parameters.items() for k, v in vals.items()},
+        }
 
     def _component_sources(self) -> dict[str, str]:
         """Where each component's FMU comes from, as paths that still exist after the run."""
@@ -581,7 +619,8 @@ class Master:
         An FMU that fails here rejected its parameters or start values: InitializationError.
         """
         sources = self._sources
-        for name, path in self.fmu_paths.items():
+        for index, (name, path) in enumerate(self.fmu_paths.items()):
+            self.activity[1] = activity_code(index, "fmi2Instantiate")
             try:
                 slave = Slave(path, instance_name=name, model_description=self.descriptions.get(name))
             except (FmuError, OSError, ValueError) as exc:
@@ -597,6 +636,7 @@ class Master:
                                                                                       "Boolean")]
             comp = _Component(name, slave, path, outputs + comp_flags, len(outputs), deps)
             self.components[name] = comp
+            self.activity[1] = activity_code(index, "initialisation")
             try:
                 slave.initialize(start_time, stop_time, self.parameters.get(name))
             except FmuError as exc:
@@ -636,7 +676,9 @@ class Master:
                 column_of[(name, out)] = offset + i
             offset += len(comp.outputs)
         self._row = row
-        return [_Exchange(self.components[name], row, offsets[name], column_of, jacobi) for name in self._visiting]
+        index = {name: i for i, name in enumerate(self.system.components)}
+        return [_Exchange(self.components[name], row, offsets[name], column_of, jacobi, index[name])
+                for name in self._visiting]
 
     @staticmethod
     def _read(ex: _Exchange, row: np.ndarray, clock=_time.perf_counter) -> None:
@@ -662,13 +704,16 @@ class Master:
     def _exchange(self, exchanges: list[_Exchange]) -> None:
         """One communication point: each component's early inputs, then its outputs, in the
         visiting order; then every late input (see _Exchange and the module docstring)."""
-        row, read, write = self._row, self._read, self._write
+        row, read, write, activity = self._row, self._read, self._write, self.activity
         for ex in exchanges:
             if ex.early is not None:
+                activity[1] = ex.code_set
                 write(ex, ex.early, row)
+            activity[1] = ex.code_get
             read(ex, row)
         for ex in exchanges:
             if ex.late is not None:
+                activity[1] = ex.code_set
                 write(ex, ex.late, row)
 
     def close(self) -> None:

@@ -29,6 +29,8 @@ class Recorder:
     """Base: collects rows; ``close`` returns them as a structured array."""
 
     columns: list[str]
+    streaming = False
+    """Whether the master hands over each recorded row at once (else in chunks)."""
 
     def open(self, columns: list[str], max_rows: int) -> None:
         """Start a table of ``columns``; at most ``max_rows`` rows will come."""
@@ -73,13 +75,18 @@ class MemoryRecorder(Recorder):
 
 
 class SpoolRecorder(Recorder):
-    """Appends rows to a raw float64 file and returns a read-only memory map of it."""
+    """Appends rows to a raw float64 file and returns a read-only memory map of it.
+
+    Each recorded row reaches the file (the kernel) as it is recorded, with one unbuffered
+    write: a process that dies after it loses no row (vscmg.supervisor reads them back)."""
+
+    streaming = True
 
     def __init__(self, path: str | Path, on_open: Callable[[list[str], Path], None] | None = None):
         self.path = Path(path)
         self._file = None
         self.rows = 0
-        self._on_open = on_open  # told (columns, path) once the file exists (vscmg.writer follows it)
+        self.on_open = on_open  # told (columns, path) once the file exists (vscmg.writer follows it)
 
     def open(self, columns: list[str], max_rows: int) -> None:
         super().open(columns, max_rows)
@@ -88,21 +95,30 @@ class SpoolRecorder(Recorder):
         if need > free:
             raise OSError(f"the run would spool {need / 2**30:.1f} GiB of results to '{self.path.parent}', which has "
                           f"{free / 2**30:.1f} GiB free; record less often (--output-interval)")
-        self._file = open(self.path, "wb")  # noqa: SIM115 - closed in close()/discard()
+        self._file = open(self.path, "wb", buffering=0)  # noqa: SIM115 - closed in close()/discard()
         self.rows = 0
-        if self._on_open is not None:
-            self._on_open(self.columns, self.path)
+        if self.on_open is not None:
+            self.on_open(self.columns, self.path)
 
     def append(self, rows: np.ndarray) -> None:
-        self._file.write(np.ascontiguousarray(rows, dtype=np.float64).tobytes())
-        self._file.flush()  # whole rows reach the file as they come (a reader may follow it)
+        data = memoryview(np.ascontiguousarray(rows, dtype=np.float64)).cast("B")
+        while data:  # whole rows reach the file as they come (a reader may follow it)
+            data = data[self._file.write(data):]
         self.rows += len(rows)
 
     def close(self) -> np.ndarray:
         self._file.close()
+        return self.table(self.columns)
+
+    def table(self, columns: list[str]) -> np.ndarray:
+        """The whole rows in the file as a read-only table of ``columns`` (also when another
+        process wrote them)."""
+        self.columns = list(columns)
+        dtype = _dtype(self.columns)
+        self.rows = self.path.stat().st_size // dtype.itemsize if self.path.exists() else 0
         if self.rows == 0:
-            return np.zeros(0, dtype=_dtype(self.columns))
-        return np.memmap(self.path, dtype=_dtype(self.columns), mode="r", shape=(self.rows,))
+            return np.zeros(0, dtype=dtype)
+        return np.memmap(self.path, dtype=dtype, mode="r", shape=(self.rows,))
 
     def discard(self) -> None:
         if self._file is not None and not self._file.closed:

@@ -21,8 +21,20 @@ from .master import Result
 from .metrics import SETTLING_THRESHOLD_DEG, RunMetrics, finite_or_none, unit_indices
 from .output import OutputFolder, write_atomic
 
-__all__ = ["SETTLING_THRESHOLD_DEG", "attitude_error_deg", "load_result", "mat_name", "run_label", "summarize",
+__all__ = ["SETTLING_THRESHOLD_DEG", "SUMMARY_METRICS", "attitude_error_deg", "load_result", "mat_name", "run_label",
+           "summarize",
            "unit_count", "write_result", "write_run"]
+
+
+SUMMARY_METRICS = (
+    "attitude_error_final_deg", "attitude_error_max_deg", "settling_time_s", "settling_threshold_deg",
+    "rate_error_final_rad_s", "peak_gimbal_rate_deg_s", "peak_gimbal_rate_rad_s", "min_singularity_measure_Nms",
+    "power_tracking_error_max_W", "power_difference_same_time_max_W", "power_tracking_lag_steps", "energy_stored_J",
+    "energy_error_J", "momentum_drift_Nms", "momentum_drift_rel", "completed", "interrupted", "end_time_s", "rows",
+    "metrics_points", "wall_time_s", "real_time_factor", "units", "step_s", "stop_time_s", "start_time_s",
+    "output_interval_s",
+)
+"""The scalar figures of a run's summary (summary.json) that a study can tabulate as metrics."""
 
 
 def _stack(data: np.ndarray, prefix: str, indices) -> np.ndarray | None:

@@ -75,6 +75,7 @@ class RunSpec:
     output_interval: float | None
     units: int
     sample: int | None = None  # Monte-Carlo run index
+    step_timeout: float | None = None  # [s] one FMI call may take (vscmg.supervisor)
 
     def describe(self) -> str:
         """The overrides as one cell of summary.csv."""
@@ -139,77 +140,230 @@ def _number(where: str, key: str, value) -> float:
     return float(value)
 
 
+# -- the schema: every entry a study file may have, its type and its range -------------------------
+MAX_RUNS = 100_000
+"""Most runs one study may expand to (Monte-Carlo runs x variants)."""
+NAME_PATTERN = r"[A-Za-z0-9_.+-]+"
+PARAMETER_PATTERN = r"[A-Za-z_]\w*\.[A-Za-z_]\w*(\[[0-9, ]+\])?"
+"""``Component.variable`` or ``Component.variable[i]`` / ``[r,c]`` (SSP names)."""
+
+
+def _kind(value) -> str:
+    return {bool: "a boolean", int: "an integer", float: "a number", str: "a string", list: "an array",
+            dict: "a table"}.get(type(value), type(value).__name__)
+
+
+class _Check:
+    """One rule of the schema; ``check(where, value)`` returns the value or raises StudyError."""
+
+    def __init__(self, what: str, test, convert=lambda v: v):
+        self.what, self.test, self.convert = what, test, convert
+
+    def __call__(self, where: str, value):
+        if not self.test(value):
+            raise StudyError(f"{where}: must be {self.what}; got {value!r} ({_kind(value)})")
+        return self.convert(value)
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _is_int(v) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+TEXT = _Check("a string", lambda v: isinstance(v, str))
+NAME = _Check("a name of letters, digits and _.+- (not '.' or '..')",
+              lambda v: isinstance(v, str) and re.fullmatch(NAME_PATTERN, v) is not None and v not in (".", ".."))
+BOOL = _Check("true or false", lambda v: isinstance(v, bool))
+POSITIVE = _Check("a number > 0", lambda v: _is_number(v) and v > 0, float)
+NUMBER = _Check("a finite number", _is_number, float)
+NON_NEGATIVE = _Check("a number >= 0", lambda v: _is_number(v) and v >= 0, float)
+UNITS = _Check("an integer >= 3 (the number of VSCMG units)", lambda v: _is_int(v) and v >= 3, int)
+SEED = _Check("an integer >= 0", lambda v: _is_int(v) and v >= 0, int)
+RUNS = _Check(f"an integer from 1 to {MAX_RUNS}", lambda v: _is_int(v) and 1 <= v <= MAX_RUNS, int)
+STRINGS = _Check("an array of strings", lambda v: isinstance(v, list) and all(isinstance(x, str) for x in v), tuple)
+SET_VALUE = _Check("a number, a boolean or a string", lambda v: _is_number(v) or isinstance(v, (bool, str)))
+FACTOR = _Check("a finite number", _is_number, float)
+
+
+def _parameter_table(value_check: _Check):
+    def check(where: str, value):
+        if not isinstance(value, dict):
+            raise StudyError(f"{where}: must be a table of \"Component.variable\" = value; got {value!r}")
+        for key, item in value.items():
+            if not re.fullmatch(PARAMETER_PATTERN, key):
+                raise StudyError(f"{where}: '{key}' is not a Component.variable name")
+            value_check(f"{where}: '{key}'", item)
+        return value
+    return check
+
+
+def _replace_table(where: str, value):
+    if not isinstance(value, dict) or not all(isinstance(v, str) for v in value.values()):
+        raise StudyError(f"{where}: must be a table of Component = \"path/to/file.fmu\"; got {value!r}")
+    return value
+
+
+RUN_KEYS = {
+    "parameters": TEXT, "stop": POSITIVE, "step": POSITIVE, "output_interval": POSITIVE, "units": UNITS,
+    "set": _parameter_table(SET_VALUE), "replace": _replace_table, "step_timeout": POSITIVE,
+}
+"""What [base] and each [[variant]] may give (a variant overrides the base)."""
+VARIANT_KEYS = {"name": NAME, "label": TEXT, "scale": _parameter_table(FACTOR), **RUN_KEYS}
+DISPERSE_KEYS = {"parameter": _Check("a Component.variable name or prefix",
+                                     lambda v: isinstance(v, str) and re.fullmatch(PARAMETER_PATTERN, v) is not None),
+                 "distribution": _Check(f"one of {', '.join(DISTRIBUTIONS)}", lambda v: v in DISTRIBUTIONS),
+                 "relative": NON_NEGATIVE, "std": POSITIVE, "low": NUMBER, "high": NUMBER, "per_element": BOOL}
+MONTECARLO_KEYS = {"runs": RUNS, "seed": SEED, "disperse": None}
+FIGURE_KEYS = {"name": NAME, "title": TEXT, "signals": STRINGS, "variants": STRINGS,
+               "kind": _Check(f"one of {', '.join(FIGURE_KINDS)}", lambda v: v in FIGURE_KINDS)}
+TOP_KEYS = {"name": NAME, "description": TEXT, "per_run_figures": BOOL, "metrics": STRINGS, "base": None,
+            "variant": None, "montecarlo": None, "figure": None}
+
+
+def _unknown(where: str, table: dict, known) -> None:
+    import difflib
+
+    for key in table:
+        if key not in known:
+            close = difflib.get_close_matches(key, list(known), n=1)
+            hint = f" (did you mean '{close[0]}'?)" if close else f" (known: {', '.join(known)})"
+            raise StudyError(f"{where}: unknown entry '{key}'{hint}")
+
+
+def _table(where: str, value, schema: dict) -> dict:
+    """A table checked against ``schema`` (None: checked by the caller); the converted values."""
+    if not isinstance(value, dict):
+        raise StudyError(f"{where}: must be a table; got {value!r} ({_kind(value)})")
+    _unknown(where, value, schema)
+    return {k: (schema[k](f"{where} {k}", v) if schema[k] is not None else v) for k, v in value.items()}
+
+
+def _tables(where: str, value, header: str) -> list:
+    if isinstance(value, dict):
+        raise StudyError(f"{where}: must be an array of tables, written [[{header}]] (one per entry); got a "
+                         f"single [{header}] table")
+    if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
+        raise StudyError(f"{where}: must be an array of tables, written [[{header}]]; got {value!r}")
+    return value
+
+
 def load_study(name_or_file: str | Path) -> Study:
-    """A built-in study by name, or a study file."""
+    """A built-in study by name, or a study file, checked entry by entry against the schema above
+    (StudyError naming the file, the entry and the rule)."""
     builtin = builtin_studies()
     path = builtin.get(str(name_or_file)) or Path(name_or_file)
     if not path.is_file():
         raise StudyError(f"no study '{name_or_file}': not a file, and the built-in studies are "
                          f"{', '.join(builtin)}")
     try:
-        doc = tomllib.loads(path.read_text(encoding="utf-8"))
+        doc = tomllib.loads(path.read_text(encoding="utf-8-sig"))
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise StudyError(f"study file '{path}': {exc}") from None
     where = f"study file '{path}'"
-    known = {"name", "description", "base", "variant", "montecarlo", "metrics", "figure", "per_run_figures"}
-    unknown = set(doc) - known
-    if unknown:
-        raise StudyError(f"{where}: unknown entries {', '.join(sorted(unknown))} (known: {', '.join(sorted(known))})")
-    base = doc.get("base", {})
-    if not isinstance(base, dict):
-        raise StudyError(f"{where}: [base] must be a table")
-    variants = doc.get("variant", [{"name": "baseline"}])
-    names = [v.get("name") for v in variants]
+    top = _table(where, doc, TOP_KEYS)
+    base = _table(f"{where}: [base]", doc.get("base", {}), RUN_KEYS)
+    variants = [_table(f"{where}: [[variant]] {i + 1}", v, VARIANT_KEYS)
+                for i, v in enumerate(_tables(f"{where}: variant", doc.get("variant", [{"name": "baseline"}]),
+                                              "variant"))]
+    names = []
     for i, v in enumerate(variants):
-        if not isinstance(v.get("name"), str) or not re.fullmatch(r"[A-Za-z0-9_.+-]+", v["name"]):
-            raise StudyError(f"{where}: variant {i + 1} needs a name of letters, digits and _.+- ; got "
-                             f"{v.get('name')!r}")
-        if names.count(v["name"]) > 1:
+        if "name" not in v:
+            raise StudyError(f"{where}: [[variant]] {i + 1} needs a name")
+        if v["name"] in names:
             raise StudyError(f"{where}: variant name '{v['name']}' is used twice")
-        extra = set(v) - {"name", "label", "set", "scale", "replace", "parameters", "stop", "step",
-                          "output_interval", "units"}
-        if extra:
-            raise StudyError(f"{where}: variant '{v['name']}': unknown entries {', '.join(sorted(extra))}")
-    study = Study(name=str(doc.get("name", path.stem)), description=str(doc.get("description", "")), source=path,
-                  base=base, variants=variants, per_run_figures=bool(doc.get("per_run_figures", True)))
-    if "metrics" in doc:
-        study.metrics = tuple(doc["metrics"])
-    for i, f in enumerate(doc.get("figure", [])):
+        names.append(v["name"])
+    study = Study(name=top.get("name", path.stem), description=top.get("description", ""), source=path,
+                  base=base, variants=variants, per_run_figures=top.get("per_run_figures", True))
+    if not re.fullmatch(NAME_PATTERN, study.name) or study.name in (".", ".."):
+        raise StudyError(f"{where}: name: must be a name of letters, digits and _.+- (the file's name '{path.stem}' "
+                         "is used when none is given)")
+    if "metrics" in top:
+        if not top["metrics"]:
+            raise StudyError(f"{where}: metrics: must name at least one metric")
+        study.metrics = top["metrics"]
+    for i, f in enumerate(_tables(f"{where}: figure", doc.get("figure", []), "figure")):
+        f = _table(f"{where}: [[figure]] {i + 1}", f, FIGURE_KEYS)
         kind = f.get("kind", "overlay")
-        if kind not in FIGURE_KINDS:
-            raise StudyError(f"{where}: figure {i + 1}: kind must be one of {', '.join(FIGURE_KINDS)}; got {kind!r}")
         if kind == "overlay" and not f.get("signals"):
-            raise StudyError(f"{where}: figure {i + 1} needs 'signals'")
-        study.figures.append(Figure(name=str(f.get("name", f"figure{i + 1}")), title=str(f.get("title", "")),
+            raise StudyError(f"{where}: [[figure]] {i + 1} needs 'signals'")
+        study.figures.append(Figure(name=f.get("name", f"figure{i + 1}"), title=f.get("title", ""),
                                     signals=tuple(s for text in f.get("signals", ()) for s in _expand_signal(text)),
-                                    variants=tuple(f.get("variants", ())), kind=kind))
+                                    variants=f.get("variants", ()), kind=kind))
         for v in study.figures[-1].variants:
             if v not in names:
                 raise StudyError(f"{where}: figure '{study.figures[-1].name}' names unknown variant '{v}'")
-    mc = doc.get("montecarlo")
-    if mc is not None:
-        runs = mc.get("runs")
-        if not isinstance(runs, int) or runs < 1:
-            raise StudyError(f"{where}: [montecarlo] runs must be a positive integer; got {runs!r}")
-        study.runs, study.seed = runs, int(mc.get("seed", 0))
-        for j, d in enumerate(mc.get("disperse", [])):
+    if "montecarlo" in doc:
+        mc = _table(f"{where}: [montecarlo]", doc["montecarlo"], MONTECARLO_KEYS)
+        if "runs" not in mc:
+            raise StudyError(f"{where}: [montecarlo] needs 'runs' (an integer from 1 to {MAX_RUNS})")
+        if mc["runs"] * len(variants) > MAX_RUNS:
+            raise StudyError(f"{where}: [montecarlo] runs: {mc['runs']} runs x {len(variants)} variants is more than "
+                             f"{MAX_RUNS} runs")
+        study.runs, study.seed = mc["runs"], mc.get("seed", 0)
+        for j, d in enumerate(_tables(f"{where}: montecarlo.disperse", mc.get("disperse", []), "montecarlo.disperse")):
             what = f"{where}: [[montecarlo.disperse]] {j + 1}"
-            if d.get("distribution") not in DISTRIBUTIONS:
-                raise StudyError(f"{what}: distribution must be one of {', '.join(DISTRIBUTIONS)}; got "
-                                 f"{d.get('distribution')!r}")
-            if not isinstance(d.get("parameter"), str):
-                raise StudyError(f"{what}: needs 'parameter' (e.g. \"Plant.I_sc\")")
-            nums = {k: _number(what, k, d[k]) for k in ("relative", "std", "low", "high") if k in d}
-            disp = Dispersion(parameter=d["parameter"], distribution=d["distribution"],
-                              per_element=bool(d.get("per_element", True)), **nums)
+            d = _table(what, d, DISPERSE_KEYS)
+            for key in ("parameter", "distribution"):
+                if key not in d:
+                    raise StudyError(f"{what}: needs '{key}'")
+            disp = Dispersion(**d)
             if disp.distribution in ("normal", "truncated_normal") and disp.relative is None and disp.std is None:
                 raise StudyError(f"{what}: {disp.distribution} needs 'relative' or 'std'")
             if disp.distribution == "uniform" and disp.relative is None and (disp.low is None or disp.high is None):
                 raise StudyError(f"{what}: uniform needs 'relative' or 'low' and 'high'")
             if disp.low is not None and disp.high is not None and not disp.low < disp.high:
                 raise StudyError(f"{what}: low must be below high")
+            extra = {"seed": ("relative", "std", "low", "high"), "unit_quaternion": ("relative", "std", "low", "high")}
+            given = [k for k in extra.get(disp.distribution, ()) if k in d]
+            if given:
+                raise StudyError(f"{what}: {disp.distribution} takes no {', '.join(given)}")
             study.dispersions.append(disp)
     return study
+
+
+def check_against_system(study: Study, system, metrics_known: tuple[str, ...]) -> None:
+    """The names a study uses exist in the system it runs on: parameter sets, components,
+    parameters (set, scale, dispersions), the signals of its figures, and its metrics."""
+    where = f"study file '{study.source}'"
+    unknown_metrics = [m for m in study.metrics if m not in metrics_known]
+    if unknown_metrics:
+        import difflib
+
+        close = difflib.get_close_matches(unknown_metrics[0], metrics_known, n=1)
+        raise StudyError(f"{where}: metrics: '{unknown_metrics[0]}' is not a metric of a run"
+                         + (f" (did you mean '{close[0]}'?)" if close else f" (known: {', '.join(metrics_known)})"))
+    parameters = {f"{c}.{name}" for c, info in system.components.items()
+                  for name, (kind, _) in info.connectors.items() if kind == "parameter"}
+    outputs = {f"{c}.{name}" for c, info in system.components.items()
+               for name, (kind, _) in info.connectors.items() if kind == "output"} | {"time"}
+
+    def known_parameter(name: str) -> bool:
+        return name in parameters or any(p.startswith(name + "[") for p in parameters)
+
+    for label, table in [("[base]", study.base)] + [(f"variant '{v['name']}'", v) for v in study.variants]:
+        pset = table.get("parameters")
+        if pset is not None and pset not in system.parameter_sets:
+            raise StudyError(f"{where}: {label} parameters: '{pset}' is not a parameter set of '{system.path}' "
+                             f"(available: {', '.join(system.parameter_sets)})")
+        for key in ("set", "scale"):
+            for name in table.get(key, {}):
+                if not known_parameter(name):
+                    raise StudyError(f"{where}: {label} {key}: '{name}' is not a parameter of the system")
+        for component in table.get("replace", {}):
+            if component not in system.components:
+                raise StudyError(f"{where}: {label} replace: the system has no component '{component}' "
+                                 f"(components: {', '.join(system.components)})")
+    for d in study.dispersions:
+        if not known_parameter(d.parameter):
+            raise StudyError(f"{where}: [[montecarlo.disperse]] parameter: '{d.parameter}' is not a parameter of "
+                             "the system")
+    for f in study.figures:
+        for signal in f.signals:
+            if signal not in outputs:
+                raise StudyError(f"{where}: figure '{f.name}' signals: '{signal}' is not an output of the system")
 
 
 def _text(value) -> str:
@@ -242,7 +396,7 @@ def expand(study: Study, base_values: dict[str, dict[str, str]]) -> list[RunSpec
         replace = {**study.base.get("replace", {}), **v.get("replace", {})}
         common = dict(variant=v["name"], parameters=pset, replace=replace, stop=_merged(study, v, "stop"),
                       step=_merged(study, v, "step"), output_interval=_merged(study, v, "output_interval"),
-                      units=int(_merged(study, v, "units", 4)))
+                      units=int(_merged(study, v, "units", 4)), step_timeout=_merged(study, v, "step_timeout"))
         label = str(v.get("label", v["name"]))
         if study.runs is None:
             runs.append(RunSpec(name=v["name"], label=label, overrides=overrides, **common))

@@ -15,44 +15,19 @@ written.  POSIX only (``fork``); elsewhere ``vscmg run`` writes sequentially.
 
 from __future__ import annotations
 
-import json
 import os
 import select
 import signal
-import struct
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
+from .pipes import receive, send
+
 POLL_SECONDS = 0.05
 """How often the helper looks for new rows in the spool file while the run goes on."""
 ROWS_PER_WRITE = 512
-
-
-def _send(fd: int, message: dict) -> None:
-    data = json.dumps(message, default=str).encode()
-    os.write(fd, struct.pack("<I", len(data)) + data)
-
-
-def _read_exactly(fd: int, size: int) -> bytes | None:
-    chunks, got = [], 0
-    while got < size:
-        chunk = os.read(fd, size - got)
-        if not chunk:
-            return None
-        chunks.append(chunk)
-        got += len(chunk)
-    return b"".join(chunks)
-
-
-def _receive(fd: int) -> dict | None:
-    """The next message, or None at end of file (the parent is gone or gave up)."""
-    head = _read_exactly(fd, 4)
-    if head is None:
-        return None
-    body = _read_exactly(fd, struct.unpack("<I", head)[0])
-    return None if body is None else json.loads(body)
 
 
 class BackgroundWriter:
@@ -76,7 +51,7 @@ class BackgroundWriter:
                 report["error"] = f"{type(exc).__name__}: {exc}"[:60000]
             finally:
                 try:
-                    _send(to_parent, report)
+                    send(to_parent, report)
                 finally:
                     os._exit(0)
         os.close(from_parent)
@@ -95,7 +70,7 @@ class BackgroundWriter:
 
     def _tell(self, message: dict) -> None:
         try:
-            _send(self._to_child, message)
+            send(self._to_child, message)
         except OSError:  # the helper is gone: finish() does its work here
             pass
 
@@ -145,7 +120,7 @@ class BackgroundWriter:
         if self._done:
             return None
         try:
-            return _receive(self._from_child)
+            return receive(self._from_child)
         except (OSError, ValueError):
             return None
 
@@ -182,7 +157,7 @@ def _helper(inbox: int, outbox: int, part: Path, mat_part: Path, report: dict) -
     from .master import Result
     from .results import _draw_figures, _write_csv_rows, _write_mat
 
-    start = _receive(inbox)
+    start = receive(inbox)
     if start is None:
         return  # the run never began
     columns, spool = start["columns"], Path(start["spool"])
@@ -194,7 +169,7 @@ def _helper(inbox: int, outbox: int, part: Path, mat_part: Path, report: dict) -
         f.write(header_line(columns))
         while finish is None:
             if select.select([inbox], [], [], 0.0 if done < available else POLL_SECONDS)[0]:
-                finish = _receive(inbox)
+                finish = receive(inbox)
                 if finish is None:  # the parent gave up or is gone: leave nothing behind
                     f.close()
                     part.unlink(missing_ok=True)
@@ -207,7 +182,7 @@ def _helper(inbox: int, outbox: int, part: Path, mat_part: Path, report: dict) -
                 _write_csv_rows(f, rows, 0, len(rows))
                 del rows
                 done = stop
-    _send(outbox, {"kind": "csv", "rows": done})
+    send(outbox, {"kind": "csv", "rows": done})
     data = np.memmap(spool, dtype=dtype, mode="r", shape=(finish["rows"],)) if finish["rows"] else \
         np.zeros(0, dtype=dtype)
     _write_mat(mat_part, data)

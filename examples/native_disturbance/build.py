@@ -102,8 +102,9 @@ def model_description(n: int) -> bytes:
     return b'<?xml version="1.0" encoding="UTF-8"?>\n' + tostring(root)
 
 
-def build(out: Path, n: int = 4, compiler: str = "cc") -> Path:
-    """Compile and package the FMU; returns its path."""
+def build(out: Path, n: int = 4, compiler: str = "cc", defines: tuple[str, ...] = ()) -> Path:
+    """Compile and package the FMU; returns its path.  ``defines``: extra ``NAME=VALUE`` macros
+    (the tests' fault injection, see disturbance.c)."""
     if n < 3:
         raise SystemExit(f"build.py: --vscmgs must be at least 3, got {n}")
     cc = shutil.which(compiler)
@@ -114,7 +115,8 @@ def build(out: Path, n: int = 4, compiler: str = "cc") -> Path:
     with tempfile.TemporaryDirectory(prefix="native_disturbance_") as tmp:
         library = Path(tmp) / f"Disturbance{suffix}"
         subprocess.run([cc, "-shared", "-fPIC", "-O2", "-std=c99", "-Wall", "-Wextra", "-Werror", f"-DN_UNITS={n}",
-                        f"-I{fmi_headers()}", str(SOURCE), "-o", str(library), "-lm"], check=True)
+                        *(f"-D{d}" for d in defines), f"-I{fmi_headers()}", str(SOURCE), "-o", str(library), "-lm"],
+                       check=True)
         out.parent.mkdir(parents=True, exist_ok=True)
         with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as z:
             z.writestr("modelDescription.xml", model_description(n))

@@ -13,6 +13,10 @@
  * when compiling; build.py writes the matching modelDescription.xml.
  *
  * Build: cc -shared -fPIC -O2 -DN_UNITS=4 -I<fmpy>/c-code disturbance.c -o Disturbance.so -lm
+ *
+ * Fault injection for the workbench's own tests (tests/faults), off unless compiled in:
+ * -DFAULT_AT=5.0 -DFAULT_KIND=1|2|3 makes fmi2DoStep from t >= FAULT_AT segfault (1),
+ * never return (2) or end the process with exit(3) (3): what a foreign FMU may do.
  */
 #include <math.h>
 #include <stdarg.h>
@@ -24,6 +28,11 @@
 
 #ifndef N_UNITS
 #define N_UNITS 4
+#endif
+
+#if defined(FAULT_AT) && FAULT_KIND == 1
+#include <signal.h>
+static void raise_segfault(void) { raise(SIGSEGV); }
 #endif
 
 /* value references (build.py writes the same numbers into modelDescription.xml) */
@@ -229,6 +238,17 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean no_prior) {
     (void)t; (void)no_prior;
     if (!(h > 0.0)) { say((Instance *)c, fmi2Error, "step size must be positive"); return fmi2Error; }
+#ifdef FAULT_AT
+    if (t >= FAULT_AT) {
+#if FAULT_KIND == 1
+        raise_segfault();
+#elif FAULT_KIND == 2
+        for (volatile unsigned long spin = 0;; spin++) { }
+#else
+        exit(3);
+#endif
+    }
+#endif
     return fmi2OK; /* no state: tau_d follows the inputs */
 }
 fmi2Status fmi2CancelStep(fmi2Component c) { (void)c; return fmi2Error; }

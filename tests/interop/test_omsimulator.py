@@ -65,6 +65,10 @@ def test_omsimulator_reproduces_the_workbench(oms_runs, regulation_runs, trackin
         ours = run(system_ssp, parameters=name, stop=stop)
     t = ours["time"]
     ours_rows = np.rint(theirs["time"] / 0.1).astype(int)  # OMSimulator accumulates time: t += h
+    # its accumulated time may pass the stop time by round-off, and a last, tiny step then follows:
+    # of the samples of one grid point, keep the last
+    keep = np.append(ours_rows[1:] != ours_rows[:-1], True)
+    theirs, ours_rows = {k: v[keep] for k, v in theirs.items()}, ours_rows[keep]
     assert np.allclose(t[ours_rows], theirs["time"], atol=1e-9) and theirs["time"][-1] == pytest.approx(stop)
     assert len(ours_rows) == round(stop / 0.1)
     for signal in STATE:

@@ -1,0 +1,33 @@
+"""Every mistake in a study file is one line on stderr, exit status 2, and nothing written: the file
+is checked against the schema (vscmg/study.py) and its names against the system before any run."""
+
+import pytest
+
+from tests.test_study import BAD_STUDY_FILES
+
+AGAINST_THE_SYSTEM = [
+    ('metrics = ["attitude_error_final_deg", "wall_time"]\n', "metrics: 'wall_time' is not a metric of a run "
+     "(did you mean 'wall_time_s'?)"),
+    ('[[figure]]\nname = "f"\nsignals = ["Plant.omegax[1]"]\n', "figure 'f' signals: 'Plant.omegax[1]' is not an "
+     "output of the system"),
+    ('[base]\nparameters = "nope"\n', "[base] parameters: 'nope' is not a parameter set"),
+    ('[base]\nset = { "Controller.kk" = 1.0 }\n', "[base] set: 'Controller.kk' is not a parameter of the system"),
+    ('[[variant]]\nname = "a"\nscale = { "Plant.I_scx" = 2.0 }\n', "variant 'a' scale: 'Plant.I_scx' is not a "
+     "parameter"),
+    ('[base]\nreplace = { "Sensor" = "x.fmu" }\n', "[base] replace: the system has no component 'Sensor'"),
+    ('[montecarlo]\nruns = 2\n[[montecarlo.disperse]]\nparameter = "Plant.nope"\ndistribution = "seed"\n',
+     "[[montecarlo.disperse]] parameter: 'Plant.nope' is not a parameter of the system"),
+]
+
+
+@pytest.mark.parametrize("text, words", BAD_STUDY_FILES[:-1] + AGAINST_THE_SYSTEM)
+def test_a_bad_study_file_is_one_line_and_writes_nothing(command, system_ssp, text, words):
+    study = command.cwd / "study.toml"
+    study.write_text(text)
+    done = command.run("study", study, "--ssp", system_ssp, "--out", command.cwd / "out", timeout=120)
+    assert done.returncode == 2, (done.returncode, done.stderr[-2000:])
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("vscmg: error: study file "), done.stderr
+    assert words in lines[0]
+    assert not (command.cwd / "out").exists() and not (command.cwd / "results").exists()
+    assert command.leftovers() == []

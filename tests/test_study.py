@@ -308,3 +308,29 @@ def test_study_command_errors_are_one_line_and_write_nothing(system_ssp, tmp_pat
                           cwd=tmp_path, capture_output=True, text=True, timeout=120)
     assert done.returncode == 2 and words in done.stderr and len(done.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "out").exists()
+
+
+def test_a_table_a_run_reads_is_part_of_its_hash_and_travels_with_it(system_ssp, tmp_path):
+    """Editing a table reruns what used it; the worker gets the table's bytes, not its path."""
+    from vscmg.campaign import execute_run
+
+    table = tmp_path / "torque.csv"
+    table.write_text("time,tau_d[1],tau_d[2],tau_d[3]\n0,0.01,0,0\n100,0.01,0,0\n")
+    text = ('name = "tables"\nper_run_figures = false\n[base]\nstop = 1.0\n[[variant]]\nname = "plain"\n'
+            f'[[variant]]\nname = "table"\nset = {{ "Disturbance.model" = 4, "Disturbance.table" = "{table}" }}\n')
+    study = load_study(study_file(tmp_path, text))
+    first = Campaign(study, system_ssp, tmp_path / "out")
+    hashes = {r.spec.name: r.hash for r in first.records}
+    shipped = {r.spec.name: first.data_files(r.spec) for r in first.records}
+    assert shipped == {"plain": {}, "table": {"Disturbance.table": table}}
+    spec = next(r.spec for r in first.records if r.spec.name == "table")
+    moved = tmp_path / "elsewhere.csv"  # the worker sees bytes: the client's path need not exist there
+    table.rename(moved)
+    data = moved.read_bytes()
+    outcome = execute_run(spec, (first._digest(system_ssp), system_ssp.read_bytes()), {}, False,
+                          {"Disturbance.table": ("torque.csv", __import__("hashlib").sha256(data).hexdigest(), data)})
+    assert outcome["error"] is None and outcome["summary"]["completed"]
+    moved.rename(table)
+    table.write_text("time,tau_d[1],tau_d[2],tau_d[3]\n0,0.02,0,0\n100,0.02,0,0\n")
+    again = {r.spec.name: r.hash for r in Campaign(study, system_ssp, tmp_path / "out").records}
+    assert again["plain"] == hashes["plain"] and again["table"] != hashes["table"]

@@ -68,10 +68,17 @@ def _materialise(name: str, digest: str, data: bytes) -> Path:
 
 
 def execute_run(spec: RunSpec, ssp: tuple[str, bytes], replace: dict[str, tuple[str, bytes]],
-                figures: bool = True) -> dict:
+                figures: bool = True, files: dict[str, tuple[str, str, bytes]] | None = None) -> dict:
     """Run one spec in this process (on a worker) and return its files and summary.
 
-    Never raises for a failing run: the error is returned, with the files written up to it."""
+    ``files``: parameter -> (file name, digest, bytes) of the files its overrides name (tables),
+    written here and named instead (no shared filesystem needed).  Never raises for a failing
+    run: the error is returned, with the files written up to it."""
+    from dataclasses import replace as replaced
+
+    if files:
+        local = {param: str(_materialise(name, digest, data)) for param, (name, digest, data) in files.items()}
+        spec = replaced(spec, overrides={**spec.overrides, **local})
     from . import supervisor
     from .master import ConfigurationError, Master, SimulationError
     from .recording import SpoolRecorder
@@ -118,7 +125,7 @@ class Campaign:
 
     def __init__(self, study: Study, ssp: str | Path, out: str | Path, ssp_by_units: dict[int, Path] | None = None):
         from .results import SUMMARY_METRICS
-        from .ssp import read_parameter_set, read_system
+        from .ssp import read_parameter_set, read_system, string_parameters
         from .study import check_against_system
 
         self.study, self.out = study, Path(out)
@@ -126,6 +133,7 @@ class Campaign:
         self.ssp.update(ssp_by_units or {})
         system = read_system(self.ssp[4])
         check_against_system(study, system, SUMMARY_METRICS)
+        self.file_parameters = string_parameters(system)
         base_values: dict[str, dict[str, str]] = {}
         for pset in {v.get("parameters", study.base.get("parameters")) for v in study.variants}:
             name = pset if pset is not None else system.default_parameter_set
@@ -147,7 +155,14 @@ class Campaign:
 
     def _hash(self, spec: RunSpec) -> str:
         return content_hash(spec, self._digest(self.ssp[spec.units]),
-                            {c: self._digest(Path(p)) for c, p in spec.replace.items()})
+                            {c: self._digest(Path(p)) for c, p in spec.replace.items()},
+                            {param: self._digest(path) for param, path in self.data_files(spec).items()})
+
+    def data_files(self, spec: RunSpec) -> dict[str, Path]:
+        """The files the run's parameters name (String parameters: tables), where they exist here;
+        a name that does not is left to the FMU (which also looks in its resources)."""
+        return {param: Path(value) for param, value in spec.overrides.items()
+                if param in self.file_parameters and value and Path(value).is_file()}
 
     def run_dir(self, record: RunRecord) -> Path:
         return self.out / RUNS_DIR / record.spec.name
@@ -169,32 +184,24 @@ class Campaign:
 
     def run(self, workers: int | None = None, scheduler: str | None = None,
             progress: Callable[[int, int, float], None] | None = None,
-            should_stop: Callable[[], bool] | None = None) -> list[RunRecord]:
+            should_stop: Callable[[], bool] | None = None,
+            on_start: Callable[[int], None] | None = None) -> list[RunRecord]:
         """Execute the pending runs, then draw the study's figures; returns every record (stops early,
-        without figures, when ``should_stop()``)."""
-        self.out.mkdir(parents=True, exist_ok=True)
-        (self.out / RUNS_DIR).mkdir(exist_ok=True)
+        without figures, when ``should_stop()``).  ``on_start(runs to do)`` once the workers are there."""
         self._load_previous()
         todo = self.pending()
-        self.write_tables()
-        if not todo:
-            self.figures()
-            return self.records
-        from distributed import Client, LocalCluster
-
-        cluster = None
-        if scheduler:
-            client = Client(scheduler, timeout="30s")
-        else:
-            import dask
-
-            n = workers or os.cpu_count() or 1
-            # the workers' statistical profiler samples the running task's stack every 10 ms: not needed here
-            with dask.config.set({"distributed.worker.profile.enabled": False}), _workers_ignore_sigint():
-                cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
-                                       silence_logs=40)
-            client = Client(cluster)
+        client = cluster = None
+        if todo:  # connected before anything is written: a wrong address writes nothing
+            client, cluster = connect(workers, scheduler)
+        if on_start is not None:
+            on_start(len(todo))
         try:
+            self.out.mkdir(parents=True, exist_ok=True)
+            (self.out / RUNS_DIR).mkdir(exist_ok=True)
+            self.write_tables()
+            if not todo:
+                self.figures()
+                return self.records
             shipped = {}
             for units in {r.spec.units for r in todo}:
                 path = self.ssp[units]
@@ -208,8 +215,11 @@ class Campaign:
             futures = {}
             for rec in todo:
                 replace = {c: fmus[Path(p).resolve()] for c, p in rec.spec.replace.items()}
+                files = {param: (path.name, self._digest(path), path.read_bytes())
+                         for param, path in self.data_files(rec.spec).items()}
                 fut = client.submit(execute_run, rec.spec, shipped[rec.spec.units], replace,
-                                    self.study.per_run_figures, key=f"vscmg-{rec.spec.name}-{rec.hash}", pure=False)
+                                    self.study.per_run_figures, files, key=f"vscmg-{rec.spec.name}-{rec.hash}",
+                                    pure=False)
                 futures[fut] = rec
             t0, done = time.perf_counter(), 0
             pending = set(futures)
@@ -235,7 +245,8 @@ class Campaign:
                 if not fut.done():
                     fut.cancel()
         finally:
-            client.close()
+            if client is not None:
+                client.close()
             if cluster is not None:
                 cluster.close()
         self.write_tables()
@@ -373,6 +384,81 @@ class Campaign:
                 paths.append(histogram_figure(values, f"{self.study.name}: {len(finished)} runs",
                                               self.out / "histograms.png"))
         return paths
+
+
+class CampaignError(ValueError):
+    """The campaign cannot start: a wrong scheduler address, a bad worker count."""
+
+
+SCHEDULER_TIMEOUT = 5.0
+"""Seconds a scheduler gets to answer (a TCP connection first, then Dask's handshake)."""
+
+
+def worker_count(requested: int | None) -> tuple[int, str | None]:
+    """Local workers to start, and a note when the request was reduced to the machine's cores."""
+    cores = os.cpu_count() or 1
+    if requested is None:
+        return cores, None
+    if requested < 1:
+        raise CampaignError(f"--workers must be at least 1, got {requested}")
+    if requested > cores:
+        return cores, f"--workers {requested} reduced to {cores}, the cores of this machine (one run each)"
+    return requested, None
+
+
+def check_scheduler_address(address: str) -> tuple[str, int]:
+    """(host, port) of a ``tcp://HOST:PORT`` (or tls://) scheduler address; CampaignError otherwise."""
+    import re
+
+    m = re.fullmatch(r"(tcp|tls)://(\[[^\]]+\]|[^:/\s]+):(\d{1,5})", address)
+    if not m or not 0 < int(m.group(3)) < 65536:
+        raise CampaignError(f"--scheduler '{address}': not a Dask scheduler address (expected tcp://HOST:PORT, "
+                            "e.g. tcp://127.0.0.1:8786)")
+    return m.group(2).strip("[]"), int(m.group(3))
+
+
+def connect(workers: int | None, scheduler: str | None):
+    """(client, local cluster or None): the scheduler at ``scheduler``, or ``workers`` local processes.
+    CampaignError with one line when the scheduler cannot be reached or does not speak Dask."""
+    import socket
+
+    from distributed import Client, LocalCluster
+
+    if scheduler:
+        host, port = check_scheduler_address(scheduler)
+        try:
+            socket.create_connection((host, port), timeout=SCHEDULER_TIMEOUT).close()
+        except OSError as exc:
+            reason = exc.strerror or type(exc).__name__
+            raise CampaignError(f"--scheduler {scheduler}: cannot connect to {host}:{port} ({reason}); is a Dask "
+                                "scheduler running there?") from None
+        import threading
+
+        outcome: dict = {}
+
+        def attempt():  # in a thread of its own: a peer that never answers the handshake blocks it
+            try:
+                outcome["client"] = Client(scheduler, timeout=f"{SCHEDULER_TIMEOUT:g}s")
+            except BaseException as exc:  # noqa: BLE001 - whatever a non-Dask peer makes the client raise
+                outcome["error"] = exc
+
+        thread = threading.Thread(target=attempt, daemon=True, name="vscmg-connect")
+        thread.start()
+        thread.join(SCHEDULER_TIMEOUT)
+        if "client" in outcome:
+            return outcome["client"], None
+        exc = outcome.get("error")
+        detail = "no answer" if exc is None else f"{type(exc).__name__}: {' '.join(str(exc).split())[:200]}"
+        raise CampaignError(f"--scheduler {scheduler}: {host}:{port} answered, but not as a Dask scheduler "
+                            f"within {SCHEDULER_TIMEOUT:g} s ({detail})")
+    import dask
+
+    n, _ = worker_count(workers)
+    # the workers' statistical profiler samples the running task's stack every 10 ms: not needed here
+    with dask.config.set({"distributed.worker.profile.enabled": False}), _workers_ignore_sigint():
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
+                               silence_logs=40)
+    return Client(cluster), cluster
 
 
 @contextmanager

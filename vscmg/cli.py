@@ -193,12 +193,14 @@ def _system_for_units(ssp: Path, units: int, out: Path) -> Path:
 
 
 def cmd_study(args, interrupts: Interrupts) -> int:
-    from .campaign import Campaign, print_progress
+    from .campaign import Campaign, CampaignError, check_scheduler_address, print_progress, worker_count
     from .master import ConfigurationError
+    from .output import OutputError, OutputFolder
     from .results import SUMMARY_METRICS
     from .ssp import SspError, read_system
     from .study import StudyError, check_against_system, load_study
 
+    folder = None
     try:
         study = load_study(args.study)
         out = Path(args.out or Path("results") / "studies" / study.name)
@@ -206,17 +208,35 @@ def cmd_study(args, interrupts: Interrupts) -> int:
         if not ssp.is_file():
             return _fail(f"'{ssp}': no such SSP file (build it with build_fmus.py)")
         check_against_system(study, read_system(ssp), SUMMARY_METRICS)  # before anything is built or written
+        workers, note = worker_count(args.workers) if not args.scheduler else (None, None)
+        if args.scheduler:
+            check_scheduler_address(args.scheduler)
+        # the folder is this command's while it runs (a second study into it stops here); it may hold
+        # an earlier campaign's runs, which this one continues
+        folder = OutputFolder.claim(out, out, files=(), marker=None)
         units = {int(v.get("units", study.base.get("units", 4))) for v in study.variants}
         others = {n: _system_for_units(ssp, n, out) for n in units if n != 4}
         campaign = Campaign(study, ssp, out, others)
-    except (StudyError, SspError, ConfigurationError, ValueError, OSError) as exc:
+        if note:
+            print(f"vscmg: warning: {note}", file=sys.stderr)
+        where = args.scheduler or f"{workers} local workers"
+
+        def started(todo: int) -> None:
+            if not args.quiet:
+                print(f"study {study.name}: {todo} runs into {out} on {where}", file=sys.stderr)
+
+        records = campaign.run(workers=workers, scheduler=args.scheduler, on_start=started,
+                               progress=None if args.quiet else print_progress, should_stop=interrupts.is_set)
+    except (StudyError, SspError, ConfigurationError, CampaignError, OutputError, ValueError) as exc:
+        if folder is not None:
+            folder.abandon()  # the lock, and the folder itself if this command made it and it stayed empty
         return _fail(str(exc))
-    todo = len(campaign.records)
-    if not args.quiet:
-        where = args.scheduler or f"{args.workers or os.cpu_count()} local workers"
-        print(f"study {study.name}: {todo} runs into {out} on {where}", file=sys.stderr)
-    records = campaign.run(workers=args.workers, scheduler=args.scheduler,
-                           progress=None if args.quiet else print_progress, should_stop=interrupts.is_set)
+    except OSError as exc:  # writing the campaign's files (a full disk, a folder made read-only)
+        if folder is not None:
+            folder.release()
+        return _fail(f"cannot write the study's files in '{out}': {exc.strerror or exc}"
+                     + (f" ('{exc.filename}')" if getattr(exc, "filename", None) else ""))
+    folder.release()
     done = sum(r.status in ("done", "skipped") for r in records)
     failed = sum(r.status == "failed" for r in records)
     skipped = sum(r.status == "skipped" for r in records)
@@ -436,7 +456,6 @@ def console_main() -> None:
     closed and its output flushed: a late crash in someone else's FMU cannot replace the status.
     A reader that closes the pipe early (``vscmg info | head``) ends the command quietly.
     """
-    import os
 
     try:
         code = main()

@@ -470,6 +470,22 @@ def _experiment(path: Path, root) -> tuple[float | None, float | None]:
     return stop, step
 
 
+def string_parameters(ssp: SystemInfo) -> set[str]:
+    """``Component.variable`` of every String parameter of the system's FMUs (the SSD leaves them
+    out): in the workbench's FMUs each names a file the FMU reads (tables)."""
+    import io
+
+    found = set()
+    with zipfile.ZipFile(ssp.path) as archive:
+        for name, info in ssp.components.items():
+            with zipfile.ZipFile(io.BytesIO(archive.read(info.source))) as fmu:
+                root = parse_xml(fmu.read("modelDescription.xml"), f"'{ssp.path}': {info.source}")
+            for variable in root.iter("ScalarVariable"):
+                if variable.get("causality") == "parameter" and variable.find("String") is not None:
+                    found.add(f"{name}.{variable.get('name')}")
+    return found
+
+
 def read_parameter_set(ssp: SystemInfo, name: str) -> list[tuple[str, str, str]]:
     """(``Component.variable``, type, value text) of a parameter set in the archive."""
     from fmpy.ssp.ssd import read_ssv

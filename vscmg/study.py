@@ -335,8 +335,10 @@ def check_against_system(study: Study, system, metrics_known: tuple[str, ...]) -
         close = difflib.get_close_matches(unknown_metrics[0], metrics_known, n=1)
         raise StudyError(f"{where}: metrics: '{unknown_metrics[0]}' is not a metric of a run"
                          + (f" (did you mean '{close[0]}'?)" if close else f" (known: {', '.join(metrics_known)})"))
+    from .ssp import string_parameters
+
     parameters = {f"{c}.{name}" for c, info in system.components.items()
-                  for name, (kind, _) in info.connectors.items() if kind == "parameter"}
+                  for name, (kind, _) in info.connectors.items() if kind == "parameter"} | string_parameters(system)
     outputs = {f"{c}.{name}" for c, info in system.components.items()
                for name, (kind, _) in info.connectors.items() if kind == "output"} | {"time"}
 
@@ -466,11 +468,15 @@ def file_digest(path: str | Path) -> str:
     return h.hexdigest()
 
 
-def content_hash(spec: RunSpec, ssp_digest: str, replace_digests: dict[str, str]) -> str:
-    """Hash of everything that decides the run's result (not its name or label)."""
+def content_hash(spec: RunSpec, ssp_digest: str, replace_digests: dict[str, str],
+                 file_digests: dict[str, str] | None = None) -> str:
+    """Hash of everything that decides the run's result (not its name or label): its settings, the
+    SSP's bytes, the replacement FMUs' and those of the files its parameters name (tables)."""
     fields = asdict(spec)
     for key in ("name", "label", "variant", "sample"):
         fields.pop(key)
     fields["replace"] = dict(sorted(replace_digests.items()))
     fields["ssp"] = ssp_digest
+    if file_digests:
+        fields["files"] = dict(sorted(file_digests.items()))
     return hashlib.sha256(json.dumps(fields, sort_keys=True).encode()).hexdigest()[:24]

@@ -130,7 +130,11 @@ def cmd_run(args, interrupts: Interrupts) -> int:
             if folder is not None:
                 folder.abandon()
             return _fail(str(exc))
-        _write_run(result, folder, args, progress, interrupts, helper)
+        try:
+            _write_run(result, folder, args, progress, interrupts, helper)
+        except OSError as exc:  # a full disk, a folder made read-only meanwhile
+            progress.done()
+            return _fail(_write_failure(folder, result, exc, figures=not args.no_plots), code=1)
     finally:
         if helper is not None:
             helper.abandon()
@@ -164,6 +168,35 @@ def cmd_run(args, interrupts: Interrupts) -> int:
                           for k in keys if k in summary)
         print(f"wrote {folder.path}: {shown}")
     return 0
+
+
+def _write_failure(folder, result, exc: OSError, figures: bool) -> str:
+    """One line on what a failed write left: the complete files, the missing ones, the space
+    they need; the temporaries are removed, and summary.json lists both where it still fits."""
+    import shutil
+
+    from .output import human_size, write_atomic
+    from .results import expected_sizes, finite_or_none
+
+    folder.remove_leftovers()
+    sizes = expected_sizes(result.data, figures)
+    written = folder.holds()
+    missing = [name for name in sizes if name not in written]
+    try:  # summary.json says what the folder holds, if it still fits
+        summary = dict(result.meta.get("summary") or {})
+        summary.update({"files_written": written, "files_not_written": [m for m in missing if m != "summary.json"],
+                        "write_error": exc.strerror or str(exc)})
+        write_atomic(folder.path / "summary.json", lambda tmp: Path(tmp).write_text(
+            json.dumps(finite_or_none(summary), indent=2, default=str, allow_nan=False) + "\n"))
+        written.append("summary.json")
+        missing.remove("summary.json")
+    except (OSError, ValueError):
+        folder.remove_leftovers()
+    need = sum(sizes[name] for name in missing)
+    free = shutil.disk_usage(folder.path).free
+    return (f"cannot write the results into '{folder.path}': {exc.strerror or exc}; written: "
+            f"{', '.join(written) or 'nothing'}; not written: {', '.join(missing)} (they need about "
+            f"{human_size(need)}; {human_size(free)} free)")
 
 
 def _write_run(result, folder, args, progress: _Progress, interrupts: Interrupts, helper=None) -> None:

@@ -28,8 +28,23 @@ RUN_FILES = ("results.csv", "results.mat", "results.npz", "summary.json", "respo
 """What ``vscmg run`` writes into its folder (``--overwrite`` removes these)."""
 
 
+LEFTOVERS = (".results.spool", ".results.csv.*.background", ".results.mat.*.background", ".*.part")
+"""What a writer killed while writing leaves: the run's spool, the helper's partial CSV and MAT
+files (vscmg.writer) and the temporary names of write_atomic.  The next command that owns the
+folder removes them (no one else can be writing them: it holds the lock)."""
+
+
 class OutputError(ValueError):
     """The output folder cannot be used; the message names it and why."""
+
+
+def human_size(size: float) -> str:
+    """A size in bytes with the unit that fits it: '512 B', '3.4 MiB', '1.2 GiB'."""
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB"):
+        if abs(size) < 1024 or unit == "TiB":
+            return f"{size:.0f} {unit}" if unit == "B" else f"{size:.1f} {unit}"
+        size /= 1024
+    return f"{size:.1f} TiB"
 
 
 def _umask() -> int:
@@ -120,6 +135,7 @@ class OutputFolder:
             raise OutputError(_explain(path, exc)) from None
         folder = cls(path, created, files, missing[-1] if missing else None)
         folder._take_lock()
+        folder.remove_leftovers()
         try:
             earlier = [name for name in folder.files if (path / name).exists()]
             if marker and (path / marker).exists() and not overwrite:
@@ -176,6 +192,20 @@ class OutputFolder:
                 f.write(f"{os.getpid()}\n")
             return
         raise OutputError(f"'{self.path}': cannot take the lock {LOCK_NAME}")
+
+    def remove_leftovers(self) -> list[str]:
+        """Remove what a writer killed in this folder left (LEFTOVERS); returns the names removed."""
+        removed = []
+        for pattern in LEFTOVERS:
+            for leftover in self.path.glob(pattern):
+                if leftover.is_file() and leftover.name != LOCK_NAME:
+                    leftover.unlink(missing_ok=True)
+                    removed.append(leftover.name)
+        return removed
+
+    def holds(self) -> list[str]:
+        """The run files the folder holds now (each complete: they appear by rename)."""
+        return [name for name in self.files if (self.path / name).is_file()]
 
     # -- ending -----------------------------------------------------------------------
     def release(self) -> None:

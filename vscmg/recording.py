@@ -93,8 +93,10 @@ class SpoolRecorder(Recorder):
         need = max_rows * len(columns) * 8
         free = shutil.disk_usage(self.path.parent).free
         if need > free:
-            raise OSError(f"the run would spool {need / 2**30:.1f} GiB of results to '{self.path.parent}', which has "
-                          f"{free / 2**30:.1f} GiB free; record less often (--output-interval)")
+            from .output import human_size
+
+            raise OSError(f"the run would spool {human_size(need)} of results to '{self.path.parent}', which has "
+                          f"{human_size(free)} free; free some space or record less often (--output-interval)")
         self._file = open(self.path, "wb", buffering=0)  # noqa: SIM115 - closed in close()/discard()
         self.rows = 0
         if self.on_open is not None:

@@ -21,9 +21,8 @@ from .master import Result
 from .metrics import SETTLING_THRESHOLD_DEG, RunMetrics, finite_or_none, unit_indices
 from .output import OutputFolder, write_atomic
 
-__all__ = ["SETTLING_THRESHOLD_DEG", "SUMMARY_METRICS", "attitude_error_deg", "load_result", "mat_name", "run_label",
-           "summarize",
-           "unit_count", "write_result", "write_run"]
+__all__ = ["SETTLING_THRESHOLD_DEG", "SUMMARY_METRICS", "attitude_error_deg", "expected_sizes", "finite_or_none",
+           "load_result", "mat_name", "run_label", "summarize", "unit_count", "write_result", "write_run"]
 
 
 SUMMARY_METRICS = (
@@ -132,6 +131,21 @@ def mat_name(column: str) -> str:
 
 
 CSV_CHUNK_ROWS = 4096
+
+
+CSV_BYTES_PER_VALUE = 21
+"""About what one value takes in results.csv (shortest round-trip repr and a comma)."""
+FIGURE_BYTES = 300 * 1024
+
+
+def expected_sizes(data: np.ndarray, figures: bool = True) -> dict[str, int]:
+    """About how many bytes each file of a run folder takes (npz: uncompressed, an upper bound)."""
+    raw = data.dtype.itemsize * len(data)
+    sizes = {"results.npz": raw, "results.mat": raw, "results.csv": CSV_BYTES_PER_VALUE * len(data.dtype) * len(data),
+             "summary.json": 8192}
+    if figures and len(data) > 1:
+        sizes.update({"response.png": FIGURE_BYTES, "power.png": FIGURE_BYTES})
+    return sizes
 
 
 def _write_npz(path: Path, data: np.ndarray, meta: dict) -> None:

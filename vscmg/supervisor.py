@@ -48,9 +48,23 @@ def available() -> bool:
     return hasattr(os, "fork")
 
 
+def _die_with_parent() -> None:
+    """Linux: this process is killed when the supervisor dies (a kill -9 of it leaves no orphan
+    running the FMUs); elsewhere nothing."""
+    import ctypes
+    import ctypes.util
+
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+        libc.prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
 def _child(master: Master, recorder: SpoolRecorder, outbox: int, shared: np.ndarray, run_kwargs: dict) -> None:
     """What the forked process does: run the master, say how it ended, leave without teardown."""
     try:
+        _die_with_parent()
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # the supervisor decides what an interrupt stops
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
         scratch = master.workdir / "fmus"
@@ -65,6 +79,9 @@ def _child(master: Master, recorder: SpoolRecorder, outbox: int, shared: np.ndar
             send(outbox, ("failed", str(exc), exc.result.meta))
         except ConfigurationError as exc:
             send(outbox, ("configuration", str(exc)))
+        except OSError as exc:  # recording the rows: a full disk
+            send(outbox, ("broken", f"cannot record the rows in '{exc.filename or recorder.path}': "
+                                    f"{exc.strerror or exc}"))
         except BaseException as exc:  # noqa: BLE001 - reported; the supervisor builds the outcome
             send(outbox, ("broken", f"{type(exc).__name__}: {exc}"))
     finally:
@@ -166,8 +183,8 @@ def _supervise(master, recorder, pid, inbox, shared, grid, mode, should_stop, st
     if code >= 0:
         index, call = decode_activity(code)
         where = list(master.system.components)[index]
-    if final is not None:  # a Python error of the master itself
-        message = f"the simulation process failed at t = {t:g} s: {final[1]}"
+    if final is not None:  # a Python error of the master itself, or the disk
+        message = f"at t = {t:g} s: {final[1]}"
     elif killed == "timeout":
         message = f"{where} did not return from {call} within {step_timeout:g} s (--step-timeout) at t = {t:g} s"
     elif killed == "interrupt":

@@ -107,7 +107,7 @@ def test_recorders_refuse_tables_they_cannot_hold(tmp_path, monkeypatch):
         MemoryRecorder().open(["time", "x"], 10**12)
     usage = shutil.disk_usage(tmp_path)
     monkeypatch.setattr(shutil, "disk_usage", lambda _p: usage._replace(free=1000))
-    with pytest.raises(OSError, match="which has 0.0 GiB free"):
+    with pytest.raises(OSError, match="would spool 15.6 KiB of results to .*, which has 1000 B free"):
         SpoolRecorder(tmp_path / ".spool").open(["time", "x"], 1000)
 
 
@@ -166,3 +166,21 @@ def test_a_singular_configuration_is_warned_about(system_ssp):
     assert any(w.startswith("wheel 3 was at rest") for w in rest["warnings"]), rest["warnings"]
     baseline = summarize(run(system_ssp, stop=5.0))
     assert baseline["warnings"] == []
+
+
+def test_the_error_rotation_is_the_same_for_both_laws_and_either_quaternion_sign(regulation_runs):
+    from vscmg.results import error_rotation_deg
+
+    one, two = (error_rotation_deg(regulation_runs[law].data) for law in (1, 2))
+    np.testing.assert_allclose(one, two, atol=1e-9)  # laws I and II move the spacecraft alike in regulation
+    np.testing.assert_allclose(np.linalg.norm(one, axis=1), attitude_error_deg(regulation_runs[1].data), atol=1e-9)
+    flipped = regulation_runs[1].data.copy()
+    for i in range(4):
+        flipped[f"Plant.beta[{i}]"] *= -1.0  # the same attitude
+    np.testing.assert_allclose(error_rotation_deg(flipped), one, atol=1e-9)
+    # a known rotation: B = R turned 30 deg about b3
+    data = np.zeros(1, dtype=[(c, float) for c in [f"Plant.beta[{i}]" for i in range(4)]
+                              + [f"Reference.beta_r[{i}]" for i in range(4)]])
+    half = np.radians(15.0)
+    data["Plant.beta[0]"], data["Plant.beta[3]"], data["Reference.beta_r[0]"] = np.cos(half), np.sin(half), 1.0
+    np.testing.assert_allclose(np.abs(error_rotation_deg(data)[0]), [0.0, 0.0, 30.0], atol=1e-12)

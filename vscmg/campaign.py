@@ -357,6 +357,7 @@ class Campaign:
         """The study's overlay figures (one colour per variant) and, for Monte Carlo, histograms."""
         from .plots import histogram_figure, overlay_figure, work_precision_figure
         from .results import load_result
+        from .ssp import connector_units, read_system
 
         paths = []
         finished = [r for r in self.records if r.status in ("done", "skipped")
@@ -374,7 +375,8 @@ class Campaign:
                                                        fig.title))
                     continue
                 results = [load_result(self.run_dir(r) / "results.npz") for r in chosen]
-                paths.append(overlay_figure(results, labels, list(fig.signals), fig.title or fig.name, path))
+                paths.append(overlay_figure(results, labels, list(fig.signals), fig.title or fig.name, path,
+                                            units=connector_units(read_system(self.ssp[chosen[0].spec.units]))))
         else:
             stats = self.statistics()
             metrics = [m for m in stats if m != "wall_time_s"]

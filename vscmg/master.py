@@ -153,6 +153,19 @@ class _Exchange:
         return columns, buffer, write
 
 
+def _fmi_version(path: Path) -> str | None:
+    """The fmiVersion an FMU's modelDescription.xml declares, or None where it cannot be read."""
+    import zipfile
+
+    from .ssp import parse_xml
+
+    try:
+        with zipfile.ZipFile(path) as z:
+            return parse_xml(z.read("modelDescription.xml"), str(path)).get("fmiVersion")
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile):
+        return None
+
+
 def _connector_kind(kind: str) -> str:
     """SSP connector type of an FMI type (an Enumeration travels as an Integer)."""
     return "Integer" if kind == "Enumeration" else kind
@@ -323,6 +336,10 @@ class Master:
     def _describe(self, name: str, path: Path, origin: str | None = None):
         """The modelDescription of component ``name``'s FMU, or a ConfigurationError naming it."""
         where = origin or f"component {name} ('{self.system.components[name].source}' in '{self.system.path}')"
+        version = _fmi_version(path)
+        if version not in (None, "2.0"):
+            raise ConfigurationError(f"{where}: an FMI {version} FMU; the workbench runs FMI 2.0 co-simulation FMUs "
+                                     "(not FMI 1.0 or 3.0)")
         try:
             md = read_model_description(str(path), validate=False)
         except Exception as exc:  # fmpy raises several types for a corrupt archive

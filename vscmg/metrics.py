@@ -19,6 +19,8 @@ from collections import deque
 
 import numpy as np
 
+from .core.attitude import error_angles
+
 SETTLING_THRESHOLD_DEG = 0.1
 """Attitude error [deg] below which the response counts as settled."""
 LATE_WINDOW_START_S = 400.0
@@ -106,8 +108,7 @@ class RunMetrics:
             valid = (nb > 0) & (nr > 0)
             if valid.any():
                 b, r, nb, nr, tv = b[valid], r[valid], nb[valid], nr[valid], t[valid]
-                dot = np.minimum(1.0, np.abs(np.sum(b * r, axis=1)) / (nb * nr))
-                err = np.degrees(2.0 * np.arccos(dot))
+                err = np.degrees(error_angles(b / nb[:, None], r / nr[:, None]))
                 above = err > SETTLING_THRESHOLD_DEG
                 # settling: the time of the point after the last one above the threshold
                 after_above = np.flatnonzero(np.concatenate(([self._above_at_last], above[:-1])))

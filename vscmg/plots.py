@@ -12,7 +12,7 @@ import numpy as np  # noqa: E402
 
 from .master import Result  # noqa: E402
 from .output import write_atomic  # noqa: E402
-from .results import unit_count  # noqa: E402
+from .results import SETTLING_THRESHOLD_DEG, attitude_error_deg, error_rotation_deg, unit_count  # noqa: E402
 
 RPM_PER_RAD_S = 60.0 / (2.0 * np.pi)
 
@@ -99,10 +99,8 @@ def response_figure(result: Result, path: Path, title: str = "") -> Path:
     n = unit_count(d)
     units = range(1, n + 1)
     fig, axes = plt.subplots(4, 2, figsize=(11, 10), sharex=True)
-    law = result.meta.get("parameters", {}).get("Controller.law")
-    err_title = "attitude error " + ("δβ (L_BR)" if law == 2 else "β − β_r")
     _panel(axes[0, 0], t, _columns(d, "Plant.beta", range(4)), "attitude β (N→B)", "[-]", label_fmt="β{}")
-    _panel(axes[0, 1], t, _columns(d, "Controller.beta_err", range(4)), err_title, "[-]", label_fmt="{}")
+    _error_angle_panel(axes[0, 1], [(t, attitude_error_deg(d), None)])
     _panel(axes[1, 0], t, _columns(d, "Plant.omega", range(1, 4)), "body rate ω", "[rad/s]", label_fmt="ω{}")
     _panel(axes[1, 1], t, _columns(d, "Controller.omega_err", range(1, 4)), "rate error δω", "[rad/s]",
            label_fmt="δω{}")
@@ -117,6 +115,26 @@ def response_figure(result: Result, path: Path, title: str = "") -> Path:
     # fixed margins: tight_layout would lay the ticks out twice (half the drawing time)
     fig.subplots_adjust(left=0.075, right=0.985, bottom=0.05, top=0.935, hspace=0.3, wspace=0.2)
     return _save(fig, path)
+
+
+def _error_angle_panel(ax, lines: list[tuple[np.ndarray, np.ndarray | None, str | None]]) -> None:
+    """The attitude error angle [deg] of each (t, angle, label) on a log axis, with the settling
+    threshold drawn: settling is where a line goes below it and stays."""
+    drawn = False
+    for t, angle, label in lines:
+        if angle is None:
+            continue
+        floor = np.maximum(angle, 1e-12)  # an exact zero has no place on a log axis
+        ax.semilogy(*_envelope(t, floor), lw=1.0, label=label)
+        drawn = True
+    if drawn:
+        ax.axhline(SETTLING_THRESHOLD_DEG, color="k", ls="--", lw=0.8,
+                   label=f"settled: {SETTLING_THRESHOLD_DEG:g}°")
+        ax.legend(fontsize=6, loc="best")
+    ax.set_title("attitude error angle (B from R, any law)", fontsize=9)
+    ax.set_ylabel("[deg]", fontsize=8)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.tick_params(labelsize=7)
 
 
 def power_figure(result: Result, path: Path, title: str = "") -> Path:
@@ -152,12 +170,15 @@ def power_figure(result: Result, path: Path, title: str = "") -> Path:
     return _save(fig, path)
 
 
-def _overlay(ax, results: list[Result], labels: list[str], column: str, ylabel: str) -> None:
-    """One channel of several runs on one axis."""
+def _overlay(ax, results: list[Result], labels: list[str], column: str, ylabel: str, values=None) -> None:
+    """One channel of several runs on one axis (``values(data)``: what to draw instead of the
+    column itself)."""
     for res, name in zip(results, labels, strict=True):
-        if column in res.data.dtype.names:
+        if values is not None or column in res.data.dtype.names:
             d = _thin(res.data)
-            ax.plot(d["time"], d[column], lw=1.0, label=name)
+            y = d[column] if values is None else values(d)
+            if y is not None:
+                ax.plot(*_envelope(d["time"], np.asarray(y)), lw=1.0, label=name)
     ax.set_ylabel(ylabel, fontsize=8)
     ax.grid(True, alpha=0.3)
     ax.tick_params(labelsize=7)
@@ -167,21 +188,23 @@ def compare_figures(results: list[Result], labels: list[str], out_dir: Path) -> 
     """Figs. 6.3/6.4: channel-by-channel overlays of several runs."""
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
-    channels = [("Controller.omega_err", range(1, 4), "δω{} [rad/s]"),
-                ("Controller.beta_err", range(4), "δβ{} [-]")]
     fig, axes = plt.subplots(4, 2, figsize=(11, 10), sharex=True)
-    slots = [(0, 0), (1, 0), (2, 0), (0, 1), (1, 1), (2, 1), (3, 1)]
-    k = 0
-    for prefix, indices, label in channels:
-        for i in indices:
-            _overlay(axes[slots[k]], results, labels, f"{prefix}[{i}]", label.format(i))
-            k += 1
+    for i in range(1, 4):
+        _overlay(axes[i - 1, 0], results, labels, f"Controller.omega_err[{i}]", f"δω{i} [rad/s]")
+    # the attitude error in one convention for every law: the rotation from R to B (controller I's
+    # beta - beta_r and controller II's quaternion differ in form even where the motion is the same)
+    _error_angle_panel(axes[0, 1], [(_thin(r.data)["time"], attitude_error_deg(_thin(r.data)), name)
+                                    for r, name in zip(results, labels, strict=True)])
+    for i in range(3):
+        _overlay(axes[i + 1, 1], results, labels, "", f"rotation B from R, axis {i + 1} [deg]",
+                 values=lambda d, i=i: None if error_rotation_deg(d) is None else error_rotation_deg(d)[:, i])
     axes[0, 0].legend(fontsize=7)
     axes[3, 0].set_visible(False)
     axes[2, 0].xaxis.set_tick_params(labelbottom=True)
     for ax in (axes[2, 0], axes[3, 1]):
         ax.set_xlabel("time [s]", fontsize=8)
-    fig.suptitle("Vehicle response: rate error (left) and attitude error (right)", fontsize=11)
+    fig.suptitle("Vehicle response: rate error (left) and attitude error, the same form for every law (right)",
+                 fontsize=11)
     fig.tight_layout()
     paths.append(_save(fig, out_dir / "compare_response.png"))
 
@@ -200,9 +223,11 @@ def compare_figures(results: list[Result], labels: list[str], out_dir: Path) -> 
     return paths
 
 
-def overlay_figure(results: list[Result], labels: list[str], columns: list[str], title: str, path: Path) -> Path:
+def overlay_figure(results: list[Result], labels: list[str], columns: list[str], title: str, path: Path,
+                   units: dict[str, str] | None = None) -> Path:
     """The thesis' channel-by-channel overlay (Figs. 6.3-6.16): one panel per signal, one colour per
-    run, a legend on the figure."""
+    run, a legend on the figure; ``units`` (column -> unit) label the axes."""
+    units = units or {}
     groups: dict[str, list[str]] = {}
     for column in columns:  # one column of panels per signal when there are two (thesis layout)
         groups.setdefault(column.split("[", 1)[0], []).append(column)
@@ -217,7 +242,9 @@ def overlay_figure(results: list[Result], labels: list[str], columns: list[str],
     for c, slot in enumerate(slots):
         for r in range(rows):
             if r < len(slot):
-                _overlay(axes[r, c], results, labels, slot[r], slot[r].split(".", 1)[-1])
+                unit = units.get(slot[r])
+                _overlay(axes[r, c], results, labels, slot[r],
+                         slot[r].split(".", 1)[-1] + (f" [{unit}]" if unit else ""))
             else:
                 axes[r, c].set_visible(False)
         axes[len(slot) - 1, c].xaxis.set_tick_params(labelbottom=True)
@@ -230,6 +257,11 @@ def overlay_figure(results: list[Result], labels: list[str], columns: list[str],
     return _save(fig, path)
 
 
+ROUND_OFF_SPREAD = 1e-9
+"""A metric whose runs differ by less than this, relative to its size, has one value (the rest
+is round-off): said in words, not drawn as a histogram on an offset axis."""
+
+
 def histogram_figure(values: dict[str, list[float]], title: str, path: Path) -> Path:
     """One histogram per metric of a Monte-Carlo campaign."""
     names = [m for m, v in values.items() if len(v)]
@@ -238,7 +270,16 @@ def histogram_figure(values: dict[str, list[float]], title: str, path: Path) -> 
     fig, axes = plt.subplots(rows, cols, figsize=(10, 2.6 * rows + 0.8), squeeze=False)
     for k, name in enumerate(names):
         ax = axes[k // cols, k % cols]
-        ax.hist(values[name], bins=min(30, max(5, len(values[name]) // 4)), color="tab:blue", alpha=0.8)
+        v = np.asarray(values[name], dtype=float)
+        spread, scale = float(np.ptp(v)), float(np.max(np.abs(v)))
+        if spread <= ROUND_OFF_SPREAD * max(scale, np.finfo(float).tiny):  # one value up to round-off
+            ax.text(0.5, 0.5, f"all {len(v)} runs: {np.mean(v):.6g}\n(spread {spread:.1e}: round-off)",
+                    ha="center", va="center", transform=ax.transAxes, fontsize=9)
+            ax.set_xticks([])
+            ax.set_yticks([])
+        else:
+            ax.hist(v, bins=min(30, max(5, len(v) // 4)), color="tab:blue", alpha=0.8)
+            ax.ticklabel_format(axis="x", useOffset=False)
         ax.set_title(name, fontsize=9)
         ax.tick_params(labelsize=7)
     for k in range(len(names), rows * cols):

@@ -16,13 +16,15 @@ from pathlib import Path
 
 import numpy as np
 
+from .core.attitude import error_angles, error_rotation_vectors
 from .core.csvfile import header_line
 from .master import Result
 from .metrics import SETTLING_THRESHOLD_DEG, RunMetrics, finite_or_none, unit_indices
 from .output import OutputFolder, write_atomic
 
-__all__ = ["SETTLING_THRESHOLD_DEG", "SUMMARY_METRICS", "attitude_error_deg", "expected_sizes", "finite_or_none",
-           "load_result", "mat_name", "run_label", "summarize", "unit_count", "write_result", "write_run"]
+__all__ = ["SETTLING_THRESHOLD_DEG", "SUMMARY_METRICS", "attitude_error_deg", "error_rotation_deg", "expected_sizes",
+           "finite_or_none", "load_result", "mat_name", "run_label", "summarize", "unit_count", "write_result",
+           "write_run"]
 
 
 SUMMARY_METRICS = (
@@ -48,13 +50,26 @@ def unit_count(data: np.ndarray) -> int:
     return len(unit_indices(list(data.dtype.names), "Plant.gamma"))
 
 
-def attitude_error_deg(data: np.ndarray) -> np.ndarray | None:
-    """Angle [deg] of the rotation between the body and the reference frame (any law)."""
+def _attitudes(data: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
     beta, beta_r = _stack(data, "Plant.beta", range(4)), _stack(data, "Reference.beta_r", range(4))
     if beta is None or beta_r is None:
         return None
-    dot = np.abs(np.sum(beta * beta_r, axis=1)) / (np.linalg.norm(beta, axis=1) * np.linalg.norm(beta_r, axis=1))
-    return np.degrees(2.0 * np.arccos(np.clip(dot, 0.0, 1.0)))
+    return (beta / np.linalg.norm(beta, axis=1, keepdims=True),
+            beta_r / np.linalg.norm(beta_r, axis=1, keepdims=True))
+
+
+def attitude_error_deg(data: np.ndarray) -> np.ndarray | None:
+    """Angle [deg] of the rotation between the body and the reference frame (any law)."""
+    pair = _attitudes(data)
+    return None if pair is None else np.degrees(error_angles(*pair))
+
+
+def error_rotation_deg(data: np.ndarray) -> np.ndarray | None:
+    """The rotation from the reference frame R to the body frame B as a rotation vector [deg]
+    (angle x axis, B components), the same whatever control law ran; (rows, 3), or None without
+    the attitude columns."""
+    pair = _attitudes(data)
+    return None if pair is None else np.degrees(error_rotation_vectors(*pair))
 
 
 def summarize(result: Result) -> dict:

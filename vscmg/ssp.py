@@ -470,6 +470,18 @@ def _experiment(path: Path, root) -> tuple[float | None, float | None]:
     return stop, step
 
 
+def connector_units(ssp: SystemInfo) -> dict[str, str]:
+    """``Component.connector`` -> unit of every Real connector the SSD declares with one."""
+    root = parse_xml(read_member(ssp.path, SSD_NAME), f"'{ssp.path}': {SSD_NAME}")
+    units = {}
+    for element in root.findall("ssd:System/ssd:Elements/ssd:Component", namespaces=NS):
+        for connector in element.findall("ssd:Connectors/ssd:Connector", namespaces=NS):
+            real = connector.find("ssc:Real", namespaces=NS)
+            if real is not None and real.get("unit"):
+                units[f"{element.get('name')}.{connector.get('name')}"] = real.get("unit")
+    return units
+
+
 def string_parameters(ssp: SystemInfo) -> set[str]:
     """``Component.variable`` of every String parameter of the system's FMUs (the SSD leaves them
     out): in the workbench's FMUs each names a file the FMU reads (tables)."""

@@ -133,3 +133,30 @@ def test_compare_output_problems(system_ssp, command):
     done = command.run("compare", "one", "--out", "a-file")
     assert done.returncode == 2 and "'a-file' is a file, not a folder" in done.stderr
     assert (command.cwd / "a-file").read_text() == "x"
+
+
+FMI1 = '''<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="1.0" modelName="Disturbance" modelIdentifier="Disturbance" guid="{0}">
+  <ModelVariables><ScalarVariable name="tau_d[1]" valueReference="1" causality="output"><Real/></ScalarVariable>
+  </ModelVariables>
+  <Implementation><CoSimulation_StandAlone><Capabilities/></CoSimulation_StandAlone></Implementation>
+</fmiModelDescription>'''
+FMI3 = '''<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="3.0" modelName="Disturbance" instantiationToken="{0}">
+  <CoSimulation modelIdentifier="Disturbance"/>
+  <ModelVariables><Float64 name="tau_d[1]" valueReference="1" causality="output" variability="continuous"/>
+  </ModelVariables>
+  <ModelStructure><Output valueReference="1"/></ModelStructure>
+</fmiModelDescription>'''
+
+
+@pytest.mark.parametrize("version, text", [("1.0", FMI1), ("3.0", FMI3)])
+def test_an_fmu_of_another_fmi_version_is_named_as_such(system_ssp, command, version, text):
+    import zipfile
+
+    with zipfile.ZipFile(command.cwd / f"fmi{version}.fmu", "w") as z:
+        z.writestr("modelDescription.xml", text)
+    before = sorted(p.name for p in command.cwd.iterdir())
+    done = command.run("run", system_ssp, "--stop", "1", "--replace", f"Disturbance=fmi{version}.fmu")
+    _assert_one_line_and_nothing_left(done, command, f"--replace Disturbance=fmi{version}.fmu: an FMI {version} FMU; "
+                                                     "the workbench runs FMI 2.0 co-simulation FMUs", before)

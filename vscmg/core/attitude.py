@@ -7,6 +7,8 @@ with ``omega`` the body rate relative to N in B components.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .errors import ParameterError
@@ -105,5 +107,29 @@ def check_unit_quaternion(beta: np.ndarray, name: str) -> np.ndarray:
 
 
 def rotation_angle(beta_error: np.ndarray) -> float:
-    """Principal rotation angle [rad] of an error quaternion, in [0, pi]."""
-    return 2.0 * float(np.arccos(np.clip(abs(beta_error[0]), 0.0, 1.0)))
+    """Principal rotation angle [rad] of an error quaternion, in [0, pi]: 2 atan2(|dbv|, |db0|),
+    accurate for small angles too (an arccos of db0 loses half the digits there)."""
+    b = np.asarray(beta_error, dtype=float)
+    return 2.0 * math.atan2(math.sqrt(float(b[1:] @ b[1:])), abs(float(b[0])))
+
+
+def error_rotation_vectors(beta: np.ndarray, beta_r: np.ndarray) -> np.ndarray:
+    """Rotation vectors [rad] (angle x axis, B components) from R to B of rows of unit quaternions
+    (N->B and N->R, scalar first): the quaternion of L_BR (SPEC §7), the shorter rotation.  The
+    same whatever control law ran; its norm is the attitude error angle in [0, pi]."""
+    beta, beta_r = np.atleast_2d(beta), np.atleast_2d(beta_r)
+    d0 = np.sum(beta * beta_r, axis=1)
+    dv = beta_r[:, :1] * beta[:, 1:] - beta[:, :1] * beta_r[:, 1:] + np.cross(beta[:, 1:], beta_r[:, 1:])
+    dv = dv * np.where(d0 < 0.0, -1.0, 1.0)[:, None]
+    size = np.sqrt(np.sum(dv * dv, axis=1))
+    angle = 2.0 * np.arctan2(size, np.abs(d0))
+    scale = np.divide(angle, size, out=np.full_like(size, 2.0), where=size > 0.0)  # angle / |dv|, 2 at zero
+    return dv * scale[:, None]
+
+
+def error_angles(beta: np.ndarray, beta_r: np.ndarray) -> np.ndarray:
+    """Attitude error angles [rad] in [0, pi] of rows of unit quaternions (see error_rotation_vectors)."""
+    beta, beta_r = np.atleast_2d(beta), np.atleast_2d(beta_r)
+    d0 = np.abs(np.sum(beta * beta_r, axis=1))
+    dv = beta_r[:, :1] * beta[:, 1:] - beta[:, :1] * beta_r[:, 1:] + np.cross(beta[:, 1:], beta_r[:, 1:])
+    return 2.0 * np.arctan2(np.sqrt(np.sum(dv * dv, axis=1)), d0)

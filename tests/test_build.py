@@ -48,3 +48,25 @@ def test_every_built_fmu_carries_the_patched_binary(fmus):
             library = z.read(f"binaries/linux64/{name}.so")
         where, _, noop = find_unload_destructor(library)
         assert struct.unpack_from("<q", library, where)[0] == noop, name
+
+
+def test_an_fmu_refuses_an_older_python_in_one_line(fmus):
+    """pythonfmu FMUs run in the host's interpreter; the bundle says what it needs before the core
+    fails to import on Python 3.10 (datetime.UTC), and the modelDescription says it too."""
+    import subprocess
+    import sys
+    import zipfile
+
+    from fmpy import read_model_description
+
+    with zipfile.ZipFile(fmus["Plant"]) as z:
+        init = z.read("resources/vscmg_fmu/__init__.py").decode()
+    check = init.split("BUNDLE_ID")[0]  # the version check comes before anything is imported
+    probe = f"import sys\nsys.version_info = (3, 10, 13)\nsys.version = '3.10.13 (probe)'\n{check}"
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True)
+    assert done.returncode == 1
+    assert done.stderr.strip().splitlines()[-1] == ("ImportError: VSCMG Workbench FMUs need Python >= 3.11; the "
+                                                    "host's interpreter is 3.10.13")
+    assert subprocess.run([sys.executable, "-c", check], capture_output=True).returncode == 0  # this one is fine
+    for fmu in fmus.values():
+        assert "Python >= 3.11 with numpy" in read_model_description(str(fmu)).description

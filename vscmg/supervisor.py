@@ -126,18 +126,24 @@ def _supervise(master, recorder, pid, inbox, shared, grid, mode, should_stop, st
     status = None
     stop_asked = killed = None
     last_activity, last_change = (shared[0], shared[1]), time.monotonic()
+
+    def take(message) -> bool:
+        """Note one message of the child; False at the end of the pipe."""
+        nonlocal columns, final
+        if message is None:
+            return False
+        if message[0] == "columns":
+            columns = message[1]
+            if on_columns is not None:
+                on_columns(columns)
+        else:
+            final = message
+        return True
+
     open_pipe = True
     while status is None:
         if open_pipe and select.select([inbox], [], [], POLL)[0]:
-            message = receive(inbox)
-            if message is None:
-                open_pipe = False
-            elif message[0] == "columns":
-                columns = message[1]
-                if on_columns is not None:
-                    on_columns(columns)
-            else:
-                final = message
+            open_pipe = take(receive(inbox))
         elif not open_pipe:
             time.sleep(POLL)
         done, code = os.waitpid(pid, os.WNOHANG)
@@ -159,15 +165,7 @@ def _supervise(master, recorder, pid, inbox, shared, grid, mode, should_stop, st
             os.kill(pid, signal.SIGKILL)
             _, status = os.waitpid(pid, 0)
     while open_pipe:  # what the child said before it ended
-        message = receive(inbox)
-        if message is None:
-            break
-        if message[0] == "columns":
-            columns = message[1]
-            if on_columns is not None:
-                on_columns(columns)
-        else:
-            final = message
+        open_pipe = take(receive(inbox))
     wall = time.perf_counter() - wall0
     if final is not None and final[0] == "configuration":
         raise ConfigurationError(final[1])

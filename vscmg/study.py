@@ -233,12 +233,14 @@ def _unknown(where: str, table: dict, known) -> None:
             raise StudyError(f"{where}: unknown entry '{key}'{hint}")
 
 
-def _table(where: str, value, schema: dict) -> dict:
-    """A table checked against ``schema`` (None: checked by the caller); the converted values."""
+def _table(where: str, value, schema: dict, entries: str | None = None) -> dict:
+    """A table checked against ``schema`` (None: checked by the caller); the converted values.
+    ``entries``: how its entries are named in a message (default: ``where`` and the key)."""
     if not isinstance(value, dict):
         raise StudyError(f"{where}: must be a table; got {value!r} ({_kind(value)})")
     _unknown(where, value, schema)
-    return {k: (schema[k](f"{where} {k}", v) if schema[k] is not None else v) for k, v in value.items()}
+    entries = entries or where
+    return {k: (schema[k](f"{entries} {k}", v) if schema[k] is not None else v) for k, v in value.items()}
 
 
 def _tables(where: str, value, header: str) -> list:
@@ -263,7 +265,7 @@ def load_study(name_or_file: str | Path) -> Study:
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise StudyError(f"study file '{path}': {exc}") from None
     where = f"study file '{path}'"
-    top = _table(where, doc, TOP_KEYS)
+    top = _table(where, doc, TOP_KEYS, f"{where}:")
     base = _table(f"{where}: [base]", doc.get("base", {}), RUN_KEYS)
     variants = [_table(f"{where}: [[variant]] {i + 1}", v, VARIANT_KEYS)
                 for i, v in enumerate(_tables(f"{where}: variant", doc.get("variant", [{"name": "baseline"}]),

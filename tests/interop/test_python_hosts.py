@@ -15,7 +15,7 @@ with ``vscmg run --mode jacobi``:
   after ours.  With a fixed reference, ideal sensors and stateless motors the spacecraft rests
   meanwhile and fmpy's trajectory is ours four rows later, bit for bit; otherwise the late
   start meets a reference that has moved on, a DC armature that has not yet been driven, or
-  sensor noise drawn for another state, and the trajectories differ by at most 1.6e-3 of a
+  sensor noise drawn for another state, and the trajectories differ by at most 3.1e-3 of a
   signal's scale over 50 s (measured), against 2e-2 .. 1.6 between one set and the default.
 """
 

@@ -105,7 +105,7 @@ def cmd_run(args, interrupts: Interrupts) -> int:
             folder = OutputFolder.claim(args.out, Path("results") / (master.parameter_set_name or "run"),
                                         args.overwrite)
             # the second core formats the CSV while the run goes on (forked before the FMUs load)
-            helper = BackgroundWriter(folder.path) if BackgroundWriter.available() else None
+            helper = BackgroundWriter(folder.path, figures=not args.no_plots) if BackgroundWriter.available() else None
             recorder = SpoolRecorder(folder.path / ".results.spool")
             progress = _Progress(sys.stderr.isatty() and not args.quiet)
             failed = None

@@ -33,7 +33,7 @@ ROWS_PER_WRITE = 512
 class BackgroundWriter:
     """The helper process of one run folder (see the module docstring)."""
 
-    def __init__(self, folder: Path):
+    def __init__(self, folder: Path, figures: bool = True):
         self.folder = Path(folder)
         self.part = self.folder / f".results.csv.{os.getpid()}.background"
         self.mat_part = self.folder / f".results.mat.{os.getpid()}.background"
@@ -46,7 +46,7 @@ class BackgroundWriter:
             signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides what an interrupt stops
             report: dict = {"kind": "report"}
             try:
-                _helper(from_parent, to_parent, self.part, self.mat_part, report)
+                _helper(from_parent, to_parent, self.part, self.mat_part, report, figures)
             except BaseException as exc:  # noqa: BLE001 - reported to the parent, which carries on
                 report["error"] = f"{type(exc).__name__}: {exc}"[:60000]
             finally:
@@ -144,15 +144,12 @@ class BackgroundWriter:
             part.unlink(missing_ok=True)
 
 
-def _helper(inbox: int, outbox: int, part: Path, mat_part: Path, report: dict) -> None:
+def _helper(inbox: int, outbox: int, part: Path, mat_part: Path, report: dict, figures: bool = True) -> None:
     """The helper's work: CSV rows as they are spooled; at the end of the run it says how far
-    it got (the parent writes the rest), then results.mat and the figures."""
-    import matplotlib
-
-    matplotlib.use("Agg")
+    it got (the parent writes the rest), then results.mat and the figures (matplotlib is loaded
+    and warmed up during the run only when there will be figures)."""
     import scipy.io  # noqa: F401 - imported while the run goes on
 
-    from . import plots
     from .core.csvfile import header_line
     from .master import Result
     from .results import _draw_figures, _write_csv_rows, _write_mat
@@ -161,7 +158,10 @@ def _helper(inbox: int, outbox: int, part: Path, mat_part: Path, report: dict) -
     if start is None:
         return  # the run never began
     columns, spool = start["columns"], Path(start["spool"])
-    plots.warm_up(columns)  # the figures' first drawing is slower: done now, while the run goes on
+    if figures:
+        from . import plots
+
+        plots.warm_up(columns)  # the figures' first drawing is slower: done now, while the run goes on
     dtype = np.dtype([(c, np.float64) for c in columns])
     done = available = 0
     finish = None

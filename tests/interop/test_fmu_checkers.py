@@ -2,7 +2,7 @@
 
 import pytest
 
-from vscmg.workbench import COMPONENTS
+from vscmg.workbench import COMPONENTS, PARAMETER_SETS
 
 from .conftest import require_tool, run_tool
 
@@ -46,3 +46,50 @@ def test_native_disturbance_passes_fmucheck(tmp_path):
                     cwd=tmp_path)
     log = (tmp_path / "check.log").read_text(errors="replace")
     assert done.returncode == 0 and "0 Error(s)" in log and "0 Warning(s)" in log, log[-2000:]
+
+
+def _fmusim(fmusim, fmu, folder, values: dict[str, str], stop: float = 20.0):
+    folder.mkdir(parents=True, exist_ok=True)
+    args = [fmusim, "--interface-type", "cs", "--stop-time", f"{stop:g}", "--output-interval", "0.1",
+            "--output-file", folder / "out.csv"]
+    for name, value in values.items():
+        args += ["--start-value", name, value]
+    done = run_tool([*args, fmu], cwd=folder)
+    return done, folder / "out.csv"
+
+
+def _set_values(system_ssp) -> dict[str, dict[str, dict[str, str]]]:
+    """Every shipped set's values, per component, by the component's own variable names."""
+    from vscmg.ssp import read_parameter_set, read_system
+
+    system = read_system(system_ssp)
+    out: dict = {}
+    for name in system.parameter_sets:
+        for full, _, value in read_parameter_set(system, name):
+            component, variable = full.split(".", 1)
+            out.setdefault(name, {}).setdefault(component, {})[variable] = value
+    return out
+
+
+CHANGED_OUTPUTS = {("tracking-controller1", "Reference"), ("tracking-controller2", "Reference"),
+                   ("sensors-realistic", "Sensors")}
+"""(set, FMU) whose outputs alone, with no inputs connected, show the set's values."""
+
+
+@pytest.mark.parametrize("name", PARAMETER_SETS)
+def test_fmusim_runs_every_fmu_with_every_set(fmus, system_ssp, tmp_path, name):
+    """Each FMU alone in fmusim with a shipped set's values as start values: exit 0, and where the
+    FMU's outputs can show it without inputs, a trajectory other than its defaults'."""
+    import numpy as np
+
+    fmusim = require_tool("fmusim")
+    values = _set_values(system_ssp)[name]
+    for component, given in values.items():
+        done, out = _fmusim(fmusim, fmus[component], tmp_path / component, given)
+        assert done.returncode == 0, (component, done.stdout[-1000:], done.stderr[-1000:])
+        if (name, component) in CHANGED_OUTPUTS:
+            plain, plain_out = _fmusim(fmusim, fmus[component], tmp_path / f"{component}-defaults", {})
+            assert plain.returncode == 0
+            ours = np.genfromtxt(out, delimiter=",", skip_header=1)
+            theirs = np.genfromtxt(plain_out, delimiter=",", skip_header=1)
+            assert ours.shape == theirs.shape and np.max(np.abs(ours - theirs)) > 1e-6, component

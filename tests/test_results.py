@@ -184,3 +184,11 @@ def test_the_error_rotation_is_the_same_for_both_laws_and_either_quaternion_sign
     half = np.radians(15.0)
     data["Plant.beta[0]"], data["Plant.beta[3]"], data["Reference.beta_r[0]"] = np.cos(half), np.sin(half), 1.0
     np.testing.assert_allclose(np.abs(error_rotation_deg(data)[0]), [0.0, 0.0, 30.0], atol=1e-12)
+
+
+def test_every_summary_metric_a_study_may_name_is_in_a_run_summary(regulation_runs):
+    from vscmg.results import SUMMARY_METRICS
+
+    summary = summarize(regulation_runs[1])
+    assert set(SUMMARY_METRICS) <= set(summary), set(SUMMARY_METRICS) - set(summary)
+    assert all(isinstance(summary[m], (int, float, bool, type(None))) for m in SUMMARY_METRICS)

@@ -121,6 +121,10 @@ BAD_STUDY_FILES = [  # (file text, what the one line must say)
     ('[montecarlo]\nruns = 0\n', "runs: must be an integer from 1 to 100000; got 0"),
     ('[[figure]]\nname = "f"\nkind = "pie"\n', "kind: must be one of overlay, work-precision"),
     ('[[figure]]\nname = "f"\n', "[[figure]] 1 needs 'signals'"),
+    ('outputs = ["npz", "pdf"]\n', "outputs: must be an array of npz, mat, csv, figures"),
+    ('outputs = ["npz"]\nper_run_figures = true\n', "give 'outputs' or 'per_run_figures', not both"),
+    ('outputs = ["csv"]\n[[figure]]\nname = "f"\nsignals = ["Plant.omega[1]"]\n',
+     "the overlay figure 'f' is drawn from each run's results.npz; add \"npz\" to outputs"),
     ('name = \n', "study file"),
 ]
 
@@ -261,7 +265,7 @@ def test_campaign_on_a_dask_cluster_with_two_workers(system_ssp, tmp_path, dask_
     records = Campaign(study, system_ssp, tmp_path / "out").run(scheduler=address)
     assert [r.status for r in records] == ["done"] * 4
     for r in records:
-        assert (tmp_path / "out" / "runs" / r.spec.name / "results.npz").is_file()
+        assert (tmp_path / "out" / "runs" / r.spec.name / "summary.json").is_file()  # a campaign keeps summaries
     # the SSP reached the workers as bytes: each worker that ran something holds its own copy
     copies = [p for home in homes for p in home.rglob("system.ssp")]
     assert copies and all(p.stat().st_size == Path(system_ssp).stat().st_size for p in copies)
@@ -327,10 +331,26 @@ def test_a_table_a_run_reads_is_part_of_its_hash_and_travels_with_it(system_ssp,
     moved = tmp_path / "elsewhere.csv"  # the worker sees bytes: the client's path need not exist there
     table.rename(moved)
     data = moved.read_bytes()
-    outcome = execute_run(spec, (first._digest(system_ssp), system_ssp.read_bytes()), {}, False,
+    outcome = execute_run(spec, (first._digest(system_ssp), system_ssp.read_bytes()), {}, ("npz",),
                           {"Disturbance.table": ("torque.csv", __import__("hashlib").sha256(data).hexdigest(), data)})
     assert outcome["error"] is None and outcome["summary"]["completed"]
     moved.rename(table)
     table.write_text("time,tau_d[1],tau_d[2],tau_d[3]\n0,0.02,0,0\n100,0.02,0,0\n")
     again = {r.spec.name: r.hash for r in Campaign(study, system_ssp, tmp_path / "out").records}
     assert again["plain"] == hashes["plain"] and again["table"] != hashes["table"]
+
+
+def test_each_run_keeps_what_the_study_asks_for(system_ssp, tmp_path):
+    """outputs: every file by default, the summary alone for a Monte-Carlo campaign, or a choice."""
+    chosen = load_study(study_file(tmp_path, 'name = "pick"\noutputs = ["npz"]\n[base]\nstop = 1.0\n', "pick.toml"))
+    Campaign(chosen, system_ssp, tmp_path / "pick").run(workers=1)
+    assert sorted(p.name for p in (tmp_path / "pick" / "runs" / "baseline").iterdir()) == [
+        "results.npz", "run.json", "summary.json"]
+    mc = load_study(study_file(tmp_path, MC.format(runs=2, seed=1).replace("per_run_figures = false\n", ""), "m.toml"))
+    assert mc.outputs == ()
+    campaign = Campaign(mc, system_ssp, tmp_path / "mc")
+    campaign.run(workers=1)
+    for rec in campaign.records:
+        assert sorted(p.name for p in campaign.run_dir(rec).iterdir()) == ["run.json", "summary.json"]
+    assert (tmp_path / "mc" / "histograms.png").is_file()  # from the summaries
+    assert load_study(study_file(tmp_path, 'name = "all"\n', "all.toml")).outputs == ("npz", "mat", "csv", "figures")

@@ -68,9 +68,11 @@ def _materialise(name: str, digest: str, data: bytes) -> Path:
 
 
 def execute_run(spec: RunSpec, ssp: tuple[str, bytes], replace: dict[str, tuple[str, bytes]],
-                figures: bool = True, files: dict[str, tuple[str, str, bytes]] | None = None) -> dict:
+                outputs: tuple[str, ...] = ("npz", "mat", "csv", "figures"),
+                files: dict[str, tuple[str, str, bytes]] | None = None) -> dict:
     """Run one spec in this process (on a worker) and return its files and summary.
 
+    ``outputs``: what its folder holds besides summary.json (a study's ``outputs``).
     ``files``: parameter -> (file name, digest, bytes) of the files its overrides name (tables),
     written here and named instead (no shared filesystem needed).  Never raises for a failing
     run: the error is returned, with the files written up to it."""
@@ -109,7 +111,8 @@ def execute_run(spec: RunSpec, ssp: tuple[str, bytes], replace: dict[str, tuple[
             finally:
                 if master is not None:
                     master.close()
-            out["summary"] = write_run(result, Path(tmp), spec.label, figures)
+            out["summary"] = write_run(result, Path(tmp), spec.label, "figures" in outputs,
+                                       tables=[o for o in outputs if o != "figures"])
             del result
             recorder.discard()
             out["files"] = {p.name: p.read_bytes() for p in Path(tmp).iterdir() if p.is_file()}
@@ -218,7 +221,7 @@ class Campaign:
                 files = {param: (path.name, self._digest(path), path.read_bytes())
                          for param, path in self.data_files(rec.spec).items()}
                 fut = client.submit(execute_run, rec.spec, shipped[rec.spec.units], replace,
-                                    self.study.per_run_figures, files, key=f"vscmg-{rec.spec.name}-{rec.hash}",
+                                    self.study.outputs, files, key=f"vscmg-{rec.spec.name}-{rec.hash}",
                                     pure=False)
                 futures[fut] = rec
             t0, done = time.perf_counter(), 0
@@ -360,11 +363,12 @@ class Campaign:
         from .ssp import connector_units, read_system
 
         paths = []
-        finished = [r for r in self.records if r.status in ("done", "skipped")
-                    and (self.run_dir(r) / "results.npz").is_file()]
+        finished = [r for r in self.records if r.status in ("done", "skipped")]
         if self.study.runs is None:
             for fig in self.study.figures:
                 chosen = [r for r in finished if not fig.variants or r.spec.variant in fig.variants]
+                if fig.kind == "overlay":  # drawn from the runs' tables
+                    chosen = [r for r in chosen if (self.run_dir(r) / "results.npz").is_file()]
                 if not chosen:
                     continue
                 path = self.out / f"{fig.name}.png"

@@ -206,13 +206,19 @@ def _write_summary(path: Path, summary: dict) -> None:
     Path(path).write_text(json.dumps(finite_or_none(summary), indent=2, default=str, allow_nan=False) + "\n")
 
 
+TABLE_FILES = {"npz": "results.npz", "mat": "results.mat", "csv": "results.csv"}
+"""The result tables a run folder may hold, by the name a study's ``outputs`` gives them."""
+
+
 def write_result(result: Result, out: OutputFolder | Path, summary: dict | None = None,
-                 stage: Callable[[str], None] | None = None) -> dict[str, Path]:
-    """Write results.npz, results.mat, results.csv and summary.json (last); returns the paths.
+                 stage: Callable[[str], None] | None = None, tables=tuple(TABLE_FILES)) -> dict[str, Path]:
+    """Write the result ``tables`` (results.npz, results.mat, results.csv: all by default) and
+    summary.json (last, always); returns the paths.
 
     The binary files come first; the CSV is written in chunks of rows, so a table spooled to
     disk is never held in memory at once.  ``stage(name)`` is called before each file.
     """
+    chosen = {TABLE_FILES[t] for t in tables}
     folder = _folder(out)
     data = result.data
     summary = summary if summary is not None else summarize(result)
@@ -223,6 +229,8 @@ def write_result(result: Result, out: OutputFolder | Path, summary: dict | None 
                          ("results.mat", lambda tmp: _write_mat(tmp, data)),
                          ("results.csv", lambda tmp: _write_csv(tmp, data)),
                          ("summary.json", lambda tmp: _write_summary(tmp, summary))):
+        if name != "summary.json" and name not in chosen:
+            continue
         stage(name)  # summary.json last: its presence marks a finished write
         paths[name] = write_atomic(folder / name, writer)
     return paths
@@ -245,7 +253,7 @@ def _draw_figures(result: Result, folder: Path, label: str, stage: Callable[[str
 
 
 def write_run(result: Result, out: OutputFolder | Path, label: str, figures: bool = True,
-              stage: Callable[[str], None] | None = None, helper=None) -> dict:
+              stage: Callable[[str], None] | None = None, helper=None, tables=tuple(TABLE_FILES)) -> dict:
     """A run's folder as ``vscmg run`` writes it: the summary (into ``result.meta``), the result
     files, then response.png and power.png titled with ``label`` (unless ``figures`` is false).
     Returns the summary.
@@ -259,7 +267,7 @@ def write_run(result: Result, out: OutputFolder | Path, label: str, figures: boo
     if helper is not None:
         helper.finish(result, label, draw, summary, stage)
         return summary
-    write_result(result, out, summary, stage=stage)
+    write_result(result, out, summary, stage=stage, tables=tables)
     if draw:
         _draw_figures(result, _folder(out), label, stage)
     return summary

@@ -25,6 +25,8 @@ A study file (TOML) has
                                 # or std / low / high absolute; truncated_normal: std + low/high
     per_element = true          # false: one draw scales the whole vector
     metrics = ["attitude_error_final_deg", ...]       # the columns of summary.csv
+    outputs = ["npz"]           # what each run folder keeps besides summary.json: npz, mat, csv, figures
+                                # (default: all four; a Monte-Carlo campaign: the summary only)
     [[figure]]                  # channel-by-channel overlays, one colour per variant
     name = "attitude"; title = "..."; signals = ["Controller.beta_err[0..3]"]; variants = [...]
     # kind = "work-precision": momentum drift against wall time, one point per run
@@ -117,7 +119,7 @@ class Study:
     runs: int | None = None  # Monte-Carlo runs per variant
     seed: int = 0
     dispersions: list[Dispersion] = field(default_factory=list)
-    per_run_figures: bool = True
+    outputs: tuple[str, ...] = ("npz", "mat", "csv", "figures")  # what each run folder holds besides summary.json
 
 
 def builtin_studies() -> dict[str, Path]:
@@ -219,8 +221,12 @@ DISPERSE_KEYS = {"parameter": _Check("a Component.variable name or prefix",
 MONTECARLO_KEYS = {"runs": RUNS, "seed": SEED, "disperse": None}
 FIGURE_KEYS = {"name": NAME, "title": TEXT, "signals": STRINGS, "variants": STRINGS,
                "kind": _Check(f"one of {', '.join(FIGURE_KINDS)}", lambda v: v in FIGURE_KINDS)}
-TOP_KEYS = {"name": NAME, "description": TEXT, "per_run_figures": BOOL, "metrics": STRINGS, "base": None,
-            "variant": None, "montecarlo": None, "figure": None}
+RUN_OUTPUTS = ("npz", "mat", "csv", "figures")
+"""What a study's run folders may hold besides summary.json and run.json (``outputs``)."""
+OUTPUTS = _Check(f"an array of {', '.join(RUN_OUTPUTS)} (summary.json is always written)",
+                 lambda v: isinstance(v, list) and all(x in RUN_OUTPUTS for x in v), tuple)
+TOP_KEYS = {"name": NAME, "description": TEXT, "per_run_figures": BOOL, "outputs": OUTPUTS, "metrics": STRINGS,
+            "base": None, "variant": None, "montecarlo": None, "figure": None}
 
 
 def _unknown(where: str, table: dict, known) -> None:
@@ -278,7 +284,7 @@ def load_study(name_or_file: str | Path) -> Study:
             raise StudyError(f"{where}: variant name '{v['name']}' is used twice")
         names.append(v["name"])
     study = Study(name=top.get("name", path.stem), description=top.get("description", ""), source=path,
-                  base=base, variants=variants, per_run_figures=top.get("per_run_figures", True))
+                  base=base, variants=variants)
     if not re.fullmatch(NAME_PATTERN, study.name) or study.name in (".", ".."):
         raise StudyError(f"{where}: name: must be a name of letters, digits and _.+- (the file's name '{path.stem}' "
                          "is used when none is given)")
@@ -297,6 +303,18 @@ def load_study(name_or_file: str | Path) -> Study:
         for v in study.figures[-1].variants:
             if v not in names:
                 raise StudyError(f"{where}: figure '{study.figures[-1].name}' names unknown variant '{v}'")
+    # what each run keeps: every table and figure for a handful of variants; for a Monte-Carlo
+    # campaign its summary only (1000 runs of 1000 s would write some 40 GB otherwise; a worst
+    # run's rerun command gives its files)
+    if "outputs" in top and "per_run_figures" in top:
+        raise StudyError(f"{where}: give 'outputs' or 'per_run_figures', not both ('outputs' lists \"figures\" or not)")
+    tables = () if "montecarlo" in doc else ("npz", "mat", "csv")
+    figures = top.get("per_run_figures", "montecarlo" not in doc)
+    study.outputs = top.get("outputs", tables + (("figures",) if figures else ()))
+    overlays = [f.name for f in study.figures if f.kind == "overlay"]
+    if overlays and "npz" not in study.outputs:
+        raise StudyError(f"{where}: outputs: the overlay figure '{overlays[0]}' is drawn from each run's results.npz; "
+                         "add \"npz\" to outputs")
     if "montecarlo" in doc:
         mc = _table(f"{where}: [montecarlo]", doc["montecarlo"], MONTECARLO_KEYS)
         if "runs" not in mc:

@@ -363,6 +363,7 @@ class Campaign:
         from .ssp import connector_units, read_system
 
         paths = []
+        units = connector_units(read_system(self.ssp[4]))  # the same names for any number of units
         finished = [r for r in self.records if r.status in ("done", "skipped")]
         if self.study.runs is None:
             for fig in self.study.figures:
@@ -380,7 +381,7 @@ class Campaign:
                     continue
                 results = [load_result(self.run_dir(r) / "results.npz") for r in chosen]
                 paths.append(overlay_figure(results, labels, list(fig.signals), fig.title or fig.name, path,
-                                            units=connector_units(read_system(self.ssp[chosen[0].spec.units]))))
+                                            units=units))
         else:
             stats = self.statistics()
             metrics = [m for m in stats if m != "wall_time_s"]

@@ -40,11 +40,13 @@ class OutputError(ValueError):
 
 def human_size(size: float) -> str:
     """A size in bytes with the unit that fits it: '512 B', '3.4 MiB', '1.2 GiB'."""
-    for unit in ("B", "KiB", "MiB", "GiB", "TiB"):
-        if abs(size) < 1024 or unit == "TiB":
-            return f"{size:.0f} {unit}" if unit == "B" else f"{size:.1f} {unit}"
+    if abs(size) < 1024:
+        return f"{size:.0f} B"
+    for unit in ("KiB", "MiB", "GiB"):
         size /= 1024
-    return f"{size:.1f} TiB"
+        if abs(size) < 1024:
+            return f"{size:.1f} {unit}"
+    return f"{size / 1024:.1f} TiB"
 
 
 def _umask() -> int:
@@ -193,15 +195,12 @@ class OutputFolder:
             return
         raise OutputError(f"'{self.path}': cannot take the lock {LOCK_NAME}")
 
-    def remove_leftovers(self) -> list[str]:
-        """Remove what a writer killed in this folder left (LEFTOVERS); returns the names removed."""
-        removed = []
+    def remove_leftovers(self) -> None:
+        """Remove what a writer killed in this folder left (LEFTOVERS)."""
         for pattern in LEFTOVERS:
             for leftover in self.path.glob(pattern):
                 if leftover.is_file() and leftover.name != LOCK_NAME:
                     leftover.unlink(missing_ok=True)
-                    removed.append(leftover.name)
-        return removed
 
     def holds(self) -> list[str]:
         """The run files the folder holds now (each complete: they appear by rename)."""

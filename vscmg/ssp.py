@@ -56,6 +56,7 @@ class ComponentInfo:
     name: str
     source: str  # path inside the archive
     connectors: dict[str, tuple[str, str]] = field(default_factory=dict)  # name -> (kind, type)
+    units: dict[str, str] = field(default_factory=dict)  # Real connector name -> unit, where declared
 
 
 def _connector_type(variable) -> str:
@@ -376,7 +377,7 @@ def read_system(path: str | Path) -> SystemInfo:
         if source not in names:
             raise SspError(f"'{path}': component {element.name} refers to missing '{element.source}'")
         info = ComponentInfo(element.name, source)
-        types = _connector_types(root, element.name)
+        types, info.units = _connector_types(root, element.name)
         for c in element.connectors:
             info.connectors[c.name] = (c.kind, types.get(c.name, ""))
         components[element.name] = info
@@ -405,9 +406,10 @@ def read_system(path: str | Path) -> SystemInfo:
     return SystemInfo(path, components, connections, sets, default, stop, step)
 
 
-def _connector_types(root, component: str) -> dict[str, str]:
-    """Connector name -> SSP type (Real, Integer, Boolean, String, Enumeration) of one component."""
-    types = {}
+def _connector_types(root, component: str) -> tuple[dict[str, str], dict[str, str]]:
+    """(connector name -> SSP type (Real, Integer, Boolean, String, Enumeration), connector name ->
+    unit where one is declared) of one component."""
+    types, units = {}, {}
     for element in root.findall("ssd:System/ssd:Elements/ssd:Component", namespaces=NS):
         if element.get("name") != component:
             continue
@@ -415,8 +417,10 @@ def _connector_types(root, component: str) -> dict[str, str]:
             for child in connector:
                 if isinstance(child.tag, str) and child.tag.startswith("{" + NS["ssc"] + "}"):
                     types[connector.get("name")] = child.tag.split("}", 1)[1]
+                    if child.get("unit"):
+                        units[connector.get("name")] = child.get("unit")
                     break
-    return types
+    return types, units
 
 
 def _connection_text(connection: tuple[str, str, str, str]) -> str:
@@ -471,15 +475,8 @@ def _experiment(path: Path, root) -> tuple[float | None, float | None]:
 
 
 def connector_units(ssp: SystemInfo) -> dict[str, str]:
-    """``Component.connector`` -> unit of every Real connector the SSD declares with one."""
-    root = parse_xml(read_member(ssp.path, SSD_NAME), f"'{ssp.path}': {SSD_NAME}")
-    units = {}
-    for element in root.findall("ssd:System/ssd:Elements/ssd:Component", namespaces=NS):
-        for connector in element.findall("ssd:Connectors/ssd:Connector", namespaces=NS):
-            real = connector.find("ssc:Real", namespaces=NS)
-            if real is not None and real.get("unit"):
-                units[f"{element.get('name')}.{connector.get('name')}"] = real.get("unit")
-    return units
+    """``Component.connector`` -> unit of every connector the SSD declares with one."""
+    return {f"{c}.{name}": unit for c, info in ssp.components.items() for name, unit in info.units.items()}
 
 
 def string_parameters(ssp: SystemInfo) -> set[str]:

@@ -136,12 +136,6 @@ def _expand_signal(text: str) -> list[str]:
     return [f"{prefix}[{i}]" for i in range(first, last + 1)]
 
 
-def _number(where: str, key: str, value) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise StudyError(f"{where}: '{key}' must be a finite number; got {value!r}")
-    return float(value)
-
-
 # -- the schema: every entry a study file may have, its type and its range -------------------------
 MAX_RUNS = 100_000
 """Most runs one study may expand to (Monte-Carlo runs x variants)."""
@@ -187,7 +181,6 @@ SEED = _Check("an integer >= 0", lambda v: _is_int(v) and v >= 0, int)
 RUNS = _Check(f"an integer from 1 to {MAX_RUNS}", lambda v: _is_int(v) and 1 <= v <= MAX_RUNS, int)
 STRINGS = _Check("an array of strings", lambda v: isinstance(v, list) and all(isinstance(x, str) for x in v), tuple)
 SET_VALUE = _Check("a number, a boolean or a string", lambda v: _is_number(v) or isinstance(v, (bool, str)))
-FACTOR = _Check("a finite number", _is_number, float)
 
 
 def _parameter_table(value_check: _Check):
@@ -213,7 +206,7 @@ RUN_KEYS = {
     "set": _parameter_table(SET_VALUE), "replace": _replace_table, "step_timeout": POSITIVE,
 }
 """What [base] and each [[variant]] may give (a variant overrides the base)."""
-VARIANT_KEYS = {"name": NAME, "label": TEXT, "scale": _parameter_table(FACTOR), **RUN_KEYS}
+VARIANT_KEYS = {"name": NAME, "label": TEXT, "scale": _parameter_table(NUMBER), **RUN_KEYS}
 DISPERSE_KEYS = {"parameter": _Check("a Component.variable name or prefix",
                                      lambda v: isinstance(v, str) and re.fullmatch(PARAMETER_PATTERN, v) is not None),
                  "distribution": _Check(f"one of {', '.join(DISTRIBUTIONS)}", lambda v: v in DISTRIBUTIONS),
@@ -414,7 +407,7 @@ def expand(study: Study, base_values: dict[str, dict[str, str]]) -> list[RunSpec
             if key not in values:
                 raise StudyError(f"study '{study.name}', variant '{v['name']}': scale of '{key}', which the "
                                  f"parameter set '{pset}' does not set")
-            overrides[key] = _text(float(values[key]) * _number(f"variant '{v['name']}'", key, factor))
+            overrides[key] = _text(float(values[key]) * float(factor))  # (a finite number: load_study)
         replace = {**study.base.get("replace", {}), **v.get("replace", {})}
         common = dict(variant=v["name"], parameters=pset, replace=replace, stop=_merged(study, v, "stop"),
                       step=_merged(study, v, "step"), output_interval=_merged(study, v, "output_interval"),

@@ -113,23 +113,31 @@ def rotation_angle(beta_error: np.ndarray) -> float:
     return 2.0 * math.atan2(math.sqrt(float(b[1:] @ b[1:])), abs(float(b[0])))
 
 
+NO_ATTITUDE_NORM = 1e-3
+"""A quaternion input shorter than this means 'no attitude available' (a host that starts its
+connections at zero): the Controller commands nothing, the realistic Sensors measure nothing."""
+
+
+def _error_parts(beta: np.ndarray, beta_r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(|db0|, dbv with the sign of the shorter rotation) of the quaternion of L_BR, by rows."""
+    beta, beta_r = np.atleast_2d(beta), np.atleast_2d(beta_r)
+    d0 = np.sum(beta * beta_r, axis=1)
+    dv = beta_r[:, :1] * beta[:, 1:] - beta[:, :1] * beta_r[:, 1:] + np.cross(beta[:, 1:], beta_r[:, 1:])
+    return np.abs(d0), dv * np.where(d0 < 0.0, -1.0, 1.0)[:, None]
+
+
 def error_rotation_vectors(beta: np.ndarray, beta_r: np.ndarray) -> np.ndarray:
     """Rotation vectors [rad] (angle x axis, B components) from R to B of rows of unit quaternions
     (N->B and N->R, scalar first): the quaternion of L_BR (SPEC §7), the shorter rotation.  The
     same whatever control law ran; its norm is the attitude error angle in [0, pi]."""
-    beta, beta_r = np.atleast_2d(beta), np.atleast_2d(beta_r)
-    d0 = np.sum(beta * beta_r, axis=1)
-    dv = beta_r[:, :1] * beta[:, 1:] - beta[:, :1] * beta_r[:, 1:] + np.cross(beta[:, 1:], beta_r[:, 1:])
-    dv = dv * np.where(d0 < 0.0, -1.0, 1.0)[:, None]
+    d0, dv = _error_parts(beta, beta_r)
     size = np.sqrt(np.sum(dv * dv, axis=1))
-    angle = 2.0 * np.arctan2(size, np.abs(d0))
+    angle = 2.0 * np.arctan2(size, d0)
     scale = np.divide(angle, size, out=np.full_like(size, 2.0), where=size > 0.0)  # angle / |dv|, 2 at zero
     return dv * scale[:, None]
 
 
 def error_angles(beta: np.ndarray, beta_r: np.ndarray) -> np.ndarray:
     """Attitude error angles [rad] in [0, pi] of rows of unit quaternions (see error_rotation_vectors)."""
-    beta, beta_r = np.atleast_2d(beta), np.atleast_2d(beta_r)
-    d0 = np.abs(np.sum(beta * beta_r, axis=1))
-    dv = beta_r[:, :1] * beta[:, 1:] - beta[:, :1] * beta_r[:, 1:] + np.cross(beta[:, 1:], beta_r[:, 1:])
+    d0, dv = _error_parts(beta, beta_r)
     return 2.0 * np.arctan2(np.sqrt(np.sum(dv * dv, axis=1)), d0)

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .attitude import NO_ATTITUDE_NORM
 from .control import ControlGains, TrackingError, required_torque, steering_matrix_R
 from .spacecraft import Spacecraft
 from .steering import SteeringGains, SteeringResult, steer
@@ -48,7 +49,7 @@ def controller_commands(
     return ControllerOutput(tau_r=tau_r, steering=result, error=err)
 
 
-MIN_QUATERNION_NORM = 1e-3
+MIN_QUATERNION_NORM = NO_ATTITUDE_NORM
 """Quaternion inputs shorter than this mean 'no attitude available'; others are normalised."""
 
 

@@ -36,6 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .attitude import NO_ATTITUDE_NORM
 from .errors import ParameterError
 from .registry import ModelRegistry, ParameterInfo, positive
 
@@ -160,18 +161,14 @@ def _channel_parameters() -> dict[str, ParameterInfo]:
     return out
 
 
-MIN_ATTITUDE_NORM = 1e-3
-"""A true-attitude input shorter than this is 'no attitude available' (the Controller's rule too):
-a host that starts its connections at zero (fmpy) sets one before the Plant's first output."""
-
-
 def attitude_input(beta) -> np.ndarray | None:
     """The true attitude input as an array, or None for 'no attitude available' (shorter than
-    MIN_ATTITUDE_NORM); ValueError naming the input when it is not finite."""
+    NO_ATTITUDE_NORM: a host that starts its connections at zero sets one before the Plant's first
+    output); ValueError naming the input when it is not finite."""
     beta = np.array(beta, dtype=float)
     if not np.all(np.isfinite(beta)):
         raise ValueError(f"input beta[0..3] = {beta.tolist()} is not finite")
-    return beta if float(np.sqrt(beta @ beta)) >= MIN_ATTITUDE_NORM else None
+    return beta if float(np.sqrt(beta @ beta)) >= NO_ATTITUDE_NORM else None
 
 
 def small_rotation(beta: np.ndarray, angles: np.ndarray) -> np.ndarray:

@@ -37,6 +37,8 @@ FMUS = {
     "Plant": "plant",
     "Sensors": "sensors",
     "Disturbance": "disturbance",
+    "PowerSystem": "power_system",
+    "Battery": "battery",
 }
 STAMPS = ".build-stamps.json"
 PYTHON_REQUIRED = (3, 11)
@@ -210,7 +212,8 @@ def build_ssp(fmus: dict[str, Path], target: Path, n: int = 4, quiet: bool = Fal
             for name, text in workbench.PARAMETER_SETS.items()]
     path = write_ssp(target, fmus, workbench.CONNECTIONS, sets, workbench.DEFAULT_PARAMETER_SET,
                      workbench.DEFAULT_STOP_TIME, workbench.DEFAULT_STEP,
-                     description="VSCMG Workbench (Richie 2001, Fig. 4.2) as FMI 2.0 co-simulation components")
+                     description="VSCMG Workbench (Richie 2001, Fig. 4.2) as FMI 2.0 co-simulation components",
+                     variants=workbench.system_variants(), components=workbench.COMPONENTS)
     if not quiet:
         print(f"system: wrote {path}")
     return path

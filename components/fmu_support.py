@@ -38,9 +38,15 @@ UNITS: dict[str, tuple[dict[str, int] | None, dict[str, float]]] = {
     "N.m.s/rad": ({"kg": 1, "m": 2, "s": -1, "rad": -1}, {}),
     "1/(N.m.s)": ({"kg": -1, "m": -2, "s": 1}, {}),
     "kg.m2": ({"kg": 1, "m": 2}, {}),
-    "J": ({"kg": 1, "m": 2, "s": -2}, {}),
+    "J": ({"kg": 1, "m": 2, "s": -2}, {"Wh": 1.0 / 3600.0, "MJ": 1e-6}),
     "W": ({"kg": 1, "m": 2, "s": -3}, {}),
+    "W.h": ({"kg": 1, "m": 2, "s": -2}, {}),
+    "W.h/kg": ({"m": 2, "s": -2}, {}),
+    "W/m2": ({"kg": 1, "s": -3}, {}),
+    "m2": ({"m": 2}, {}),
+    "kg": ({"kg": 1}, {}),
     "1/s": ({"s": -1}, {}),
+    "1/s2": ({"s": -2}, {}),
     "Hz": ({"s": -1}, {}),
     "m": ({"m": 1}, {"km": 1e-3}),
     "m3/s2": ({"m": 3, "s": -2}, {}),
@@ -57,7 +63,7 @@ UNITS: dict[str, tuple[dict[str, int] | None, dict[str, float]]] = {
     "deg/sqrt(h)": (None, {}),
     "deg/h/sqrt(h)": (None, {}),
 }
-UNIT_FACTORS = {"deg/h": np.pi / 180.0 / 3600.0, "arcsec": np.pi / 180.0 / 3600.0}
+UNIT_FACTORS = {"deg/h": np.pi / 180.0 / 3600.0, "arcsec": np.pi / 180.0 / 3600.0, "W.h": 3600.0, "W.h/kg": 3600.0}
 """Units that are a multiple of their SI base units (value in SI = factor x value)."""
 
 REAL_CAPACITY = 16384

@@ -5,6 +5,8 @@ Attitude ``mode``:
 * 'orbit' (SPEC §12.4): a two-body orbit points z_R at a rotating ground target with
   the sun in the R x-z plane; exact omega_r and omega_r_dot (R components);
 * 'table' (thesis §4.1): a CSV file of time, beta_r, omega_r, omega_r_dot (and P_ref).
+Every mode also gives the orbit position r_N, the sun direction s_N and the cylindrical
+shadow flag ``eclipse`` (SPEC §18).
 ``power_mode``: 'profile' (piecewise linear power_time/power_level or the CSV
 ``power_table``), 'orbit' (P_sunlight in sunlight, P_eclipse in the cylindrical
 shadow) or 'table' (the P_ref column of the reference table).
@@ -22,6 +24,7 @@ from vscmg_fmu.core.orbit import (
     IRIDIUM_EPOCH,
     MU_EARTH,
     KeplerOrbit,
+    in_shadow,
     julian_date,
     sun_direction,
 )
@@ -92,6 +95,10 @@ class Reference(WorkbenchSlave):
         self.P_ref = io.real("P_ref", "output", [""], "W", "Reference wheel power [W], > 0 charging the wheels")
         self.r_N = io.real("r_N", "output", axes, "m", "Spacecraft position from the orbit elements (every mode), "
                            "N component {i} [m]", display_unit="km")
+        self.s_N = io.real("s_N", "output", axes, "1", "Unit vector to the sun (sun_direction or the ephemeris at "
+                           "epoch_jd, held fixed; every mode), N component {i}")
+        self.eclipse = io.real("eclipse", "output", [""], "1", "1 inside the cylindrical Earth shadow of "
+                               "earth_radius (from r_N and s_N; every mode), else 0")
         self.previous = None
 
     def initialize(self):
@@ -100,6 +107,10 @@ class Reference(WorkbenchSlave):
             power_mode = self.io.chosen("power_mode")
             table = self._table() if mode == "table" or power_mode == "table" else None
             self.kepler = self._kepler()
+            self.sun = self._sun()
+            self.radius = float(self.io.value("earth_radius")[0])
+            if not self.radius > 0.0:
+                raise ParameterError("earth_radius", "must be positive")
             orbit = self._orbit() if mode == "orbit" or power_mode == "orbit" else None
             self.attitude = self._attitude(mode, orbit, table)
             self.power = self._power(power_mode, orbit, table)
@@ -125,9 +136,9 @@ class Reference(WorkbenchSlave):
                            arg_perigee=float(v("arg_perigee")[0]), mean_anomaly=float(v("mean_anomaly")[0]),
                            mu=float(v("mu_earth")[0]))
 
-    def _orbit(self):
+    def _sun(self) -> np.ndarray:
+        """The unit sun vector in N: the parameter, or the ephemeris at the epoch when it is zero."""
         v = self.io.value
-        orbit = self.kepler
         sun = np.array(v("sun_direction"))
         if not np.any(sun):
             jd = float(v("epoch_jd")[0])
@@ -136,12 +147,16 @@ class Reference(WorkbenchSlave):
             sun = sun_direction(jd)
         elif abs(np.linalg.norm(sun) - 1.0) > 1e-6:
             raise ParameterError("sun_direction[1..3]", "must be a unit vector (or all zero for the ephemeris)")
+        return sun / np.linalg.norm(sun)
+
+    def _orbit(self):
+        v = self.io.value
+        orbit = self.kepler
+        sun = self.sun
         target = np.array(v("target_position"))
         if not np.linalg.norm(target) > 0.0:
             raise ParameterError("target_position[1..3]", "must not be the zero vector")
-        if not float(v("earth_radius")[0]) > 0.0:
-            raise ParameterError("earth_radius", "must be positive")
-        return orbit, target, float(v("earth_rate")[0]), sun / np.linalg.norm(sun)
+        return orbit, target, float(v("earth_rate")[0]), sun
 
     def _attitude(self, mode, orbit, table):
         if mode == "regulation":
@@ -182,6 +197,8 @@ class Reference(WorkbenchSlave):
         self.P_ref[:] = P_ref
         self.r_N[:] = self.attitude.position(t) if isinstance(self.attitude, CompiledPointing) else \
             self.kepler.state(t)[0]
+        self.s_N[:] = self.sun
+        self.eclipse[0] = 1.0 if in_shadow(self.r_N, self.sun, self.radius) else 0.0
 
     def advance(self, current_time, step_size):
         self._publish(current_time + step_size)

@@ -187,8 +187,8 @@ def test_the_error_rotation_is_the_same_for_both_laws_and_either_quaternion_sign
 
 
 def test_every_summary_metric_a_study_may_name_is_in_a_run_summary(regulation_runs):
-    from vscmg.results import SUMMARY_METRICS
+    from vscmg.results import RUN_METRICS
 
     summary = summarize(regulation_runs[1])
-    assert set(SUMMARY_METRICS) <= set(summary), set(SUMMARY_METRICS) - set(summary)
-    assert all(isinstance(summary[m], (int, float, bool, type(None))) for m in SUMMARY_METRICS)
+    assert set(RUN_METRICS) <= set(summary), set(RUN_METRICS) - set(summary)
+    assert all(isinstance(summary[m], (int, float, bool, type(None))) for m in RUN_METRICS)

@@ -128,13 +128,13 @@ class Campaign:
 
     def __init__(self, study: Study, ssp: str | Path, out: str | Path, ssp_by_units: dict[int, Path] | None = None):
         from .results import SUMMARY_METRICS
-        from .ssp import read_parameter_set, read_system, string_parameters
+        from .ssp import read_all_structures, read_parameter_set, string_parameters
         from .study import check_against_system
 
         self.study, self.out = study, Path(out)
         self.ssp = {4: Path(ssp)}
         self.ssp.update(ssp_by_units or {})
-        system = read_system(self.ssp[4])
+        system = read_all_structures(self.ssp[4])
         check_against_system(study, system, SUMMARY_METRICS)
         self.file_parameters = string_parameters(system)
         base_values: dict[str, dict[str, str]] = {}
@@ -360,10 +360,10 @@ class Campaign:
         """The study's overlay figures (one colour per variant) and, for Monte Carlo, histograms."""
         from .plots import histogram_figure, overlay_figure, work_precision_figure
         from .results import load_result
-        from .ssp import connector_units, read_system
+        from .ssp import connector_units, read_all_structures
 
         paths = []
-        units = connector_units(read_system(self.ssp[4]))  # the same names for any number of units
+        units = connector_units(read_all_structures(self.ssp[4]))  # the same names for any number of units
         finished = [r for r in self.records if r.status in ("done", "skipped")]
         if self.study.runs is None:
             for fig in self.study.figures:

@@ -230,7 +230,7 @@ def cmd_study(args, interrupts: Interrupts) -> int:
     from .master import ConfigurationError
     from .output import OutputError, OutputFolder
     from .results import SUMMARY_METRICS
-    from .ssp import SspError, read_system
+    from .ssp import SspError, read_all_structures
     from .study import StudyError, check_against_system, load_study
 
     folder = None
@@ -240,7 +240,7 @@ def cmd_study(args, interrupts: Interrupts) -> int:
         ssp = Path(args.ssp)
         if not ssp.is_file():
             return _fail(f"'{ssp}': no such SSP file (build it with build_fmus.py)")
-        check_against_system(study, read_system(ssp), SUMMARY_METRICS)  # before anything is built or written
+        check_against_system(study, read_all_structures(ssp), SUMMARY_METRICS)  # before anything is built or written
         workers, note = worker_count(args.workers) if not args.scheduler else (None, None)
         if args.scheduler:
             check_scheduler_address(args.scheduler)
@@ -337,14 +337,14 @@ def cmd_export_ssp(args, interrupts: Interrupts) -> int:
 
 
 def cmd_info(args, interrupts: Interrupts) -> int:
-    from .ssp import SspError, read_system
+    from .ssp import SspError, read_all_structures
 
     ssps = [t for t in args.targets if t.endswith(".ssp")]
     components = [t for t in args.targets if not t.endswith(".ssp")]
     if len(ssps) > 1 or len(components) > 1:
         return _fail("info takes at most one SSP archive (*.ssp) and one component name")
     try:
-        system = read_system(ssps[0] if ssps else "system.ssp")
+        system = read_all_structures(ssps[0] if ssps else "system.ssp")
     except SspError as exc:
         return _fail(str(exc))
     if components:
@@ -361,6 +361,7 @@ def cmd_info(args, interrupts: Interrupts) -> int:
         "connections": len(system.connections),
         "parameter_sets": list(system.parameter_sets),
         "default_parameter_set": system.default_parameter_set,
+        "system_variants": {name: member for name, member in system.variants.items()},
         "stop_time": system.stop_time,
         "step": system.step,
     }

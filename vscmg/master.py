@@ -295,7 +295,7 @@ class Master:
         self._ran = False
         self._workdir: Path | None = None
         try:
-            self.system: SystemInfo = read_system(ssp)
+            self.system: SystemInfo = read_system(ssp, parameter_set)
         except SspError as exc:
             raise ConfigurationError(str(exc)) from None
         self.parameter_set_name = parameter_set or self.system.default_parameter_set
@@ -511,9 +511,15 @@ class Master:
 
     def grid(self, stop_time: float | None = None, step: float | None = None, start_time: float = 0.0,
              output_interval: float | None = None) -> Grid:
-        """The checked communication grid of a run; stop time and step default to the SSP's."""
-        return experiment_grid(start_time, self.system.stop_time if stop_time is None else stop_time,
-                               self.system.step if step is None else step, output_interval)
+        """The checked communication grid of a run; stop time, step and (where it is a multiple of
+        the step) the output interval default to the SSP's."""
+        step = self.system.step if step is None else step
+        if output_interval is None and self.system.output_interval and step:
+            ratio = self.system.output_interval / float(step)
+            if round(ratio) >= 1 and abs(ratio - round(ratio)) < 1e-9 * ratio:
+                output_interval = self.system.output_interval
+        return experiment_grid(start_time, self.system.stop_time if stop_time is None else stop_time, step,
+                               output_interval)
 
     def _run(self, grid: Grid, mode: str, progress, recorder: Recorder, should_stop) -> Result:
         wall0 = _time.perf_counter()
@@ -524,7 +530,7 @@ class Master:
         except (MemoryError, OSError) as exc:
             raise ConfigurationError(str(exc)) from None
         lag = self._power_lag(mode)
-        metrics = RunMetrics(columns, grid.step, lag)
+        metrics = RunMetrics(columns, grid.step, lag, self.power_command)
         row = np.zeros(len(columns))  # time, then every component's outputs: what the FMUs read into
         exchanges = self._bind(order, row, jacobi=mode == "jacobi")
         initial = self._bind(order, row, jacobi=False) if mode == "jacobi" else exchanges  # consistent at t0
@@ -598,6 +604,7 @@ class Master:
             "ssp": str(self.system.path.resolve()), "parameter_set": self.parameter_set_name, "mode": mode,
             "start_time": grid.start, "stop_time": grid.stop, "step": grid.step,
             "output_interval": grid.every * grid.step, "units": self.unit_count, "overrides": self.overrides,
+            "power_command": self.power_command, "structure": self.system.structure,
             "replacements": self.replacements, "components": self._component_sources(),
             "parameters": {f"{c}.{k}": v for c, vals in self.parameters.items() for k, v in vals.items()},
         }
@@ -608,11 +615,21 @@ class Master:
         return {name: self.replacements.get(name, f"{archive}!/{self.system.components[name].source}")
                 for name in self.system.components}
 
+    @property
+    def power_command(self) -> str | None:
+        """``Component.output`` that drives the Controller's P_ref (the power the wheels are to
+        track: Reference.P_ref, or PowerSystem.P_ref in the power-bus system), or None."""
+        for name, md in self.descriptions.items():
+            if md.modelName == "Controller" and (name, "P_ref") in self._sources:
+                return ".".join(self._sources[(name, "P_ref")])
+        return None
+
     def _power_lag(self, mode: str) -> int | None:
-        """Steps between Reference.P_ref and the Plant.P_W it commands (see vscmg.metrics), or None."""
-        start, plant = ("Reference", "P_ref"), "Plant"
-        if start[0] not in self.components or plant not in self.components:
+        """Steps between the power command and the Plant.P_W it commands (see vscmg.metrics), or None."""
+        plant = "Plant"
+        if self.power_command is None or plant not in self.components:
             return None
+        start = tuple(self.power_command.split(".", 1))
         best: dict[tuple[str, str], int] = {start: 0}
         frontier = [start]
         while frontier:

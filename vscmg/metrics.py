@@ -5,7 +5,8 @@ interval, so a thinned or Jacobi run reports the same figures as a full one.  Th
 same class summarises a table of rows after the fact (``from_rows``).
 
 Power tracking: ``Plant.P_W`` at t_k is the wheel power over the step that ended
-at t_k, commanded from ``Reference.P_ref`` ``lag`` steps earlier (1 step when the
+at t_k, commanded from the power command (``Reference.P_ref``, or ``PowerSystem.P_ref``
+in the power-bus system) ``lag`` steps earlier (1 step when the
 master propagates feedthrough; one more per feedthrough block on the path from the
 Reference to the Plant in Jacobi mode).  The tracking error compares those two;
 the same-time difference also contains the zero-order-hold lag.
@@ -48,7 +49,8 @@ def unit_indices(columns: list[str], prefix: str) -> list[int]:
 class RunMetrics:
     """Accumulates the summary figures of a run, block of communication points by block (``update_rows``)."""
 
-    def __init__(self, columns: list[str], step: float | None, lag: int | None = 1):
+    def __init__(self, columns: list[str], step: float | None, lag: int | None = 1,
+                 power_command: str | None = "Reference.P_ref"):
         self.step = step
         self.lag = lag
         col = {c: i for i, c in enumerate(columns)}
@@ -61,7 +63,7 @@ class RunMetrics:
         self._delta = col.get("Controller.delta")
         self._robust = col.get("Controller.robust_inverse")
         self._Hnorm = col.get("Plant.H_norm")
-        self._P_W, self._P_ref, self._T_W = col.get("Plant.P_W"), col.get("Reference.P_ref"), col.get("Plant.T_W")
+        self._P_W, self._P_ref, self._T_W = col.get("Plant.P_W"), col.get(power_command or ""), col.get("Plant.T_W")
         self.points = 0
         self.t_first = self.t_last = None
         self.err_last = self.err_max = None
@@ -81,12 +83,14 @@ class RunMetrics:
         self.T_W_first = self.T_W_last = None
         self.H0 = None
         self.H_drift_max = 0.0
+        self.bus = BusMetrics(col, step) if BusMetrics.present(col) else None
 
     @classmethod
-    def from_rows(cls, data: np.ndarray, step: float | None, lag: int | None = 1) -> RunMetrics:
+    def from_rows(cls, data: np.ndarray, step: float | None, lag: int | None = 1,
+                  power_command: str | None = "Reference.P_ref") -> RunMetrics:
         """Metrics of a recorded table (every row is taken as a communication point)."""
         columns = list(data.dtype.names)
-        metrics = cls(columns, step, lag)
+        metrics = cls(columns, step, lag, power_command)
         table = np.column_stack([data[c] for c in columns]) if len(data) else np.zeros((0, len(columns)))
         for first in range(0, len(table), 4096):
             metrics.update_rows(table[first:first + 4096])
@@ -163,6 +167,8 @@ class RunMetrics:
                 self.H0 = H[0].tolist()
             drift = np.sqrt(np.sum((H - np.asarray(self.H0)) ** 2, axis=1))
             self.H_drift_max = max(self.H_drift_max, float(np.max(drift)))
+        if self.bus is not None:
+            self.bus.update_rows(rows)
 
     def summary(self) -> tuple[dict, list[str]]:
         """(figures, warnings); figures are SI unless the name says otherwise; never NaN or infinite."""
@@ -214,8 +220,121 @@ class RunMetrics:
             if count:
                 warnings.append(f"wheel {j} was at rest (|Omega| < {WHEEL_AT_REST_RAD_S:g} rad/s) at {count} of "
                                 f"{self.points} points ({count * h:g} s): no wheel torque or power from it")
+        if self.bus is not None:
+            stored = self.T_W_last - self.T_W_first if self.T_W_first is not None else None
+            warnings.extend(self.bus.summary(out, stored))
         out["warnings"] = warnings
         return finite_or_none(out), warnings
+
+
+class BusMetrics:
+    """The power bus of a run (PowerSystem outputs, SPEC §18), point by point: the energy the
+    storage was to absorb, the bus energy error, shed and unserved energy, the eclipses and the
+    state of charge (with the depth of discharge of each eclipse)."""
+
+    COLUMNS = ("P_storage", "E_bus", "eclipse", "P_shed", "P_unserved", "SOC", "P_array")
+    PREFIX = "PowerSystem."
+
+    @classmethod
+    def present(cls, col: dict[str, int]) -> bool:
+        return all(cls.PREFIX + c in col for c in cls.COLUMNS)
+
+    def __init__(self, col: dict[str, int], step: float | None):
+        self.i = {c: col[self.PREFIX + c] for c in self.COLUMNS}
+        self.flywheel_mass = col.get(self.PREFIX + "flywheel_mass")
+        self.battery_mass = col.get("Battery.mass")
+        # depth of discharge: of a battery's capacity, else of the flywheels' usable energy range
+        self.soc_dod = col.get("Battery.SOC", self.i["SOC"])
+        self.step = step or 0.0
+        self.to_storage = self.throughput = self.shed = self.unserved = 0.0
+        self.limited_points = 0
+        self.E_bus_max = 0.0
+        self.E_bus_last = None
+        self.soc_min = self.soc_max = self.soc_last = None
+        self.P_array_max = 0.0
+        self.entries: list[float] = []
+        self.exits: list[float] = []
+        self.in_eclipse = None
+        self.dod: list[float] = []  # SOC at each eclipse entry minus the lowest SOC until its exit
+        self.discharged: list[float] = []  # energy the storage gave the bus in each eclipse [J]
+        self._soc_entry = self._soc_low = None
+        self._held = None  # the last row of the previous block (its flows are held over the next step)
+        self.masses: tuple[float | None, float | None] = (None, None)
+
+    def update_rows(self, rows: np.ndarray) -> None:
+        i, h = self.i, self.step
+        held = rows if self._held is None else np.vstack((self._held, rows))
+        steps = held[:-1]  # each of these points' flows held over the step after it
+        self.to_storage += h * float(np.sum(steps[:, i["P_storage"]]))
+        self.throughput += h * float(np.sum(np.abs(steps[:, i["P_storage"]])))
+        self.shed += h * float(np.sum(steps[:, i["P_shed"]]))
+        self.unserved += h * float(np.sum(steps[:, i["P_unserved"]]))
+        self.limited_points += int(np.count_nonzero((rows[:, i["P_shed"]] > 0) | (rows[:, i["P_unserved"]] > 0)))
+        self.E_bus_max = max(self.E_bus_max, float(np.max(np.abs(rows[:, i["E_bus"]]))))
+        self.E_bus_last = float(rows[-1, i["E_bus"]])
+        soc = rows[:, i["SOC"]]
+        self.soc_min = _min(self.soc_min, soc)
+        self.soc_max = _max(self.soc_max, soc)
+        self.soc_last = float(soc[-1])
+        self.P_array_max = max(self.P_array_max, float(np.max(rows[:, i["P_array"]])))
+        for row in rows:  # eclipse transitions: few per orbit, each point checked
+            dark = row[i["eclipse"]] > 0.5
+            soc_now = float(row[self.soc_dod])
+            if self.in_eclipse is None:
+                self.in_eclipse = dark
+                if dark:
+                    self._soc_entry = self._soc_low = soc_now
+                    self.discharged.append(0.0)
+                continue
+            if dark and not self.in_eclipse:
+                self.entries.append(float(row[0]))
+                self._soc_entry = self._soc_low = soc_now
+                self.discharged.append(0.0)
+            elif not dark and self.in_eclipse:
+                self.exits.append(float(row[0]))
+                self.dod.append(self._soc_entry - self._soc_low)
+            if dark:
+                self._soc_low = min(self._soc_low, soc_now)
+                self.discharged[-1] += h * max(0.0, -float(row[i["P_storage"]]))
+            self.in_eclipse = dark
+        last = rows[-1]
+        self.masses = (float(last[self.flywheel_mass]) if self.flywheel_mass is not None else None,
+                       float(last[self.battery_mass]) if self.battery_mass is not None else None)
+        self._held = rows[-1:].copy()
+
+    def summary(self, out: dict, stored: float | None) -> list[str]:
+        """Add the bus figures to ``out``; returns the warnings.  ``stored``: the flywheels' ΔT_W
+        (None without a Plant)."""
+        from .core.power import BATTERY_SPECIFIC_ENERGY, WH
+
+        out.update({
+            "bus_energy_to_storage_J": self.to_storage, "bus_energy_throughput_J": self.throughput,
+            "bus_energy_error_final_J": self.E_bus_last, "bus_energy_error_max_J": self.E_bus_max,
+            "energy_shed_J": self.shed, "energy_unserved_J": self.unserved,
+            "storage_limited_s": self.limited_points * self.step,
+            "soc_min": self.soc_min, "soc_max": self.soc_max, "soc_final": self.soc_last,
+            "array_power_max_W": self.P_array_max,
+            "eclipse_entries_s": self.entries, "eclipse_exits_s": self.exits,
+            "depth_of_discharge_per_eclipse": self.dod,
+            "storage_discharge_per_eclipse_J": self.discharged,
+        })
+        flywheels, battery = self.masses
+        if flywheels is not None:
+            out["flywheel_rotor_mass_kg"] = flywheels
+        if battery is not None:
+            out["battery_mass_kg"] = battery
+        elif self.discharged:  # what a battery doing the flywheels' storage job would weigh
+            depth, eta = 0.3, 0.95  # the Battery block's defaults: SOC 0.7 .. 1.0, 95 % discharge efficiency
+            out["battery_equivalent_mass_kg"] = max(self.discharged) / eta / depth / WH / BATTERY_SPECIFIC_ENERGY
+        if stored is not None and battery is None and self.throughput > 0.0:
+            out["storage_energy_error_J"] = stored - self.to_storage
+            out["storage_energy_error_rel"] = abs(stored - self.to_storage) / self.throughput
+        warnings = []
+        if self.limited_points:
+            warnings.append(f"the storage was full or empty at {self.limited_points} points "
+                            f"({self.limited_points * self.step:g} s): {self.shed:.4g} J of array power shed, "
+                            f"{self.unserved:.4g} J of load not served")
+        return warnings
 
 
 def _max(current: float | None, values: np.ndarray) -> float:

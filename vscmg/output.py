@@ -24,7 +24,7 @@ from collections.abc import Callable, Iterable
 from pathlib import Path
 
 LOCK_NAME = ".vscmg.lock"
-RUN_FILES = ("results.csv", "results.mat", "results.npz", "summary.json", "response.png", "power.png")
+RUN_FILES = ("results.csv", "results.mat", "results.npz", "summary.json", "response.png", "power.png", "bus.png")
 """What ``vscmg run`` writes into its folder (``--overwrite`` removes these)."""
 
 

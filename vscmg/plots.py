@@ -53,7 +53,7 @@ def warm_up(columns: list[str]) -> None:
     folder = Path(tempfile.mkdtemp(prefix="vscmg_warm_"))
     try:
         response_figure(Result(data, {}), folder / "response.png", "VSCMG Workbench: warm-up")
-        if "Plant.P_W" in data.dtype.names and "Reference.P_ref" in data.dtype.names:
+        if has_power_tracking(Result(data, {})):
             power_figure(Result(data, {}), folder / "power.png", "Power tracking: warm-up")
     finally:
         shutil.rmtree(folder, ignore_errors=True)
@@ -137,6 +137,50 @@ def _error_angle_panel(ax, lines: list[tuple[np.ndarray, np.ndarray | None, str 
     ax.tick_params(labelsize=7)
 
 
+def power_command(result: Result) -> str:
+    """The column of the power the wheels were commanded to track (the run's metadata says which
+    block drove the Controller's P_ref; older runs: the Reference's profile)."""
+    return result.meta.get("power_command") or "Reference.P_ref"
+
+
+def has_power_tracking(result: Result) -> bool:
+    """Whether a run has the wheel power and the power command it tracked (for power.png)."""
+    names = result.data.dtype.names
+    return "Plant.P_W" in names and power_command(result) in names
+
+
+def bus_figure(result: Result, path: Path, title: str = "") -> Path:
+    """The power balance over the orbits: array, load and storage power with the eclipses
+    shaded, the state of charge, and the bus energy error (PowerSystem outputs, SPEC §18)."""
+    d = _thin(result.data)
+    t = d["time"]
+    names = d.dtype.names
+    fig, (top, middle, bottom) = plt.subplots(3, 1, figsize=(10, 8), sharex=True, height_ratios=(3, 2, 1))
+    dark = np.asarray(d["PowerSystem.eclipse"]) > 0.5
+    for ax in (top, middle, bottom):
+        ax.fill_between(t, 0, 1, where=dark, transform=ax.get_xaxis_transform(), color="0.85", lw=0,
+                        label="eclipse" if ax is top else None)
+    for column, label, style in (("PowerSystem.P_array", "array", "-"), ("PowerSystem.P_load", "load", "-"),
+                                 ("PowerSystem.P_storage", "to storage (surplus)", "--"),
+                                 ("Plant.P_W", "flywheels P_W", "-"), ("Battery.P_taken", "battery", "-"),
+                                 ("PowerSystem.P_shed", "shed", ":")):
+        if column in names and (column != "Plant.P_W" or "Battery.P_taken" not in names):
+            top.plot(*_envelope(t, np.asarray(d[column])), style, lw=1.0, label=label)
+    top.set_ylabel("power [W]")
+    top.legend(fontsize=7, ncol=4, loc="upper right")
+    middle.plot(*_envelope(t, 100.0 * np.asarray(d["PowerSystem.SOC"])), lw=1.2, color="C2")
+    middle.set_ylabel("usable state of charge [%]")
+    bottom.plot(*_envelope(t, np.asarray(d["PowerSystem.E_bus"])), lw=0.8, color="C3")
+    bottom.set_ylabel("bus energy error [J]", fontsize=8)
+    bottom.set_xlabel("time [s]")
+    for ax in (top, middle, bottom):
+        ax.grid(True, alpha=0.3)
+        ax.tick_params(labelsize=7)
+    fig.suptitle(title or "Power balance", fontsize=11)
+    fig.subplots_adjust(left=0.1, right=0.98, bottom=0.07, top=0.93, hspace=0.12)
+    return _save(fig, path)
+
+
 def power_figure(result: Result, path: Path, title: str = "") -> Path:
     """Fig. 6.5: wheel power against the reference profile, and the difference.
 
@@ -145,17 +189,19 @@ def power_figure(result: Result, path: Path, title: str = "") -> Path:
     difference, labelled as such (it includes the zero-order-hold lag).
     """
     meta = result.meta
+    command = power_command(result)
     lag = (meta.get("metrics") or {}).get("power_tracking_lag_steps")
     every_point = meta.get("output_interval") == meta.get("step") and len(result.data) <= MAX_POINTS
     d = result.data if every_point else _thin(result.data)
     t = d["time"]
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(9, 6), sharex=True, height_ratios=(3, 1))
-    top.plot(*_envelope(t, np.asarray(d["Reference.P_ref"])), "k--", lw=1.2, label="P_ref (profile)")
+    source = "profile" if command.startswith("Reference.") else command.split(".", 1)[0]
+    top.plot(*_envelope(t, np.asarray(d[command])), "k--", lw=1.2, label=f"P_ref ({source})")
     top.plot(*_envelope(t, np.asarray(d["Plant.P_W"])), lw=1.0, label="P_W (wheels)")
     top.set_ylabel("power [W]")
     top.grid(True, alpha=0.3)
     top.legend(fontsize=8)
-    P_W, P_ref = np.asarray(d["Plant.P_W"]), np.asarray(d["Reference.P_ref"])
+    P_W, P_ref = np.asarray(d["Plant.P_W"]), np.asarray(d[command])
     if every_point and lag and len(t) > lag:
         # P_W(t_k) is the power over the step that ended at t_k, commanded for P_ref(t_k-lag)
         bottom.plot(*_envelope(t[lag:], P_W[lag:] - P_ref[:-lag]), lw=0.8)

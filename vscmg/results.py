@@ -22,12 +22,13 @@ from .master import Result
 from .metrics import SETTLING_THRESHOLD_DEG, RunMetrics, finite_or_none, unit_indices
 from .output import OutputFolder, write_atomic
 
-__all__ = ["SETTLING_THRESHOLD_DEG", "SUMMARY_METRICS", "attitude_error_deg", "error_rotation_deg", "expected_sizes",
+__all__ = ["BUS_METRICS", "RUN_METRICS", "SETTLING_THRESHOLD_DEG", "SUMMARY_METRICS",
+           "attitude_error_deg", "error_rotation_deg", "expected_sizes",
            "finite_or_none", "load_result", "mat_name", "run_label", "summarize", "unit_count", "write_result",
            "write_run"]
 
 
-SUMMARY_METRICS = (
+RUN_METRICS = (
     "attitude_error_final_deg", "attitude_error_max_deg", "settling_time_s", "settling_threshold_deg",
     "rate_error_final_rad_s", "peak_gimbal_rate_deg_s", "peak_gimbal_rate_rad_s", "min_singularity_measure_Nms",
     "power_tracking_error_max_W", "power_difference_same_time_max_W", "power_tracking_lag_steps", "energy_stored_J",
@@ -35,6 +36,16 @@ SUMMARY_METRICS = (
     "metrics_points", "wall_time_s", "real_time_factor", "units", "step_s", "stop_time_s", "start_time_s",
     "output_interval_s",
 )
+"""The scalar figures of every run's summary."""
+BUS_METRICS = (
+    "bus_energy_to_storage_J", "bus_energy_throughput_J", "bus_energy_error_final_J", "bus_energy_error_max_J",
+    "energy_shed_J", "energy_unserved_J", "storage_limited_s", "soc_min", "soc_max", "soc_final",
+    "array_power_max_W", "flywheel_rotor_mass_kg", "battery_mass_kg", "battery_equivalent_mass_kg",
+    "storage_energy_error_J", "storage_energy_error_rel",
+)
+"""The scalar figures of a run with a PowerSystem (the masses and the storage bookkeeping
+depend on the storage: flywheels or a battery)."""
+SUMMARY_METRICS = RUN_METRICS + BUS_METRICS
 """The scalar figures of a run's summary (summary.json) that a study can tabulate as metrics."""
 
 
@@ -111,7 +122,8 @@ def summarize(result: Result) -> dict:
         step = meta.get("step")
         every_point = meta.get("output_interval", step) == step
         lag = 1 if meta.get("mode", "propagate") == "propagate" and every_point else None
-        figures, _ = RunMetrics.from_rows(data, step if every_point else None, lag).summary()
+        figures, _ = RunMetrics.from_rows(data, step if every_point else None, lag,
+                                          meta.get("power_command", "Reference.P_ref")).summary()
         out["metrics_from"] = "recorded rows"
     out.update(figures)
     out["warnings"] = list(meta.get("warnings", figures.get("warnings", [])))
@@ -160,6 +172,8 @@ def expected_sizes(data: np.ndarray, figures: bool = True) -> dict[str, int]:
              "summary.json": 8192}
     if figures and len(data) > 1:
         sizes.update({"response.png": FIGURE_BYTES, "power.png": FIGURE_BYTES})
+        if "PowerSystem.SOC" in (data.dtype.names or ()):
+            sizes["bus.png"] = FIGURE_BYTES
     return sizes
 
 
@@ -243,13 +257,16 @@ def _folder(out: OutputFolder | Path) -> Path:
 
 
 def _draw_figures(result: Result, folder: Path, label: str, stage: Callable[[str], None]) -> None:
-    from .plots import power_figure, response_figure
+    from .plots import bus_figure, has_power_tracking, power_figure, response_figure
 
     stage("drawing response.png")
     response_figure(result, folder / "response.png", f"VSCMG Workbench: {label}")
-    if "Plant.P_W" in result.data.dtype.names and "Reference.P_ref" in result.data.dtype.names:
+    if has_power_tracking(result):
         stage("drawing power.png")
         power_figure(result, folder / "power.png", f"Power tracking: {label}")
+    if "PowerSystem.SOC" in result.data.dtype.names:
+        stage("drawing bus.png")
+        bus_figure(result, folder / "bus.png", f"Power balance: {label}")
 
 
 def write_run(result: Result, out: OutputFolder | Path, label: str, figures: bool = True,

@@ -64,33 +64,115 @@ def _connector_type(variable) -> str:
             "String": "String"}[variable.type]
 
 
+@dataclass(frozen=True)
+class SystemVariant:
+    """A further system structure in the archive (``<name>.ssd``): other blocks or wiring for the
+    parameter sets ``parameter_sets`` (the first is bound), e.g. the power-bus system.
+
+    ``connections`` as for :func:`write_ssp`; ``output_interval`` [s] is the recording interval
+    the workbench uses for it unless told otherwise (None: every step)."""
+
+    name: str
+    components: tuple[str, ...]
+    connections: tuple
+    parameter_sets: tuple[str, ...]
+    stop_time: float
+    output_interval: float | None = None
+    description: str = ""
+
+    @property
+    def member(self) -> str:
+        return f"{self.name}.ssd"
+
+
+VARIANTS_ANNOTATION = "org.vscmg-workbench.variants"
+OUTPUT_ANNOTATION = "org.vscmg-workbench.output"
+VSCMG_NS = "https://github.com/vscmg-workbench/ssp"
+
+
+def connection_pairs(bases) -> list[tuple[str, str]]:
+    """(output base name, input base name) of each entry of a connection's signal list: a name
+    joins an output and an input of that name, a pair ``(output, input)`` two different names."""
+    return [(b, b) if isinstance(b, str) else (str(b[0]), str(b[1])) for b in bases]
+
+
 def write_ssp(
     path: str | Path,
     fmus: dict[str, Path],
-    connections: tuple[tuple[str, str, tuple[str, ...]], ...],
+    connections: tuple[tuple[str, str, tuple], ...],
     parameter_sets: list[ParameterSetSpec],
     default_set: str,
     stop_time: float,
     step: float,
     name: str = "VSCMGWorkbench",
     description: str = "",
+    variants: tuple[SystemVariant, ...] = (),
+    components: tuple[str, ...] | None = None,
 ) -> Path:
-    """Write an SSP archive of the given FMUs, connections and parameter sets."""
+    """Write an SSP archive of the given FMUs, connections and parameter sets.
+
+    ``SystemStructure.ssd`` holds ``components`` (default: every FMU) wired by ``connections``
+    (source, destination, signal base names or (output, input) pairs: every element of each
+    vector); each variant adds its own SSD, and the default SSD lists the variants with their
+    sets in an annotation."""
     for prefix, uri in NS.items():
         register_namespace(prefix, uri)
+    register_namespace("vscmg", VSCMG_NS)
     descriptions = {comp: read_model_description(str(p), validate=False) for comp, p in fmus.items()}
+    by_name = {ps.name: ps for ps in parameter_sets}
+    if default_set not in by_name:
+        raise ValueError(f"the default parameter set '{default_set}' is not among the sets")
+    variant_sets = {s: v for v in variants for s in v.parameter_sets}
+    for set_name in variant_sets:
+        if set_name not in by_name:
+            raise ValueError(f"system variant '{variant_sets[set_name].name}': no parameter set '{set_name}'")
+    default_components = tuple(components or fmus)
+    root = _ssd_root(descriptions, default_components, connections, by_name[default_set], stop_time, step, name,
+                     description, None)
+    if variants:
+        annotations = root.find(_q("ssd", "System")).find(_q("ssd", "Annotations"))
+        annotation = SubElement(annotations, _q("ssc", "Annotation"), type=VARIANTS_ANNOTATION)
+        listing = SubElement(annotation, f"{{{VSCMG_NS}}}Variants")
+        for v in variants:
+            SubElement(listing, f"{{{VSCMG_NS}}}Variant", name=v.name, source=v.member,
+                       parameterSets=" ".join(v.parameter_sets))
+    roots = {SSD_NAME: root}
+    for v in variants:
+        roots[v.member] = _ssd_root(descriptions, v.components, v.connections, by_name[v.parameter_sets[0]],
+                                    v.stop_time, step, f"{name}-{v.name}", v.description or description,
+                                    v.output_interval)
+    sets = sorted(parameter_sets, key=lambda s: s.name == default_set)  # default last
 
+    def write(tmp: Path) -> None:
+        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+            for member, ssd in roots.items():
+                _write_member(z, member, _xml(ssd))
+            for comp, p in fmus.items():
+                _write_member(z, f"resources/{comp}.fmu", Path(p).read_bytes())
+            for ps in sets:
+                _write_member(z, f"resources/{ps.name}.ssv", _xml(_parameter_set_xml(ps, descriptions)))
+                for comp in fmus:
+                    if _component_values(ps, comp):
+                        _write_member(z, component_set_member(ps.name, comp),
+                                      _xml(_parameter_set_xml(ps, descriptions, comp)))
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return write_atomic(path, write)
+
+
+def _ssd_root(descriptions, components, connections, bound: ParameterSetSpec, stop_time: float, step: float,
+              name: str, description: str, output_interval: float | None) -> Element:
+    """One SystemStructureDescription: the components, their connectors and bindings to the
+    ``bound`` set, the connections, the units, the default experiment."""
     root = Element(_q("ssd", "SystemStructureDescription"), version="1.0", name=name)
     if description:
         root.set("description", description)
     system = SubElement(root, _q("ssd", "System"), name="Workbench")
-    sets = sorted(parameter_sets, key=lambda s: s.name == default_set)  # default last
-    if default_set not in {ps.name for ps in sets}:
-        raise ValueError(f"the default parameter set '{default_set}' is not among the sets")
-    bound = {ps.name: ps for ps in sets}[default_set]
     elements = SubElement(system, _q("ssd", "Elements"))
     units: dict[str, object] = {}
-    for comp, md in descriptions.items():
+    for comp in components:
+        md = descriptions[comp]
         element = SubElement(elements, _q("ssd", "Component"), name=comp, source=f"resources/{comp}.fmu",
                              type="application/x-fmu-sharedlibrary")
         if md.description:
@@ -110,20 +192,21 @@ def write_ssp(
             if v.type == "Real" and v.unit:
                 typed.set("unit", v.unit)
         if _component_values(bound, comp):
-            _bind(element, component_set_member(default_set, comp))
+            _bind(element, component_set_member(bound.name, comp))
     conns = SubElement(system, _q("ssd", "Connections"))
     for src, dst, bases in connections:
-        outputs = [v.name for v in descriptions[src].modelVariables
-                   if v.causality == "output" and v.name.split("[", 1)[0] in bases]
-        inputs = {v.name for v in descriptions[dst].modelVariables if v.causality == "input"}
-        missing_bases = [b for b in bases if not any(o.split("[", 1)[0] == b for o in outputs)]
-        if missing_bases:
-            raise ValueError(f"{src} has no output {', '.join(missing_bases)} to connect to {dst}")
-        for out in outputs:
-            if out not in inputs:
-                raise ValueError(f"{dst} has no input '{out}' for the output {src}.{out}")
-            SubElement(conns, _q("ssd", "Connection"), startElement=src, startConnector=out,
-                       endElement=dst, endConnector=out)
+        for out_base, in_base in connection_pairs(bases):
+            outputs = [v.name for v in descriptions[src].modelVariables
+                       if v.causality == "output" and v.name.split("[", 1)[0] == out_base]
+            inputs = {v.name for v in descriptions[dst].modelVariables if v.causality == "input"}
+            if not outputs:
+                raise ValueError(f"{src} has no output {out_base} to connect to {dst}")
+            for out in outputs:
+                target = in_base + out[len(out_base):]
+                if target not in inputs:
+                    raise ValueError(f"{dst} has no input '{target}' for the output {src}.{out}")
+                SubElement(conns, _q("ssd", "Connection"), startElement=src, startConnector=out,
+                           endElement=dst, endConnector=target)
     _oms_annotation(system, step)
     if units:
         unit_root = SubElement(root, _q("ssd", "Units"))
@@ -139,22 +222,11 @@ def write_ssp(
             SubElement(u, _q("ssc", "BaseUnit"), attrs)
     experiment = SubElement(root, _q("ssd", "DefaultExperiment"), startTime="0.0", stopTime=_fmt(float(stop_time)))
     _oms_annotation(experiment, step)
-
-    def write(tmp: Path) -> None:
-        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
-            _write_member(z, SSD_NAME, _xml(root))
-            for comp, p in fmus.items():
-                _write_member(z, f"resources/{comp}.fmu", Path(p).read_bytes())
-            for ps in sets:
-                _write_member(z, f"resources/{ps.name}.ssv", _xml(_parameter_set_xml(ps, descriptions)))
-                for comp in fmus:
-                    if _component_values(ps, comp):
-                        _write_member(z, component_set_member(ps.name, comp),
-                                      _xml(_parameter_set_xml(ps, descriptions, comp)))
-
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    return write_atomic(path, write)
+    if output_interval is not None:
+        annotations = experiment.find(_q("ssd", "Annotations"))
+        annotation = SubElement(annotations, _q("ssc", "Annotation"), type=OUTPUT_ANNOTATION)
+        SubElement(annotation, f"{{{VSCMG_NS}}}Output", interval=_fmt(float(output_interval)))
+    return root
 
 
 def _write_member(z: zipfile.ZipFile, name: str, data: bytes) -> None:
@@ -199,18 +271,19 @@ def _oms_annotation(parent: Element, step: float) -> None:
 
 
 def export_ssp(source: str | Path, target: str | Path, parameter_set: str, stop_time: float | None = None) -> Path:
-    """Copy an SSP archive so that every component of its SystemStructure.ssd is bound to
-    ``parameter_set`` (and nothing else is), for tools that apply the bound set; the other sets
-    stay in ``resources/``.  ``stop_time`` replaces the DefaultExperiment's stop time."""
+    """Copy an SSP archive so that its SystemStructure.ssd is the system that runs
+    ``parameter_set`` (a variant's SSD becomes it; the other SSDs are left out) with every
+    component bound to that set and nothing else, for tools that apply the bound set; the
+    other sets stay in ``resources/``.  ``stop_time`` replaces the DefaultExperiment's stop time."""
     from lxml import etree
 
-    system = read_system(source)
+    system = read_system(source, parameter_set)
     if parameter_set not in system.parameter_sets:
         known = ", ".join(system.parameter_sets) or "none"
         raise SspError(f"'{system.path}' has no parameter set '{parameter_set}' (available: {known})")
     with zipfile.ZipFile(system.path) as z:
         members = set(z.namelist())
-    root = parse_xml(read_member(system.path, SSD_NAME), f"'{system.path}': {SSD_NAME}")
+    root = parse_xml(read_member(system.path, system.structure), f"'{system.path}': {system.structure}")
     sys_el = root.find("ssd:System", namespaces=NS)
     for holder in [sys_el, *sys_el.findall("ssd:Elements/ssd:Component", namespaces=NS)]:
         for bindings in holder.findall("ssd:ParameterBindings", namespaces=NS):
@@ -219,15 +292,21 @@ def export_ssp(source: str | Path, target: str | Path, parameter_set: str, stop_
         member = component_set_member(parameter_set, element.get("name"))
         if member in members:
             _bind(element, member, etree.SubElement)
+    for annotation in root.iterfind(".//ssc:Annotation", namespaces=NS):
+        if annotation.get("type") == VARIANTS_ANNOTATION:
+            annotation.getparent().remove(annotation)
     if stop_time is not None:
         experiment = root.find("ssd:DefaultExperiment", namespaces=NS)
         experiment.set("stopTime", _fmt(float(stop_time)))
     ssd = etree.tostring(root, xml_declaration=True, encoding="UTF-8")
+    dropped = set(system.variants.values()) - {SSD_NAME}
 
     def write(tmp: Path) -> None:
         with zipfile.ZipFile(system.path) as zin, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zout:
             for info in zin.infolist():
                 _check_size(system.path, info)
+                if info.filename in dropped:
+                    continue
                 _write_member(zout, info.filename, ssd if info.filename == SSD_NAME else zin.read(info))
 
     return write_atomic(Path(target), write)
@@ -278,6 +357,9 @@ class SystemInfo:
     default_parameter_set: str | None
     stop_time: float | None
     step: float | None
+    structure: str = SSD_NAME  # the SSD member read
+    variants: dict[str, str] = field(default_factory=dict)  # parameter set -> SSD member of its variant
+    output_interval: float | None = None  # the workbench's recording interval annotation [s]
 
 
 class SspError(ValueError):
@@ -342,15 +424,18 @@ def extract_member(path: Path, name: str, target_dir: Path) -> Path:
     return target
 
 
-def read_system(path: str | Path) -> SystemInfo:
+def read_system(path: str | Path, parameter_set: str | None = None) -> SystemInfo:
     """Read and validate an SSP archive (fmpy's SSP reader with the SSP 1.0 XML schema).
+
+    The system is ``SystemStructure.ssd``, or the variant SSD that the default SSD's
+    annotation assigns to ``parameter_set`` (see :class:`SystemVariant`).
 
     Checked here, so that every tool of the workbench trusts the same things: the archive
     and its XML (no DTDs or entities, sizes within limits), that every component's source is
     a member of the archive, and that the connections join declared connectors of declared
     components, from an output to an input, with at most one connection into each input.
     """
-    from fmpy.ssp.ssd import Component, read_ssd
+    from fmpy.ssp.ssd import Component, add_tree_info, handle_system, validate_tree
 
     path = Path(path)
     if not path.is_file():
@@ -363,12 +448,17 @@ def read_system(path: str | Path) -> SystemInfo:
         if SSD_NAME not in names:
             raise SspError(f"'{path}' has no {SSD_NAME}")
         root = parse_xml(read_member(path, SSD_NAME), f"'{path}': {SSD_NAME}")
-        ssd = read_ssd(str(path), validate=True)
+        variants = _variants(path, root, names)
+        structure = variants.get(parameter_set, SSD_NAME) if parameter_set else SSD_NAME
+        if structure != SSD_NAME:
+            root = parse_xml(read_member(path, structure), f"'{path}': {structure}")
+        validate_tree(root, "SystemStructureDescription.xsd")
+        system = handle_system(root.find("ssd:System", namespaces=NS), filename=str(path))
+        add_tree_info(system)
     except SspError:
         raise
     except Exception as exc:
         raise SspError(f"'{path}' is not a valid SSP 1.0 archive: {exc}") from None
-    system = ssd.system
     components = {}
     for element in system.elements:
         if not isinstance(element, Component):
@@ -402,8 +492,35 @@ def read_system(path: str | Path) -> SystemInfo:
                 default = Path(source).parent.name
     if default is not None and default not in sets:
         raise SspError(f"'{path}': the bound parameter set '{default}' has no resources/{default}.ssv")
-    stop, step = _experiment(path, root)
-    return SystemInfo(path, components, connections, sets, default, stop, step)
+    stop, step, interval = _experiment(path, root)
+    return SystemInfo(path, components, connections, sets, default, stop, step, structure, variants, interval)
+
+
+def read_all_structures(path: str | Path) -> SystemInfo:
+    """The default system with the components of every variant SSD merged in (each variant
+    read and validated): what names a study, ``vscmg info`` or a figure may use anywhere in the
+    archive.  Connections and bindings are the default system's."""
+    system = read_system(path)
+    seen = {SSD_NAME}
+    for set_name, member in system.variants.items():
+        if member in seen:
+            continue
+        seen.add(member)
+        for name, info in read_system(path, set_name).components.items():
+            system.components.setdefault(name, info)
+    return system
+
+
+def _variants(path: Path, root, names: set[str]) -> dict[str, str]:
+    """Parameter set -> the variant SSD that runs it, from the default SSD's annotation."""
+    found: dict[str, str] = {}
+    for variant in root.iterfind(f".//{{{VSCMG_NS}}}Variant"):
+        source = _member_path(path, variant.get("source") or "", f"system variant '{variant.get('name')}'")
+        if source not in names:
+            raise SspError(f"'{path}': system variant '{variant.get('name')}' refers to missing '{source}'")
+        for set_name in (variant.get("parameterSets") or "").split():
+            found[set_name] = source
+    return found
 
 
 def _connector_types(root, component: str) -> tuple[dict[str, str], dict[str, str]]:
@@ -459,9 +576,10 @@ def check_connections(path, components: dict[str, ComponentInfo], connections, v
         driven[(dc, di)] = connection
 
 
-def _experiment(path: Path, root) -> tuple[float | None, float | None]:
-    """DefaultExperiment stopTime and the OMSimulator fixed step of the parsed SSD, when present."""
-    stop = step = None
+def _experiment(path: Path, root) -> tuple[float | None, float | None, float | None]:
+    """DefaultExperiment stopTime, the OMSimulator fixed step and the workbench's output interval
+    of the parsed SSD, when present."""
+    stop = step = interval = None
     try:
         de = root.find("ssd:DefaultExperiment", namespaces=NS)
         if de is not None and de.get("stopTime") is not None:
@@ -469,9 +587,12 @@ def _experiment(path: Path, root) -> tuple[float | None, float | None]:
         fsm = root.find(".//oms:FixedStepMaster", namespaces=NS)
         if fsm is not None and fsm.get("stepSize") is not None:
             step = float(fsm.get("stepSize"))
+        output = root.find(f".//{{{VSCMG_NS}}}Output")
+        if output is not None and output.get("interval") is not None:
+            interval = float(output.get("interval"))
     except ValueError as exc:
         raise SspError(f"'{path}': DefaultExperiment or FixedStepMaster: {exc}") from None
-    return stop, step
+    return stop, step, interval
 
 
 def connector_units(ssp: SystemInfo) -> dict[str, str]:

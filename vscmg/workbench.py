@@ -12,6 +12,16 @@ of the same name (every element of a vector signal):
     Plant --Omega--> WheelMotors,  Plant --gamma_dot--> GimbalMotors  (speeds for the motor models)
     Plant --beta, I_T, gamma, Omega--> Disturbance,  Reference --r_N--> Disturbance
           (state-dependent disturbances: gravity gradient, wheel imbalance)
+
+System variants (further SSDs in the same archive, each for its own parameter sets):
+
+* ``power`` (``ipacs-orbit``): the PowerSystem (solar array, loads, bus regulator) commands
+  the wheels' power instead of the Reference's profile:
+  Reference --r_N, s_N--> PowerSystem <--beta, T_W, P_W-- Plant,  WheelMotors --P_elec--> PowerSystem,
+  PowerSystem --P_ref--> Controller;
+* ``battery`` (``ipacs-battery``): the same bus with a Battery as its storage and the cluster
+  doing attitude control only (Controller.P_ref unconnected, so 0):
+  PowerSystem --P_ref--> Battery --P_taken->P_W, SOC_usable->SOC_storage--> PowerSystem.
 """
 
 from __future__ import annotations
@@ -39,6 +49,30 @@ CONNECTIONS: tuple[tuple[str, str, tuple[str, ...]], ...] = (
     ("Plant", "Disturbance", ("beta", "I_T", "gamma", "Omega")),
     ("Reference", "Disturbance", ("r_N",)),
 )
+
+_ATTITUDE_REFERENCE = ("Reference", "Controller", ("beta_r", "omega_r", "omega_r_dot"))
+_WITHOUT_P_REF = tuple(c for c in CONNECTIONS if c[:2] != ("Reference", "Controller"))
+POWER_CONNECTIONS = (
+    _ATTITUDE_REFERENCE, *_WITHOUT_P_REF,
+    ("PowerSystem", "Controller", ("P_ref",)),
+    ("Reference", "PowerSystem", ("r_N", "s_N")),
+    ("Plant", "PowerSystem", ("beta", "T_W", "P_W")),
+    ("WheelMotors", "PowerSystem", ("P_elec",)),
+)
+"""The ``power`` variant: the bus regulator's P_ref drives the wheels."""
+BATTERY_CONNECTIONS = (
+    _ATTITUDE_REFERENCE, *_WITHOUT_P_REF,
+    ("Reference", "PowerSystem", ("r_N", "s_N")),
+    ("Plant", "PowerSystem", ("beta",)),
+    ("PowerSystem", "Battery", ("P_ref",)),
+    ("Battery", "PowerSystem", (("P_taken", "P_W"), ("SOC_usable", "SOC_storage"))),
+)
+"""The ``battery`` variant: the bus regulator's P_ref drives a Battery; the Controller gets none."""
+IPACS_ORBITS = 3
+IPACS_STOP_TIME = 17781.0
+"""Three orbits of Iridium 25578 [s] (3 x 5926.8 s), on the 0.1 s grid."""
+IPACS_OUTPUT_INTERVAL = 1.0
+"""Recording interval of the power-bus runs [s] (the metrics still see every step)."""
 
 DEFAULT_STOP_TIME = REGULATION_STOP_TIME
 DEFAULT_STEP = COMMUNICATION_STEP
@@ -147,6 +181,35 @@ def sensors_realistic_parameters(n: int = 4) -> dict[str, float | int]:
     return params
 
 
+IPACS_SUN_DAYS = 60.0
+"""Days after the Iridium 25578 epoch whose sun the power sets use: at the epoch (1999-05-23)
+the orbit's beta angle is 66.6 deg, above the 64.3 deg at which a 700 km orbit leaves the
+shadow, so it sees no eclipse; 60 days later (1999-07-22) beta is 12.4 deg and every orbit
+has a 35-minute eclipse."""
+
+
+def ipacs_orbit_parameters(n: int = 4) -> dict[str, float | int]:
+    """Tracking (Table 5.2, controller I) over three orbits with the PowerSystem driving P_ref:
+    a 4.4 m^2 sun-tracking array (28 %, 1677 W in sunlight) and a 680 W constant load, i.e.
+    the +1000 W / -680 W literature levels of SPEC §12.3, now from the orbit and the bus."""
+    from .core.orbit import IRIDIUM_EPOCH, julian_date, sun_direction
+
+    params: dict[str, float | int] = dict(table_5_2_parameters(n, law=1))
+    params.update(_vector("Reference.sun_direction", sun_direction(julian_date(IRIDIUM_EPOCH) + IPACS_SUN_DAYS)))
+    sc = table_5_1_spacecraft(*default_geometry(n))
+    params.update(_vector("PowerSystem.I_Ws", sc.I_Ws))
+    return params
+
+
+def ipacs_battery_parameters(n: int = 4) -> dict[str, float | int]:
+    """``ipacs-orbit`` with a battery as the bus storage and the cluster doing attitude control only."""
+    from .core.power import STORAGE_KINDS
+
+    params = ipacs_orbit_parameters(n)
+    params["PowerSystem.storage"] = STORAGE_KINDS.index("external") + 1
+    return params
+
+
 PARAMETER_SETS = {
     "regulation-controller1": "Regulation, Table 5.1, controller I (thesis 3.32): the thesis baseline",
     "regulation-controller2": "Regulation, Table 5.1, controller II (thesis 3.35)",
@@ -155,9 +218,28 @@ PARAMETER_SETS = {
     "actuators-gain": "Regulation, controller I, wheel and gimbal motors at a uniform gain of 0.9 (thesis §6.5)",
     "actuators-dc": "Regulation, controller I, DC wheel motors and geared DC gimbal motors (SPEC §9)",
     "sensors-realistic": "Regulation, controller I, gyro, star tracker, encoders and tachometers with typical errors",
+    "ipacs-orbit": "Tracking, controller I, three orbits: the PowerSystem (sun-tracking array, eclipses, 680 W "
+                   "load, bus regulator) commands the flywheels' power",
+    "ipacs-battery": "The ipacs-orbit mission with a 1.5 kWh battery as the bus storage; the cluster does attitude "
+                     "control only",
 }
 EXTRA_SETS = {"actuators-gain": actuators_gain_parameters, "actuators-dc": actuators_dc_parameters,
-              "sensors-realistic": sensors_realistic_parameters}
+              "sensors-realistic": sensors_realistic_parameters, "ipacs-orbit": ipacs_orbit_parameters,
+              "ipacs-battery": ipacs_battery_parameters}
+
+
+def system_variants():
+    """The further system structures of system.ssp (vscmg.ssp.SystemVariant), with their sets."""
+    from .ssp import SystemVariant
+
+    power = (*COMPONENTS, "PowerSystem")
+    return (
+        SystemVariant("power", power, POWER_CONNECTIONS, ("ipacs-orbit",), IPACS_STOP_TIME, IPACS_OUTPUT_INTERVAL,
+                      "VSCMG Workbench with the power bus: the PowerSystem commands the flywheels' power"),
+        SystemVariant("battery", (*power, "Battery"), BATTERY_CONNECTIONS, ("ipacs-battery",), IPACS_STOP_TIME,
+                      IPACS_OUTPUT_INTERVAL, "VSCMG Workbench with the power bus on a battery; the cluster controls "
+                      "attitude only"),
+    )
 TRACKING_STOP_TIME = 5927.0
 """One orbit of Iridium 25578 [s] (period 5926.8 s), on the 0.1 s grid."""
 

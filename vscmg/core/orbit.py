@@ -150,7 +150,13 @@ def rotating_target(r0: np.ndarray, rate: float, t: float) -> tuple[np.ndarray, 
     return r, v, rate * np.array([-v[1], v[0], 0.0])
 
 
-def in_shadow(r: np.ndarray, sun: np.ndarray, radius: float = EARTH_RADIUS) -> bool:
-    """Cylindrical Earth shadow: behind the Earth and within one radius of the shadow axis."""
-    along = float(r @ sun)
-    return along < 0.0 and float(np.linalg.norm(r - along * sun)) < radius
+def in_shadow(r, sun, radius: float = EARTH_RADIUS) -> bool:
+    """Cylindrical Earth shadow: behind the Earth (r . s < 0) and within one radius of the shadow
+    axis (|r - (r . s) s| < radius); ``sun`` a unit vector, both in N (plain-float arithmetic)."""
+    r1, r2, r3 = float(r[0]), float(r[1]), float(r[2])
+    s1, s2, s3 = float(sun[0]), float(sun[1]), float(sun[2])
+    along = r1 * s1 + r2 * s2 + r3 * s3
+    if not along < 0.0:
+        return False
+    d1, d2, d3 = r1 - along * s1, r2 - along * s2, r3 - along * s3
+    return d1 * d1 + d2 * d2 + d3 * d3 < radius * radius

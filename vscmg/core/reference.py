@@ -27,22 +27,27 @@ DEFAULT_POWER_LEVELS = (1000.0, 1000.0, -680.0, -680.0, -1500.0, -1500.0, -680.0
 
 @dataclass(frozen=True)
 class PowerProfile:
-    """Piecewise-linear P_ref(t) [W] through (times [s], power [W]); held outside the table."""
+    """Piecewise-linear P(t) [W] through (times [s], power [W]); held outside the table.
+
+    ``prefix`` names the parameters in error messages (``<prefix>_time``, ``<prefix>_table``):
+    'power' for the Reference's P_ref, 'load' for the PowerSystem's loads."""
 
     times: np.ndarray
     power: np.ndarray
+    prefix: str = "power"
 
     def __post_init__(self) -> None:
         t = np.asarray(self.times, dtype=float)
         p = np.asarray(self.power, dtype=float)
+        name = f"{self.prefix}_time"
         if t.ndim != 1 or t.size == 0 or t.shape != p.shape:
-            raise ParameterError("power_time", "needs as many times as power values, at least one")
+            raise ParameterError(name, "needs as many times as power values, at least one")
         if not (np.all(np.isfinite(t)) and np.all(np.isfinite(p))):
-            raise ParameterError("power_time", "times and power values must be finite")
+            raise ParameterError(name, "times and power values must be finite")
         if np.any(np.diff(t) <= 0.0):
             i = int(np.argmax(np.diff(t) <= 0.0))
             raise ParameterError(
-                f"power_time[{i + 2}]", f"times must increase strictly; {t[i + 1]:g} follows {t[i]:g}"
+                f"{name}[{i + 2}]", f"times must increase strictly; {t[i + 1]:g} follows {t[i]:g}"
             )
         object.__setattr__(self, "times", t)
         object.__setattr__(self, "power", p)
@@ -53,22 +58,23 @@ class PowerProfile:
         return cls(np.array(DEFAULT_POWER_TIMES), np.array(DEFAULT_POWER_LEVELS))
 
     @classmethod
-    def from_csv(cls, path: str) -> PowerProfile:
+    def from_csv(cls, path: str, prefix: str = "power") -> PowerProfile:
         """Read a two-column CSV (time [s], power [W]); a header line is allowed."""
+        table = f"{prefix}_table"
         try:
             data = np.genfromtxt(path, delimiter=",", comments="#", dtype=float, encoding="utf-8-sig")
         except OSError as exc:
-            raise ParameterError("power_table", f"cannot read '{path}': {exc}") from None
+            raise ParameterError(table, f"cannot read '{path}': {exc}") from None
         except UnicodeDecodeError as exc:
-            raise ParameterError("power_table", f"'{path}' is not a text CSV file (byte {exc.start} is not "
+            raise ParameterError(table, f"'{path}' is not a text CSV file (byte {exc.start} is not "
                                  "UTF-8)") from None
         data = np.atleast_2d(data)
         data = data[~np.all(np.isnan(data), axis=1)]
         if data.ndim != 2 or data.shape[1] < 2 or data.shape[0] == 0:
-            raise ParameterError("power_table", f"'{path}' must have two columns: time, power")
+            raise ParameterError(table, f"'{path}' must have two columns: time, power")
         if np.any(np.isnan(data[:, :2])):
-            raise ParameterError("power_table", f"'{path}' has a missing or non-numeric value")
-        return cls(data[:, 0], data[:, 1])
+            raise ParameterError(table, f"'{path}' has a missing or non-numeric value")
+        return cls(data[:, 0], data[:, 1], prefix)
 
     def __call__(self, t: float) -> float:
         return float(np.interp(t, self.times, self.power))

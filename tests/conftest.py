@@ -14,7 +14,7 @@ import build_fmus  # noqa: E402
 
 @pytest.fixture(scope="session")
 def fmus(tmp_path_factory) -> dict[str, Path]:
-    """The seven 4-unit FMUs, built from the working tree."""
+    """Every 4-unit FMU (build_fmus.FMUS), built from the working tree."""
     return build_fmus.build_all(tmp_path_factory.mktemp("fmus4"), n=4, quiet=True)
 
 

@@ -114,7 +114,8 @@ def test_exactly_the_default_set_is_bound_and_every_set_is_shipped(system_ssp, f
     laws = {name: dict((n, v) for n, _, v in read_parameter_set(info, name))["Controller.law"]
             for name in info.parameter_sets}
     assert laws == {"regulation-controller1": "1", "regulation-controller2": "2", "tracking-controller1": "1",
-                    "tracking-controller2": "2", "actuators-gain": "1", "actuators-dc": "1", "sensors-realistic": "1"}
+                    "tracking-controller2": "2", "actuators-gain": "1", "actuators-dc": "1", "sensors-realistic": "1",
+                    "ipacs-orbit": "1", "ipacs-battery": "1"}
     models = {name: {k: v for k, _, v in read_parameter_set(info, name) if k.endswith(".model")}
               for name in info.parameter_sets}
     assert models["actuators-gain"] == {"WheelMotors.model": "2", "GimbalMotors.model": "2"}
@@ -219,3 +220,40 @@ def test_bad_archives_are_named(tmp_path):
         z.writestr("SystemStructure.ssd", "<ssd:SystemStructureDescription/>")
     with pytest.raises(SspError, match="broken.ssp.*SystemStructure.ssd is not well-formed XML"):
         read_system(broken)
+
+
+def test_system_variants_are_further_ssds_that_validate_and_are_picked_by_set(system_ssp, tmp_path):
+    """power.ssd and battery.ssd: SSP 1.0 documents of their own; a set of a variant selects it."""
+    schema10 = etree.XMLSchema(file=f"{SCHEMA_DIR}/SystemStructureDescription.xsd")
+    with zipfile.ZipFile(system_ssp) as z:
+        for member in ("power.ssd", "battery.ssd"):
+            assert schema10.validate(etree.fromstring(z.read(member)).getroottree()), (member, schema10.error_log)
+    default = read_system(system_ssp)
+    assert default.structure == "SystemStructure.ssd" and "PowerSystem" not in default.components
+    assert default.variants == {"ipacs-orbit": "power.ssd", "ipacs-battery": "battery.ssd"}
+    power = read_system(system_ssp, "ipacs-orbit")
+    assert power.structure == "power.ssd" and power.default_parameter_set == "ipacs-orbit"
+    assert power.stop_time == workbench.IPACS_STOP_TIME and power.output_interval == workbench.IPACS_OUTPUT_INTERVAL
+    pairs = set(power.connections)
+    assert ("PowerSystem", "P_ref", "Controller", "P_ref") in pairs
+    assert ("Reference", "P_ref", "Controller", "P_ref") not in pairs
+    battery = read_system(system_ssp, "ipacs-battery")
+    # a connection between differently named variables
+    assert ("Battery", "P_taken", "PowerSystem", "P_W") in set(battery.connections)
+    assert not any(d == "Controller" and c == "P_ref" for _, _, d, c in battery.connections)
+    assert read_system(system_ssp, "regulation-controller1").structure == "SystemStructure.ssd"
+
+
+def test_export_of_a_variant_set_is_a_standalone_ssp_of_that_system(system_ssp, tmp_path):
+    from vscmg.ssp import export_ssp
+
+    out = export_ssp(system_ssp, tmp_path / "ipacs.ssp", "ipacs-orbit")
+    with zipfile.ZipFile(out) as z:
+        names = set(z.namelist())
+    assert "power.ssd" not in names and "battery.ssd" not in names
+    info = read_system(out)
+    assert info.variants == {} and info.default_parameter_set == "ipacs-orbit"
+    assert "PowerSystem" in info.components and info.stop_time == workbench.IPACS_STOP_TIME
+    assert_bound_to(out, "ipacs-orbit")
+    ssd = read_ssd(str(out))  # what fmpy (and every other host) reads: the power system
+    assert "PowerSystem" in [e.name for e in ssd.system.elements]

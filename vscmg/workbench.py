@@ -33,6 +33,11 @@ from .core.scenarios import COMMUNICATION_STEP, REGULATION_STOP_TIME, Table51, t
 from .core.spacecraft import default_geometry, table_5_1_spacecraft
 
 COMPONENTS = ("Reference", "Controller", "WheelMotors", "GimbalMotors", "Plant", "Sensors", "Disturbance")
+"""The blocks of the default system (SystemStructure.ssd)."""
+POWER_COMPONENTS = ("PowerSystem", "Battery")
+"""The power-bus blocks of the system variants."""
+ALL_COMPONENTS = COMPONENTS + POWER_COMPONENTS
+"""Every FMU the workbench builds (build_fmus.FMUS maps each to its slave module)."""
 
 # (source component, destination component, signal base names)
 CONNECTIONS: tuple[tuple[str, str, tuple[str, ...]], ...] = (
@@ -232,11 +237,11 @@ def system_variants():
     """The further system structures of system.ssp (vscmg.ssp.SystemVariant), with their sets."""
     from .ssp import SystemVariant
 
-    power = (*COMPONENTS, "PowerSystem")
+    power = (*COMPONENTS, POWER_COMPONENTS[0])
     return (
         SystemVariant("power", power, POWER_CONNECTIONS, ("ipacs-orbit",), IPACS_STOP_TIME, IPACS_OUTPUT_INTERVAL,
                       "VSCMG Workbench with the power bus: the PowerSystem commands the flywheels' power"),
-        SystemVariant("battery", (*power, "Battery"), BATTERY_CONNECTIONS, ("ipacs-battery",), IPACS_STOP_TIME,
+        SystemVariant("battery", (*power, POWER_COMPONENTS[1]), BATTERY_CONNECTIONS, ("ipacs-battery",), IPACS_STOP_TIME,
                       IPACS_OUTPUT_INTERVAL, "VSCMG Workbench with the power bus on a battery; the cluster controls "
                       "attitude only"),
     )

@@ -12,7 +12,8 @@ from fmpy.validation import validate_fmu
 from vscmg.fmi import FmuError, Slave
 
 SPEC_NAMES = {  # SPEC §15 (n = 4)
-    "Reference": (["beta_r[0]", "beta_r[3]", "omega_r[1]", "omega_r_dot[3]", "P_ref"], []),
+    "Reference": (["beta_r[0]", "beta_r[3]", "omega_r[1]", "omega_r_dot[3]", "P_ref", "r_N[1]", "s_N[3]", "eclipse"],
+                  []),
     "Controller": (["gamma_ddot_c[4]", "Omega_dot_c[1]", "tau_r[3]", "delta", "W_s"],
                    ["beta_r[0]", "omega_r[1]", "omega_r_dot[3]", "P_ref", "beta_m[3]", "omega_m[2]", "gamma_m[4]",
                     "gamma_dot_m[1]", "Omega_m[2]"]),
@@ -23,6 +24,9 @@ SPEC_NAMES = {  # SPEC §15 (n = 4)
     "Sensors": (["beta_m[0]", "omega_m[1]", "gamma_m[4]", "gamma_dot_m[2]", "Omega_m[3]"],
                 ["beta[0]", "omega[3]", "gamma[1]", "gamma_dot[4]", "Omega[2]"]),
     "Disturbance": (["tau_d[1]", "tau_d[2]", "tau_d[3]"], []),
+    "PowerSystem": (["P_ref", "P_array", "P_load", "P_storage", "SOC", "E_bus", "eclipse"],
+                    ["beta[0]", "r_N[1]", "s_N[3]", "T_W", "P_W", "P_elec"]),
+    "Battery": (["P_taken", "E", "SOC", "SOC_usable", "mass"], ["P_ref"]),
 }
 
 

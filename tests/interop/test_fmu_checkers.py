@@ -2,12 +2,12 @@
 
 import pytest
 
-from vscmg.workbench import COMPONENTS, PARAMETER_SETS
+from vscmg.workbench import ALL_COMPONENTS, PARAMETER_SETS
 
 from .conftest import require_tool, run_tool
 
 
-@pytest.mark.parametrize("name", COMPONENTS)
+@pytest.mark.parametrize("name", ALL_COMPONENTS)
 def test_fmucheck_passes_and_exits_cleanly(fmus, tmp_path, name):
     fmucheck = require_tool("fmucheck")
     done = run_tool([fmucheck, "-k", "cs", "-l", "3", "-e", tmp_path / "check.log", "-o", tmp_path / "out.csv",
@@ -19,7 +19,7 @@ def test_fmucheck_passes_and_exits_cleanly(fmus, tmp_path, name):
     assert len(rows) > 10  # it simulated (the FMU's DefaultExperiment, 1000 s)
 
 
-@pytest.mark.parametrize("name", COMPONENTS)
+@pytest.mark.parametrize("name", ALL_COMPONENTS)
 def test_fmusim_runs_100_s_and_exits_cleanly(fmus, tmp_path, name):
     fmusim = require_tool("fmusim")
     done = run_tool([fmusim, "--interface-type", "cs", "--stop-time", "100", "--output-interval", "0.1",
@@ -72,7 +72,7 @@ def _set_values(system_ssp) -> dict[str, dict[str, dict[str, str]]]:
 
 
 CHANGED_OUTPUTS = {("tracking-controller1", "Reference"), ("tracking-controller2", "Reference"),
-                   ("sensors-realistic", "Sensors")}
+                   ("sensors-realistic", "Sensors"), ("ipacs-orbit", "Reference"), ("ipacs-battery", "Reference")}
 """(set, FMU) whose outputs alone, with no inputs connected, show the set's values."""
 
 

@@ -103,3 +103,19 @@ def test_bus_metrics_from_the_recorded_rows_match_the_running_ones(bus_runs):
     recorded, _ = metrics.summary()
     assert recorded["bus_energy_to_storage_J"] == pytest.approx(running["bus_energy_to_storage_J"], rel=1e-2)
     assert recorded["eclipse_entries_s"] == pytest.approx(running["eclipse_entries_s"], abs=1.0)
+
+
+def test_full_flywheels_shed_the_array_power_and_say_so(system_ssp):
+    """A speed range whose top is 200 kJ above the start: the wheels fill within ~200 s of the
+    1000 W surplus, then the bus sheds the surplus and the wheels stop charging."""
+    from vscmg.core.power import flywheel_energy
+
+    T_W0 = flywheel_energy(np.full(4, 0.7), np.array([50000.0, 60000.0, 55000.0, 65000.0]) * np.pi / 30.0)
+    top = float(np.sqrt(2.0 * (T_W0 + 2e5) / (4 * 0.7)))  # the speed at which all four wheels hold T_W0 + 200 kJ
+    result = run(system_ssp, parameters="ipacs-orbit", stop=600.0, set={"PowerSystem.Omega_max": repr(top)})
+    s = summarize(result)
+    assert s["soc_max"] == pytest.approx(1.0, abs=1e-3)
+    assert s["energy_shed_J"] > 0.5 * 1000.0 * 300.0 and s["storage_limited_s"] > 300.0
+    assert any("full or empty" in w for w in s["warnings"])
+    T_W = result.data["Plant.T_W"]
+    assert T_W[-1] - T_W0 == pytest.approx(2e5, rel=1e-2)  # charged to the top, no further

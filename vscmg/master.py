@@ -101,7 +101,7 @@ class _Component:
 
 
 ACTIVITY_SLOTS = 2
-CALLS = ("fmi2Instantiate", "initialisation", "fmi2SetReal", "fmi2GetReal", "fmi2DoStep")
+CALLS = ("fmi2Instantiate", "initialisation", "fmi2SetReal", "fmi2GetReal", "fmi2DoStep", "fmi2ExitInitializationMode")
 """What a component may be doing when the master records its activity (see Master.activity)."""
 CALL_CODES = {name: i for i, name in enumerate(CALLS)}
 
@@ -525,15 +525,16 @@ class Master:
         wall0 = _time.perf_counter()
         order = self._instantiate(grid.start, grid.stop)
         columns = ["time"] + [f"{name}.{out}" for name in order for out in self.components[name].outputs]
+        row = np.zeros(len(columns))  # time, then every component's outputs: what the FMUs read into
+        exchanges = self._bind(order, row, jacobi=mode == "jacobi")
+        initial = self._bind(order, row, jacobi=False) if mode == "jacobi" else exchanges  # consistent at t0
+        self._start(initial, grid.start, jacobi=mode == "jacobi")
         try:
             recorder.open(columns, grid.rows)
         except (MemoryError, OSError) as exc:
             raise ConfigurationError(str(exc)) from None
         lag = self._power_lag(mode)
         metrics = RunMetrics(columns, grid.step, lag, self.power_command)
-        row = np.zeros(len(columns))  # time, then every component's outputs: what the FMUs read into
-        exchanges = self._bind(order, row, jacobi=mode == "jacobi")
-        initial = self._bind(order, row, jacobi=False) if mode == "jacobi" else exchanges  # consistent at t0
         # every communication point goes through ``points`` (the metrics see all of them); the
         # recorded ones (every ``every``-th, the last, an interrupted one) go on to the recorder
         points = np.empty((min(CHUNK_ROWS, grid.steps + 1), len(columns)))
@@ -671,8 +672,10 @@ class Master:
             comp = _Component(name, slave, path, outputs + comp_flags, len(outputs), deps)
             self.components[name] = comp
             self.activity[1] = activity_code(index, "initialisation")
-            try:
-                slave.initialize(start_time, stop_time, self.parameters.get(name))
+            try:  # Initialization Mode until every input is set (_start)
+                slave.enter_initialization_mode(start_time, stop_time)
+                if self.parameters.get(name):
+                    slave.set_values(self.parameters[name])
             except FmuError as exc:
                 raise InitializationError(_initialization_message(name, exc)) from None
         for (dc, di), (sc_, so) in sources.items():
@@ -734,6 +737,29 @@ class Master:
         t0 = clock()
         write()
         ex.comp.seconds += clock() - t0
+
+    def _start(self, exchanges: list[_Exchange], start: float, jacobi: bool) -> None:
+        """The exchange at the start time, in Initialization Mode (FMI 2.0: inputs are set before
+        fmi2ExitInitializationMode), then every FMU leaves it.  Propagation: once, in the visiting
+        order.  Jacobi: to a fixed point, as libcosim and ecos do, so that an output whose initial
+        value follows inputs set after it was read (the Plant's power and torques at t0, fed back
+        through the PowerSystem) is read again (at most one pass per component).  A failure here
+        is an FMU rejecting its parameters or start values: InitializationError."""
+        self.activity[0] = start
+        try:
+            self._exchange(exchanges)
+            for _ in range(len(exchanges) if jacobi else 0):
+                before = self._row.copy()
+                self._exchange(exchanges)
+                if np.array_equal(before, self._row):
+                    break
+            for index, name in enumerate(self.components):
+                self.activity[1] = activity_code(index, "fmi2ExitInitializationMode")
+                self.components[name].slave.exit_initialization_mode()
+        except FmuError as exc:
+            if exc.call != "fmi2ExitInitializationMode":  # an exchange call: say when it was made
+                exc = FmuError(exc.component, f"{exc.call} in Initialization Mode", exc.time, exc.detail)
+            raise InitializationError(_initialization_message(exc.component, exc)) from None
 
     def _exchange(self, exchanges: list[_Exchange]) -> None:
         """One communication point: each component's early inputs, then its outputs, in the

@@ -138,9 +138,9 @@ def write_ssp(
                        parameterSets=" ".join(v.parameter_sets))
     roots = {SSD_NAME: root}
     for v in variants:
+        # the same model name (OMSimulator takes it as an identifier; results keep their prefix)
         roots[v.member] = _ssd_root(descriptions, v.components, v.connections, by_name[v.parameter_sets[0]],
-                                    v.stop_time, step, f"{name}-{v.name}", v.description or description,
-                                    v.output_interval)
+                                    v.stop_time, step, name, v.description or description, v.output_interval)
     sets = sorted(parameter_sets, key=lambda s: s.name == default_set)  # default last
 
     def write(tmp: Path) -> None:

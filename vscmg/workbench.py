@@ -241,9 +241,9 @@ def system_variants():
     return (
         SystemVariant("power", power, POWER_CONNECTIONS, ("ipacs-orbit",), IPACS_STOP_TIME, IPACS_OUTPUT_INTERVAL,
                       "VSCMG Workbench with the power bus: the PowerSystem commands the flywheels' power"),
-        SystemVariant("battery", (*power, POWER_COMPONENTS[1]), BATTERY_CONNECTIONS, ("ipacs-battery",), IPACS_STOP_TIME,
-                      IPACS_OUTPUT_INTERVAL, "VSCMG Workbench with the power bus on a battery; the cluster controls "
-                      "attitude only"),
+        SystemVariant("battery", (*power, POWER_COMPONENTS[1]), BATTERY_CONNECTIONS, ("ipacs-battery",),
+                      IPACS_STOP_TIME, IPACS_OUTPUT_INTERVAL,
+                      "VSCMG Workbench with the power bus on a battery; the cluster controls attitude only"),
     )
 TRACKING_STOP_TIME = 5927.0
 """One orbit of Iridium 25578 [s] (period 5926.8 s), on the 0.1 s grid."""

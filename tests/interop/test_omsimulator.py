@@ -62,7 +62,7 @@ def test_omsimulator_reproduces_the_workbench(oms_runs, regulation_runs, trackin
     elif name.startswith("tracking"):
         ours = tracking_runs[int(name[-1])]
     else:
-        ours = run(system_ssp, parameters=name, stop=stop)
+        ours = run(system_ssp, parameters=name, stop=stop, output_interval=0.1)  # every row (ipacs: 1 s by default)
     t = ours["time"]
     ours_rows = np.rint(theirs["time"] / 0.1).astype(int)  # OMSimulator accumulates time: t += h
     # its accumulated time may pass the stop time by round-off, and a last, tiny step then follows:

@@ -83,7 +83,7 @@ def jacobi_runs(system_ssp):
 
     def get(name):
         if name not in cache:
-            cache[name] = run(system_ssp, parameters=name, stop=STOP, step=STEP, mode="jacobi")
+            cache[name] = run(system_ssp, parameters=name, stop=STOP, step=STEP, output_interval=STEP, mode="jacobi")
         return cache[name]
 
     return get

@@ -104,7 +104,12 @@ def simulate_closed_loop(
         inputs = DisturbanceInputs(beta=beta, r_N=position(t) if position else np.zeros(3),
                                    I_T=sc.total_inertia(*sc.spin_transverse_axes(gamma)), gamma=gamma, Omega=Omega)
         tau_d = disturbance.torque(t, step, inputs)
-        diag = diagnostics(sc, x, *held) if k else diagnostics(sc, x, held[0], held[1], tau_d)
+        wheel = wheel_motors.deliver(cmd.steering.Omega_dot_c, Omega, step)
+        gimbal = gimbal_motors.deliver(cmd.steering.gamma_ddot_c, gamma_dot, step)
+        # diagnostics at t_k of the inputs held over the step that ended there; at the start time of
+        # the inputs given then (what the Plant FMU reports once the master has set them in
+        # Initialization Mode)
+        diag = diagnostics(sc, x, *held) if k else diagnostics(sc, x, gimbal.accel, wheel.accel, tau_d)
         out.state[k] = x
         out.gamma_ddot_c[k] = cmd.steering.gamma_ddot_c
         out.Omega_dot_c[k] = cmd.steering.Omega_dot_c
@@ -116,8 +121,6 @@ def simulate_closed_loop(
         out.tau_d[k] = tau_d
         if k == steps:
             break
-        wheel = wheel_motors.deliver(cmd.steering.Omega_dot_c, Omega, step)
-        gimbal = gimbal_motors.deliver(cmd.steering.gamma_ddot_c, gamma_dot, step)
         wheel_motors.advance(cmd.steering.Omega_dot_c, Omega, step)
         gimbal_motors.advance(cmd.steering.gamma_ddot_c, gamma_dot, step)
         disturbance.advance(t, step, inputs)

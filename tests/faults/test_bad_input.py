@@ -9,19 +9,20 @@ TABLE = ["-p", "tracking-controller2", "--set", "Reference.mode=table"]
 BAD_VALUES = [
     (["--set", "Controller.k=nan"], "'Controller.k': 'nan' is not a finite Real value"),
     (["--set", "Controller.k=inf"], "'Controller.k': 'inf' is not a finite Real value"),
-    (["--set", "Controller.law=3"], "Controller rejected its set-up (fmi2GetReal in Initialization Mode): parameter 'law'"),
+    (["--set", "Controller.law=3"], "Controller rejected its set-up (fmi2GetReal in Initialization Mode): "
+                                    "parameter 'law'"),
     (["--set", "Controller.law=4294967298"], "'Controller.law': 4294967298 is outside the range of an FMI Integer"),
     (["--set", "Controller.law=1e30"], "'Controller.law': 1e30 is outside the range of an FMI Integer"),
     (["--set", "Controller.law=1.5"], "'Controller.law': '1.5' is not a valid Integer value"),
-    (["--set", "Plant.I_sc[1,1]=-1"], "Plant rejected its set-up (fmi2GetReal in Initialization Mode): parameter 'I_sc': "
-                                      "must be positive definite"),
+    (["--set", "Plant.I_sc[1,1]=-1"], "Plant rejected its set-up (fmi2GetReal in Initialization Mode): "
+                                      "parameter 'I_sc': must be positive definite"),
     (["--set", "Plant.I_sc[1,2]=5"], "parameter 'I_sc': must be symmetric"),
     (["--set", "Plant.beta_init[0]=2"], "Plant rejected its set-up (fmi2GetReal in Initialization Mode): parameter "
                                         "'beta_init[0..3]': must be a unit quaternion"),
     (["--set", "Reference.beta_r_fixed[0]=0"], "Reference rejected its set-up (fmi2GetReal in Initialization Mode): "
                                                "parameter 'beta_r_fixed[0..3]': must be a unit quaternion"),
-    (["--set", "Controller.K[1,1]=-700"], "Controller rejected its set-up (fmi2GetReal in Initialization Mode): parameter "
-                                          "'K': must be positive definite"),
+    (["--set", "Controller.K[1,1]=-700"], "Controller rejected its set-up (fmi2GetReal in Initialization Mode): "
+                                          "parameter 'K': must be positive definite"),
     (["--set", "Plant.tolerance=1"], "Plant rejected its set-up (fmi2GetReal in Initialization Mode): parameter "
                                      "'tolerance': must be in (0, 1e-3)"),
     (["--set", "Plant.g_g[1,1]=2"], "parameter 'g_g[1,1..3]': must be a unit vector"),

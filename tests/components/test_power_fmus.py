@@ -86,3 +86,19 @@ def test_reference_outputs_the_sun_and_the_shadow_in_regulation_mode(fmus):
         out = ref.get_values([f"s_N[{i}]" for i in (1, 2, 3)] + ["eclipse"])
     s_N = np.array([out[f"s_N[{i}]"] for i in (1, 2, 3)])
     assert np.linalg.norm(s_N) == pytest.approx(1.0, rel=1e-12) and out["eclipse"] in (0.0, 1.0)
+
+
+def test_power_system_books_the_wheel_motors_electrical_power_with_the_command(fmus):
+    """taken_from = electrical: P_elec, set with the command at t_k, is the power over [t_k, t_k+1]."""
+    h = 0.1
+    with Slave(fmus["PowerSystem"]) as ps:
+        ps.initialize(0.0, parameters={"taken_from": 2})
+        ps.set_values({**SUNLIT, "T_W": 5e7})
+        expected_E = 0.0
+        for k in range(20):
+            out = ps.get_values(["P_ref", "P_storage", "E_bus"])
+            assert out["E_bus"] == pytest.approx(expected_E, abs=1e-9)
+            drawn = 0.9 * out["P_ref"] + 40.0  # a gain error and 40 W of drag
+            ps.set_values({"P_elec": drawn, "P_W": 1e6})  # P_W is not what this mode books
+            ps.do_step(k * h, h)
+            expected_E += h * (out["P_storage"] - drawn)

@@ -206,8 +206,9 @@ class VariableTable:
         self._used += size
         return view
 
-    def _lookup(self, vrs: Sequence[int]) -> tuple[np.ndarray, bool, bool]:
-        """(buffer positions, any output, any parameter) of a list of value references, cached."""
+    def _lookup(self, vrs: Sequence[int]) -> tuple[slice | np.ndarray, bool, bool]:
+        """(buffer positions: a slice where consecutive, any output, any parameter) of a list of
+        value references, cached."""
         key = tuple(vrs)
         found = self._gather.get(key)
         if found is None:
@@ -215,28 +216,41 @@ class VariableTable:
                 entries = [self._reals[vr] for vr in key]
             except KeyError as exc:
                 raise TypeError(f"Variable with valueReference={exc.args[0]} is not of type Real!") from None
-            found = (np.array([p for p, _ in entries], dtype=np.intp), any(c == "output" for _, c in entries),
-                     any(c == "parameter" for _, c in entries))
+            positions = [p for p, _ in entries]
+            first = positions[0] if positions else 0
+            # a run of consecutive positions (the usual case: a block's inputs or outputs) is a
+            # slice, which numpy reads and assigns several times faster than an index array
+            where = (slice(first, first + len(positions)) if positions == list(range(first, first + len(positions)))
+                     else np.array(positions, dtype=np.intp))
+            found = (where, any(c == "output" for _, c in entries), any(c == "parameter" for _, c in entries))
             if len(self._gather) < GATHER_CACHE_SIZE:
                 self._gather[key] = found
         return found
 
     def get_real(self, vrs: Sequence[int]) -> list[float]:
         """fmi2GetReal: outputs are brought up to date first (lazy feedthrough)."""
-        positions, has_output, _ = self._lookup(vrs)
-        if has_output and (self.stale or self.params_stale):
-            self.refresh()
-        return self._buffer[positions].tolist()
+        try:  # guarded here rather than wrapped (guard_entry_points): one Python frame less per call
+            positions, has_output, _ = self._lookup(vrs)
+            if has_output and (self.stale or self.params_stale):
+                self.refresh()
+            return self._buffer[positions].tolist()
+        except Exception as exc:
+            raise failure(self._slave, exc) from None
 
     def set_real(self, vrs: Sequence[int], values: Sequence[float]) -> None:
         """fmi2SetReal on inputs and parameters; marks the outputs (and parameters) stale."""
-        positions, has_output, has_parameter = self._lookup(vrs)
-        if has_output:
-            raise TypeError("outputs cannot be set")
-        self._buffer[positions] = values
-        self.stale = True
-        if has_parameter:
-            self.params_stale = True
+        try:
+            positions, has_output, has_parameter = self._lookup(vrs)
+            if has_output:
+                raise TypeError("outputs cannot be set")
+            self._buffer[positions] = values
+            self.stale = True
+            if has_parameter:
+                self.params_stale = True
+        except Exception as exc:
+            raise failure(self._slave, exc) from None
+
+    get_real._guarded = set_real._guarded = True
 
     def real(self, name, causality, labels, unit, description, start=0.0, depends_on=(), display_unit=None,
              element_deps=None, initial_depends_on=()) -> np.ndarray:
@@ -375,6 +389,13 @@ FAILED_INSTANCES: list[tuple] = []
 """One extra reference to each failed slave, its class and its log queue (see guard_entry_points)."""
 
 
+def failure(slave, exc: Exception) -> FmuFailure:
+    """What an entry point of ``slave`` raises for ``exc`` (see guard_entry_points): the
+    FmuFailure with a safe message, the failed instance kept referenced."""
+    FAILED_INSTANCES.append((slave, type(slave), slave.log_queue))
+    return exc if isinstance(exc, FmuFailure) else FmuFailure(safe_message(exc))
+
+
 def guard_entry_points(slave) -> None:
     """Wrap every entry point of ``slave`` so that any exception leaves it as an FmuFailure
     with a :func:`safe_message` (see there why).
@@ -396,10 +417,7 @@ def guard_entry_points(slave) -> None:
             try:
                 return _method(*args)
             except Exception as exc:
-                FAILED_INSTANCES.append((slave, type(slave), slave.log_queue))
-                if isinstance(exc, FmuFailure):
-                    raise
-                raise FmuFailure(safe_message(exc)) from None
+                raise failure(slave, exc) from None
 
         guarded = functools.wraps(method)(guarded)
         guarded._guarded = True
@@ -576,10 +594,15 @@ class WorkbenchSlave(Fmi2Slave):
         self.io.stale = True
 
     def do_step(self, current_time, step_size):
-        self.advance(float(current_time), float(step_size))
+        try:
+            self.advance(float(current_time), float(step_size))
+        except Exception as exc:
+            raise failure(self, exc) from None
         self.last_step = float(step_size)
         self.io.stale = True
         return True
+
+    do_step._guarded = True
 
     def _configure(self) -> None:
         """``configure`` from the current parameters and, until the first step, ``initialize``:

@@ -119,6 +119,10 @@ class Reference(WorkbenchSlave):
                 exc = ParameterError("beta_r_fixed[0..3]", exc.rule)
             raise exc
         self.previous = None
+        self.compiled = isinstance(self.attitude, CompiledPointing)
+        self.fixed = isinstance(self.attitude, ConstantAttitudeReference)
+        self.sun_tuple = tuple(float(x) for x in self.sun)
+        self.s_N[:] = self.sun  # held fixed over the run
         self._publish(self.start_time)
 
     def _table(self) -> TableReference:
@@ -186,19 +190,18 @@ class Reference(WorkbenchSlave):
 
     def _publish(self, t):
         try:
-            beta_r, omega_r, omega_r_dot = self.attitude(t)
-            P_ref = self.power(t)
+            if not self.fixed or self.previous is None:  # a regulation target is published once
+                beta_r, omega_r, omega_r_dot = self.attitude(t)
+                self.previous = continue_sign(beta_r, self.previous)
+                self.beta_r[:] = self.previous
+                self.omega_r[:] = omega_r
+                self.omega_r_dot[:] = omega_r_dot
+            self.P_ref[0] = self.power(t)
         except ValueError as exc:
             raise ValueError(f"{self.MODEL}: {exc}") from None
-        self.previous = continue_sign(beta_r, self.previous)
-        self.beta_r[:] = self.previous
-        self.omega_r[:] = omega_r
-        self.omega_r_dot[:] = omega_r_dot
-        self.P_ref[:] = P_ref
-        self.r_N[:] = self.attitude.position(t) if isinstance(self.attitude, CompiledPointing) else \
-            self.kepler.state(t)[0]
-        self.s_N[:] = self.sun
-        self.eclipse[0] = 1.0 if in_shadow(self.r_N, self.sun, self.radius) else 0.0
+        r_N = self.attitude.position(t) if self.compiled else self.kepler.position(t)
+        self.r_N[:] = r_N
+        self.eclipse[0] = 1.0 if in_shadow(r_N, self.sun_tuple, self.radius) else 0.0
 
     def advance(self, current_time, step_size):
         self._publish(current_time + step_size)

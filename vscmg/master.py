@@ -101,6 +101,9 @@ class _Component:
 
 
 ACTIVITY_SLOTS = 2
+TIMING_EVERY = 8
+"""The FMI calls of every 8th communication point are timed (the time shares per FMU are
+estimated from them: a clock around each of the ~21 calls of every point cost ~5 % of a run)."""
 CALLS = ("fmi2Instantiate", "initialisation", "fmi2SetReal", "fmi2GetReal", "fmi2DoStep", "fmi2ExitInitializationMode")
 """What a component may be doing when the master records its activity (see Master.activity)."""
 CALL_CODES = {name: i for i, name in enumerate(CALLS)}
@@ -557,7 +560,11 @@ class Master:
             for k in range(grid.steps + 1):
                 t = grid.start + k * h
                 activity[0] = t
-                self._exchange(exchanges if k else initial)
+                timed = k % TIMING_EVERY == 0
+                if timed:
+                    self._exchange(exchanges if k else initial)
+                else:
+                    self._exchange_untimed(exchanges)
                 row[0] = t
                 points[filled] = row
                 interrupted = should_stop is not None and should_stop()
@@ -571,11 +578,16 @@ class Master:
                     filled = 0
                 if last:
                     break
-                for ex in exchanges:
-                    activity[1] = ex.code_step
-                    t0 = clock()
-                    ex.step(t, h)
-                    ex.comp.seconds += clock() - t0
+                if timed:
+                    for ex in exchanges:
+                        activity[1] = ex.code_step
+                        t0 = clock()
+                        ex.step(t, h)
+                        ex.comp.seconds += clock() - t0
+                else:
+                    for ex in exchanges:
+                        activity[1] = ex.code_step
+                        ex.step(t, h)
                 if progress is not None:
                     progress(t + h - grid.start, grid.stop - grid.start)
         except FmuError as exc:
@@ -583,7 +595,9 @@ class Master:
         finally:
             flush()
             wall = _time.perf_counter() - wall0
-            timings = {name: c.seconds for name, c in self.components.items()}
+            timed_points = k // TIMING_EVERY + 1  # the points 0, TIMING_EVERY, ... up to k
+            scale = (k + 1) / timed_points
+            timings = {name: c.seconds * scale for name, c in self.components.items()}
             self.close()
         data = recorder.close()
         figures, warnings = metrics.summary()
@@ -763,7 +777,8 @@ class Master:
 
     def _exchange(self, exchanges: list[_Exchange]) -> None:
         """One communication point: each component's early inputs, then its outputs, in the
-        visiting order; then every late input (see _Exchange and the module docstring)."""
+        visiting order; then every late input (see _Exchange and the module docstring); each
+        component's FMI calls timed."""
         row, read, write, activity = self._row, self._read, self._write, self.activity
         for ex in exchanges:
             if ex.early is not None:
@@ -775,6 +790,27 @@ class Master:
             if ex.late is not None:
                 activity[1] = ex.code_set
                 write(ex, ex.late, row)
+
+    def _exchange_untimed(self, exchanges: list[_Exchange]) -> None:
+        """The same exchange without the clock (the points between two timed ones)."""
+        row, activity = self._row, self.activity
+        for ex in exchanges:
+            early = ex.early
+            if early is not None:
+                activity[1] = ex.code_set
+                row.take(early[0], out=early[1])
+                early[2]()
+            activity[1] = ex.code_get
+            ex.read_real()
+            if ex.read_flags is not None:
+                ex.read_flags()
+                row[ex.flag_columns] = ex.flags
+        for ex in exchanges:
+            late = ex.late
+            if late is not None:
+                activity[1] = ex.code_set
+                row.take(late[0], out=late[1])
+                late[2]()
 
     def close(self) -> None:
         """Free every FMU instance and delete the extracted archive (safe to call again)."""

@@ -118,6 +118,15 @@ class KeplerOrbit:
                 break
         return E
 
+    def position(self, t: float) -> tuple[float, float, float]:
+        """Position [m] in N at time t [s] after the epoch, as plain floats (the part of
+        :meth:`state` a block needs every step)."""
+        a, root, _, P, Q = self._constants
+        e = self.eccentricity
+        E = self.eccentric_anomaly(t)
+        x, y = a * (math.cos(E) - e), a * root * math.sin(E)
+        return (x * P[0] + y * Q[0], x * P[1] + y * Q[1], x * P[2] + y * Q[2])
+
     def state(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Position [m], velocity [m/s] and acceleration [m/s^2] in N at time t [s] after the epoch
         (read-only arrays: the last instant's are kept for the next caller at the same t)."""

@@ -1,10 +1,12 @@
 """Running a study: every run on a Dask worker, results back to the client, resumable.
 
 Each run executes in a worker process (one thread per worker: pythonfmu FMUs share their
-process's interpreter) with the master in-process, exactly as ``vscmg run`` does, and its
-files come back to the client through Dask, so workers and client need no shared
-filesystem: the SSP and any replacement FMU travel as bytes (cached on each worker by their
-digest).  The client writes ``DIR/runs/<run>/`` (what ``vscmg run`` writes, plus
+process's interpreter) with the master in-process, exactly as ``vscmg run`` does.  Workers of
+a local cluster write each run's files into its folder themselves; the workers of a remote
+cluster send them back to the client through Dask, so they need no shared filesystem (a
+Monte-Carlo run keeps only its summary: ~8 KB).  The SSP and any replacement FMU travel as
+bytes (cached on each worker by their digest); each finished task is released, so neither
+the workers nor the scheduler keep outcomes.  The client writes ``DIR/runs/<run>/`` (what ``vscmg run`` writes, plus
 ``run.json`` with the run's content hash and status), and rewrites ``DIR/summary.csv`` and
 ``DIR/summary.md`` as runs finish.  A rerun into the same DIR skips every run whose
 ``run.json`` has the same hash and status ``done``; failed and missing runs run again.
@@ -69,13 +71,15 @@ def _materialise(name: str, digest: str, data: bytes) -> Path:
 
 def execute_run(spec: RunSpec, ssp: tuple[str, bytes], replace: dict[str, tuple[str, bytes]],
                 outputs: tuple[str, ...] = ("npz", "mat", "csv", "figures"),
-                files: dict[str, tuple[str, str, bytes]] | None = None) -> dict:
-    """Run one spec in this process (on a worker) and return its files and summary.
+                files: dict[str, tuple[str, str, bytes]] | None = None, place: str | None = None) -> dict:
+    """Run one spec in this process (on a worker) and return its summary and files.
 
     ``outputs``: what its folder holds besides summary.json (a study's ``outputs``).
     ``files``: parameter -> (file name, digest, bytes) of the files its overrides name (tables),
-    written here and named instead (no shared filesystem needed).  Never raises for a failing
-    run: the error is returned, with the files written up to it."""
+    written here and named instead (no shared filesystem needed).  ``place``: the run's folder
+    where this worker can write it (a local cluster): the files go there, each complete or not
+    at all, and only their names come back; otherwise their bytes come back.  Never raises for
+    a failing run: the error is returned, with the files written up to it."""
     from dataclasses import replace as replaced
 
     if files:
@@ -92,7 +96,12 @@ def execute_run(spec: RunSpec, ssp: tuple[str, bytes], replace: dict[str, tuple[
     out: dict = {"files": {}, "error": None, "summary": {}}
     master = None
     try:
-        with tempfile.TemporaryDirectory(prefix="vscmg-run-") as tmp:
+        # beside the run's folder where it is written in place (one filesystem: the files move in
+        # atomically), else anywhere
+        scratch = None if place is None else Path(place).parent
+        if scratch is not None:
+            scratch.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(prefix=".vscmg-run-", dir=scratch) as tmp:
             recorder = SpoolRecorder(Path(tmp) / ".results.spool")
             settings = {"stop_time": spec.stop, "step": spec.step, "output_interval": spec.output_interval}
             try:
@@ -115,11 +124,25 @@ def execute_run(spec: RunSpec, ssp: tuple[str, bytes], replace: dict[str, tuple[
                                        tables=[o for o in outputs if o != "figures"])
             del result
             recorder.discard()
-            out["files"] = {p.name: p.read_bytes() for p in Path(tmp).iterdir() if p.is_file()}
+            made = [p for p in Path(tmp).iterdir() if p.is_file()]
+            if place is not None:  # same filesystem: moved into the run's folder, nothing shipped
+                folder = Path(place)
+                folder.mkdir(parents=True, exist_ok=True)
+                for p in made:
+                    os.replace(p, folder / p.name)
+                out["written"] = sorted(p.name for p in made)
+            else:
+                out["files"] = {p.name: p.read_bytes() for p in made}
     except Exception as exc:  # anything else: record it, the campaign goes on
         out["error"] = f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}"
     out["wall_s"] = time.perf_counter() - t0
     return out
+
+
+TABLES_EVERY_S = 2.0
+"""summary.csv/.md (and statistics.csv) are rewritten at most this often while runs finish, and
+once at the end: each rewrite reads every record, so writing them per run made a campaign's
+client cost grow with the square of its runs."""
 
 
 # -- client side ----------------------------------------------------------------------------
@@ -220,11 +243,13 @@ class Campaign:
                 replace = {c: fmus[Path(p).resolve()] for c, p in rec.spec.replace.items()}
                 files = {param: (path.name, self._digest(path), path.read_bytes())
                          for param, path in self.data_files(rec.spec).items()}
+                place = str(self.run_dir(rec).resolve()) if cluster is not None else None
                 fut = client.submit(execute_run, rec.spec, shipped[rec.spec.units], replace,
-                                    self.study.outputs, files, key=f"vscmg-{rec.spec.name}-{rec.hash}",
+                                    self.study.outputs, files, place, key=f"vscmg-{rec.spec.name}-{rec.hash}",
                                     pure=False)
                 futures[fut] = rec
             t0, done = time.perf_counter(), 0
+            last_tables = t0
             pending = set(futures)
             while pending and not (should_stop is not None and should_stop()):
                 ready = [f for f in pending if f.done()]
@@ -233,15 +258,19 @@ class Campaign:
                     continue
                 for fut in ready:
                     pending.discard(fut)
-                    rec = futures[fut]
+                    rec = futures.pop(fut)
                     try:
                         outcome = fut.result()
                     except Exception as exc:  # the worker died or the task could not run
                         outcome = {"files": {}, "summary": {}, "error": f"{type(exc).__name__}: {exc}",
                                    "wall_s": None}
+                    fut.release()  # the worker forgets the outcome (its memory stays flat over a campaign)
                     self._store(rec, outcome)
+                    del outcome
                     done += 1
-                    self.write_tables()
+                    if time.perf_counter() - last_tables >= TABLES_EVERY_S or not pending:
+                        self.write_tables()
+                        last_tables = time.perf_counter()
                     if progress is not None:
                         progress(done, len(todo), time.perf_counter() - t0)
             for fut in futures:
@@ -260,7 +289,7 @@ class Campaign:
     def _store(self, rec: RunRecord, outcome: dict) -> None:
         folder = self.run_dir(rec)
         folder.mkdir(parents=True, exist_ok=True)
-        for name, data in outcome["files"].items():
+        for name, data in outcome.get("files", {}).items():
             write_atomic(folder / name, lambda tmp, data=data: Path(tmp).write_bytes(data))
         rec.summary, rec.error, rec.wall_s = outcome.get("summary", {}), outcome.get("error"), outcome.get("wall_s")
         rec.status = "failed" if rec.error or not rec.summary.get("completed", False) else "done"

@@ -116,10 +116,7 @@ class Controller(WorkbenchSlave):
 
     def compute(self):
         v = self.io.value
-        if not math.isfinite(float(self.inputs.sum())):
-            bad = [name for name in ALL_INPUTS if not np.all(np.isfinite(v(name)))]
-            raise ValueError(f"{MODEL}: input {bad[0]} is not finite: {list(v(bad[0]))}")
-        if self.kernel is not None:
+        if self.kernel is not None:  # it checks that every input is finite
             status, robust = self.kernel.compute()
             if status == CONTROL_OK:
                 self.valid[0], self.robust[0] = 1, robust
@@ -127,7 +124,11 @@ class Controller(WorkbenchSlave):
             if status == CONTROL_NO_ATTITUDE:
                 self._command_nothing()
                 return
-            # otherwise the Gram matrix lost its digits: the Python kernel's SVD path below
+            # otherwise an input is not finite (named below) or the Gram matrix lost its digits
+            # (the Python kernel's SVD path below)
+        if not math.isfinite(float(self.inputs.sum())):
+            bad = [name for name in ALL_INPUTS if not np.all(np.isfinite(v(name)))]
+            raise ValueError(f"{MODEL}: input {bad[0]} is not finite: {list(v(bad[0]))}")
         result = controller_block(
             self.sc, self.gains, self.steering, v("beta_m"), v("omega_m"), v("gamma_m"), v("gamma_dot_m"),
             v("Omega_m"), v("beta_r"), v("omega_r"), v("omega_r_dot"), float(v("P_ref")[0]),

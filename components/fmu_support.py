@@ -120,6 +120,8 @@ class VariableTable:
         # methods up on the instance, so binding them here serves every slave at once.
         slave.get_real = self.get_real
         slave.set_real = self.set_real
+        slave.get_integer = self.get_integer
+        self._integers: dict[int, tuple[np.ndarray, int, bool]] = {}  # value reference -> (values, index, output)
         guard_entry_points(slave)
         # what a tool runs when told nothing else: the workbench's default scenario
         from .core.scenarios import COMMUNICATION_STEP, REGULATION_STOP_TIME
@@ -195,6 +197,8 @@ class VariableTable:
         signal.vrs.append(var.value_reference)
         if signal.kind == "real":
             self._reals[var.value_reference] = (self._position_of(values) + i, signal.causality)
+        elif signal.kind == "integer":
+            self._integers[var.value_reference] = (values, i, signal.causality == "output")
 
     def _position_of(self, array: np.ndarray) -> int:
         return (array.__array_interface__["data"][0] - self._buffer.__array_interface__["data"][0]) // 8
@@ -250,7 +254,20 @@ class VariableTable:
         except Exception as exc:
             raise failure(self._slave, exc) from None
 
-    get_real._guarded = set_real._guarded = True
+    def get_integer(self, vrs: Sequence[int]) -> list[int]:
+        """fmi2GetInteger (the Controller's flags every step): outputs brought up to date first."""
+        try:
+            entries = [self._integers[vr] for vr in vrs]
+            if any(output for _, _, output in entries) and (self.stale or self.params_stale):
+                self.refresh()
+            return [int(values[i]) for values, i, _ in entries]
+        except KeyError as exc:
+            raise failure(self._slave, TypeError(f"Variable with valueReference={exc.args[0]} is not of type "
+                                                 "Integer!")) from None
+        except Exception as exc:
+            raise failure(self._slave, exc) from None
+
+    get_real._guarded = set_real._guarded = get_integer._guarded = True
 
     def real(self, name, causality, labels, unit, description, start=0.0, depends_on=(), display_unit=None,
              element_deps=None, initial_depends_on=()) -> np.ndarray:

@@ -16,7 +16,7 @@ from vscmg_fmu.core.attitude import check_unit_quaternion
 from vscmg_fmu.core.dynamics import StateLayout, advance, diagnostics
 from vscmg_fmu.core.errors import ParameterError
 from vscmg_fmu.core.integrator import DEFAULT_TOLERANCE, IntegrationError
-from vscmg_fmu.core.native import PlantKernel
+from vscmg_fmu.core.native import NonFiniteInput, PlantKernel
 from vscmg_fmu.core.scenarios import table_5_1_initial_state
 from vscmg_fmu.support import (
     BODY_AXES,
@@ -132,10 +132,12 @@ class Plant(WorkbenchSlave):
                     raise ValueError(f"{MODEL}: input {name}{label} is not finite ({values[j]}) at t = {time:.9g} s")
 
     def advance(self, current_time, step_size):
-        if self.kernel is not None:
-            self._check_inputs(current_time)
+        if self.kernel is not None:  # it checks the held inputs first
             try:
                 finite = self.kernel.step(step_size, self.tolerance, publish=True)
+            except NonFiniteInput:
+                self._check_inputs(current_time)  # names the input
+                raise
             except IntegrationError as exc:
                 raise ValueError(f"{MODEL}: in the step from t = {current_time:.9g} s {exc}") from None
             if not finite:

@@ -530,6 +530,8 @@ class Master:
         columns = ["time"] + [f"{name}.{out}" for name in order for out in self.components[name].outputs]
         row = np.zeros(len(columns))  # time, then every component's outputs: what the FMUs read into
         exchanges = self._bind(order, row, jacobi=mode == "jacobi")
+        # the same slots as a memoryview: an element store costs half of numpy's, ~45 a point
+        self._activity_slots = self.activity.data if isinstance(self.activity, np.ndarray) else self.activity
         initial = self._bind(order, row, jacobi=False) if mode == "jacobi" else exchanges  # consistent at t0
         self._start(initial, grid.start, jacobi=mode == "jacobi")
         try:
@@ -554,7 +556,7 @@ class Master:
 
         error: FmuError | None = None
         interrupted = False
-        t, h, clock, activity = grid.start, grid.step, _time.perf_counter, self.activity
+        t, h, clock, activity = grid.start, grid.step, _time.perf_counter, self._activity_slots
         k = 0
         try:
             for k in range(grid.steps + 1):
@@ -793,7 +795,7 @@ class Master:
 
     def _exchange_untimed(self, exchanges: list[_Exchange]) -> None:
         """The same exchange without the clock (the points between two timed ones)."""
-        row, activity = self._row, self.activity
+        row, activity = self._row, self._activity_slots
         for ex in exchanges:
             early = ex.early
             if early is not None:

@@ -157,12 +157,20 @@ class IdealMotor(Motor):
         if self._limits_torque or self._limits_speed:
             super().deliver_into(command, speed, h, out)
             return
-        n = len(self.inertia)  # no limit to apply: delivered = command
-        out[:n] = command
-        torque = out[n:2 * n]
+        views = self._views if self._views is not None and self._views[0] is out else self._bind(out)
+        _, accel, torque, electrical, n = views  # no limit to apply: delivered = command
+        accel[:] = command
         np.multiply(self.inertia, command, out=torque)
-        out[2 * n:4 * n] = 0.0
-        out[4 * n] = float(torque @ speed)
+        electrical[:] = 0.0
+        out[n] = torque @ speed
+
+    _views = None
+
+    def _bind(self, out: np.ndarray):
+        """Views of ``out`` (accel, torque, current and voltage) kept for the next call on it."""
+        n = len(self.inertia)
+        self._views = (out, out[:n], out[n:2 * n], out[2 * n:4 * n], 4 * n)
+        return self._views
 
 
 @WHEEL_MOTORS.register

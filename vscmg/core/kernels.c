@@ -103,7 +103,8 @@ static const double A[7][6] = {
 static const double E[7] = {71.0 / 57600, 0.0, -71.0 / 16695, 71.0 / 1920, -17253.0 / 339200, 22.0 / 525,
                             -1.0 / 40};
 
-enum { STEP_OK = 0, STEP_DIVERGED = 1, STEP_TOO_MANY = 2, STEP_TOO_LARGE = 3, STEP_NOT_FINITE = 4 };
+enum { STEP_OK = 0, STEP_DIVERGED = 1, STEP_TOO_MANY = 2, STEP_TOO_LARGE = 3, STEP_NOT_FINITE = 4,
+       STEP_INPUT_NOT_FINITE = 5 };
 #define MAX_STATE 256
 
 void vscmg_plant_outputs(int n, const double *k, const double *x, const double *gdd, const double *Od,
@@ -112,8 +113,8 @@ void vscmg_plant_outputs(int n, const double *k, const double *x, const double *
 /* Advance x (7 + 3n) by h with the inputs held; *hint: sub-step hint in/out (0: none);
  * *substeps: accepted sub-steps; *evaluations: incremented by the derivative evaluations made;
  * out (unless NULL): vscmg_plant_outputs at the new state.  Returns STEP_OK, STEP_DIVERGED,
- * STEP_TOO_MANY or STEP_NOT_FINITE (the new state has a NaN or infinity); x is left as it
- * was unless STEP_OK. */
+ * STEP_TOO_MANY, STEP_NOT_FINITE (the new state has a NaN or infinity) or STEP_INPUT_NOT_FINITE
+ * (a held input has: checked first); x is left as it was unless STEP_OK. */
 int vscmg_plant_step(int n, const double *k, double *x, const double *gdd, const double *Od, const double *tau,
                      double h, double tol, double *hint, int max_substeps, int *substeps, long long *evaluations,
                      double *out)
@@ -121,6 +122,9 @@ int vscmg_plant_step(int n, const double *k, double *x, const double *gdd, const
     const int size = 7 + 3 * n;
     double K[7][MAX_STATE], y[MAX_STATE], xc[MAX_STATE];
     if (size > MAX_STATE) return STEP_TOO_LARGE;
+    for (int i = 0; i < n; ++i)
+        if (!isfinite(gdd[i]) || !isfinite(Od[i])) return STEP_INPUT_NOT_FINITE;
+    if (!isfinite(tau[0]) || !isfinite(tau[1]) || !isfinite(tau[2])) return STEP_INPUT_NOT_FINITE;
     *substeps = 0;
     if (h == 0.0) return STEP_OK;
     const double direction = h > 0 ? 1.0 : -1.0, span = fabs(h);
@@ -278,7 +282,7 @@ static void dcm(double b0, double b1, double b2, double b3, double L[3][3])
     L[2][0] = 2.0 * (b1 * b3 + b0 * b2); L[2][1] = 2.0 * (b2 * b3 - b0 * b1); L[2][2] = b0 * b0 - b1 * b1 - b2 * b2 + b3 * b3;
 }
 
-enum { CONTROL_OK = 0, CONTROL_GRAM_LOST = 1, CONTROL_NO_ATTITUDE = 2, CONTROL_TOO_LARGE = 3 };
+enum { CONTROL_OK = 0, CONTROL_GRAM_LOST = 1, CONTROL_NO_ATTITUDE = 2, CONTROL_TOO_LARGE = 3, CONTROL_NOT_FINITE = 4 };
 #define MAX_UNITS 64
 
 /* The Controller block.  gains: K(9, row-major) k law; steer: W_s0 W_g0 mu lambda CONDITION_LIMIT
@@ -287,11 +291,14 @@ enum { CONTROL_OK = 0, CONTROL_GRAM_LOST = 1, CONTROL_NO_ATTITUDE = 2, CONTROL_T
  * gamma_dot_d(n) tau_r(3) delta W_s beta_err(4) omega_err(3); *robust: 1 = C1 W C1^T damped,
  * 2 = C2 P_N C2^T damped.  CONTROL_GRAM_LOST: the Gram matrix lost its digits (the caller takes
  * the SVD path of the Python kernel); CONTROL_NO_ATTITUDE: a quaternion is too short (the caller
- * commands nothing); out is then not written. */
+ * commands nothing); CONTROL_NOT_FINITE: an input is NaN or infinite (the caller names it); out is
+ * then not written. */
 int vscmg_controller(int n, const double *k, const double *gains, const double *steer, const double *in,
                      double *out, int *robust_out)
 {
     if (n > MAX_UNITS) return CONTROL_TOO_LARGE;
+    for (int i = 0; i < 18 + 3 * n; ++i)
+        if (!isfinite(in[i])) return CONTROL_NOT_FINITE;
     const double *beta_r_in = in, *wr = in + 4, *wrd = in + 7, P_ref = in[10], *beta_in = in + 11,
                  *omega = in + 15, *gamma = in + 18, *gamma_dot = in + 18 + n, *Omega = in + 18 + 2 * n;
     const double nr = sqrt(beta_r_in[0] * beta_r_in[0] + beta_r_in[1] * beta_r_in[1] + beta_r_in[2] * beta_r_in[2]

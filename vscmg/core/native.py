@@ -37,7 +37,12 @@ _STEP_ERRORS = {
     3: "the state has more elements than the compiled kernel supports",
 }
 STEP_NOT_FINITE = 4
-CONTROL_OK, CONTROL_GRAM_LOST, CONTROL_NO_ATTITUDE = 0, 1, 2
+STEP_INPUT_NOT_FINITE = 5
+
+
+class NonFiniteInput(ValueError):
+    """A held input of the compiled Plant step is NaN or infinite (the step was not taken)."""
+CONTROL_OK, CONTROL_GRAM_LOST, CONTROL_NO_ATTITUDE, CONTROL_NOT_FINITE = 0, 1, 2, 4
 
 _loaded: dict[str, ctypes.CDLL | None] = {}
 
@@ -147,6 +152,8 @@ class PlantKernel:
                                             self._out if publish else None)
         if status == STEP_NOT_FINITE:
             return False
+        if status == STEP_INPUT_NOT_FINITE:
+            raise NonFiniteInput("a held input is not finite")
         if status:
             raise IntegrationError(_STEP_ERRORS[status].format(h=h, max_substeps=max_substeps))
         return True
@@ -187,7 +194,8 @@ class ControllerKernel:
 
     def compute(self) -> tuple[int, int]:
         """(status, robust flags): CONTROL_OK, CONTROL_GRAM_LOST (outputs not written: use the
-        Python kernel) or CONTROL_NO_ATTITUDE (a quaternion input is too short)."""
+        Python kernel), CONTROL_NO_ATTITUDE (a quaternion input is too short) or
+        CONTROL_NOT_FINITE (an input is NaN or infinite)."""
         status = self._lib.vscmg_controller(*self._args)
         return status, self._robust.value
 

@@ -110,7 +110,8 @@ class KeplerOrbit:
         """E with E - e sin E = M0 + n t, to machine precision (Newton's method)."""
         e = self.eccentricity
         M = math.remainder(self.mean_anomaly + self.mean_motion * t, 2.0 * math.pi)
-        E = M + e * math.sin(M)
+        sM = math.sin(M)
+        E = M + e * sM * (1.0 + e * math.cos(M))  # second order in e: Newton then needs one or two steps
         for _ in range(50):
             step = (E - e * math.sin(E) - M) / (1.0 - e * math.cos(E))
             E -= step

@@ -8,6 +8,7 @@ last point.
 
 from __future__ import annotations
 
+import bisect
 from dataclasses import dataclass
 
 import numpy as np
@@ -77,7 +78,20 @@ class PowerProfile:
         return cls(data[:, 0], data[:, 1], prefix)
 
     def __call__(self, t: float) -> float:
-        return float(np.interp(t, self.times, self.power))
+        """np.interp's formula in plain floats (the same result; a run calls it every step)."""
+        times, power = self.__dict__.get("_floats") or self._plain()
+        if not t > times[0]:
+            return power[0]
+        if not t < times[-1]:
+            return power[-1]
+        j = bisect.bisect_right(times, t) - 1
+        slope = (power[j + 1] - power[j]) / (times[j + 1] - times[j])
+        return slope * (t - times[j]) + power[j]
+
+    def _plain(self) -> tuple[list[float], list[float]]:
+        floats = (self.times.tolist(), self.power.tolist())
+        object.__setattr__(self, "_floats", floats)
+        return floats
 
 
 @dataclass(frozen=True)

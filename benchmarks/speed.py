@@ -1,22 +1,25 @@
 #!/usr/bin/env python3
-"""Benchmark: this tree against a reference commit, side by side, as whole processes (issue 11).
+"""Benchmark: this tree against a reference commit, side by side, as whole processes (issues 11, 21).
 
 It checks the reference commit out into a temporary git worktree, builds its FMUs there, and then
 runs, alternating between the two trees so that both meet the same machine:
 
-* the default ``vscmg run`` (1000 s regulation, h = 0.1 s): whole process, simulation (the
-  master's wall time), time per FMU, peak memory;
-* the one-orbit tracking run (``-p tracking-controller1 --stop 5927``): the same;
-* fmpy's ``simulate_ssp`` on each tree's ``system.ssp`` (default set, 1000 s, h = 0.1 s), whole
-  process, against that tree's default run (in the same repetitions);
+* the default ``vscmg run`` (1000 s regulation, h = 0.1 s): whole process (wall and CPU, the
+  helper and supervised child processes included), simulation (the master's wall time) per
+  communication step, time per FMU, peak memory;
+* the one-orbit tracking run (``-p tracking-controller1 --stop 5927``, ``--orbit-repeat``): the same;
+* fmpy's ``simulate_ssp`` and OMSimulator on each tree's ``system.ssp`` (default set, 1000 s,
+  h = 0.1 s), whole processes, against that tree's default run (in the same repetitions);
+* a campaign (``--campaign-runs`` Monte-Carlo runs of 1000 s regulation, controller gain k
+  dispersed) with 1 and 2 local workers: runs per hour, the largest worker's peak memory and its
+  growth over the second half of the campaign, bytes written per run;
 * accuracy: this tree's trajectories against the reference's (beta and gamma [rad], Omega relative)
-  and the inertial momentum drift of each;
-* derivative evaluations per communication step: the Plant's inputs recorded in the default run
-  replayed through each tree's integrator (the reference's Python one; this tree's compiled one).
+  and the inertial momentum drift of each.
 
 Prints a Markdown table (and writes it to ``--out`` if given).  A measurement: nothing is asserted.
 
-    python benchmarks/speed.py [--reference 011d60a] [--repeat 3] [--orbit-repeat 1] [--out FILE]
+    python benchmarks/speed.py [--reference c68bf3b] [--repeat 3] [--orbit-repeat 0] [--campaign-runs 32]
+                               [--out FILE]
 """
 
 from __future__ import annotations
@@ -25,11 +28,13 @@ import argparse
 import json
 import os
 import platform
+import resource
 import shutil
 import statistics
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -45,51 +50,8 @@ from fmpy.ssp.ssd import read_ssv
 ps = read_ssv(sys.argv[1], resource="resources/" + sys.argv[2] + ".ssv")
 simulate_ssp(sys.argv[1], stop_time=float(sys.argv[3]), step_size=0.1, parameter_set=ps)
 """
-# Replays the Plant inputs of a recorded run through the tree's integrator; prints JSON.
-REPLAY_CODE = """
-import json, sys
-import numpy as np
-from vscmg.core.dynamics import StateLayout, state_derivative
-from vscmg.core.integrator import DEFAULT_TOLERANCE, dormand_prince
-from vscmg.core.scenarios import Table51
-compiled = sys.argv[2] == "compiled"
-with np.load(sys.argv[1]) as z:
-    d = z["data"]
-sc = Table51().spacecraft
-n = sc.n
-col = lambda name, idx: np.column_stack([d[f"{name}[{i}]"] for i in idx])
-states = np.hstack([col("Plant.beta", range(4)), col("Plant.omega", range(1, 4)), col("Plant.gamma", range(1, n + 1)),
-                    col("Plant.gamma_dot", range(1, n + 1)), col("Plant.Omega", range(1, n + 1))])
-held = np.hstack([col("GimbalMotors.gamma_ddot", range(1, n + 1)), col("WheelMotors.Omega_dot", range(1, n + 1)),
-                  col("Disturbance.tau_d", range(1, 4))])
-h = float(d["time"][1] - d["time"][0])
-x = states[0].copy()
-worst = 0.0
-if compiled:
-    import tempfile
-    from vscmg.core import native
-    lib = native.library(native.build(tempfile.mkdtemp()))
-    u = held[0].copy()
-    kernel = native.PlantKernel(lib, sc, x, u, np.zeros(30 + 5 * n))
-    for k in range(len(d) - 1):
-        u[:] = held[k]
-        kernel.step(h, DEFAULT_TOLERANCE)
-        worst = max(worst, float(np.max(np.abs(x - states[k + 1]) / (1.0 + np.abs(states[k + 1])))))
-    evaluations = kernel.evaluations
-else:
-    calls = [0]
-    hint = None
-    for k in range(len(d) - 1):
-        u = held[k]
-        def f(z, u=u):
-            calls[0] += 1
-            return state_derivative(sc, z, u[:n], u[n:2 * n], u[2 * n:])
-        x, hint, _ = dormand_prince(f, x, h, DEFAULT_TOLERANCE, hint)
-        x[0:4] /= np.linalg.norm(x[0:4])
-        worst = max(worst, float(np.max(np.abs(x - states[k + 1]) / (1.0 + np.abs(states[k + 1])))))
-    evaluations = calls[0]
-print(json.dumps({"evaluations": evaluations, "steps": len(d) - 1, "replay_error": worst}))
-"""
+_CHILD_CPU = [0.0]
+"""CPU seconds of the children waited for so far (RUSAGE_CHILDREN is one total per process)."""
 
 
 @dataclass
@@ -103,18 +65,31 @@ class Tree:
     def env(self) -> dict:
         return {**os.environ, "PYTHONPATH": str(self.root), "PYTHONDONTWRITEBYTECODE": "1"}
 
-    def process(self, args: list[str]) -> dict:
-        """Run ``python args`` in the tree; wall time [s] and peak memory [MB] of the process."""
+    def process(self, args: list[str], program: str | None = None, env: dict | None = None,
+                sample: bool = False) -> dict:
+        """Run ``python args`` (or ``program args``) in the tree; wall time [s], CPU time [s] (user +
+        system, with every child it waited for) and peak memory [MB]; ``sample``: also the memory
+        of each descendant process over time (``samples``: [(t, {pid: MB})])."""
         t0 = time.perf_counter()
-        proc = subprocess.Popen([sys.executable, *args], cwd=self.root, env=self.env(), stdout=subprocess.PIPE,
-                                stderr=subprocess.PIPE, text=True)
-        _, status, usage = os.wait4(proc.pid, 0)
+        proc = subprocess.Popen([program or sys.executable, *args], cwd=self.root, env=env or self.env(),
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        samples: list = []
+        if sample:
+            watcher = threading.Thread(target=_watch, args=(proc, samples, t0), daemon=True)
+            watcher.start()
+        out, err = proc.communicate()  # (reads both pipes: a chatty child never blocks)
         wall = time.perf_counter() - t0
-        out, err = proc.stdout.read(), proc.stderr.read()
-        proc.returncode = os.waitstatus_to_exitcode(status)
+        if sample:
+            watcher.join()
         if proc.returncode != 0:
             raise RuntimeError(f"{self.label}: {' '.join(args)} failed ({proc.returncode}): {err.strip()[-2000:]}")
-        return {"whole_s": wall, "peak_MB": usage.ru_maxrss / 1024.0, "stdout": out}
+        usage = resource.getrusage(resource.RUSAGE_CHILDREN)  # every child this benchmark waited for
+        cpu = usage.ru_utime + usage.ru_stime - _CHILD_CPU[0]
+        _CHILD_CPU[0] = usage.ru_utime + usage.ru_stime
+        return {"whole_s": wall, "cpu_s": cpu, "peak_MB": usage.ru_maxrss / 1024.0, "stdout": out,
+                "samples": samples}
+
+
 
     def vscmg_run(self, kind: str, out: Path, extra: list[str]) -> dict:
         shutil.rmtree(out, ignore_errors=True)
@@ -126,6 +101,109 @@ class Tree:
         record["folder"] = out
         self.runs.setdefault(kind, []).append(record)
         return record
+
+
+def _descendants(pid: int) -> list[int]:
+    """Every process below ``pid`` (Linux /proc)."""
+    found, todo = [], [pid]
+    while todo:
+        p = todo.pop()
+        try:
+            for task in os.listdir(f"/proc/{p}/task"):
+                children = Path(f"/proc/{p}/task/{task}/children").read_text().split()
+                found += [int(c) for c in children]
+                todo += [int(c) for c in children]
+        except OSError:
+            continue
+    return found
+
+
+def _rss_MB(pid: int) -> float | None:
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024.0
+    except OSError:
+        return None
+    return None
+
+
+def _watch(proc: subprocess.Popen, samples: list, t0: float) -> None:
+    """Sample the resident memory of ``proc``'s descendants every 0.25 s until it ends."""
+    while proc.poll() is None:
+        row = {pid: rss for pid in _descendants(proc.pid) if (rss := _rss_MB(pid)) is not None}
+        samples.append((time.perf_counter() - t0, row))
+        time.sleep(0.25)
+
+
+CAMPAIGN = """
+name = "benchmark"
+description = "benchmark campaign: regulation, controller gain dispersed"
+[base]
+parameters = "regulation-controller1"
+stop = 1000.0
+[montecarlo]
+runs = {runs}
+seed = 1
+[[montecarlo.disperse]]
+parameter = "Controller.k"
+distribution = "uniform"
+relative = 0.2
+"""
+
+
+def _campaign(tree: Tree, work: Path, runs: int, workers: int) -> dict:
+    """One campaign of ``runs`` runs on ``workers`` local workers in ``tree``."""
+    study = work / f"campaign-{runs}.toml"
+    study.write_text(CAMPAIGN.format(runs=runs))
+    out = work / f"campaign-{tree.label.replace(' ', '_')}-{workers}"
+    shutil.rmtree(out, ignore_errors=True)
+    record = tree.process(["-m", "vscmg", "study", str(study), "--out", str(out), "--workers", str(workers)],
+                          sample=True)
+    written = sum(f.stat().st_size for f in (out / "runs").rglob("*") if f.is_file())
+    # the largest worker: the descendant with the highest peak; its memory in the second half
+    peaks: dict[int, float] = {}
+    for _, row in record["samples"]:
+        for pid, rss in row.items():
+            peaks[pid] = max(peaks.get(pid, 0.0), rss)
+    workers_rss = sorted(peaks, key=peaks.get, reverse=True)[:workers]
+    growth = 0.0
+    for pid in workers_rss:
+        series = [(t, row[pid]) for t, row in record["samples"] if pid in row]
+        if len(series) > 4:
+            half = series[len(series) // 2][1]
+            growth = max(growth, max(r for _, r in series[len(series) // 2:]) - half)
+    shutil.rmtree(out, ignore_errors=True)
+    return {"wall_s": record["whole_s"], "cpu_s": record["cpu_s"], "runs_per_h": runs / record["whole_s"] * 3600.0,
+            "worker_peak_MB": max((peaks[p] for p in workers_rss), default=float("nan")),
+            "worker_growth_MB": growth, "bytes_per_run": written / runs}
+
+
+def _omsimulator() -> str | None:
+    found = os.environ.get("VSCMG_OMSIMULATOR") or shutil.which("OMSimulator")
+    beside = ROOT.parent / "shared" / "tools" / "fmi" / "bin" / "OMSimulator"
+    return found or (str(beside) if beside.is_file() else None)
+
+
+def _omsimulator_env() -> dict:
+    """What a non-Python host needs to run pythonfmu FMUs (README, other FMI tools)."""
+    import sysconfig
+
+    import numpy
+
+    libpython = sysconfig.get_config_var("LIBDIR") + "/" + sysconfig.get_config_var("LDLIBRARY")
+    return {**os.environ, "LD_PRELOAD": libpython, "PYTHONHOME": sys.base_prefix,
+            "PYTHONPATH": os.path.dirname(os.path.dirname(numpy.__file__))}
+
+
+def _omsimulator_run(tree: Tree, work: Path, program: str, i: int) -> dict:
+    folder = work / f"oms-{tree.label.replace(' ', '_')}-{i}"
+    shutil.rmtree(folder, ignore_errors=True)
+    folder.mkdir(parents=True)
+    ssp = folder / "default.ssp"
+    tree.process(["-m", "vscmg", "export-ssp", "-p", "regulation-controller1", "--out", str(ssp)])
+    return tree.process(["--stopTime=1000", "--emitEvents=false", f"--resultFile={folder / 'r.mat'}",
+                         f"--tempDir={folder / 'tmp'}", str(ssp)], program=program, env=_omsimulator_env())
 
 
 def _git(*args: str) -> str:
@@ -180,16 +258,13 @@ def _trajectory_difference(new: Path, ref: Path) -> tuple[float, float, float]:
     return beta, gamma, omega
 
 
-def _replay(tree: Tree, results: Path, how: str) -> dict:
-    return json.loads(tree.process(["-c", REPLAY_CODE, str(results), how])["stdout"])
-
-
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--reference", default="011d60a", help="commit to compare with (default 011d60a, the "
-                        "main that issue 11 measured)")
+    parser.add_argument("--reference", default="c68bf3b", help="commit to compare with (default c68bf3b, the "
+                        "main that issue 21 measured)")
     parser.add_argument("--repeat", type=int, default=3, help="default runs per tree (median reported)")
-    parser.add_argument("--orbit-repeat", type=int, default=1, help="one-orbit runs per tree")
+    parser.add_argument("--orbit-repeat", type=int, default=0, help="one-orbit runs per tree")
+    parser.add_argument("--campaign-runs", type=int, default=32, help="runs of the campaign (0: none)")
     parser.add_argument("--out", type=Path, help="also write the table to this Markdown file")
     args = parser.parse_args()
 
@@ -209,20 +284,29 @@ def main() -> int:
                 print(f"fmpy simulate_ssp {i + 1}/{args.repeat} on {tree.label}'s system.ssp ...", file=sys.stderr)
                 fmpy[tree.label].append(tree.process(["-c", FMPY_CODE, str(tree.root / "system.ssp"),
                                                       "regulation-controller1", "1000"]))
+        oms = _omsimulator()
+        oms_runs: dict[str, list[dict]] = {tree.label: [] for tree in trees}
+        for i in range(args.repeat if oms else 0):
+            for tree in trees:
+                print(f"OMSimulator {i + 1}/{args.repeat} on {tree.label}'s system.ssp ...", file=sys.stderr)
+                oms_runs[tree.label].append(_omsimulator_run(tree, work, oms, i))
+        campaigns: dict[tuple[str, int], dict] = {}
+        for workers in (1, 2) if args.campaign_runs else ():
+            for tree in trees:
+                print(f"campaign of {args.campaign_runs} runs on {workers} worker(s): {tree.label} ...",
+                      file=sys.stderr)
+                campaigns[(tree.label, workers)] = _campaign(tree, work, args.campaign_runs, workers)
         for i in range(args.orbit_repeat):
             for tree in trees:
                 print(f"one-orbit run {i + 1}/{args.orbit_repeat}: {tree.label} ...", file=sys.stderr)
                 tree.vscmg_run("orbit", work / f"orbit-{tree.label}-{i}", ["-p", "tracking-controller1", "--stop",
                                                                            str(ORBIT_STOP)])
         default_ref, default_new = _best(reference.runs["default"]), _best(new.runs["default"])
-        orbit_ref, orbit_new = _best(reference.runs["orbit"]), _best(new.runs["orbit"])
-        print("replaying the Plant inputs through each integrator ...", file=sys.stderr)
-        recorded = default_new["folder"] / "results.npz"
-        replay_ref = _replay(reference, recorded, "python")
-        replay_new = _replay(new, recorded, "compiled")
-        accuracy = {kind: _trajectory_difference(pair[1]["folder"], pair[0]["folder"])
-                    for kind, pair in (("default", (default_ref, default_new)), ("orbit", (orbit_ref, orbit_new)))}
-        table = _table(args, reference, new, fmpy, replay_ref, replay_new, accuracy)
+        pairs = [("default", (default_ref, default_new))]
+        if args.orbit_repeat:
+            pairs.append(("orbit", (_best(reference.runs["orbit"]), _best(new.runs["orbit"]))))
+        accuracy = {kind: _trajectory_difference(pair[1]["folder"], pair[0]["folder"]) for kind, pair in pairs}
+        table = _table(args, reference, new, fmpy, oms_runs, campaigns, accuracy)
         print(table)
         if args.out:
             args.out.write_text(table + "\n")
@@ -234,41 +318,64 @@ def main() -> int:
     return 0
 
 
-def _table(args, reference: Tree, new: Tree, fmpy: dict, replay_ref: dict, replay_new: dict, accuracy: dict) -> str:
+def _table(args, reference: Tree, new: Tree, fmpy: dict, oms: dict, campaigns: dict, accuracy: dict) -> str:
     ref, cur = reference.runs, new.runs
+    steps = 10000
     lines = [f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, Python "
              f"{platform.python_version()}, {platform.system()} {platform.release()}; reference "
-             f"{args.reference}; medians of {args.repeat} default runs and fmpy runs / {args.orbit_repeat} one-orbit "
-             f"runs per tree, alternating; CPU time stolen by the hypervisor meanwhile: {_steal():.0f} %.", "",
-             f"| measurement | reference ({reference.label}) | this tree | speed-up |", "|---|---|---|---|"]
+             f"{args.reference}; medians of {args.repeat} default, fmpy and OMSimulator runs per tree, "
+             f"alternating; CPU time stolen by the hypervisor meanwhile: {_steal():.0f} %.", "",
+             f"| measurement | reference ({reference.label}) | this tree | ratio |", "|---|---|---|---|"]
 
     def row(text, a, b, unit="s", fmt="{:.2f}"):
         lines.append(f"| {text} | {fmt.format(a)} {unit} | {fmt.format(b)} {unit} | {a / b:.2f}× |")
 
-    row("default `vscmg run`, whole process", _median(ref["default"], "whole_s"), _median(cur["default"], "whole_s"))
-    row("default run, simulation", _median(ref["default"], "sim_s"), _median(cur["default"], "sim_s"))
+    row("default `vscmg run`, whole process, wall", _median(ref["default"], "whole_s"),
+        _median(cur["default"], "whole_s"))
+    row("default `vscmg run`, whole process, CPU (with its child processes)", _median(ref["default"], "cpu_s"),
+        _median(cur["default"], "cpu_s"))
+    row("default run, simulation per communication step", 1e6 * _median(ref["default"], "sim_s") / steps,
+        1e6 * _median(cur["default"], "sim_s") / steps, unit="µs", fmt="{:.0f}")
+    fastest = [1e6 * min(r["sim_s"] for r in runs["default"]) / steps for runs in (ref, cur)]
+    lines.append(f"| &nbsp;&nbsp;fastest of the {args.repeat} | {fastest[0]:.0f} µs | {fastest[1]:.0f} µs | |")
     for name in _best(cur["default"])["fmu_s"]:
         a = statistics.median(r["fmu_s"].get(name, float("nan")) for r in ref["default"])
         b = statistics.median(r["fmu_s"][name] for r in cur["default"])
-        row(f"&nbsp;&nbsp;{name}", a, b)
-    row("one-orbit tracking run, whole process", _median(ref["orbit"], "whole_s"), _median(cur["orbit"], "whole_s"))
-    row("one-orbit run, simulation", _median(ref["orbit"], "sim_s"), _median(cur["orbit"], "sim_s"))
-    lines.append(f"| one-orbit run, peak memory | {_median(ref['orbit'], 'peak_MB'):.0f} MB | "
-                 f"{_median(cur['orbit'], 'peak_MB'):.0f} MB | |")
-    for tree, runs in ((reference, ref), (new, cur)):
-        theirs, ours = _median(fmpy[tree.label], "whole_s"), _median(runs["default"], "whole_s")
-        lines.append(f"| fmpy `simulate_ssp` on {tree.label}'s SSP (default set, 1000 s), whole process | "
-                     f"{theirs:.2f} s | | {theirs / ours:.2f}× the time of {tree.label}'s `vscmg run` |")
-    lines.append(f"| derivative evaluations per step (replayed default run) | "
-                 f"{replay_ref['evaluations'] / replay_ref['steps']:.3f} (Python) | "
-                 f"{replay_new['evaluations'] / replay_new['steps']:.3f} (compiled) | replay error "
-                 f"{replay_ref['replay_error']:.1e} / {replay_new['replay_error']:.1e} |")
+        row(f"&nbsp;&nbsp;{name}, per step", 1e6 * a / steps, 1e6 * b / steps, unit="µs", fmt="{:.1f}")
+    if args.orbit_repeat:
+        row("one-orbit tracking run, whole process", _median(ref["orbit"], "whole_s"), _median(cur["orbit"], "whole_s"))
+        row("one-orbit run, simulation", _median(ref["orbit"], "sim_s"), _median(cur["orbit"], "sim_s"))
+    for host, runs_by_tree in (("fmpy `simulate_ssp`", fmpy), ("OMSimulator", oms)):
+        for tree, runs in ((reference, ref), (new, cur)):
+            if not runs_by_tree.get(tree.label):
+                continue
+            theirs, ours = _median(runs_by_tree[tree.label], "cpu_s"), _median(runs["default"], "cpu_s")
+            lines.append(f"| {host} on {tree.label}'s SSP (default set, 1000 s), whole process CPU | {theirs:.2f} s "
+                         f"| | {theirs / ours:.2f}× the CPU of {tree.label}'s `vscmg run` |")
+    for workers in (1, 2):
+        a, b = campaigns.get((reference.label, workers)), campaigns.get((new.label, workers))
+        if a is None or b is None:
+            continue
+        lines.append(f"| campaign of {args.campaign_runs} × 1000 s, {workers} worker(s): runs per hour | "
+                     f"{a['runs_per_h']:.0f} | {b['runs_per_h']:.0f} | {b['runs_per_h'] / a['runs_per_h']:.2f}× |")
+        lines.append(f"| &nbsp;&nbsp;largest worker's peak memory / growth over the second half | "
+                     f"{a['worker_peak_MB']:.0f} / {a['worker_growth_MB']:.0f} MB | "
+                     f"{b['worker_peak_MB']:.0f} / {b['worker_growth_MB']:.0f} MB | |")
+        lines.append(f"| &nbsp;&nbsp;bytes written per run | {a['bytes_per_run'] / 1e6:.2f} MB | "
+                     f"{b['bytes_per_run'] / 1e3:.1f} kB | |")
+    for tree in (reference, new):
+        one, two = campaigns.get((tree.label, 1)), campaigns.get((tree.label, 2))
+        if one and two:
+            lines.append(f"| 2 workers against 1, {tree.label} | | | {two['runs_per_h'] / one['runs_per_h']:.2f}× |")
+    two = campaigns.get((new.label, 2))
+    if two:
+        lines.append(f"| 1000 runs of 1000 s on 2 workers, extrapolated from the campaign | | "
+                     f"{1000 / two['runs_per_h'] * 60:.1f} min | |")
     for kind, (beta, gamma, omega) in accuracy.items():
         lines.append(f"| {kind} run against the reference: max Δβ, Δγ [rad], max ΔΩ/Ω | | {beta:.1e}, {gamma:.1e}, "
                      f"{omega:.1e} | |")
-    lines.append(f"| momentum drift (relative), default / one orbit | {_median(ref['default'], 'drift'):.2e} / "
-                 f"{_median(ref['orbit'], 'drift'):.2e} | {_median(cur['default'], 'drift'):.2e} / "
-                 f"{_median(cur['orbit'], 'drift'):.2e} | |")
+    lines.append(f"| momentum drift (relative), default run | {_median(ref['default'], 'drift'):.2e} | "
+                 f"{_median(cur['default'], 'drift'):.2e} | |")
     return "\n".join(lines)
 
 

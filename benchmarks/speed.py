@@ -136,26 +136,13 @@ def _watch(proc: subprocess.Popen, samples: list, t0: float) -> None:
         time.sleep(0.25)
 
 
-CAMPAIGN = """
-name = "benchmark"
-description = "benchmark campaign: regulation, controller gain dispersed"
-[base]
-parameters = "regulation-controller1"
-stop = 1000.0
-[montecarlo]
-runs = {runs}
-seed = 1
-[[montecarlo.disperse]]
-parameter = "Controller.k"
-distribution = "uniform"
-relative = 0.2
-"""
+from study_throughput import STUDY as CAMPAIGN  # noqa: E402 - the same campaign (stop, runs to fill in)
 
 
 def _campaign(tree: Tree, work: Path, runs: int, workers: int) -> dict:
     """One campaign of ``runs`` runs on ``workers`` local workers in ``tree``."""
     study = work / f"campaign-{runs}.toml"
-    study.write_text(CAMPAIGN.format(runs=runs))
+    study.write_text(CAMPAIGN.format(runs=runs, stop=1000.0))
     out = work / f"campaign-{tree.label.replace(' ', '_')}-{workers}"
     shutil.rmtree(out, ignore_errors=True)
     record = tree.process(["-m", "vscmg", "study", str(study), "--out", str(out), "--workers", str(workers)],

@@ -10,8 +10,10 @@ from vscmg.core.dynamics import (
     angular_momentum_inertial,
     body_acceleration,
     kinetic_energy,
+    load_torques,
     motor_torques,
     shaft_power,
+    torque_accelerations,
     wheel_energy,
     wheel_power,
 )
@@ -165,3 +167,43 @@ def test_diagnostics_agree_with_the_separate_definitions():
     assert d["T_W"] == pytest.approx(wheel_energy(sc, Om), rel=1e-15)
     assert d["P_W"] == pytest.approx(wheel_power(sc, Om, Od), rel=1e-14)
     assert d["P_shaft"] == pytest.approx(shaft_power(u_s, u_g, gd, Om), rel=1e-12)
+
+
+@pytest.mark.parametrize("n", [3, 4, 6])
+def test_torques_of_known_accelerations_give_back_those_accelerations(n):
+    """The torque-input form (SPEC §16) against the acceleration-input plant: the §5 torques of
+    random accelerations, fed to torque_accelerations, reproduce them and §4's omega_dot."""
+    rng = np.random.default_rng(160 + n)
+    for _ in range(20):
+        sc = random_spacecraft(rng, n)
+        lay = StateLayout(n)
+        x = lay.pack(*random_state(rng, n))
+        _, w, g, gd, Om = lay.unpack(x)
+        gdd, Od = rng.normal(scale=0.5, size=n), rng.normal(scale=20.0, size=n)
+        tau = rng.normal(scale=10.0, size=3)
+        wd = body_acceleration(sc, w, g, gd, Om, gdd, Od, tau)
+        u_s, u_g = motor_torques(sc, w, g, gd, Om, wd, gdd, Od)
+        wd2, gdd2, Od2 = torque_accelerations(sc, x, u_s, u_g, tau)
+        np.testing.assert_allclose(wd2, wd, rtol=0, atol=1e-12 * (1.0 + np.abs(wd).max()))
+        np.testing.assert_allclose(gdd2, gdd, rtol=0, atol=1e-10)
+        np.testing.assert_allclose(Od2, Od, rtol=0, atol=1e-9)
+        # the load torques: what the motors overcome besides their axis inertia
+        u_s_load, u_g_load = load_torques(sc, x, wd)
+        np.testing.assert_allclose(u_s, sc.I_Ws * Od + u_s_load, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(u_g, sc.J_g * gdd + u_g_load, rtol=1e-12, atol=1e-12)
+
+
+def test_zero_torques_leave_a_gimbal_free_and_its_load_is_the_gyroscopic_reaction():
+    """With u_g = 0 the gimbal accelerates under the wheel's gyroscopic reaction alone:
+    J_g (gamma_ddot + g_g.omega_dot) = (J_s - J_t) w_s w_t + I_Ws Omega w_t (SPEC §5, u_g = 0)."""
+    rng = np.random.default_rng(7)
+    sc = random_spacecraft(rng, 4)
+    lay = StateLayout(4)
+    x = lay.pack(*random_state(rng, 4))
+    _, w, g, gd, Om = lay.unpack(x)
+    wd, gdd, Od = torque_accelerations(sc, x, np.zeros(4), np.zeros(4), np.zeros(3))
+    G_s, G_t = sc.spin_transverse_axes(g)
+    w_s, w_t = w @ G_s, w @ G_t
+    np.testing.assert_allclose(sc.J_g * (gdd + wd @ sc.G_g), (sc.J_s - sc.J_t) * w_s * w_t + sc.I_Ws * Om * w_t,
+                               rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(Od + wd @ G_s, -gd * w_t, rtol=1e-10, atol=1e-12)  # u_s = 0: no spin torque

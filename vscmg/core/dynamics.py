@@ -209,6 +209,42 @@ def motor_torques(
     return u_s, u_g
 
 
+def torque_accelerations(
+    sc: Spacecraft, x: np.ndarray, u_s: np.ndarray, u_g: np.ndarray, tau_d: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(omega_dot, gamma_ddot, Omega_dot) [rad/s^2] that motor torques u_s, u_g [N m] on the spin
+    and gimbal axes produce with tau_d [N m] in B (SPEC §16: §5 solved for the accelerations).
+
+    With w_s = g_s.omega, w_t = g_t.omega of each unit:
+
+        Omega_dot = Omega_dot* - g_s.omega_dot,    Omega_dot* = u_s / I_Ws - gamma_dot w_t
+        gamma_ddot = gamma_ddot* - g_g.omega_dot,  gamma_ddot* = (u_g + (J_s - J_t) w_s w_t + I_Ws Omega w_t) / J_g
+
+    and §4 becomes M omega_dot = r with M = I_T - sum (J_g g_g g_g^T + I_Ws g_s g_s^T) (= I_sc +
+    sum (I_Gs g_s g_s^T + J_t g_t g_t^T), positive definite) and r the right-hand side of §4 for
+    gamma_ddot*, Omega_dot* (I_T times the omega_dot that §4 gives for them).
+    """
+    _, omega, gamma, gamma_dot, Omega = StateLayout(sc.n).unpack(x)
+    G_s, G_t = sc.spin_transverse_axes(gamma)
+    I_T = sc.total_inertia(G_s, G_t)
+    w_s, w_t = omega @ G_s, omega @ G_t
+    Omega_dot_star = np.asarray(u_s, float) / sc.I_Ws - gamma_dot * w_t
+    gamma_ddot_star = (np.asarray(u_g, float) + (sc.J_s - sc.J_t) * w_s * w_t + sc.I_Ws * Omega * w_t) / sc.J_g
+    r = I_T @ body_acceleration(sc, omega, gamma, gamma_dot, Omega, gamma_ddot_star, Omega_dot_star, tau_d)
+    M = I_T - (sc.G_g * sc.J_g) @ sc.G_g.T - (G_s * sc.I_Ws) @ G_s.T
+    omega_dot = np.linalg.solve(M, r)
+    return omega_dot, gamma_ddot_star - omega_dot @ sc.G_g, Omega_dot_star - omega_dot @ G_s
+
+
+def load_torques(sc: Spacecraft, x: np.ndarray, omega_dot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(u_s_load, u_g_load) [N m]: the §5 torques at zero wheel and gimbal acceleration, what each
+    motor must overcome besides its own axis inertia (u_s = I_Ws Omega_dot + u_s_load,
+    u_g = J_g gamma_ddot + u_g_load; the gyroscopic reaction of the spinning wheel is in u_g_load)."""
+    _, omega, gamma, gamma_dot, Omega = StateLayout(sc.n).unpack(x)
+    zero = np.zeros(sc.n)
+    return motor_torques(sc, omega, gamma, gamma_dot, Omega, np.asarray(omega_dot, float), zero, zero)
+
+
 def shaft_power(u_s, u_g, gamma_dot, Omega) -> float:
     """Summed electrical (shaft) power of all motors [W]: sum u_s Omega + u_g gamma_dot."""
     return float(np.sum(u_s * Omega + u_g * gamma_dot))

@@ -39,6 +39,7 @@ FMUS = {
     "Disturbance": "disturbance",
     "PowerSystem": "power_system",
     "Battery": "battery",
+    "Estimator": "estimator",
 }
 STAMPS = ".build-stamps.json"
 PYTHON_REQUIRED = (3, 11)

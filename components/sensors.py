@@ -54,6 +54,8 @@ class Sensors(WorkbenchSlave):
                     element_deps=(lambda i, d=deps: d) if deps else (lambda i, name=name: [(name, i)]))
         self.inputs = io.block(list(sensors.CHANNELS))
         self.outputs = io.block([c + "_m" for c in sensors.CHANNELS])
+        self.gyro_bias = io.real("gyro_bias", "output", axes, "rad/s", "The gyro's true bias now, B component {i} "
+                                 "[rad/s] (for judging an estimator; 0 for ideal sensors)")
         self.time = None
 
     def configure(self):
@@ -77,6 +79,7 @@ class Sensors(WorkbenchSlave):
     def compute(self):
         try:
             self.model.measure_into(self.inputs, self.time, self.outputs)
+            self.gyro_bias[:] = self.model.gyro_bias
         except ValueError as exc:
             raise ValueError(f"{self.MODEL}: at t = {self.time:.9g} s: {exc}") from None
 

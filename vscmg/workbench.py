@@ -36,7 +36,9 @@ COMPONENTS = ("Reference", "Controller", "WheelMotors", "GimbalMotors", "Plant",
 """The blocks of the default system (SystemStructure.ssd)."""
 POWER_COMPONENTS = ("PowerSystem", "Battery")
 """The power-bus blocks of the system variants."""
-ALL_COMPONENTS = COMPONENTS + POWER_COMPONENTS
+ESTIMATOR = "Estimator"
+"""The attitude estimator of the ``estimator`` variant."""
+ALL_COMPONENTS = COMPONENTS + POWER_COMPONENTS + (ESTIMATOR,)
 """Every FMU the workbench builds (build_fmus.FMUS maps each to its slave module)."""
 
 # (source component, destination component, signal base names)
@@ -73,6 +75,13 @@ BATTERY_CONNECTIONS = (
     ("Battery", "PowerSystem", (("P_taken", "P_W"), ("SOC_usable", "SOC_storage"))),
 )
 """The ``battery`` variant: the bus regulator's P_ref drives a Battery; the Controller gets none."""
+ESTIMATOR_CONNECTIONS = (
+    *(c for c in CONNECTIONS if c[:2] != ("Sensors", "Controller")),
+    ("Sensors", "Controller", ("gamma_m", "gamma_dot_m", "Omega_m")),
+    ("Sensors", "Estimator", ("beta_m", "omega_m")),
+    ("Estimator", "Controller", (("beta_e", "beta_m"), ("omega_e", "omega_m"))),
+)
+"""The ``estimator`` variant: the Estimator between the Sensors and the Controller (SPEC §17)."""
 IPACS_ORBITS = 3
 IPACS_STOP_TIME = 17781.0
 """Three orbits of Iridium 25578 [s] (3 x 5926.8 s), on the 0.1 s grid."""
@@ -186,6 +195,16 @@ def sensors_realistic_parameters(n: int = 4) -> dict[str, float | int]:
     return params
 
 
+def sensors_estimated_parameters(n: int = 4) -> dict[str, float | int]:
+    """``sensors-realistic`` with the MEKF between the Sensors and the Controller, tuned from the
+    same sensor values."""
+    params = sensors_realistic_parameters(n)
+    tuning = ("gyro_arw", "gyro_rrw", "gyro_bias_instability", "gyro_bias_time", "gyro_bias_turn_on",
+              "star_tracker_noise_xy", "star_tracker_noise_z")
+    params.update({f"Estimator.{k}": float(REALISTIC_SENSORS[k]) for k in tuning})
+    return params
+
+
 IPACS_SUN_DAYS = 60.0
 """Days after the Iridium 25578 epoch whose sun the power sets use: at the epoch (1999-05-23)
 the orbit's beta angle is 66.6 deg, above the 64.3 deg at which a 700 km orbit leaves the
@@ -227,10 +246,12 @@ PARAMETER_SETS = {
                    "load, bus regulator) commands the flywheels' power",
     "ipacs-battery": "The ipacs-orbit mission with a 1.5 kWh battery as the bus storage; the cluster does attitude "
                      "control only",
+    "sensors-estimated": "sensors-realistic with the attitude estimator (MEKF, gyro bias) between the Sensors and "
+                         "the Controller",
 }
 EXTRA_SETS = {"actuators-gain": actuators_gain_parameters, "actuators-dc": actuators_dc_parameters,
               "sensors-realistic": sensors_realistic_parameters, "ipacs-orbit": ipacs_orbit_parameters,
-              "ipacs-battery": ipacs_battery_parameters}
+              "ipacs-battery": ipacs_battery_parameters, "sensors-estimated": sensors_estimated_parameters}
 
 
 def system_variants():
@@ -241,6 +262,9 @@ def system_variants():
     return (
         SystemVariant("power", power, POWER_CONNECTIONS, ("ipacs-orbit",), IPACS_STOP_TIME, IPACS_OUTPUT_INTERVAL,
                       "VSCMG Workbench with the power bus: the PowerSystem commands the flywheels' power"),
+        SystemVariant("estimator", (*COMPONENTS, ESTIMATOR), ESTIMATOR_CONNECTIONS, ("sensors-estimated",),
+                      DEFAULT_STOP_TIME, None, "VSCMG Workbench with the attitude estimator (MEKF) between the "
+                      "Sensors and the Controller"),
         SystemVariant("battery", (*power, POWER_COMPONENTS[1]), BATTERY_CONNECTIONS, ("ipacs-battery",),
                       IPACS_STOP_TIME, IPACS_OUTPUT_INTERVAL,
                       "VSCMG Workbench with the power bus on a battery; the cluster controls attitude only"),

@@ -21,12 +21,14 @@ SPEC_NAMES = {  # SPEC §15 (n = 4)
     "GimbalMotors": (["gamma_ddot[2]", "u_g_motor[3]"], ["gamma_ddot_c[1]", "gamma_dot[4]"]),
     "Plant": (["beta[0]", "omega[3]", "gamma[4]", "gamma_dot[1]", "Omega[2]", "omega_dot[1]", "H_B[2]", "H_N[3]",
                "H_norm", "T_W", "P_W", "u_s[1]", "u_g[4]"], ["gamma_ddot[1]", "Omega_dot[4]", "tau_d[3]"]),
-    "Sensors": (["beta_m[0]", "omega_m[1]", "gamma_m[4]", "gamma_dot_m[2]", "Omega_m[3]"],
+    "Sensors": (["beta_m[0]", "omega_m[1]", "gamma_m[4]", "gamma_dot_m[2]", "Omega_m[3]", "gyro_bias[1]"],
                 ["beta[0]", "omega[3]", "gamma[1]", "gamma_dot[4]", "Omega[2]"]),
     "Disturbance": (["tau_d[1]", "tau_d[2]", "tau_d[3]"], []),
     "PowerSystem": (["P_ref", "P_array", "P_load", "P_storage", "SOC", "E_bus", "eclipse"],
                     ["beta[0]", "r_N[1]", "s_N[3]", "T_W", "P_W", "P_elec"]),
     "Battery": (["P_taken", "E", "SOC", "SOC_usable", "mass"], ["P_ref"]),
+    "Estimator": (["beta_e[0]", "omega_e[3]", "bias_e[1]", "sigma_theta[2]", "sigma_bias[3]"],
+                  ["beta_m[0]", "omega_m[3]"]),
 }
 
 

@@ -126,12 +126,19 @@ class IdealSensors(SensorModel):
 
     NAME = "ideal"
     STATEFUL = False
+    gyro_bias = np.zeros(3)
 
     def measure(self, state: Measurement, t: float) -> Measurement:
         return Measurement(*(np.array(v, dtype=float) for v in state.values()))
 
     def measure_into(self, state: np.ndarray, t: float, out: np.ndarray) -> None:
         out[:] = state
+
+
+def bias_instability_sigma(instability_deg_h: float) -> float:
+    """Stationary 1 sigma [rad/s] of the Gauss-Markov bias whose Allan deviation floor is
+    0.664 x the bias instability B [deg/h]."""
+    return FLICKER_FLOOR * instability_deg_h * DEG_PER_HOUR / GAUSS_MARKOV_PEAK
 
 
 def _channel_parameters() -> dict[str, ParameterInfo]:
@@ -204,7 +211,7 @@ class RealisticSensors(SensorModel):
         p = self.params
         self.arw = p["gyro_arw"] * DEG_PER_ROOT_HOUR  # rad/sqrt(s)
         self.rrw = p["gyro_rrw"] * DEG_PER_HOUR_ROOT_HOUR  # rad/s/sqrt(s)
-        self.gm_sigma = FLICKER_FLOOR * p["gyro_bias_instability"] * DEG_PER_HOUR / GAUSS_MARKOV_PEAK
+        self.gm_sigma = bias_instability_sigma(p["gyro_bias_instability"])
         self.star_sigma = np.array([p["star_tracker_noise_xy"]] * 2 + [p["star_tracker_noise_z"]]) * ARCSEC
 
     def reset(self, t0: float, state: Measurement) -> None:
@@ -222,6 +229,11 @@ class RealisticSensors(SensorModel):
         self.direction = {c: np.zeros(len(self.last[c])) for c in SHAPED}
         self.play = {c: np.array(getattr(state, c), dtype=float) for c in SHAPED}
         self._draw()
+
+    @property
+    def gyro_bias(self) -> np.ndarray:
+        """The gyro's true bias now [rad/s, B]: turn-on + rate random walk + bias instability."""
+        return self.bias_turn_on + self.bias_rrw + self.bias_gm
 
     def _draw(self) -> None:
         """Unit normal samples for the next measurement."""

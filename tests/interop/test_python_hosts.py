@@ -37,6 +37,13 @@ HOSTS = ("fmpy", "libcosim", "ecos")
 STOP, STEP = 50.0, 0.1
 EXACT, ROUND_OFF, LATE_START = 1e-12, 1e-10, 5e-3
 FMPY_LAG = 4
+FMPY_EXTRA_LAG = {"sensors-estimated": 1}
+"""Sets with one more feedthrough block (the Estimator) between the Sensors and the Controller: in
+fmpy's zero start the attitude reaches the Controller one step later."""
+FMPY_LATE_START = {"sensors-estimated": 3e-2}
+"""fmpy's late start with the estimator: the filter starts from a star-tracker sample drawn a step
+later, for another state, and its first seconds differ more (measured 1.5e-2 of a gimbal rate's
+scale over 50 s)."""
 FMPY_EXACT = ("regulation-controller1", "regulation-controller2", "actuators-gain")
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -122,9 +129,11 @@ def test_host_runs_the_set_and_reproduces_the_workbench(host_runs, jacobi_runs, 
             assert int(theirs[f"parameter:{column}"]) == values.get(column, 1), column
 
     if host == "fmpy":
-        np.testing.assert_array_equal(theirs["Controller.inputs_valid"][:3], [0, 0, 1])  # zero start
-        bound = EXACT if name in FMPY_EXACT else LATE_START
-        worst = {c: scaled_difference(theirs[c][FMPY_LAG:], ours[c][1:n + 1 - FMPY_LAG]) for c in STATE}
+        extra = FMPY_EXTRA_LAG.get(name, 0)
+        lag = FMPY_LAG + extra
+        np.testing.assert_array_equal(theirs["Controller.inputs_valid"][:3 + extra], [0] * (2 + extra) + [1])
+        bound = EXACT if name in FMPY_EXACT else FMPY_LATE_START.get(name, LATE_START)
+        worst = {c: scaled_difference(theirs[c][lag:], ours[c][1:n + 1 - lag]) for c in STATE}
     else:
         np.testing.assert_array_equal(theirs["Controller.inputs_valid"], 1)  # consistent from t0
         bound = ROUND_OFF

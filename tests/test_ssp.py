@@ -115,7 +115,7 @@ def test_exactly_the_default_set_is_bound_and_every_set_is_shipped(system_ssp, f
             for name in info.parameter_sets}
     assert laws == {"regulation-controller1": "1", "regulation-controller2": "2", "tracking-controller1": "1",
                     "tracking-controller2": "2", "actuators-gain": "1", "actuators-dc": "1", "sensors-realistic": "1",
-                    "ipacs-orbit": "1", "ipacs-battery": "1"}
+                    "ipacs-orbit": "1", "ipacs-battery": "1", "sensors-estimated": "1"}
     models = {name: {k: v for k, _, v in read_parameter_set(info, name) if k.endswith(".model")}
               for name in info.parameter_sets}
     assert models["actuators-gain"] == {"WheelMotors.model": "2", "GimbalMotors.model": "2"}
@@ -226,11 +226,12 @@ def test_system_variants_are_further_ssds_that_validate_and_are_picked_by_set(sy
     """power.ssd and battery.ssd: SSP 1.0 documents of their own; a set of a variant selects it."""
     schema10 = etree.XMLSchema(file=f"{SCHEMA_DIR}/SystemStructureDescription.xsd")
     with zipfile.ZipFile(system_ssp) as z:
-        for member in ("power.ssd", "battery.ssd"):
+        for member in ("power.ssd", "battery.ssd", "estimator.ssd"):
             assert schema10.validate(etree.fromstring(z.read(member)).getroottree()), (member, schema10.error_log)
     default = read_system(system_ssp)
     assert default.structure == "SystemStructure.ssd" and "PowerSystem" not in default.components
-    assert default.variants == {"ipacs-orbit": "power.ssd", "ipacs-battery": "battery.ssd"}
+    assert default.variants == {"ipacs-orbit": "power.ssd", "ipacs-battery": "battery.ssd",
+                                "sensors-estimated": "estimator.ssd"}
     power = read_system(system_ssp, "ipacs-orbit")
     assert power.structure == "power.ssd" and power.default_parameter_set == "ipacs-orbit"
     assert power.stop_time == workbench.IPACS_STOP_TIME and power.output_interval == workbench.IPACS_OUTPUT_INTERVAL

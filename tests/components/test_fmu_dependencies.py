@@ -111,6 +111,9 @@ def test_sensor_dependencies_are_element_wise(fmus):
         point.update({f"{name}[{j}]": rng.normal() for j in range(1, 5)})
     seen = observed(fmus["Sensors"], {}, point)
     for out, inputs in declared(fmus["Sensors"]).items():
+        if out.startswith("gyro_bias"):  # the true bias: the sensor's own state, no input
+            assert inputs == set() and seen[out] == set()
+            continue
         if out.startswith("beta_m"):  # a star-tracker error rotates the whole quaternion
             assert inputs == {f"beta[{i}]" for i in range(4)}
             assert seen[out] == {out.replace("_m[", "[")}  # the ideal model copies element by element

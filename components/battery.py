@@ -19,15 +19,17 @@ class Battery(WorkbenchSlave):
     def declare(self, io):
         io.real("capacity", "parameter", [""], "W.h", "Capacity [Wh]", start=1500.0)
         io.real("eta_charge", "parameter", [""], "1", "Charge efficiency (stored / taken from the bus), 0..1",
-                start=0.95)
+                start=power.battery_default("eta_charge"))
         io.real("eta_discharge", "parameter", [""], "1", "Discharge efficiency (given to the bus / drawn from "
-                "storage), 0..1", start=0.95)
+                "storage), 0..1", start=power.battery_default("eta_discharge"))
         io.real("SOC_min", "parameter", [""], "1", "Lowest state of charge (depth-of-discharge limit), 0..1",
-                start=0.7)
-        io.real("SOC_max", "parameter", [""], "1", "Highest state of charge, 0..1", start=1.0)
-        io.real("SOC_init", "parameter", [""], "1", "State of charge at the start time, 0..1", start=0.9)
+                start=power.battery_default("soc_min"))
+        io.real("SOC_max", "parameter", [""], "1", "Highest state of charge, 0..1",
+                start=power.battery_default("soc_max"))
+        io.real("SOC_init", "parameter", [""], "1", "State of charge at the start time, 0..1",
+                start=power.battery_default("soc_init"))
         io.real("specific_energy", "parameter", [""], "W.h/kg", "Specific energy of the battery assembly [Wh/kg] "
-                "(mass = capacity / specific energy)", start=power.BATTERY_SPECIFIC_ENERGY)
+                "(mass = capacity / specific energy)", start=power.battery_default("specific_energy"))
         self.command = io.real("P_ref", "input", [""], "W", "Storage power command [W], > 0 charging "
                                "(PowerSystem.P_ref)")
         self.P_taken = io.real("P_taken", "output", [""], "W", "Bus power taken over the last step [W], > 0 "

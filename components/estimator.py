@@ -102,7 +102,7 @@ class Estimator(WorkbenchSlave):
         return post, True
 
     def compute(self):
-        post, _ = self._posterior()
+        self.post, self.used = post, _ = self._posterior()
         if not post.initialised:
             self.io.block(["beta_e", "omega_e", "bias_e", "sigma_theta", "sigma_bias"])[:] = 0.0
             return
@@ -113,7 +113,8 @@ class Estimator(WorkbenchSlave):
         self.sigma_bias[:] = post.sigma_bias
 
     def advance(self, current_time, step_size):
-        post, used = self._posterior()
+        self.io.refresh()  # the posterior of the current point (compute), from the inputs set for it
+        post, used = self.post, self.used
         if used:
             self.last_sample = self.beta_m.copy()
         self.filter = post

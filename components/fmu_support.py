@@ -257,13 +257,13 @@ class VariableTable:
     def get_integer(self, vrs: Sequence[int]) -> list[int]:
         """fmi2GetInteger (the Controller's flags every step): outputs brought up to date first."""
         try:
-            entries = [self._integers[vr] for vr in vrs]
+            try:
+                entries = [self._integers[vr] for vr in vrs]
+            except KeyError as exc:
+                raise TypeError(f"Variable with valueReference={exc.args[0]} is not of type Integer!") from None
             if any(output for _, _, output in entries) and (self.stale or self.params_stale):
                 self.refresh()
             return [int(values[i]) for values, i, _ in entries]
-        except KeyError as exc:
-            raise failure(self._slave, TypeError(f"Variable with valueReference={exc.args[0]} is not of type "
-                                                 "Integer!")) from None
         except Exception as exc:
             raise failure(self._slave, exc) from None
 

@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 from vscmg_fmu.core.errors import ParameterError
-from vscmg_fmu.core.orbit import EARTH_RADIUS
+from vscmg_fmu.core.orbit import EARTH_RADIUS, in_shadow
 from vscmg_fmu.core.power import (
     ARRAY_MODES,
     LOAD_MODES,
@@ -23,7 +23,6 @@ from vscmg_fmu.core.power import (
     BusRegulator,
     FlywheelCharge,
     SolarArray,
-    eclipse_of,
 )
 from vscmg_fmu.core.reference import PowerProfile
 from vscmg_fmu.core.scenarios import RPM
@@ -155,7 +154,7 @@ class PowerSystem(WorkbenchSlave):
         beta, r_N, s_N = v("beta").tolist(), v("r_N").tolist(), v("s_N").tolist()
         if not math.isfinite(sum(beta) + sum(r_N) + sum(s_N)):
             raise ValueError(f"{self.MODEL}: at t = {self.time:.9g} s: beta, r_N or s_N is not finite")
-        eclipse = eclipse_of(r_N, s_N, self.radius)
+        eclipse = in_shadow(r_N, s_N, self.radius)
         # a zero attitude or sun (a host's zero start before the first exchange) lights nothing
         lit = any(beta) and any(s_N)
         P_array = self.array.power(beta, s_N, eclipse) if lit else 0.0

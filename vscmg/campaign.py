@@ -78,7 +78,7 @@ def execute_run(spec: RunSpec, ssp: tuple[str, bytes], replace: dict[str, tuple[
     ``files``: parameter -> (file name, digest, bytes) of the files its overrides name (tables),
     written here and named instead (no shared filesystem needed).  ``place``: the run's folder
     where this worker can write it (a local cluster): the files go there, each complete or not
-    at all, and only their names come back; otherwise their bytes come back.  Never raises for
+    at all, and nothing comes back but the summary; otherwise their bytes come back too.  Never raises for
     a failing run: the error is returned, with the files written up to it."""
     from dataclasses import replace as replaced
 
@@ -130,7 +130,6 @@ def execute_run(spec: RunSpec, ssp: tuple[str, bytes], replace: dict[str, tuple[
                 folder.mkdir(parents=True, exist_ok=True)
                 for p in made:
                     os.replace(p, folder / p.name)
-                out["written"] = sorted(p.name for p in made)
             else:
                 out["files"] = {p.name: p.read_bytes() for p in made}
     except Exception as exc:  # anything else: record it, the campaign goes on

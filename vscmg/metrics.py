@@ -305,7 +305,7 @@ class BusMetrics:
     def summary(self, out: dict, stored: float | None) -> list[str]:
         """Add the bus figures to ``out``; returns the warnings.  ``stored``: the flywheels' ΔT_W
         (None without a Plant)."""
-        from .core.power import BATTERY_SPECIFIC_ENERGY, WH
+        from .core.power import WH, battery_default
 
         out.update({
             "bus_energy_to_storage_J": self.to_storage, "bus_energy_throughput_J": self.throughput,
@@ -324,8 +324,9 @@ class BusMetrics:
         if battery is not None:
             out["battery_mass_kg"] = battery
         elif self.discharged:  # what a battery doing the flywheels' storage job would weigh
-            depth, eta = 0.3, 0.95  # the Battery block's defaults: SOC 0.7 .. 1.0, 95 % discharge efficiency
-            out["battery_equivalent_mass_kg"] = max(self.discharged) / eta / depth / WH / BATTERY_SPECIFIC_ENERGY
+            depth = battery_default("soc_max") - battery_default("soc_min")  # the Battery block's defaults
+            out["battery_equivalent_mass_kg"] = (max(self.discharged) / battery_default("eta_discharge") / depth / WH
+                                                 / battery_default("specific_energy"))
         if stored is not None and battery is None and self.throughput > 0.0:
             out["storage_energy_error_J"] = stored - self.to_storage
             out["storage_energy_error_rel"] = abs(stored - self.to_storage) / self.throughput

@@ -12,7 +12,13 @@ import numpy as np  # noqa: E402
 
 from .master import Result  # noqa: E402
 from .output import write_atomic  # noqa: E402
-from .results import SETTLING_THRESHOLD_DEG, attitude_error_deg, error_rotation_deg, unit_count  # noqa: E402
+from .results import (  # noqa: E402
+    SETTLING_THRESHOLD_DEG,
+    attitude_error_deg,
+    error_rotation_deg,
+    power_command,
+    unit_count,
+)
 
 RPM_PER_RAD_S = 60.0 / (2.0 * np.pi)
 
@@ -137,16 +143,11 @@ def _error_angle_panel(ax, lines: list[tuple[np.ndarray, np.ndarray | None, str 
     ax.tick_params(labelsize=7)
 
 
-def power_command(result: Result) -> str:
-    """The column of the power the wheels were commanded to track (the run's metadata says which
-    block drove the Controller's P_ref; older runs: the Reference's profile)."""
-    return result.meta.get("power_command") or "Reference.P_ref"
-
-
 def has_power_tracking(result: Result) -> bool:
     """Whether a run has the wheel power and the power command it tracked (for power.png)."""
     names = result.data.dtype.names
-    return "Plant.P_W" in names and power_command(result) in names
+    command = power_command(result.meta)
+    return "Plant.P_W" in names and command is not None and command in names
 
 
 def bus_figure(result: Result, path: Path, title: str = "") -> Path:
@@ -189,7 +190,7 @@ def power_figure(result: Result, path: Path, title: str = "") -> Path:
     difference, labelled as such (it includes the zero-order-hold lag).
     """
     meta = result.meta
-    command = power_command(result)
+    command = power_command(meta)
     lag = (meta.get("metrics") or {}).get("power_tracking_lag_steps")
     every_point = meta.get("output_interval") == meta.get("step") and len(result.data) <= MAX_POINTS
     d = result.data if every_point else _thin(result.data)

@@ -83,6 +83,13 @@ def error_rotation_deg(data: np.ndarray) -> np.ndarray | None:
     return None if pair is None else np.degrees(error_rotation_vectors(*pair))
 
 
+def power_command(meta: dict) -> str | None:
+    """The column of the power the wheels were commanded to track, from a run's metadata (what
+    drove the Controller's P_ref; None where nothing did); runs recorded before the metadata
+    said so tracked the Reference's profile."""
+    return meta.get("power_command", "Reference.P_ref")
+
+
 def summarize(result: Result) -> dict:
     """The run's key figures (SI units unless the name says otherwise); strict-JSON values.
 
@@ -123,7 +130,7 @@ def summarize(result: Result) -> dict:
         every_point = meta.get("output_interval", step) == step
         lag = 1 if meta.get("mode", "propagate") == "propagate" and every_point else None
         figures, _ = RunMetrics.from_rows(data, step if every_point else None, lag,
-                                          meta.get("power_command", "Reference.P_ref")).summary()
+                                          power_command(meta)).summary()
         out["metrics_from"] = "recorded rows"
     out.update(figures)
     out["warnings"] = list(meta.get("warnings", figures.get("warnings", [])))

@@ -8,7 +8,15 @@ from scipy.optimize import brentq
 
 from vscmg.core.attitude import dcm_from_quaternion
 from vscmg.core.errors import ParameterError
-from vscmg.core.orbit import EARTH_RADIUS, IRIDIUM_ELEMENTS, IRIDIUM_EPOCH, KeplerOrbit, julian_date, sun_direction
+from vscmg.core.orbit import (
+    EARTH_RADIUS,
+    IRIDIUM_ELEMENTS,
+    IRIDIUM_EPOCH,
+    KeplerOrbit,
+    in_shadow,
+    julian_date,
+    sun_direction,
+)
 from vscmg.core.power import (
     SOLAR_CONSTANT,
     WH,
@@ -16,7 +24,6 @@ from vscmg.core.power import (
     BusRegulator,
     FlywheelCharge,
     SolarArray,
-    eclipse_of,
     flywheel_energy,
     sun_in_body,
 )
@@ -97,7 +104,7 @@ def test_eclipse_entry_and_exit_of_the_iridium_orbit_against_root_finding_and_th
     sun = sun_direction(julian_date(IRIDIUM_EPOCH) + 60.0)  # the ipacs-orbit sun (beta angle 12.4 deg)
     h = 0.1
     grid = np.arange(0.0, 2.0 * orbit.period, h)
-    dark = np.array([eclipse_of(orbit.state(t)[0], sun, EARTH_RADIUS) for t in grid])
+    dark = np.array([in_shadow(orbit.state(t)[0], sun, EARTH_RADIUS) for t in grid])
     changes = np.flatnonzero(dark[1:] != dark[:-1]) + 1
     assert len(changes) == 4  # two eclipses in two orbits
     for k in changes:
@@ -121,7 +128,7 @@ def test_eclipse_entry_and_exit_of_the_iridium_orbit_against_root_finding_and_th
 def test_no_eclipse_above_the_critical_beta_angle():
     orbit = KeplerOrbit(**IRIDIUM_ELEMENTS)
     sun = sun_direction(julian_date(IRIDIUM_EPOCH))  # the epoch's sun: beta 66.6 deg > asin(R / a) = 64.3 deg
-    assert not any(eclipse_of(orbit.state(t)[0], sun, EARTH_RADIUS) for t in np.arange(0.0, orbit.period, 10.0))
+    assert not any(in_shadow(orbit.state(t)[0], sun, EARTH_RADIUS) for t in np.arange(0.0, orbit.period, 10.0))
 
 
 def test_flywheel_state_of_charge_from_the_speed_range():

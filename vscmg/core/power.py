@@ -6,7 +6,8 @@ from the bus), negative when it returns power to the bus.  Energies in J, powers
 * Solar array: ``P_array = eta A S cos_eff (1 - eclipse)`` with ``s_B = L_BN(beta) s_N``
   and ``cos_eff = max(0, n_B . s_B)`` for a body-fixed normal ``n_B``, or, for an array
   that turns about the body axis ``a_B`` to face the sun, ``cos_eff = sqrt(1 - (a_B . s_B)^2)``
-  (the best normal perpendicular to ``a_B``).  Shadow: cylindrical (:func:`orbit.in_shadow`).
+  (the best normal perpendicular to ``a_B``).  Shadow: cylindrical (:func:`orbit.in_shadow`, which the
+  PowerSystem calls).
 * Loads: constant, piecewise linear in time, or a CSV table (:class:`reference.PowerProfile`).
 * Bus regulator (:class:`BusRegulator`): the storage is asked for the bus surplus
   ``P_array - P_load`` plus a correction ``k_p E_bus + k_i int E_bus dt`` from the bus
@@ -24,12 +25,11 @@ from the bus), negative when it returns power to the bus.  Energies in J, powers
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
 from .errors import ParameterError
-from .orbit import in_shadow
 
 SOLAR_CONSTANT = 1361.0
 """Solar irradiance at 1 AU [W/m^2] (SPEC §18)."""
@@ -108,11 +108,6 @@ class SolarArray:
         if eclipse:
             return 0.0
         return self.peak * array_cosine(sun_in_body(beta, s_N), self.axis, self.mode)
-
-
-def eclipse_of(r_N, s_N, radius: float) -> bool:
-    """True inside the cylindrical Earth shadow (position ``r_N`` [m], sun ``s_N`` unit, N)."""
-    return in_shadow(r_N, s_N, radius)
 
 
 def flywheel_energy(inertia: np.ndarray, speed: np.ndarray | float) -> float:
@@ -287,3 +282,9 @@ class Battery:
             power = max(command, -left * self.eta_discharge / h) if h > 0.0 else 0.0
             self.energy = max(self.energy + h * power / self.eta_discharge, self.soc_min * self.capacity)
         return power
+
+
+def battery_default(name: str) -> float:
+    """A :class:`Battery` field's default (the Battery FMU's start values and the summary's
+    equivalent battery use them)."""
+    return next(f.default for f in fields(Battery) if f.name == name)

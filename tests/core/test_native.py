@@ -6,7 +6,14 @@ import pytest
 from vscmg.core import native
 from vscmg.core.control import ControlGains
 from vscmg.core.controller import controller_block
-from vscmg.core.dynamics import StateLayout, advance, diagnostics, state_derivative
+from vscmg.core.dynamics import (
+    StateLayout,
+    advance,
+    advance_torque,
+    diagnostics,
+    state_derivative,
+    torque_diagnostics,
+)
 from vscmg.core.integrator import DEFAULT_TOLERANCE, IntegrationError, dormand_prince
 from vscmg.core.pointing import PointingSingularity, TargetPointing
 from vscmg.core.scenarios import Table51, table_5_1_initial_state
@@ -15,6 +22,10 @@ from vscmg.core.steering import SteeringGains
 PLANT_OUTPUTS = ("beta", "omega", "gamma", "gamma_dot", "Omega", "omega_dot", "H_B", "H_N", "H_norm", "T_W", "P_W",
                  "T_total", "P_shaft", "u_s", "u_g", "I_T")
 """The Plant FMU's output order (components/plant.py), which vscmg_plant_outputs writes."""
+
+TORQUE_PLANT_OUTPUTS = ("beta", "omega", "gamma", "gamma_dot", "Omega", "omega_dot", "H_B", "H_N", "H_norm", "T_W",
+                        "P_W", "T_total", "P_shaft", "u_s_load", "u_g_load", "I_T", "gamma_ddot", "Omega_dot")
+"""The TorquePlant FMU's output order (components/torque_plant.py), which vscmg_torque_plant_outputs writes."""
 
 
 @pytest.fixture(scope="module")
@@ -62,6 +73,36 @@ def test_plant_step_and_outputs_equal_the_python_kernels(lib):
         published = out.copy()
         kernel.publish()  # the outputs alone, at the same state: what the step wrote
         assert np.array_equal(out, published)
+
+
+@pytest.mark.parametrize("n", [3, 4, 6])
+def test_torque_plant_step_and_outputs_equal_the_python_kernels(lib, n):
+    from vscmg.core.spacecraft import default_geometry, table_5_1_spacecraft
+
+    sc = table_5_1_spacecraft(*default_geometry(n))
+    rng = np.random.default_rng(20 + n)
+    for trial in range(8):
+        x0 = _state(sc, rng)
+        x0[4:7] *= 0.1  # gyroscopic loads of 10-100 N m, as in the scenarios
+        load = torque_diagnostics(sc, x0, np.zeros(n), np.zeros(n), np.zeros(3))
+        # torques near the loads: gimbal accelerations of ~0.05 rad/s^2, as a servo would give
+        u_g = load["u_g_load"] + sc.J_g * rng.normal(size=n) * 0.05
+        held = np.concatenate([rng.normal(size=n) * 0.05, u_g, rng.normal(size=3) * 0.01])
+        x, out = x0.copy(), np.zeros(30 + 7 * n)
+        kernel = native.PlantKernel(lib, sc, x, held, out, torque=True)
+        xp, hint = x0.copy(), None
+        for _ in range(3):
+            xp, hint = advance_torque(sc, xp, held[:n], held[n:2 * n], held[2 * n:], 0.1, DEFAULT_TOLERANCE, hint)
+            assert kernel.step(0.1, DEFAULT_TOLERANCE, publish=True)
+        # M omega_dot = r is solved by cofactors in C and by LU in numpy, so the two differ by round-off,
+        # which the gimbal-wheel coupling amplifies from step to step (1e-13 after 10 steps here)
+        assert _close(x, xp, 1e-10), (trial, np.argmax(np.abs(x - xp) / np.maximum(np.abs(xp), 1.0)))
+        d = torque_diagnostics(sc, xp, held[:n], held[n:2 * n], held[2 * n:])
+        expected = np.concatenate([np.atleast_1d(d[name]) for name in TORQUE_PLANT_OUTPUTS])
+        assert out.shape == expected.shape
+        assert _close(out, expected, 1e-10), (trial, np.argmax(np.abs(out - expected)))
+        # the torques the accelerations need (§5) are the torques given
+        assert _close(d["u_s"], held[:n], 1e-10) and _close(d["u_g"], held[n:2 * n], 1e-10)
 
 
 def test_plant_step_makes_the_derivative_evaluations_of_the_python_integrator(lib):

@@ -270,6 +270,36 @@ def advance(
     return y, hint
 
 
+def torque_state_derivative(sc: Spacecraft, x: np.ndarray, u_s: np.ndarray, u_g: np.ndarray,
+                            tau_d: np.ndarray) -> np.ndarray:
+    """dx/dt of the torque-input plant (SPEC §16): the accelerations that the motor torques
+    u_s, u_g [N m] and tau_d [N m] in B produce (``torque_accelerations``), in ``state_derivative``."""
+    _, gamma_ddot, Omega_dot = torque_accelerations(sc, x, u_s, u_g, tau_d)
+    return state_derivative(sc, x, gamma_ddot, Omega_dot, tau_d)
+
+
+def advance_torque(
+    sc: Spacecraft, x: np.ndarray, u_s: np.ndarray, u_g: np.ndarray, tau_d: np.ndarray, h: float, tol: float,
+    hint: float | None = None,
+) -> tuple[np.ndarray, float]:
+    """``advance`` for the torque-input plant: motor torques u_s, u_g [N m] held over h [s]."""
+    u_s, u_g, tau_d = (np.asarray(v, float) for v in (u_s, u_g, tau_d))
+    y, hint, _ = dormand_prince(lambda z: torque_state_derivative(sc, z, u_s, u_g, tau_d), x, h, tol, hint)
+    y[0:4] /= np.linalg.norm(y[0:4])
+    return y, hint
+
+
+def torque_diagnostics(sc: Spacecraft, x: np.ndarray, u_s, u_g, tau_d) -> dict[str, np.ndarray | float]:
+    """TorquePlant outputs (SPEC §15-16) at state x for held torques: ``diagnostics`` at the
+    accelerations the torques produce (its u_s, u_g are the torques again), plus those
+    accelerations and the load torques ``u_s_load``, ``u_g_load`` at that omega_dot."""
+    omega_dot, gamma_ddot, Omega_dot = torque_accelerations(sc, x, u_s, u_g, tau_d)
+    d = diagnostics(sc, x, gamma_ddot, Omega_dot, tau_d)
+    d["u_s_load"], d["u_g_load"] = load_torques(sc, x, omega_dot)
+    d["gamma_ddot"], d["Omega_dot"] = gamma_ddot, Omega_dot
+    return d
+
+
 def diagnostics(sc: Spacecraft, x: np.ndarray, gamma_ddot, Omega_dot, tau_d) -> dict[str, np.ndarray | float]:
     """Plant outputs of SPEC §4-5 at state x for the given inputs (names as in SPEC §15).
 

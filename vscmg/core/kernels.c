@@ -7,6 +7,9 @@
  *                        (integrator.dormand_prince, same tableau, error norm and step-size
  *                        rule) of dynamics.state_derivative, then the quaternion renormalised.
  *   vscmg_plant_outputs  dynamics.diagnostics, written in the Plant FMU's output order.
+ *   vscmg_torque_plant_step / _outputs
+ *                        the same for the torque-input plant (dynamics.advance_torque,
+ *                        torque_diagnostics; SPEC §16), in the TorquePlant FMU's output order.
  *   vscmg_controller     controller.controller_block = controller_kernel.controller_kernel:
  *                        required torque (law I or II), weighted steering, singularity measure
  *                        and null-motion power tracking, in the Controller FMU's output order.
@@ -90,6 +93,67 @@ static void derivative(int n, const double *k, const double *x, const double *gd
     memcpy(dx + 7 + 2 * n, Od, n * sizeof(double));
 }
 
+/* The accelerations that motor torques u_s, u_g produce (dynamics.torque_accelerations, SPEC §16):
+ * gamma_ddot* and Omega_dot* of every unit, omega_dot from M omega_dot = I_T omega_dot(§4; *),
+ * M = I_T - sum (J_g g_g g_g^T + I_Ws g_s g_s^T), then gamma_ddot = * - g_g.omega_dot,
+ * Omega_dot = * - g_s.omega_dot.  n <= MAX_UNITS. */
+#define MAX_UNITS 64
+static void torque_accelerations(int n, const double *k, const double *x, const double *u_s, const double *u_g,
+                                 const double *tau, double *w_dot, double *gdd, double *Od)
+{
+    const double *w = x + 4, *gamma = x + 7, *gamma_dot = x + 7 + n, *Omega = x + 7 + 2 * n;
+    double gs[MAX_UNITS][3], I[6], w4[3];
+    for (int j = 0; j < n; j++) {
+        const double *u = UNIT(k, j), *s0 = u, *t0 = u + 3;
+        const double J_s = u[9], J_t = u[10], J_g = u[11], I_Ws = u[12];
+        const double c = cos(gamma[j]), s = sin(gamma[j]);
+        double gt[3];
+        for (int i = 0; i < 3; i++) { gs[j][i] = c * s0[i] + s * t0[i]; gt[i] = c * t0[i] - s * s0[i]; }
+        const double w_s = w[0] * gs[j][0] + w[1] * gs[j][1] + w[2] * gs[j][2];
+        const double w_t = w[0] * gt[0] + w[1] * gt[1] + w[2] * gt[2];
+        Od[j] = u_s[j] / I_Ws - gamma_dot[j] * w_t;
+        gdd[j] = (u_g[j] + (J_s - J_t) * w_s * w_t + I_Ws * Omega[j] * w_t) / J_g;
+    }
+    omega_dot(n, k, w, gamma, gamma_dot, Omega, gdd, Od, tau, w4, I, NULL, NULL);
+    const double r1 = I[0] * w4[0] + I[1] * w4[1] + I[2] * w4[2];
+    const double r2 = I[1] * w4[0] + I[3] * w4[1] + I[4] * w4[2];
+    const double r3 = I[2] * w4[0] + I[4] * w4[1] + I[5] * w4[2];
+    double a11 = I[0], a12 = I[1], a13 = I[2], a22 = I[3], a23 = I[4], a33 = I[5];
+    for (int j = 0; j < n; j++) {
+        const double *u = UNIT(k, j), *g = u + 6, *e = gs[j];
+        const double J_g = u[11], I_Ws = u[12];
+        a11 -= J_g * g[0] * g[0] + I_Ws * e[0] * e[0];
+        a12 -= J_g * g[0] * g[1] + I_Ws * e[0] * e[1];
+        a13 -= J_g * g[0] * g[2] + I_Ws * e[0] * e[2];
+        a22 -= J_g * g[1] * g[1] + I_Ws * e[1] * e[1];
+        a23 -= J_g * g[1] * g[2] + I_Ws * e[1] * e[2];
+        a33 -= J_g * g[2] * g[2] + I_Ws * e[2] * e[2];
+    }
+    const double c11 = a22 * a33 - a23 * a23, c12 = a13 * a23 - a12 * a33, c13 = a12 * a23 - a13 * a22;
+    const double c22 = a11 * a33 - a13 * a13, c23 = a12 * a13 - a11 * a23, c33 = a11 * a22 - a12 * a12;
+    const double inv = 1.0 / (a11 * c11 + a12 * c12 + a13 * c13);
+    w_dot[0] = (c11 * r1 + c12 * r2 + c13 * r3) * inv;
+    w_dot[1] = (c12 * r1 + c22 * r2 + c23 * r3) * inv;
+    w_dot[2] = (c13 * r1 + c23 * r2 + c33 * r3) * inv;
+    for (int j = 0; j < n; j++) {
+        const double *g = UNIT(k, j) + 6, *e = gs[j];
+        gdd[j] -= w_dot[0] * g[0] + w_dot[1] * g[1] + w_dot[2] * g[2];
+        Od[j] -= w_dot[0] * e[0] + w_dot[1] * e[1] + w_dot[2] * e[2];
+    }
+}
+
+/* dx/dt of the torque-input plant (dynamics.torque_state_derivative) */
+static void torque_derivative(int n, const double *k, const double *x, const double *u_s, const double *u_g,
+                              const double *tau, double *dx)
+{
+    double w_dot[3], gdd[MAX_UNITS], Od[MAX_UNITS];
+    torque_accelerations(n, k, x, u_s, u_g, tau, w_dot, gdd, Od);
+    derivative(n, k, x, gdd, Od, tau, dx);
+}
+
+typedef void (*Derivative)(int, const double *, const double *, const double *, const double *, const double *,
+                           double *);
+
 /* Dormand & Prince (1980) tableau, as integrator._A and integrator._E */
 static const double A[7][6] = {
     {0},
@@ -115,9 +179,9 @@ void vscmg_plant_outputs(int n, const double *k, const double *x, const double *
  * out (unless NULL): vscmg_plant_outputs at the new state.  Returns STEP_OK, STEP_DIVERGED,
  * STEP_TOO_MANY, STEP_NOT_FINITE (the new state has a NaN or infinity) or STEP_INPUT_NOT_FINITE
  * (a held input has: checked first); x is left as it was unless STEP_OK. */
-int vscmg_plant_step(int n, const double *k, double *x, const double *gdd, const double *Od, const double *tau,
-                     double h, double tol, double *hint, int max_substeps, int *substeps, long long *evaluations,
-                     double *out)
+static int dormand_prince_step(Derivative f, int n, const double *k, double *x, const double *gdd,
+                               const double *Od, const double *tau, double h, double tol, double *hint,
+                               int max_substeps, int *substeps, long long *evaluations)
 {
     const int size = 7 + 3 * n;
     double K[7][MAX_STATE], y[MAX_STATE], xc[MAX_STATE];
@@ -132,7 +196,7 @@ int vscmg_plant_step(int n, const double *k, double *x, const double *gdd, const
     double done = 0.0, hint_out = *hint;
     int steps = 0, tries = 0;
     memcpy(xc, x, size * sizeof(double));
-    derivative(n, k, xc, gdd, Od, tau, K[0]);
+    f(n, k, xc, gdd, Od, tau, K[0]);
     *evaluations += 1;
     while (span - done > 1e-13 * span) {
         dt = fmin(dt, span - done);
@@ -144,7 +208,7 @@ int vscmg_plant_step(int n, const double *k, double *x, const double *gdd, const
                 for (int m = 0; m < i; m++) acc += A[i][m] * K[m][e];
                 y[e] = xc[e] + s * acc;
             }
-            derivative(n, k, y, gdd, Od, tau, K[i]);
+            f(n, k, y, gdd, Od, tau, K[i]);
         }
         *evaluations += 6;
         double norm = 0.0;
@@ -184,8 +248,33 @@ int vscmg_plant_step(int n, const double *k, double *x, const double *gdd, const
         if (!isfinite(xc[e])) return STEP_NOT_FINITE;
     memcpy(x, xc, size * sizeof(double));
     *hint = hint_out;
-    if (out) vscmg_plant_outputs(n, k, x, gdd, Od, tau, out);
     return STEP_OK;
+}
+
+int vscmg_plant_step(int n, const double *k, double *x, const double *gdd, const double *Od, const double *tau,
+                     double h, double tol, double *hint, int max_substeps, int *substeps, long long *evaluations,
+                     double *out)
+{
+    const int status = dormand_prince_step(derivative, n, k, x, gdd, Od, tau, h, tol, hint, max_substeps, substeps,
+                                           evaluations);
+    if (status == STEP_OK && out) vscmg_plant_outputs(n, k, x, gdd, Od, tau, out);
+    return status;
+}
+
+void vscmg_torque_plant_outputs(int n, const double *k, const double *x, const double *u_s, const double *u_g,
+                                const double *tau, double *out);
+
+/* vscmg_plant_step for the torque-input plant: u_s, u_g [N m] held instead of the accelerations;
+ * out (unless NULL): vscmg_torque_plant_outputs.  n <= MAX_UNITS, else STEP_TOO_LARGE. */
+int vscmg_torque_plant_step(int n, const double *k, double *x, const double *u_s, const double *u_g,
+                            const double *tau, double h, double tol, double *hint, int max_substeps, int *substeps,
+                            long long *evaluations, double *out)
+{
+    if (n > MAX_UNITS) return STEP_TOO_LARGE;
+    const int status = dormand_prince_step(torque_derivative, n, k, x, u_s, u_g, tau, h, tol, hint, max_substeps,
+                                           substeps, evaluations);
+    if (status == STEP_OK && out) vscmg_torque_plant_outputs(n, k, x, u_s, u_g, tau, out);
+    return status;
 }
 
 /* The Plant's outputs (dynamics.diagnostics) at x for the inputs held over the last step:
@@ -242,6 +331,26 @@ void vscmg_plant_outputs(int n, const double *k, const double *x, const double *
     IT[0] = I[0]; IT[1] = I[1]; IT[2] = I[2];
     IT[3] = I[1]; IT[4] = I[3]; IT[5] = I[4];
     IT[6] = I[2]; IT[7] = I[4]; IT[8] = I[5];
+}
+
+/* The TorquePlant's outputs (dynamics.torque_diagnostics) at x for the torques held over the last
+ * step: vscmg_plant_outputs at the accelerations they produce, with u_s_load(n) u_g_load(n) in the
+ * slots of u_s, u_g, then gamma_ddot(n) Omega_dot(n) after I_T: 30 + 7n values. */
+void vscmg_torque_plant_outputs(int n, const double *k, const double *x, const double *u_s, const double *u_g,
+                                const double *tau, double *out)
+{
+    double w_dot[3], gdd[MAX_UNITS], Od[MAX_UNITS];
+    if (n > MAX_UNITS) return;
+    torque_accelerations(n, k, x, u_s, u_g, tau, w_dot, gdd, Od);
+    vscmg_plant_outputs(n, k, x, gdd, Od, tau, out);
+    double *load_s = out + 21 + 3 * n, *load_g = out + 21 + 4 * n, *acc = out + 30 + 5 * n;
+    for (int j = 0; j < n; j++) {
+        const double *u = UNIT(k, j);
+        load_s[j] -= u[12] * Od[j];  /* u_s - I_Ws Omega_dot */
+        load_g[j] -= u[11] * gdd[j]; /* u_g - J_g gamma_ddot */
+        acc[j] = gdd[j];
+        acc[n + j] = Od[j];
+    }
 }
 
 /* -------------------------------------------------------------- controller -- */

@@ -97,6 +97,10 @@ def _declare(lib: ctypes.CDLL) -> ctypes.CDLL:
     lib.vscmg_plant_step.restype = i
     lib.vscmg_plant_outputs.argtypes = [i, p, p, p, p, p, p]
     lib.vscmg_plant_outputs.restype = None
+    lib.vscmg_torque_plant_step.argtypes = [i, p, p, p, p, p, d, d, p, i, p, p, p]
+    lib.vscmg_torque_plant_step.restype = i
+    lib.vscmg_torque_plant_outputs.argtypes = [i, p, p, p, p, p, p]
+    lib.vscmg_torque_plant_outputs.restype = None
     lib.vscmg_controller.argtypes = [i, p, p, p, p, p, p]
     lib.vscmg_controller.restype = i
     lib.vscmg_pointing.argtypes = [p, p, d, p, p]
@@ -125,14 +129,20 @@ class PlantKernel:
 
     ``x`` (7 + 3n) is advanced in place; ``held`` = [gamma_ddot(n), Omega_dot(n), tau_d(3)] are
     the inputs held over the step, read at each call; ``outputs`` receives ``dynamics.diagnostics`` in the Plant
-    FMU's order (30 + 5n values, see kernels.c).
+    FMU's order (30 + 5n values, see kernels.c).  With ``torque=True`` the torque-input plant (SPEC §16):
+    ``held`` = [u_s(n), u_g(n), tau_d(3)] and ``outputs`` = ``dynamics.torque_diagnostics`` in the TorquePlant
+    FMU's order (30 + 7n values).
     """
 
-    def __init__(self, lib: ctypes.CDLL, sc: Spacecraft, x: np.ndarray, held: np.ndarray, outputs: np.ndarray):
+    def __init__(self, lib: ctypes.CDLL, sc: Spacecraft, x: np.ndarray, held: np.ndarray, outputs: np.ndarray,
+                 torque: bool = False):
         n = sc.n
-        if x.shape != (7 + 3 * n,) or held.shape != (2 * n + 3,) or outputs.shape != (30 + 5 * n,):
+        size = 30 + (7 if torque else 5) * n
+        if x.shape != (7 + 3 * n,) or held.shape != (2 * n + 3,) or outputs.shape != (size,):
             raise ValueError("PlantKernel: buffer sizes do not match the spacecraft")
         self._lib, self.n = lib, n
+        self._step = lib.vscmg_torque_plant_step if torque else lib.vscmg_plant_step
+        self._outputs = lib.vscmg_torque_plant_outputs if torque else lib.vscmg_plant_outputs
         self._constants = spacecraft_constants(sc)
         self.x, self.held, self.outputs = x, held, outputs
         self._hint = ctypes.c_double(0.0)
@@ -148,8 +158,8 @@ class PlantKernel:
         """Advance ``x`` by h [s] (and write the outputs there if ``publish``); False if the new
         state is not finite (``x`` is then left as it was); IntegrationError as in Python."""
         hint, substeps, evaluations = self._step_refs
-        status = self._lib.vscmg_plant_step(*self._args, h, tol, hint, max_substeps, substeps, evaluations,
-                                            self._out if publish else None)
+        status = self._step(*self._args, h, tol, hint, max_substeps, substeps, evaluations,
+                            self._out if publish else None)
         if status == STEP_NOT_FINITE:
             return False
         if status == STEP_INPUT_NOT_FINITE:
@@ -165,7 +175,7 @@ class PlantKernel:
 
     def publish(self) -> None:
         """Write the outputs at ``x`` for the ``held`` inputs."""
-        self._lib.vscmg_plant_outputs(*self._args, self._out)
+        self._outputs(*self._args, self._out)
 
 
 class ControllerKernel:

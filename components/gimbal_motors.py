@@ -1,7 +1,8 @@
-"""GimbalMotors FMU: commanded -> delivered gimbal accelerations (SPEC §9).
+"""GimbalMotors FMU: commanded -> delivered gimbal accelerations (SPEC §9), or, with
+``drive = servo``, a gimbal-rate servo giving the TorquePlant its gimbal torques (SPEC §16).
 
-Models: ideal, gain, geared_dc_motor (vscmg/core/actuators.py).  Direct feedthrough:
-the outputs of unit j follow its current command and gimbal rate whenever they are read.
+Models: ideal, gain, geared_dc_motor (vscmg/core/actuators.py); the servo is vscmg/core/drives.py.
+Direct feedthrough: the outputs of unit j follow its own inputs whenever they are read.
 """
 
 from vscmg_fmu.core.actuators import GIMBAL_MOTORS
@@ -15,6 +16,10 @@ class GimbalMotors(MotorSlave):
     FAMILY = GIMBAL_MOTORS
     COMMAND, SPEED, DELIVERED, TORQUE, INERTIA, WHAT = ("gamma_ddot_c", "gamma_dot", "gamma_ddot", "u_g_motor", "J_g",
                                                         "gimbal")
+    LOAD = "u_g_load"
+    RATE_INPUT = ("gamma_dot_d", "Servo: desired gimbal rate of unit {i} from the steering law [rad/s]")
+    RATE_GAIN = ("rate_gain", "Servo: gimbal-rate loop gain K [1/s] on gamma_dot_d - gamma_dot (0 = computed torque "
+                 "only; stable for K h < 2)")
     INERTIA_DEFAULT = 0.30
     SPEED_LIMITS = (("gamma_dot_max", "Largest gimbal rate magnitude [rad/s]; 0 = no limit"),)
 

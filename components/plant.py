@@ -36,6 +36,22 @@ MODEL = "Plant"
 class Plant(WorkbenchSlave):
     MODEL = MODEL
     description = "Rigid spacecraft with n VSCMGs: exact nonlinear dynamics (Richie 2001, ch. 3)"
+    INPUTS = (  # per unit, held over each step: (name, unit, description)
+        ("gamma_ddot", "rad/s2", "Gimbal acceleration of unit {i} [rad/s^2], held over each step"),
+        ("Omega_dot", "rad/s2", "Wheel acceleration of unit {i} relative to its gimbal [rad/s^2], held over each "
+         "step"),
+    )
+    TORQUE_OUTPUTS = (  # per unit (labels None): (name, labels, unit, description, display unit)
+        ("u_s", None, "N.m", "Wheel motor torque of unit {i} about its spin axis [N m] (inputs of the last step)",
+         None),
+        ("u_g", None, "N.m", "Gimbal motor torque of unit {i} about its gimbal axis [N m] (inputs of the last step)",
+         None),
+    )
+    ACCELERATION_OUTPUTS = ()
+    TORQUE_INPUT = False
+    """True: the inputs are motor torques u_s, u_g (SPEC §16), the kernels the torque-input ones."""
+    step_function = staticmethod(advance)
+    diagnostics_function = staticmethod(diagnostics)
 
     def declare(self, io):
         n = self.n
@@ -57,11 +73,10 @@ class Plant(WorkbenchSlave):
         io.real("tolerance", "parameter", [""], "1", "Local error tolerance of the Dormand-Prince 5(4) sub-steps: "
                 "|error| <= tolerance (1 + |x|) per state element", start=DEFAULT_TOLERANCE)
 
-        self.gamma_ddot = io.real("gamma_ddot", "input", units, "rad/s2", "Gimbal acceleration of unit {i} "
-                                  "[rad/s^2], held over each step")
-        self.Omega_dot = io.real("Omega_dot", "input", units, "rad/s2", "Wheel acceleration of unit {i} relative "
-                                 "to its gimbal [rad/s^2], held over each step")
-        self.tau_d = io.real("tau_d", "input", axes, "N.m", "External disturbance torque, B component {i} [N m]")
+        for name, unit, text in self.INPUTS:
+            io.real(name, "input", units, unit, text)
+        io.real("tau_d", "input", axes, "N.m", "External disturbance torque, B component {i} [N m]")
+        self.held_names = (self.INPUTS[0][0], self.INPUTS[1][0], "tau_d")
 
         out = {}
         for name, lab, unit, text, disp in (
@@ -81,18 +96,17 @@ class Plant(WorkbenchSlave):
             ("T_total", [""], "J", "Total rotational kinetic energy of the spacecraft [J]", None),
             ("P_shaft", [""], "W", "Summed motor shaft power sum u_s Omega + u_g gamma_dot [W] (inputs of the last "
              "step)", None),
-            ("u_s", units, "N.m", "Wheel motor torque of unit {i} about its spin axis [N m] (inputs of the last "
-             "step)", None),
-            ("u_g", units, "N.m", "Gimbal motor torque of unit {i} about its gimbal axis [N m] (inputs of the last "
-             "step)", None),
+            *self.TORQUE_OUTPUTS,
             ("I_T", matrix_labels(3, 3), "kg.m2", "Total inertia I_T about O at the current gimbal angles, element "
              "{label} in B [kg m^2]", None),
+            *self.ACCELERATION_OUTPUTS,
         ):
-            held = ("gamma_ddot", "Omega_dot", "tau_d") if "last step" in text else ()
+            lab = units if lab is None else lab
+            held = self.held_names if "last step" in text else ()
             out[name] = io.real(name, "output", lab, unit, text, display_unit=disp, initial_depends_on=held)
         self.out = out
         self.outputs = io.block(list(out))  # every output, written at once by _publish
-        self.held_inputs = io.block(["gamma_ddot", "Omega_dot", "tau_d"])
+        self.held_inputs = io.block(list(self.held_names))
         self.x = None
         self.sc = None
 
@@ -110,7 +124,8 @@ class Plant(WorkbenchSlave):
         # the compiled step where it was built (vscmg_fmu/core/native.py), else the Python kernels
         # (it reads the inputs where the master sets them: a step and its outputs use them at once)
         lib = self.compiled_kernels()
-        self.kernel = None if lib is None else PlantKernel(lib, self.sc, self.x, self.held_inputs, self.outputs)
+        self.kernel = None if lib is None else PlantKernel(lib, self.sc, self.x, self.held_inputs,
+                                                               self.outputs, torque=self.TORQUE_INPUT)
         self._publish(*self._held_inputs(0.0))
 
     def compute(self):
@@ -120,12 +135,12 @@ class Plant(WorkbenchSlave):
     def _held_inputs(self, time):
         """Copies of the inputs held over the next step (a non-finite one is named)."""
         self._check_inputs(time)
-        return self.gamma_ddot.copy(), self.Omega_dot.copy(), self.tau_d.copy()
+        return tuple(self.io.value(name).copy() for name in self.held_names)
 
     def _check_inputs(self, time):
         if not math.isfinite(float(self.held_inputs.sum())):  # one check for the common case
-            for name, values in (("gamma_ddot", self.gamma_ddot), ("Omega_dot", self.Omega_dot),
-                                 ("tau_d", self.tau_d)):
+            for name in self.held_names:
+                values = self.io.value(name)
                 if not np.all(np.isfinite(values)):
                     j = int(np.argmin(np.isfinite(values)))
                     label = self.io.signals[name].labels[j]
@@ -143,20 +158,22 @@ class Plant(WorkbenchSlave):
             if not finite:
                 raise ValueError(f"{MODEL}: the state became non-finite in the step from t = {current_time:.9g} s")
             return
-        gamma_ddot, Omega_dot, tau_d = self._held_inputs(current_time)
+        first, second, tau_d = self._held_inputs(current_time)
         with np.errstate(over="ignore", invalid="ignore"):  # a blow-up is reported below, by name
             try:
-                x, hint = advance(self.sc, self.x, gamma_ddot, Omega_dot, tau_d, step_size, self.tolerance, self.hint)
+                x, hint = self.step_function(self.sc, self.x, first, second, tau_d, step_size, self.tolerance,
+                                             self.hint)
             except IntegrationError as exc:
                 raise ValueError(f"{MODEL}: in the step from t = {current_time:.9g} s {exc}") from None
         if not math.isfinite(float(x.sum())):
             raise ValueError(f"{MODEL}: the state became non-finite in the step from t = {current_time:.9g} s")
         self.x, self.hint = x, hint
-        self._publish(gamma_ddot, Omega_dot, tau_d)
+        self._publish(first, second, tau_d)
 
-    def _publish(self, gamma_ddot, Omega_dot, tau_d):
+    def _publish(self, first, second, tau_d):
+        """Write every output at the current state for the held inputs (accelerations or torques)."""
         if self.kernel is not None:  # the same inputs, read where they are set
             self.kernel.publish()
             return
-        d = diagnostics(self.sc, self.x, gamma_ddot, Omega_dot, tau_d)
+        d = self.diagnostics_function(self.sc, self.x, first, second, tau_d)
         self.outputs[:] = np.concatenate([np.atleast_1d(d[name]) for name in self.out])

@@ -1,7 +1,8 @@
-"""WheelMotors FMU: commanded -> delivered wheel accelerations (SPEC §9).
+"""WheelMotors FMU: commanded -> delivered wheel accelerations (SPEC §9), or, with
+``drive = servo``, a wheel-acceleration servo giving the TorquePlant its wheel torques (SPEC §16).
 
-Models: ideal, gain, dc_motor (vscmg/core/actuators.py).  Direct feedthrough: the
-outputs of unit j follow its current command and wheel speed whenever they are read.
+Models: ideal, gain, dc_motor (vscmg/core/actuators.py); the servo is vscmg/core/drives.py.
+Direct feedthrough: the outputs of unit j follow its own inputs whenever they are read.
 """
 
 from vscmg_fmu.core.actuators import WHEEL_MOTORS
@@ -14,6 +15,9 @@ class WheelMotors(MotorSlave):
     description = "Wheel motors of the n VSCMGs: ideal, gain or DC motor, with torque and speed limits"
     FAMILY = WHEEL_MOTORS
     COMMAND, SPEED, DELIVERED, TORQUE, INERTIA, WHAT = "Omega_dot_c", "Omega", "Omega_dot", "u_s_motor", "I_Ws", "wheel"
+    LOAD = "u_s_load"
+    RATE_GAIN = ("speed_gain", "Servo: wheel-speed loop gain K [1/s] on the speed reference integrated from the "
+                 "commands (0 = computed torque only; stable for K h < 2)")
     INERTIA_DEFAULT = 0.70
     SPEED_LIMITS = (
         ("Omega_min", "Lowest wheel speed [rad/s]; limits apply when Omega_max > Omega_min (0, 0 = none)"),

@@ -413,8 +413,8 @@ class Master:
 
     @property
     def unit_count(self) -> int | None:
-        """Number of VSCMG units of the Plant (from its gamma outputs), if there is a Plant."""
-        md = self.descriptions.get("Plant")
+        """Number of VSCMG units of the plant (from its gamma outputs), if there is a plant."""
+        md = self.descriptions.get(self.plant) if self.plant else None
         if md is None:
             return None
         return sum(1 for v in md.modelVariables if v.causality == "output" and v.name.startswith("gamma["))
@@ -633,6 +633,15 @@ class Master:
                 for name in self.system.components}
 
     @property
+    def plant(self) -> str | None:
+        """The component playing the plant: the one with an ``H_N[1]`` output (the inertial
+        momentum; Plant or TorquePlant), or None."""
+        for name, md in self.descriptions.items():
+            if any(v.name == "H_N[1]" and v.causality == "output" for v in md.modelVariables):
+                return name
+        return None
+
+    @property
     def power_command(self) -> str | None:
         """``Component.output`` that drives the Controller's P_ref (the power the wheels are to
         track: Reference.P_ref, or PowerSystem.P_ref in the power-bus system), or None."""
@@ -642,8 +651,8 @@ class Master:
         return None
 
     def _power_lag(self, mode: str) -> int | None:
-        """Steps between the power command and the Plant.P_W it commands (see vscmg.metrics), or None."""
-        plant = "Plant"
+        """Steps between the power command and the plant's P_W it commands (see vscmg.metrics), or None."""
+        plant = self.plant
         if self.power_command is None or plant not in self.components:
             return None
         start = tuple(self.power_command.split(".", 1))

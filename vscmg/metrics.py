@@ -39,6 +39,15 @@ def _indices(columns: list[str], prefix: str, indices) -> list[int] | None:
     return [columns.index(n) for n in names]
 
 
+def plant_of(columns) -> str:
+    """The component that plays the plant in a run: the one recording the inertial momentum
+    ``H_N`` (``Plant``, or ``TorquePlant`` in a torque-input system); "Plant" when none does."""
+    for c in columns:
+        if c.endswith(".H_N[1]"):
+            return c[: -len(".H_N[1]")]
+    return "Plant"
+
+
 def unit_indices(columns: list[str], prefix: str) -> list[int]:
     """Positions of ``prefix[1]``, ``prefix[2]``, ... (the actuator units present)."""
     pattern = re.compile(re.escape(prefix) + r"\[(\d+)\]")
@@ -54,16 +63,18 @@ class RunMetrics:
         self.step = step
         self.lag = lag
         col = {c: i for i, c in enumerate(columns)}
-        self._beta = _indices(columns, "Plant.beta", range(4))
+        plant = plant_of(columns)
+        self._beta = _indices(columns, f"{plant}.beta", range(4))
         self._beta_r = _indices(columns, "Reference.beta_r", range(4))
         self._w_err = _indices(columns, "Controller.omega_err", range(1, 4))
-        self._gdot = unit_indices(columns, "Plant.gamma_dot")
-        self._Omega = unit_indices(columns, "Plant.Omega")
-        self._H = _indices(columns, "Plant.H_N", range(1, 4))
+        self._gdot = unit_indices(columns, f"{plant}.gamma_dot")
+        self._Omega = unit_indices(columns, f"{plant}.Omega")
+        self._H = _indices(columns, f"{plant}.H_N", range(1, 4))
         self._delta = col.get("Controller.delta")
         self._robust = col.get("Controller.robust_inverse")
-        self._Hnorm = col.get("Plant.H_norm")
-        self._P_W, self._P_ref, self._T_W = col.get("Plant.P_W"), col.get(power_command or ""), col.get("Plant.T_W")
+        self._Hnorm = col.get(f"{plant}.H_norm")
+        self._P_W, self._P_ref = col.get(f"{plant}.P_W"), col.get(power_command or "")
+        self._T_W = col.get(f"{plant}.T_W")
         self.points = 0
         self.t_first = self.t_last = None
         self.err_last = self.err_max = None
@@ -84,6 +95,7 @@ class RunMetrics:
         self.H0 = None
         self.H_drift_max = 0.0
         self.bus = BusMetrics(col, step) if BusMetrics.present(col) else None
+        self.drives = DriveMetrics(columns, plant, step)
 
     @classmethod
     def from_rows(cls, data: np.ndarray, step: float | None, lag: int | None = 1,
@@ -169,6 +181,7 @@ class RunMetrics:
             self.H_drift_max = max(self.H_drift_max, float(np.max(drift)))
         if self.bus is not None:
             self.bus.update_rows(rows)
+        self.drives.update_rows(rows)
 
     def summary(self) -> tuple[dict, list[str]]:
         """(figures, warnings); figures are SI unless the name says otherwise; never NaN or infinite."""
@@ -223,6 +236,7 @@ class RunMetrics:
         if self.bus is not None:
             stored = self.T_W_last - self.T_W_first if self.T_W_first is not None else None
             warnings.extend(self.bus.summary(out, stored))
+        warnings.extend(self.drives.summary(out))
         out["warnings"] = warnings
         return finite_or_none(out), warnings
 
@@ -335,6 +349,62 @@ class BusMetrics:
             warnings.append(f"the storage was full or empty at {self.limited_points} points "
                             f"({self.limited_points * self.step:g} s): {self.shed:.4g} J of array power shed, "
                             f"{self.unserved:.4g} J of load not served")
+        return warnings
+
+
+class DriveMetrics:
+    """The motor drives of a torque-input run (SPEC §16), point by point: per motor set and unit
+    the time at a limit (``X.saturated[j]``, held over the step after each point), the worst
+    shortfall (``X.torque_shortfall[j]``) and the peak torque, and the plant's peak load torques."""
+
+    LOADS = ("u_g_load", "u_s_load")
+
+    def __init__(self, columns: list[str], plant: str, step: float | None):
+        self.step = step or 0.0
+        self.sets: dict[str, tuple[list[int], list[int], list[int]]] = {}
+        for c in columns:
+            if c.endswith(".saturated[1]"):
+                name = c[: -len(".saturated[1]")]
+                torque = next((t for t in ("u_g_motor", "u_s_motor") if f"{name}.{t}[1]" in columns), None)
+                self.sets[name] = (unit_indices(columns, f"{name}.saturated"),
+                                   unit_indices(columns, f"{name}.torque_shortfall"),
+                                   unit_indices(columns, f"{name}.{torque}") if torque else [])
+        self.loads = {load: unit_indices(columns, f"{plant}.{load}") for load in self.LOADS}
+        self.loads = {k: v for k, v in self.loads.items() if v}
+        self.saturated = {name: np.zeros(len(idx[0]), dtype=np.int64) for name, idx in self.sets.items()}
+        self.shortfall = {name: np.zeros(len(idx[0])) for name, idx in self.sets.items()}
+        self.torque_peak = {name: np.zeros(len(idx[2])) for name, idx in self.sets.items()}
+        self.load_peak = {k: np.zeros(len(v)) for k, v in self.loads.items()}
+        self.first_saturated: dict[str, float | None] = dict.fromkeys(self.sets)
+
+    def update_rows(self, rows: np.ndarray) -> None:
+        for name, (sat, short, torque) in self.sets.items():
+            flags = rows[:, sat] > 0.5
+            self.saturated[name] += np.count_nonzero(flags, axis=0)
+            self.shortfall[name] = np.maximum(self.shortfall[name], np.max(rows[:, short], axis=0))
+            if torque:
+                self.torque_peak[name] = np.maximum(self.torque_peak[name], np.max(np.abs(rows[:, torque]), axis=0))
+            if self.first_saturated[name] is None and flags.any():
+                self.first_saturated[name] = float(rows[int(np.flatnonzero(flags.any(axis=1))[0]), 0])
+        for load, idx in self.loads.items():
+            self.load_peak[load] = np.maximum(self.load_peak[load], np.max(np.abs(rows[:, idx]), axis=0))
+
+    def summary(self, out: dict) -> list[str]:
+        """Add the drive figures to ``out``; returns a warning per motor set that reached a limit."""
+        warnings = []
+        for load, peak in self.load_peak.items():
+            out[f"{load}_peak_Nm"] = peak.tolist()
+        for name in self.sets:
+            seconds = (self.saturated[name] * self.step).tolist()
+            out.setdefault("drive_saturation", {})[name] = {
+                "time_saturated_s": seconds, "worst_shortfall_Nm": self.shortfall[name].tolist(),
+                "torque_peak_Nm": self.torque_peak[name].tolist(), "first_saturated_s": self.first_saturated[name]}
+            units = [f"{j} ({t:g} s, worst shortfall {w:.4g} N m)" for j, (t, w, c) in
+                     enumerate(zip(seconds, self.shortfall[name], self.saturated[name], strict=True), start=1) if c]
+            if units:
+                warnings.append(f"{name}: the drive was at its current, voltage or torque limit from t = "
+                                f"{self.first_saturated[name]:g} s, units " + "; ".join(units) +
+                                ": the motor is undersized for the load")
         return warnings
 
 

@@ -11,6 +11,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from .master import Result  # noqa: E402
+from .metrics import plant_of  # noqa: E402
 from .output import write_atomic  # noqa: E402
 from .results import (  # noqa: E402
     SETTLING_THRESHOLD_DEG,
@@ -53,7 +54,7 @@ def warm_up(columns: list[str]) -> None:
 
     data = np.zeros(3, dtype=[(c, np.float64) for c in columns])
     data["time"] = [0.0, 1.0, 2.0]
-    for name in ("Plant.beta[0]", "Reference.beta_r[0]"):
+    for name in (f"{plant_of(columns)}.beta[0]", "Reference.beta_r[0]"):
         if name in data.dtype.names:
             data[name] = 1.0
     folder = Path(tempfile.mkdtemp(prefix="vscmg_warm_"))
@@ -104,15 +105,16 @@ def response_figure(result: Result, path: Path, title: str = "") -> Path:
     t = d["time"]
     n = unit_count(d)
     units = range(1, n + 1)
+    plant = plant_of(d.dtype.names)
     fig, axes = plt.subplots(4, 2, figsize=(11, 10), sharex=True)
-    _panel(axes[0, 0], t, _columns(d, "Plant.beta", range(4)), "attitude β (N→B)", "[-]", label_fmt="β{}")
+    _panel(axes[0, 0], t, _columns(d, f"{plant}.beta", range(4)), "attitude β (N→B)", "[-]", label_fmt="β{}")
     _error_angle_panel(axes[0, 1], [(t, attitude_error_deg(d), None)])
-    _panel(axes[1, 0], t, _columns(d, "Plant.omega", range(1, 4)), "body rate ω", "[rad/s]", label_fmt="ω{}")
+    _panel(axes[1, 0], t, _columns(d, f"{plant}.omega", range(1, 4)), "body rate ω", "[rad/s]", label_fmt="ω{}")
     _panel(axes[1, 1], t, _columns(d, "Controller.omega_err", range(1, 4)), "rate error δω", "[rad/s]",
            label_fmt="δω{}")
-    _panel(axes[2, 0], t, _columns(d, "Plant.Omega", units), "wheel speed Ω", "[rpm]", RPM_PER_RAD_S, "Ω{}")
-    _panel(axes[2, 1], t, _columns(d, "Plant.gamma", units), "gimbal angle γ", "[deg]", np.degrees(1.0), "γ{}")
-    _panel(axes[3, 0], t, _columns(d, "Plant.gamma_dot", units), "gimbal rate γ̇", "[rad/s]", label_fmt="γ̇{}")
+    _panel(axes[2, 0], t, _columns(d, f"{plant}.Omega", units), "wheel speed Ω", "[rpm]", RPM_PER_RAD_S, "Ω{}")
+    _panel(axes[2, 1], t, _columns(d, f"{plant}.gamma", units), "gimbal angle γ", "[deg]", np.degrees(1.0), "γ{}")
+    _panel(axes[3, 0], t, _columns(d, f"{plant}.gamma_dot", units), "gimbal rate γ̇", "[rad/s]", label_fmt="γ̇{}")
     if "Controller.delta" in d.dtype.names:
         _panel(axes[3, 1], t, [("", d["Controller.delta"])], "singularity measure δ = σ_min(C1)", "[N m s]")
     for ax in axes[-1]:
@@ -147,7 +149,7 @@ def has_power_tracking(result: Result) -> bool:
     """Whether a run has the wheel power and the power command it tracked (for power.png)."""
     names = result.data.dtype.names
     command = power_command(result.meta)
-    return "Plant.P_W" in names and command is not None and command in names
+    return f"{plant_of(names)}.P_W" in names and command is not None and command in names
 
 
 def bus_figure(result: Result, path: Path, title: str = "") -> Path:
@@ -156,6 +158,7 @@ def bus_figure(result: Result, path: Path, title: str = "") -> Path:
     d = _thin(result.data)
     t = d["time"]
     names = d.dtype.names
+    wheels = f"{plant_of(names)}.P_W"
     fig, (top, middle, bottom) = plt.subplots(3, 1, figsize=(10, 8), sharex=True, height_ratios=(3, 2, 1))
     dark = np.asarray(d["PowerSystem.eclipse"]) > 0.5
     for ax in (top, middle, bottom):
@@ -163,9 +166,9 @@ def bus_figure(result: Result, path: Path, title: str = "") -> Path:
                         label="eclipse" if ax is top else None)
     for column, label, style in (("PowerSystem.P_array", "array", "-"), ("PowerSystem.P_load", "load", "-"),
                                  ("PowerSystem.P_storage", "to storage (surplus)", "--"),
-                                 ("Plant.P_W", "flywheels P_W", "-"), ("Battery.P_taken", "battery", "-"),
+                                 (wheels, "flywheels P_W", "-"), ("Battery.P_taken", "battery", "-"),
                                  ("PowerSystem.P_shed", "shed", ":")):
-        if column in names and (column != "Plant.P_W" or "Battery.P_taken" not in names):
+        if column in names and (column != wheels or "Battery.P_taken" not in names):
             top.plot(*_envelope(t, np.asarray(d[column])), style, lw=1.0, label=label)
     top.set_ylabel("power [W]")
     top.legend(fontsize=7, ncol=4, loc="upper right")
@@ -195,14 +198,15 @@ def power_figure(result: Result, path: Path, title: str = "") -> Path:
     every_point = meta.get("output_interval") == meta.get("step") and len(result.data) <= MAX_POINTS
     d = result.data if every_point else _thin(result.data)
     t = d["time"]
+    wheels = f"{plant_of(d.dtype.names)}.P_W"
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(9, 6), sharex=True, height_ratios=(3, 1))
     source = "profile" if command.startswith("Reference.") else command.split(".", 1)[0]
     top.plot(*_envelope(t, np.asarray(d[command])), "k--", lw=1.2, label=f"P_ref ({source})")
-    top.plot(*_envelope(t, np.asarray(d["Plant.P_W"])), lw=1.0, label="P_W (wheels)")
+    top.plot(*_envelope(t, np.asarray(d[wheels])), lw=1.0, label="P_W (wheels)")
     top.set_ylabel("power [W]")
     top.grid(True, alpha=0.3)
     top.legend(fontsize=8)
-    P_W, P_ref = np.asarray(d["Plant.P_W"]), np.asarray(d[command])
+    P_W, P_ref = np.asarray(d[wheels]), np.asarray(d[command])
     if every_point and lag and len(t) > lag:
         # P_W(t_k) is the power over the step that ended at t_k, commanded for P_ref(t_k-lag)
         bottom.plot(*_envelope(t[lag:], P_W[lag:] - P_ref[:-lag]), lw=0.8)

@@ -19,7 +19,7 @@ import numpy as np
 from .core.attitude import error_angles, error_rotation_vectors
 from .core.csvfile import header_line
 from .master import Result
-from .metrics import SETTLING_THRESHOLD_DEG, RunMetrics, finite_or_none, unit_indices
+from .metrics import SETTLING_THRESHOLD_DEG, RunMetrics, finite_or_none, plant_of, unit_indices
 from .output import OutputFolder, write_atomic
 
 __all__ = ["BUS_METRICS", "RUN_METRICS", "SETTLING_THRESHOLD_DEG", "SUMMARY_METRICS",
@@ -58,11 +58,12 @@ def _stack(data: np.ndarray, prefix: str, indices) -> np.ndarray | None:
 
 def unit_count(data: np.ndarray) -> int:
     """Number of VSCMG units in a result (from the Plant.gamma columns)."""
-    return len(unit_indices(list(data.dtype.names), "Plant.gamma"))
+    names = list(data.dtype.names)
+    return len(unit_indices(names, f"{plant_of(names)}.gamma"))
 
 
 def _attitudes(data: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-    beta, beta_r = _stack(data, "Plant.beta", range(4)), _stack(data, "Reference.beta_r", range(4))
+    beta, beta_r = _stack(data, f"{plant_of(data.dtype.names)}.beta", range(4)), _stack(data, "Reference.beta_r", range(4))
     if beta is None or beta_r is None:
         return None
     return (beta / np.linalg.norm(beta, axis=1, keepdims=True),

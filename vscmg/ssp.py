@@ -79,6 +79,8 @@ class SystemVariant:
     stop_time: float
     output_interval: float | None = None
     description: str = ""
+    step: float | None = None
+    """Its communication step [s] (None: the archive's)."""
 
     @property
     def member(self) -> str:
@@ -140,7 +142,8 @@ def write_ssp(
     for v in variants:
         # the same model name (OMSimulator takes it as an identifier; results keep their prefix)
         roots[v.member] = _ssd_root(descriptions, v.components, v.connections, by_name[v.parameter_sets[0]],
-                                    v.stop_time, step, name, v.description or description, v.output_interval)
+                                    v.stop_time, v.step or step, name, v.description or description,
+                                    v.output_interval)
     sets = sorted(parameter_sets, key=lambda s: s.name == default_set)  # default last
 
     def write(tmp: Path) -> None:

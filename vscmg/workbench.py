@@ -38,7 +38,9 @@ POWER_COMPONENTS = ("PowerSystem", "Battery")
 """The power-bus blocks of the system variants."""
 ESTIMATOR = "Estimator"
 """The attitude estimator of the ``estimator`` variant."""
-ALL_COMPONENTS = COMPONENTS + POWER_COMPONENTS + (ESTIMATOR,)
+TORQUE_PLANT = "TorquePlant"
+"""The torque-input plant of the ``torque`` variant (SPEC §16)."""
+ALL_COMPONENTS = COMPONENTS + POWER_COMPONENTS + (ESTIMATOR, TORQUE_PLANT)
 """Every FMU the workbench builds (build_fmus.FMUS maps each to its slave module)."""
 
 # (source component, destination component, signal base names)
@@ -82,6 +84,34 @@ ESTIMATOR_CONNECTIONS = (
     ("Estimator", "Controller", (("beta_e", "beta_m"), ("omega_e", "omega_m"))),
 )
 """The ``estimator`` variant: the Estimator between the Sensors and the Controller (SPEC §17)."""
+
+
+def _torque_input(connections):
+    """``connections`` with the TorquePlant for the Plant: the motors give it torques and get its
+    load torques, the gimbal servo the steering law's desired rate (SPEC §16)."""
+    motors = {("WheelMotors", "Plant"): (("u_s_motor", "u_s"),), ("GimbalMotors", "Plant"): (("u_g_motor", "u_g"),)}
+    out = []
+    for source, destination, signals in connections:
+        signals = motors.get((source, destination), signals)
+        out.append((TORQUE_PLANT if source == "Plant" else source,
+                    TORQUE_PLANT if destination == "Plant" else destination, signals))
+    return (*out, (TORQUE_PLANT, "WheelMotors", ("u_s_load",)), (TORQUE_PLANT, "GimbalMotors", ("u_g_load",)),
+            ("Controller", "GimbalMotors", ("gamma_dot_d",)))
+
+
+TORQUE_CONNECTIONS = _torque_input(CONNECTIONS)
+"""The ``torque`` variant: the TorquePlant driven by the motors' torques (servo drives)."""
+TORQUE_STEP = 1e-3
+"""Communication step [s] of the torque-input system.  The spinning wheels (I_Ws Omega ~ 4000 N m s)
+and the light gimbals (J_g = 0.3 kg m^2) couple the gimbals to the body in nutation modes of
+35, 90 and 126 rad/s (Table 5.1 state), and the gyroscopic load changes by up to ~70 N m/s: a
+torque held over 0.1 s can be neither right nor corrected (SPEC §16; docs/model.md §16), so
+the drives' servo loops run at 1 kHz, as real gimbal drives do."""
+TORQUE_STOP_TIME = 60.0
+"""Length [s] of ``tracking-torque``: the first minute of the tracking manoeuvre, whose gimbal
+loads peak (~110 N m) at t = 29 s."""
+TORQUE_OUTPUT_INTERVAL = 0.1
+"""Recording interval [s] of the torque-input runs (the metrics still see every step)."""
 IPACS_ORBITS = 3
 IPACS_STOP_TIME = 17781.0
 """Three orbits of Iridium 25578 [s] (3 x 5926.8 s), on the 0.1 s grid."""
@@ -205,6 +235,28 @@ def sensors_estimated_parameters(n: int = 4) -> dict[str, float | int]:
     return params
 
 
+def _for_torque_plant(params: dict) -> dict:
+    """A set's values with the Plant's parameters given to the TorquePlant (the same names)."""
+    return {(f"{TORQUE_PLANT}.{k[6:]}" if k.startswith("Plant.") else k): v for k, v in params.items()}
+
+
+TORQUE_SERVOS = {"GimbalMotors.rate_gain": 300.0, "WheelMotors.h_hold": TORQUE_STEP, "GimbalMotors.h_hold": TORQUE_STEP}
+"""The torque-input system's servos: a 300 1/s gimbal-rate loop (K h = 0.3 at 1 kHz, above the
+nutation frequencies, so it damps them) and the motors told the step before the first one."""
+
+
+def tracking_torque_parameters(n: int = 4) -> dict[str, float | int]:
+    """Tracking (Table 5.2, controller I) on the torque-input plant with ideal servo drives and no
+    limits: computed torque (the plant's load torque + inertia x command) with a fast gimbal-rate
+    loop, so the gimbal motors' torques show the gyroscopic loads of the manoeuvre."""
+    from .core.drives import DRIVE_MODES
+
+    params = _for_torque_plant(table_5_2_parameters(n, law=1))
+    servo = DRIVE_MODES.index("servo") + 1
+    params.update({"WheelMotors.drive": servo, "GimbalMotors.drive": servo, **TORQUE_SERVOS})
+    return params
+
+
 IPACS_SUN_DAYS = 60.0
 """Days after the Iridium 25578 epoch whose sun the power sets use: at the epoch (1999-05-23)
 the orbit's beta angle is 66.6 deg, above the 64.3 deg at which a 700 km orbit leaves the
@@ -248,10 +300,13 @@ PARAMETER_SETS = {
                      "control only",
     "sensors-estimated": "sensors-realistic with the attitude estimator (MEKF, gyro bias) between the Sensors and "
                          "the Controller",
+    "tracking-torque": "Tracking, controller I, on the torque-input plant with ideal servo drives and no limits: the "
+                       "motors' torques show the gyroscopic loads",
 }
 EXTRA_SETS = {"actuators-gain": actuators_gain_parameters, "actuators-dc": actuators_dc_parameters,
               "sensors-realistic": sensors_realistic_parameters, "ipacs-orbit": ipacs_orbit_parameters,
-              "ipacs-battery": ipacs_battery_parameters, "sensors-estimated": sensors_estimated_parameters}
+              "ipacs-battery": ipacs_battery_parameters, "sensors-estimated": sensors_estimated_parameters,
+              "tracking-torque": tracking_torque_parameters}
 
 
 def system_variants():
@@ -259,12 +314,16 @@ def system_variants():
     from .ssp import SystemVariant
 
     power = (*COMPONENTS, POWER_COMPONENTS[0])
+    torque = tuple(TORQUE_PLANT if c == "Plant" else c for c in COMPONENTS)
     return (
         SystemVariant("power", power, POWER_CONNECTIONS, ("ipacs-orbit",), IPACS_STOP_TIME, IPACS_OUTPUT_INTERVAL,
                       "VSCMG Workbench with the power bus: the PowerSystem commands the flywheels' power"),
         SystemVariant("estimator", (*COMPONENTS, ESTIMATOR), ESTIMATOR_CONNECTIONS, ("sensors-estimated",),
                       DEFAULT_STOP_TIME, None, "VSCMG Workbench with the attitude estimator (MEKF) between the "
                       "Sensors and the Controller"),
+        SystemVariant("torque", torque, TORQUE_CONNECTIONS, ("tracking-torque",), TORQUE_STOP_TIME,
+                      TORQUE_OUTPUT_INTERVAL, "VSCMG Workbench on the torque-input plant: servo drives give the "
+                      "TorquePlant the motor torques", step=TORQUE_STEP),
         SystemVariant("battery", (*power, POWER_COMPONENTS[1]), BATTERY_CONNECTIONS, ("ipacs-battery",),
                       IPACS_STOP_TIME, IPACS_OUTPUT_INTERVAL,
                       "VSCMG Workbench with the power bus on a battery; the cluster controls attitude only"),

@@ -19,6 +19,12 @@ speed the plant reports at t.  Models (``WHEEL_MOTORS`` / ``GIMBAL_MOTORS``):
 Limits apply to every model: |I_axis a| <= tau_max, and the speed limits hold at
 every instant of the step: a is cut so that speed + a s stays inside
 [speed_min, speed_max] for 0 <= s <= h (a speed already outside may only move back).
+
+In a torque-input system (SPEC §16) a servo (``drives.Servo``) asks the motor for an axis
+torque instead: ``deliver_torque`` returns what the motor gives over the step (ideal: the
+demand; gain: g x demand; DC: the same armature driven by i_c = demand / (N eta k_t), less
+friction and the torque that accelerates the reflected rotor), limited to tau_max, and which
+units were at a limit (current, voltage or torque) with the shortfall.
 """
 
 from __future__ import annotations
@@ -75,6 +81,18 @@ class MotorOutput:
     power: float  # electrical power drawn by the set [W] (ideal/gain: the shaft power)
 
 
+@dataclass
+class TorqueOutput:
+    """What a motor set delivers over one step in a torque-input system (arrays per unit)."""
+
+    torque: np.ndarray  # delivered axis torque [N m], held over the step
+    current: np.ndarray  # mean armature current [A] (0 for ideal/gain)
+    voltage: np.ndarray  # armature voltage [V] (0 for ideal/gain)
+    power: float  # electrical power drawn by the set [W] (ideal/gain: the shaft power)
+    saturated: np.ndarray  # 1.0 where a current, voltage or torque limit cut the demand, else 0.0
+    shortfall: np.ndarray  # |demand - delivered| [N m] where saturated, else 0
+
+
 class Motor:
     """One motor set of n units.  Subclasses implement :meth:`_accelerate` and may keep state."""
 
@@ -126,6 +144,41 @@ class Motor:
 
     def _accelerate(self, command, speed, h, advance):
         raise NotImplementedError
+
+    def deliver_torque(self, demand: np.ndarray, speed: np.ndarray, h: float, accel: np.ndarray) -> TorqueOutput:
+        """Axis torque over [t, t + h] for the demanded axis torque [N m], the axis speed at t and
+        the acceleration [rad/s^2] the servo intends (for a geared motor's rotor)."""
+        demand = np.asarray(demand, dtype=float)
+        limited = self._limit_torque(demand)
+        torque, current, voltage, cut = self._drive(limited, np.asarray(speed, float), h, np.asarray(accel, float),
+                                                    advance=False)
+        torque = self._limit_torque(torque)
+        saturated = (cut | (limited != demand)).astype(float)
+        shortfall = saturated * np.abs(demand - torque)
+        power = float(voltage @ current) if self.ELECTRICAL else float(torque @ speed)
+        return TorqueOutput(torque, current, voltage, power, saturated, shortfall)
+
+    def advance_torque(self, demand: np.ndarray, speed: np.ndarray, h: float, accel: np.ndarray) -> None:
+        """Move the state over the step for ``deliver_torque``'s inputs."""
+        if self.STATEFUL:
+            self._drive(self._limit_torque(np.asarray(demand, float)), np.asarray(speed, float), h,
+                        np.asarray(accel, float), advance=True)
+
+    ELECTRICAL = False
+    """True where the model has an armature (P_elec = sum V i)."""
+
+    def friction(self, speed: np.ndarray) -> np.ndarray:
+        """Friction torque [N m] at the axis (none in the ideal and gain models)."""
+        return np.zeros_like(np.asarray(speed, float))
+
+    def _limit_torque(self, torque: np.ndarray) -> np.ndarray:
+        if self._limits_torque:
+            return np.clip(torque, -self.limits.torque_max, self.limits.torque_max)
+        return torque
+
+    def _drive(self, demand, speed, h, accel, advance):
+        """(torque, current, voltage, limited) for a demand already inside tau_max."""
+        return demand, self._zero, self._zero, np.zeros(len(demand), bool)
 
     def _limit(self, accel: np.ndarray, speed: np.ndarray, h: float) -> np.ndarray:
         lim = self.limits
@@ -188,6 +241,9 @@ class GainMotor(IdealMotor):
     def _accelerate(self, command, speed, h, advance):
         return self.params["gain"] * command, self._zero, self._zero
 
+    def _drive(self, demand, speed, h, accel, advance):
+        return self.params["gain"] * demand, self._zero, self._zero, np.zeros(len(demand), bool)
+
     deliver_into = Motor.deliver_into  # not the ideal model's shortcut
 
 
@@ -227,6 +283,7 @@ class DcMotor(Motor):
     NAME = "dc_motor"
     PARAMETERS = DC_PARAMETERS
     geared = False
+    ELECTRICAL = True
 
     def check(self) -> None:
         p = self.params
@@ -250,23 +307,40 @@ class DcMotor(Motor):
         p = self.params
         return p["friction_coulomb"] * np.clip(speed / FRICTION_SPEED, -1.0, 1.0) + p["friction_viscous"] * speed
 
-    def _accelerate(self, command, speed, h, advance):
+    def _armature(self, i_request, speed, h, advance):
+        """(mean current, voltage, limited) over the step for the requested current; with
+        ``advance`` the armature current moves to the step's end instead (returns None)."""
         p = self.params
-        gain = self.ratio * self.efficiency * p["k_t"]  # axis torque per ampere
-        i_c = np.clip(self.effective_inertia * command / gain, -p["i_max"], p["i_max"])
+        i_c = np.clip(i_request, -p["i_max"], p["i_max"])
         w_m = self.ratio * speed
-        voltage = np.clip(p["R"] * i_c + p["k_e"] * w_m, -p["V_max"], p["V_max"])
+        wanted = p["R"] * i_c + p["k_e"] * w_m
+        voltage = np.clip(wanted, -p["V_max"], p["V_max"])
         i_ss = (voltage - p["k_e"] * w_m) / p["R"]
         x = h * p["R"] / p["L"]  # steps in armature time constants
-        decay = math.exp(-x)
-        mean_factor = -math.expm1(-x) / x if x > 0.0 else 1.0  # (1 - e^-x)/x
         i0 = self.current
         if advance:
-            self.current = i_ss + (i0 - i_ss) * decay
+            self.current = i_ss + (i0 - i_ss) * math.exp(-x)
             return None
-        i_mean = i_ss + (i0 - i_ss) * mean_factor
+        mean_factor = -math.expm1(-x) / x if x > 0.0 else 1.0  # (1 - e^-x)/x
+        return i_ss + (i0 - i_ss) * mean_factor, voltage, (i_c != i_request) | (voltage != wanted)
+
+    def _accelerate(self, command, speed, h, advance):
+        gain = self.ratio * self.efficiency * self.params["k_t"]  # axis torque per ampere
+        armature = self._armature(self.effective_inertia * command / gain, speed, h, advance)
+        if advance:
+            return None
+        i_mean, voltage, _ = armature
         accel = (gain * i_mean - self.friction(speed)) / self.effective_inertia
         return accel, i_mean, voltage
+
+    def _drive(self, demand, speed, h, accel, advance):
+        gain = self.ratio * self.efficiency * self.params["k_t"]
+        rotor = (self.effective_inertia - self.inertia) * accel  # torque spent on the reflected rotor
+        armature = self._armature((demand + rotor) / gain, speed, h, advance)
+        if advance:
+            return None
+        i_mean, voltage, limited = armature
+        return gain * i_mean - self.friction(speed) - rotor, i_mean, voltage, limited
 
     def deliver(self, command, speed, h) -> MotorOutput:
         out = super().deliver(command, speed, h)

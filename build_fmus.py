@@ -42,9 +42,7 @@ FMUS = {
     "Estimator": "estimator",
     "TorquePlant": "torque_plant",
 }
-SHARED_SLAVES = (COMPONENTS / "plant.py",)
-"""Slave modules that other slaves extend (TorquePlant extends Plant), bundled into every FMU as
-``vscmg_fmu.<name>``."""
+
 STAMPS = ".build-stamps.json"
 PYTHON_REQUIRED = (3, 11)
 """The oldest Python the FMUs run in (pythonfmu FMUs run in the host's interpreter)."""
@@ -69,7 +67,7 @@ KERNELS = CORE / "kernels.c"
 
 def bundle_id() -> str:
     """Identifier of the shared code (core + support); equal for every FMU of a build."""
-    return _digest(core_sources() + [KERNELS, SUPPORT, *SHARED_SLAVES])[:16]
+    return _digest(core_sources() + [KERNELS, SUPPORT])[:16]
 
 
 def _stage_bundle(staging: Path, n: int, bid: str) -> Path:
@@ -87,15 +85,12 @@ def _stage_bundle(staging: Path, n: int, bid: str) -> Path:
         f'BUNDLE_ID = "{bid}"\n\n'
         f"from .core import {modules}  # noqa: E402,F401\n"
         "from . import support  # noqa: E402,F401\n"
-        + "".join(f"from . import {src.stem}  # noqa: E402,F401\n" for src in SHARED_SLAVES)
     )
     for src in core_sources():
         shutil.copy2(src, bundle / "core" / src.name)
     shutil.copy2(KERNELS, bundle / "core" / KERNELS.name)
     _compile_kernels(bundle / "core")
     shutil.copy2(SUPPORT, bundle / "support.py")
-    for src in SHARED_SLAVES:
-        shutil.copy2(src, bundle / src.name)
     # free_after_failure: the slaves keep what pythonfmu would release twice after a failure
     # (fmu_support.guard_entry_points), so a host may free a failed instance
     (bundle / "build_config.json").write_text(json.dumps({"n": n, "bundle_id": bid, "free_after_failure": True},
@@ -178,7 +173,7 @@ def fix_exit(fmu: Path) -> bool:
 def stamp(model: str, n: int) -> str:
     import pythonfmu
 
-    sources = core_sources() + [KERNELS, SUPPORT, *SHARED_SLAVES, COMPONENTS / f"{FMUS[model]}.py", Path(__file__),
+    sources = core_sources() + [KERNELS, SUPPORT, COMPONENTS / f"{FMUS[model]}.py", Path(__file__),
                                 ROOT / "fmu_binary.py"]
     return _digest(sources, f"n={n};pythonfmu={pythonfmu.__version__}")
 

@@ -1,6 +1,6 @@
 """TorquePlant FMU: the Plant's spacecraft driven by motor torques (SPEC §16).
 
-The same parameters, state, integrator and outputs as the Plant (components/plant.py),
+The same parameters, state, integrator and outputs as the Plant (``fmu_support.PlantSlave``),
 but the inputs are the wheel and gimbal motor torques ``u_s``, ``u_g`` [N m], held over each
 step, and the plant finds the accelerations they produce (``dynamics.torque_accelerations``):
 the gimbal motors now feel the gyroscopic reaction of the spinning wheels.  Outputs add those
@@ -10,12 +10,12 @@ torques held over the step that just ended; none depends on the current inputs.
 """
 
 from vscmg_fmu.core.dynamics import advance_torque, torque_diagnostics
-from vscmg_fmu.plant import Plant
+from vscmg_fmu.support import PlantSlave
 
 MODEL = "TorquePlant"
 
 
-class TorquePlant(Plant):
+class TorquePlant(PlantSlave):
     MODEL = MODEL
     description = ("Rigid spacecraft with n VSCMGs driven by wheel and gimbal motor torques: exact nonlinear "
                    "dynamics (Richie 2001, ch. 3; SPEC §16)")
@@ -38,3 +38,8 @@ class TorquePlant(Plant):
     TORQUE_INPUT = True
     step_function = staticmethod(advance_torque)
     diagnostics_function = staticmethod(torque_diagnostics)
+
+    def declare(self, io):
+        # pythonfmu 0.7.0 finds a second instance's class only if the script defines a function of
+        # it (measured: with every method inherited, the second fmi2Instantiate in one process fails)
+        super().declare(io)

@@ -63,7 +63,8 @@ def unit_count(data: np.ndarray) -> int:
 
 
 def _attitudes(data: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-    beta, beta_r = _stack(data, f"{plant_of(data.dtype.names)}.beta", range(4)), _stack(data, "Reference.beta_r", range(4))
+    beta = _stack(data, f"{plant_of(data.dtype.names)}.beta", range(4))
+    beta_r = _stack(data, "Reference.beta_r", range(4))
     if beta is None or beta_r is None:
         return None
     return (beta / np.linalg.norm(beta, axis=1, keepdims=True),

@@ -244,3 +244,33 @@ def test_pointing_reports_the_sun_on_the_line_of_sight_as_the_python_reference(l
     with pytest.raises(PointingSingularity) as ours:
         native.CompiledPointing(lib, python)(100.0)
     assert str(ours.value) == str(theirs.value)
+
+
+def test_torque_plant_conserves_momentum_and_its_energy_rate_is_the_shaft_power(lib):
+    """With tau_d = 0 the inertial momentum stays (1000 s of held motor torques); with tau_d the
+    total kinetic energy changes at sum u_s Omega + u_g gamma_dot + omega.tau_d (SPEC §6, §16)."""
+    from vscmg.core.dynamics import angular_momentum_inertial, kinetic_energy
+
+    sc = Table51().spacecraft
+    n = sc.n
+    x0 = table_5_1_initial_state(n).vector()
+    held = np.concatenate([np.full(n, 0.05), np.array([0.02, -0.01, 0.015, -0.02]), np.zeros(3)])
+    x, out = x0.copy(), np.zeros(30 + 7 * n)
+    kernel = native.PlantKernel(lib, sc, x, held, out, torque=True)
+    H0 = angular_momentum_inertial(sc, x0)
+    drift = 0.0
+    for _ in range(10000):
+        assert kernel.step(0.1, DEFAULT_TOLERANCE)
+        drift = max(drift, float(np.linalg.norm(angular_momentum_inertial(sc, x) - H0)))
+    assert drift <= 1e-12 * np.linalg.norm(H0), drift
+    assert np.max(np.abs(x[7 + n:7 + 2 * n])) > 1e-3  # the gimbals moved under their torques
+    # energy rate, by a central difference of the independent body-by-body kinetic energy
+    tau = np.array([0.3, -0.2, 0.1])
+    held = np.concatenate([held[:2 * n], tau])
+    d = torque_diagnostics(sc, x, held[:n], held[n:2 * n], tau)
+    dt = 1e-4
+    ahead, _ = advance_torque(sc, x, held[:n], held[n:2 * n], tau, dt, 1e-13)
+    behind, _ = advance_torque(sc, x, held[:n], held[n:2 * n], tau, -dt, 1e-13)
+    rate = (kinetic_energy(sc, ahead) - kinetic_energy(sc, behind)) / (2 * dt)
+    expected = d["P_shaft"] + float(x[4:7] @ tau)
+    assert rate == pytest.approx(expected, rel=1e-6, abs=1e-9)

@@ -39,13 +39,16 @@ def test_fmpy_reads_it_and_it_mirrors_the_schematic(system_ssp):
     assert ("Plant", "beta[0]", "Sensors", "beta[0]") in pairs
     assert ("Controller", "gamma_ddot_c[4]", "GimbalMotors", "gamma_ddot_c[4]") in pairs
     assert ("Reference", "P_ref", "Controller", "P_ref") in pairs
-    # every input of every component is driven by exactly one connection
+    # every input of every component is driven by exactly one connection, but the servo drives'
+    # load and desired-rate inputs, which the acceleration-input system leaves at 0 (unused there)
     ends = [(c.endElement, c.endConnector) for c in system.connections]
     assert len(ends) == len(set(ends))
     for element in system.elements:
+        servo_only = workbench.SERVO_INPUTS.get(element.name, ())
         for connector in element.connectors:
             if connector.kind == "input":
-                assert (element.name, connector.name) in ends
+                connected = (element.name, connector.name) in ends
+                assert connected != (connector.name.split("[")[0] in servo_only), (element.name, connector.name)
 
 
 def test_every_connector_is_declared_with_type_and_unit(system_ssp, fmus):
@@ -115,7 +118,8 @@ def test_exactly_the_default_set_is_bound_and_every_set_is_shipped(system_ssp, f
             for name in info.parameter_sets}
     assert laws == {"regulation-controller1": "1", "regulation-controller2": "2", "tracking-controller1": "1",
                     "tracking-controller2": "2", "actuators-gain": "1", "actuators-dc": "1", "sensors-realistic": "1",
-                    "ipacs-orbit": "1", "ipacs-battery": "1", "sensors-estimated": "1"}
+                    "ipacs-orbit": "1", "ipacs-battery": "1", "sensors-estimated": "1", "tracking-torque": "1",
+                    "hardware-realistic": "1"}
     models = {name: {k: v for k, _, v in read_parameter_set(info, name) if k.endswith(".model")}
               for name in info.parameter_sets}
     assert models["actuators-gain"] == {"WheelMotors.model": "2", "GimbalMotors.model": "2"}
@@ -226,12 +230,18 @@ def test_system_variants_are_further_ssds_that_validate_and_are_picked_by_set(sy
     """power.ssd and battery.ssd: SSP 1.0 documents of their own; a set of a variant selects it."""
     schema10 = etree.XMLSchema(file=f"{SCHEMA_DIR}/SystemStructureDescription.xsd")
     with zipfile.ZipFile(system_ssp) as z:
-        for member in ("power.ssd", "battery.ssd", "estimator.ssd"):
+        for member in ("power.ssd", "battery.ssd", "estimator.ssd", "torque.ssd", "hardware.ssd"):
             assert schema10.validate(etree.fromstring(z.read(member)).getroottree()), (member, schema10.error_log)
     default = read_system(system_ssp)
     assert default.structure == "SystemStructure.ssd" and "PowerSystem" not in default.components
     assert default.variants == {"ipacs-orbit": "power.ssd", "ipacs-battery": "battery.ssd",
-                                "sensors-estimated": "estimator.ssd"}
+                                "sensors-estimated": "estimator.ssd", "tracking-torque": "torque.ssd",
+                                "hardware-realistic": "hardware.ssd"}
+    torque = read_system(system_ssp, "tracking-torque")
+    assert torque.step == workbench.TORQUE_STEP and "TorquePlant" in torque.components
+    assert "Plant" not in torque.components
+    assert ("GimbalMotors", "u_g_motor[1]", "TorquePlant", "u_g[1]") in set(torque.connections)
+    assert ("TorquePlant", "u_g_load[4]", "GimbalMotors", "u_g_load[4]") in set(torque.connections)
     power = read_system(system_ssp, "ipacs-orbit")
     assert power.structure == "power.ssd" and power.default_parameter_set == "ipacs-orbit"
     assert power.stop_time == workbench.IPACS_STOP_TIME and power.output_interval == workbench.IPACS_OUTPUT_INTERVAL

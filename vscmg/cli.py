@@ -455,7 +455,7 @@ def build_parser() -> argparse.ArgumentParser:
                                           "Dask workers")
     study.add_argument("study", metavar="NAME_OR_FILE", help="a built-in study (controller-comparison, "
                        "control-parameters, system-parameters, integration, actuators, three-actuators, "
-                       "monte-carlo-regulation) or a study TOML file")
+                       "monte-carlo-regulation, monte-carlo-realistic, power-comparison) or a study TOML file")
     study.add_argument("--ssp", default="system.ssp", help="SSP archive of the 4-unit system (default: system.ssp)")
     study.add_argument("--out", "-o", metavar="DIR", help="output folder (default results/studies/<name>); a rerun "
                        "into the same folder skips the finished runs")

@@ -96,6 +96,10 @@ class RunMetrics:
         self.H_drift_max = 0.0
         self.bus = BusMetrics(col, step) if BusMetrics.present(col) else None
         self.drives = DriveMetrics(columns, plant, step)
+        wheels = next((c[: -len(".u_s_motor[1]")] for c in columns if c.endswith(".u_s_motor[1]")), None)
+        self._P_elec = col.get(f"{wheels}.P_elec") if wheels else None
+        self.electrical_err_max = None  # |P_elec - P_ref| of the wheel motors, at the same point
+        self.P_ref_peak = 0.0
 
     @classmethod
     def from_rows(cls, data: np.ndarray, step: float | None, lag: int | None = 1,
@@ -169,6 +173,11 @@ class RunMetrics:
                         energy += self.step * p
                     self.energy_commanded = energy
             self._P_ref_history.extend(p_ref[-self._P_ref_history.maxlen:].tolist())
+        if self._P_elec is not None and self._P_ref is not None:
+            # P_elec at t_k: the wheel motors' draw over the step from t_k, for the command made at t_k
+            difference = np.abs(rows[:, self._P_elec] - rows[:, self._P_ref])
+            self.electrical_err_max = _max(self.electrical_err_max, difference)
+            self.P_ref_peak = max(self.P_ref_peak, float(np.max(np.abs(rows[:, self._P_ref]))))
         if self._T_W is not None:
             if self.T_W_first is None:
                 self.T_W_first = float(rows[0, self._T_W])
@@ -208,6 +217,10 @@ class RunMetrics:
         if self.power_err_max is not None:
             out["power_tracking_error_max_W"] = self.power_err_max
             out["power_tracking_lag_steps"] = self.lag
+        if self.electrical_err_max is not None:
+            out["wheel_electrical_power_error_max_W"] = self.electrical_err_max
+            if self.P_ref_peak > 0.0:
+                out["wheel_electrical_power_error_rel"] = self.electrical_err_max / self.P_ref_peak
         if self.power_same_time_max is not None:
             out["power_difference_same_time_max_W"] = self.power_same_time_max
         if self.T_W_first is not None and self._P_ref is not None and self.step:

@@ -185,6 +185,91 @@ def bus_figure(result: Result, path: Path, title: str = "") -> Path:
     return _save(fig, path)
 
 
+def has_estimator(result: Result) -> bool:
+    """Whether a run has the Estimator's outputs and the true state to judge them (estimator.png)."""
+    names = result.data.dtype.names
+    return "Estimator.sigma_theta[1]" in names and "Sensors.gyro_bias[1]" in names
+
+
+def estimator_figure(result: Result, path: Path, title: str = "") -> Path:
+    """Attitude and gyro-bias estimation errors per B axis against the filter's own +-3 sigma
+    (SPEC §17): the attitude error is the rotation vector from the estimate to the truth."""
+    from .core.attitude import error_rotation_vectors
+
+    d = _thin(result.data)
+    t = d["time"]
+    plant = plant_of(d.dtype.names)
+    truth = np.column_stack([d[f"{plant}.beta[{i}]"] for i in range(4)])
+    estimate = np.column_stack([d[f"Estimator.beta_e[{i}]"] for i in range(4)])
+    started = np.linalg.norm(estimate, axis=1) > 0.5  # zeros until the first star-tracker sample
+    angle_err = np.zeros((len(t), 3))
+    angle_err[started] = np.degrees(error_rotation_vectors(truth[started], estimate[started]))
+    fig, axes = plt.subplots(2, 3, figsize=(12, 6), sharex=True)
+    for k in range(3):
+        sigma = np.degrees(np.asarray(d[f"Estimator.sigma_theta[{k + 1}]"]))
+        ax = axes[0, k]
+        ax.plot(t[started], angle_err[started, k], lw=0.8, label="error")
+        ax.plot(t[started], 3 * sigma[started], "k--", lw=0.7, label="±3σ")
+        ax.plot(t[started], -3 * sigma[started], "k--", lw=0.7)
+        ax.set_title(f"attitude error about B{k + 1} [deg]", fontsize=9)
+        late = started & (t >= t[0] + 0.05 * (t[-1] - t[0]))  # the first sample's wide sigma would hide the rest
+        if late.any():
+            top = 1.3 * max(float(np.max(np.abs(angle_err[late, k]))), float(np.max(3 * sigma[late])))
+            ax.set_ylim(-top, top)
+        bias_err = np.degrees(np.asarray(d[f"Sensors.gyro_bias[{k + 1}]"]) - d[f"Estimator.bias_e[{k + 1}]"]) * 3600
+        sb = np.degrees(np.asarray(d[f"Estimator.sigma_bias[{k + 1}]"])) * 3600
+        ax = axes[1, k]
+        ax.plot(t[started], bias_err[started], lw=0.8, color="C1", label="error")
+        ax.plot(t[started], 3 * sb[started], "k--", lw=0.7, label="±3σ")
+        ax.plot(t[started], -3 * sb[started], "k--", lw=0.7)
+        ax.set_title(f"gyro bias error, B{k + 1} [deg/h]", fontsize=9)
+        ax.set_xlabel("time [s]")
+    for ax in axes.ravel():
+        ax.grid(True, alpha=0.3)
+        ax.tick_params(labelsize=7)
+    axes[0, 0].legend(fontsize=7)
+    fig.suptitle(title or "Attitude estimation", fontsize=11)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def has_drives(result: Result) -> bool:
+    """Whether a run has servo drives on a torque-input plant (drives.png)."""
+    names = result.data.dtype.names
+    return "GimbalMotors.torque_demand[1]" in names and f"{plant_of(names)}.u_g_load[1]" in names
+
+
+def drives_figure(result: Result, path: Path, title: str = "") -> Path:
+    """Each gimbal motor's torque against its load and its demand, with the times at a limit
+    shaded, and the wheel motors' torques (SPEC §16)."""
+    d = _thin(result.data)
+    t = d["time"]
+    n = unit_count(d)
+    plant = plant_of(d.dtype.names)
+    fig, axes = plt.subplots(n, 2, figsize=(11, 2.2 * n + 1), sharex=True, squeeze=False)
+    for j in range(1, n + 1):
+        for col, (motors, torque, load) in enumerate((("GimbalMotors", "u_g_motor", "u_g_load"),
+                                                       ("WheelMotors", "u_s_motor", "u_s_load"))):
+            ax = axes[j - 1, col]
+            if f"{motors}.saturated[{j}]" in d.dtype.names:
+                at_limit = np.asarray(d[f"{motors}.saturated[{j}]"]) > 0.5
+                ax.fill_between(t, 0, 1, where=at_limit, transform=ax.get_xaxis_transform(), color="C3",
+                                alpha=0.2, lw=0, label="at a limit")
+            ax.plot(*_envelope(t, np.asarray(d[f"{plant}.{load}[{j}]"])), "k--", lw=0.8, label="load")
+            if f"{motors}.torque_demand[{j}]" in d.dtype.names:
+                ax.plot(*_envelope(t, np.asarray(d[f"{motors}.torque_demand[{j}]"])), ":", lw=0.9, label="demand")
+            ax.plot(*_envelope(t, np.asarray(d[f"{motors}.{torque}[{j}]"])), lw=0.9, label="motor")
+            ax.set_ylabel(f"{'gimbal' if col == 0 else 'wheel'} {j} [N m]", fontsize=8)
+            ax.grid(True, alpha=0.3)
+            ax.tick_params(labelsize=7)
+    axes[0, 0].legend(fontsize=7, ncol=4)
+    for ax in axes[-1]:
+        ax.set_xlabel("time [s]")
+    fig.suptitle(title or "Motor drives", fontsize=11)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
 def power_figure(result: Result, path: Path, title: str = "") -> Path:
     """Fig. 6.5: wheel power against the reference profile, and the difference.
 

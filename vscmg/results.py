@@ -181,8 +181,13 @@ def expected_sizes(data: np.ndarray, figures: bool = True) -> dict[str, int]:
              "summary.json": 8192}
     if figures and len(data) > 1:
         sizes.update({"response.png": FIGURE_BYTES, "power.png": FIGURE_BYTES})
-        if "PowerSystem.SOC" in (data.dtype.names or ()):
+        names = data.dtype.names or ()
+        if "PowerSystem.SOC" in names:
             sizes["bus.png"] = FIGURE_BYTES
+        if "Estimator.sigma_theta[1]" in names:
+            sizes["estimator.png"] = FIGURE_BYTES
+        if "GimbalMotors.torque_demand[1]" in names:
+            sizes["drives.png"] = FIGURE_BYTES
     return sizes
 
 
@@ -266,7 +271,16 @@ def _folder(out: OutputFolder | Path) -> Path:
 
 
 def _draw_figures(result: Result, folder: Path, label: str, stage: Callable[[str], None]) -> None:
-    from .plots import bus_figure, has_power_tracking, power_figure, response_figure
+    from .plots import (
+        bus_figure,
+        drives_figure,
+        estimator_figure,
+        has_drives,
+        has_estimator,
+        has_power_tracking,
+        power_figure,
+        response_figure,
+    )
 
     stage("drawing response.png")
     response_figure(result, folder / "response.png", f"VSCMG Workbench: {label}")
@@ -276,6 +290,12 @@ def _draw_figures(result: Result, folder: Path, label: str, stage: Callable[[str
     if "PowerSystem.SOC" in result.data.dtype.names:
         stage("drawing bus.png")
         bus_figure(result, folder / "bus.png", f"Power balance: {label}")
+    if has_estimator(result):
+        stage("drawing estimator.png")
+        estimator_figure(result, folder / "estimator.png", f"Attitude estimation: {label}")
+    if has_drives(result):
+        stage("drawing drives.png")
+        drives_figure(result, folder / "drives.png", f"Motor drives: {label}")
 
 
 def write_run(result: Result, out: OutputFolder | Path, label: str, figures: bool = True,

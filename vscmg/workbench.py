@@ -99,14 +99,22 @@ def _torque_input(connections):
             ("Controller", "GimbalMotors", ("gamma_dot_d",)))
 
 
+SERVO_INPUTS = {"WheelMotors": ("u_s_load",), "GimbalMotors": ("u_g_load", "gamma_dot_d")}
+"""Motor inputs only the servo drive reads (SPEC §16): unconnected (0) in the acceleration-input systems."""
 TORQUE_CONNECTIONS = _torque_input(CONNECTIONS)
 """The ``torque`` variant: the TorquePlant driven by the motors' torques (servo drives)."""
+HARDWARE_CONNECTIONS = _torque_input(ESTIMATOR_CONNECTIONS)
+"""The ``hardware`` variant: the torque-input system with the Estimator (SPEC §16-17)."""
 TORQUE_STEP = 1e-3
 """Communication step [s] of the torque-input system.  The spinning wheels (I_Ws Omega ~ 4000 N m s)
 and the light gimbals (J_g = 0.3 kg m^2) couple the gimbals to the body in nutation modes of
 35, 90 and 126 rad/s (Table 5.1 state), and the gyroscopic load changes by up to ~70 N m/s: a
 torque held over 0.1 s can be neither right nor corrected (SPEC §16; docs/model.md §16), so
 the drives' servo loops run at 1 kHz, as real gimbal drives do."""
+TORQUE_STEP_SETS = ("tracking-torque", "hardware-realistic")
+"""The sets of the torque-input systems (their own step, TORQUE_STEP)."""
+HARDWARE_STOP_TIME = 600.0
+"""Length [s] of ``hardware-realistic``: the regulation slew and its settling (issue 19's 600 s)."""
 TORQUE_STOP_TIME = 60.0
 """Length [s] of ``tracking-torque``: the first minute of the tracking manoeuvre, whose gimbal
 loads peak (~110 N m) at t = 29 s."""
@@ -257,6 +265,40 @@ def tracking_torque_parameters(n: int = 4) -> dict[str, float | int]:
     return params
 
 
+HARDWARE_GIMBAL_MOTOR = {
+    # a brushless torque motor through a 160:1 harmonic drive, sized for the regulation slew's
+    # ~170 N m gyroscopic load with 20 % margin: 15 A x 0.1 N m/A x 160 x 0.85 = 204 N m; L/R =
+    # 0.4 ms, inside the 300 1/s rate loop (with 4 ms the loop is unstable: measured)
+    "k_t": 0.1, "k_e": 0.1, "R": 0.5, "L": 2e-4, "V_max": 28.0, "i_max": 15.0, "gear_ratio": 160.0,
+    "gear_efficiency": 0.85, "J_m": 1e-5, "friction_coulomb": 0.5, "friction_viscous": 1.0,
+}
+"""The ``hardware-realistic`` gimbal drive (docs/models.md)."""
+SPACE_GRADE_GYRO = {"gyro_arw": 0.005, "gyro_bias_instability": 0.003, "gyro_rrw": 0.0003, "gyro_bias_time": 3600.0,
+                    "gyro_bias_turn_on": 0.05}
+"""A navigation-grade spacecraft inertial reference unit (Honeywell MIMU / SIRU class), the gyro
+of spacecraft that fly control moment gyroscopes (docs/models.md)."""
+
+
+def hardware_realistic_parameters(n: int = 4) -> dict[str, float | int]:
+    """Regulation (Table 5.1, controller I) with real hardware: the torque-input plant, DC wheel
+    motors and geared DC gimbal motors behind servos with friction compensation (1 kHz), the
+    realistic sensors with a spacecraft-grade gyro, and the Estimator tuned from them."""
+    from .core.actuators import GIMBAL_MOTORS, WHEEL_MOTORS
+    from .core.drives import DRIVE_MODES
+
+    params = _for_torque_plant(sensors_estimated_parameters(n))
+    for name, value in SPACE_GRADE_GYRO.items():
+        params[f"Sensors.{name}"] = params[f"Estimator.{name}"] = value
+    servo = DRIVE_MODES.index("servo") + 1
+    params.update({"WheelMotors.drive": servo, "GimbalMotors.drive": servo, **TORQUE_SERVOS,
+                   "WheelMotors.model": _choice(WHEEL_MOTORS, "dc_motor"),
+                   "GimbalMotors.model": _choice(GIMBAL_MOTORS, "geared_dc_motor"),
+                   "WheelMotors.friction_compensation": 1, "GimbalMotors.friction_compensation": 1,
+                   "WheelMotors.speed_gain": 10.0})
+    params.update({f"GimbalMotors.{k}": v for k, v in HARDWARE_GIMBAL_MOTOR.items()})
+    return params
+
+
 IPACS_SUN_DAYS = 60.0
 """Days after the Iridium 25578 epoch whose sun the power sets use: at the epoch (1999-05-23)
 the orbit's beta angle is 66.6 deg, above the 64.3 deg at which a 700 km orbit leaves the
@@ -300,13 +342,15 @@ PARAMETER_SETS = {
                      "control only",
     "sensors-estimated": "sensors-realistic with the attitude estimator (MEKF, gyro bias) between the Sensors and "
                          "the Controller",
+    "hardware-realistic": "Regulation, controller I, with real hardware: torque-input plant, DC servo drives (1 kHz), "
+                          "realistic sensors with a spacecraft-grade gyro, and the Estimator",
     "tracking-torque": "Tracking, controller I, on the torque-input plant with ideal servo drives and no limits: the "
                        "motors' torques show the gyroscopic loads",
 }
 EXTRA_SETS = {"actuators-gain": actuators_gain_parameters, "actuators-dc": actuators_dc_parameters,
               "sensors-realistic": sensors_realistic_parameters, "ipacs-orbit": ipacs_orbit_parameters,
               "ipacs-battery": ipacs_battery_parameters, "sensors-estimated": sensors_estimated_parameters,
-              "tracking-torque": tracking_torque_parameters}
+              "tracking-torque": tracking_torque_parameters, "hardware-realistic": hardware_realistic_parameters}
 
 
 def system_variants():
@@ -321,9 +365,13 @@ def system_variants():
         SystemVariant("estimator", (*COMPONENTS, ESTIMATOR), ESTIMATOR_CONNECTIONS, ("sensors-estimated",),
                       DEFAULT_STOP_TIME, None, "VSCMG Workbench with the attitude estimator (MEKF) between the "
                       "Sensors and the Controller"),
-        SystemVariant("torque", torque, TORQUE_CONNECTIONS, ("tracking-torque",), TORQUE_STOP_TIME,
+        SystemVariant("torque", torque, TORQUE_CONNECTIONS, TORQUE_STEP_SETS[:1], TORQUE_STOP_TIME,
                       TORQUE_OUTPUT_INTERVAL, "VSCMG Workbench on the torque-input plant: servo drives give the "
                       "TorquePlant the motor torques", step=TORQUE_STEP),
+        SystemVariant("hardware", (*torque, ESTIMATOR), HARDWARE_CONNECTIONS, TORQUE_STEP_SETS[1:],
+                      HARDWARE_STOP_TIME, TORQUE_OUTPUT_INTERVAL, "VSCMG Workbench with real hardware: the "
+                      "torque-input plant, DC servo drives, realistic sensors and the attitude estimator",
+                      step=TORQUE_STEP),
         SystemVariant("battery", (*power, POWER_COMPONENTS[1]), BATTERY_CONNECTIONS, ("ipacs-battery",),
                       IPACS_STOP_TIME, IPACS_OUTPUT_INTERVAL,
                       "VSCMG Workbench with the power bus on a battery; the cluster controls attitude only"),

@@ -84,22 +84,30 @@ def test_controller_dependencies(fmus):
 
 @pytest.mark.parametrize("model, speed, dc", [("WheelMotors", "Omega", 3), ("GimbalMotors", "gamma_dot", 3)])
 def test_motor_dependencies_are_per_unit(fmus, model, speed, dc):
-    """The DC models use both the command and the speed; P_elec sums every unit."""
+    """The DC models use both the command and the speed; P_elec sums every unit.  The servo drive
+    (SPEC §16) also reads the load torque (and the gimbals the desired rate): declared for every
+    drive, as modelDescription dependencies cannot follow a parameter; the acceleration drive
+    (observed here) uses only the command and the speed."""
     command = "Omega_dot_c" if model == "WheelMotors" else "gamma_ddot_c"
+    servo_inputs = ["u_s_load"] if model == "WheelMotors" else ["u_g_load", "gamma_dot_d"]
     point = {f"{command}[{j}]": 0.01 * j for j in range(1, 5)}
     point.update({f"{speed}[{j}]": (1000.0 if model == "WheelMotors" else 0.05) * j for j in range(1, 5)})
+    used = set(point)
+    point.update({f"{name}[{j}]": 0.1 * j for name in servo_inputs for j in range(1, 5)})
     seen = observed(fmus[model], {"model": dc}, point)
     decl = declared(fmus[model])
     for out, inputs in decl.items():
         if out == "P_elec":
-            assert inputs == set(point) and seen[out] == inputs
+            assert inputs == set(point) and seen[out] == used
             continue
         j = out[out.index("[") + 1:-1]
-        assert inputs == {f"{command}[{j}]", f"{speed}[{j}]"}
+        assert inputs == {f"{command}[{j}]", f"{speed}[{j}]", *(f"{name}[{j}]" for name in servo_inputs)}
         if out.startswith("current"):  # below the voltage limit the drive cancels the back-EMF
             assert seen[out] == {f"{command}[{j}]"}, out
+        elif out.startswith(("torque_demand", "saturated", "torque_shortfall")):
+            assert seen[out] == set(), out  # servo outputs: 0 in the acceleration drive
         else:
-            assert seen[out] == inputs, out
+            assert seen[out] == {f"{command}[{j}]", f"{speed}[{j}]"}, out
 
 
 def test_sensor_dependencies_are_element_wise(fmus):

@@ -1,5 +1,6 @@
 """Run an exported SSP in one of the Python FMI hosts, as a user of that host would, and save what
-it computed: ``python -m tests.interop.host_runner HOST SSP SET STOP STEP OUT.npz``.
+it computed: ``python -m tests.interop.host_runner HOST SSP SET STOP STEP OUT.npz [PLANT]`` (PLANT:
+the component playing the plant, ``Plant`` unless given; ``TorquePlant`` in the torque-input sets).
 
 Each host runs in its own process (a C++ exception inside libcosim aborts the process; a host's
 own messages go to this process's output, which the test reads).  ``OUT.npz`` holds ``time``
@@ -18,8 +19,14 @@ import sys
 
 import numpy as np
 
-STATE = [f"Plant.beta[{i}]" for i in range(4)] + [f"Plant.omega[{i}]" for i in (1, 2, 3)] + [
-    f"Plant.{name}[{j}]" for name in ("gamma", "gamma_dot", "Omega") for j in range(1, 5)]
+
+def state(plant: str = "Plant") -> list[str]:
+    """The plant's state outputs, the columns every host comparison uses."""
+    return [f"{plant}.beta[{i}]" for i in range(4)] + [f"{plant}.omega[{i}]" for i in (1, 2, 3)] + [
+        f"{plant}.{name}[{j}]" for name in ("gamma", "gamma_dot", "Omega") for j in range(1, 5)]
+
+
+STATE = state()
 RECORDED = STATE + ["Reference.beta_r[0]", "Reference.beta_r[1]", "Controller.inputs_valid"]
 INTEGERS = {"Controller.inputs_valid"}
 READ_BACK = ("Controller.law", "WheelMotors.model", "GimbalMotors.model", "Sensors.model", "Reference.mode")
@@ -94,7 +101,9 @@ HOSTS = {"fmpy": run_fmpy, "libcosim": run_libcosim, "ecos": run_ecos}
 
 
 def main(argv: list[str]) -> int:
-    host, ssp, name, stop, step, out = argv
+    host, ssp, name, stop, step, out, *plant = argv
+    if plant:  # record that plant's state instead of the Plant's
+        RECORDED[:len(STATE)] = state(plant[0])
     result = HOSTS[host](ssp, name, float(stop), float(step))
     np.savez(out, **result)
     return 0

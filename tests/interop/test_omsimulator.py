@@ -13,9 +13,10 @@ from vscmg.ssp import export_ssp
 from .conftest import find_tool, read_dsres, run_tool
 
 SETS = workbench.PARAMETER_SETS
-STOPS = {name: (1000.0 if name.startswith(("regulation", "tracking")) else 200.0) for name in SETS}
+STOPS = {name: (2.0 if name in workbench.TORQUE_STEP_SETS else 1000.0 if name.startswith(("regulation",
+         "tracking-controller")) else 200.0) for name in SETS}
 """The scenarios' own length where the session's long runs exist to compare with; 200 s for the
-hardware sets (compared with a run made here)."""
+hardware sets (compared with a run made here); 2 s (2000 steps) for the 1 ms torque-input sets."""
 STATE = [f"beta[{i}]" for i in range(4)] + [f"omega[{i}]" for i in (1, 2, 3)] + [
     f"{name}[{j}]" for name in ("gamma", "gamma_dot", "Omega") for j in range(1, 5)]
 
@@ -57,22 +58,24 @@ def test_omsimulator_reproduces_the_workbench(oms_runs, regulation_runs, trackin
     after_start = theirs["time"] > 0.0  # OMSimulator's t = 0 sample is written before initialisation
     theirs = {k: v[after_start] for k, v in theirs.items()}
     stop = STOPS[name]
+    torque = name in workbench.TORQUE_STEP_SETS
+    step, plant = (workbench.TORQUE_STEP, workbench.TORQUE_PLANT) if torque else (0.1, "Plant")
     if name.startswith("regulation"):
         ours = regulation_runs[int(name[-1])]
-    elif name.startswith("tracking"):
+    elif name.startswith("tracking-controller"):
         ours = tracking_runs[int(name[-1])]
-    else:
-        ours = run(system_ssp, parameters=name, stop=stop, output_interval=0.1)  # every row (ipacs: 1 s by default)
+    else:  # every row (ipacs: 1 s by default; the torque-input sets: 0.1 s)
+        ours = run(system_ssp, parameters=name, stop=stop, output_interval=step)
     t = ours["time"]
-    ours_rows = np.rint(theirs["time"] / 0.1).astype(int)  # OMSimulator accumulates time: t += h
+    ours_rows = np.rint(theirs["time"] / step).astype(int)  # OMSimulator accumulates time: t += h
     # its accumulated time may pass the stop time by round-off, and a last, tiny step then follows:
     # of the samples of one grid point, keep the last
     keep = np.append(ours_rows[1:] != ours_rows[:-1], True)
     theirs, ours_rows = {k: v[keep] for k, v in theirs.items()}, ours_rows[keep]
     assert np.allclose(t[ours_rows], theirs["time"], atol=1e-9) and theirs["time"][-1] == pytest.approx(stop)
-    assert len(ours_rows) == round(stop / 0.1)
+    assert len(ours_rows) == round(stop / step)
     for signal in STATE:
-        a = theirs[f"VSCMGWorkbench.Workbench.Plant.{signal}"]
-        b = ours[f"Plant.{signal}"][ours_rows]
+        a = theirs[f"VSCMGWorkbench.Workbench.{plant}.{signal}"]
+        b = ours[f"{plant}.{signal}"][ours_rows]
         scale = 1.0 if not signal.startswith("Omega") else np.max(np.abs(b))  # wheel speeds: relative
         assert np.max(np.abs(a - b)) <= 1e-9 * scale, (signal, np.max(np.abs(a - b)))

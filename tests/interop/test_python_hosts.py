@@ -31,13 +31,23 @@ from vscmg import workbench
 from vscmg.master import run
 from vscmg.ssp import export_ssp, read_parameter_set, read_system
 
-from .host_runner import READ_BACK, STATE
+from .host_runner import READ_BACK, state
 
 HOSTS = ("fmpy", "libcosim", "ecos")
 STOP, STEP = 50.0, 0.1
+SETS = workbench.PARAMETER_SETS
+TORQUE_STOP = 1.0
+"""Length [s] of the torque-input sets' runs: 1000 steps of their 1 ms."""
+
+
+def grid(name: str) -> tuple[float, float, str]:
+    """(stop, step, plant) of a set's runs: the torque-input sets step at 1 ms on the TorquePlant."""
+    if name in workbench.TORQUE_STEP_SETS:
+        return TORQUE_STOP, workbench.TORQUE_STEP, workbench.TORQUE_PLANT
+    return STOP, STEP, "Plant"
 EXACT, ROUND_OFF, LATE_START = 1e-12, 1e-10, 5e-3
 FMPY_LAG = 4
-FMPY_EXTRA_LAG = {"sensors-estimated": 1}
+FMPY_EXTRA_LAG = {"sensors-estimated": 1, "hardware-realistic": 1}
 """Sets with one more feedthrough block (the Estimator) between the Sensors and the Controller: in
 fmpy's zero start the attitude reaches the Controller one step later."""
 FMPY_LATE_START = {"sensors-estimated": 3e-2}
@@ -60,15 +70,16 @@ def _host_available(host: str) -> str | None:
 
 
 def _run_host(host: str, ssp: Path, name: str, out: Path) -> tuple[subprocess.CompletedProcess, Path]:
-    done = subprocess.run([sys.executable, "-m", "tests.interop.host_runner", host, str(ssp), name, f"{STOP:g}",
-                           f"{STEP:g}", str(out)], cwd=ROOT, capture_output=True, text=True, timeout=900)
+    stop, step, plant = grid(name)
+    done = subprocess.run([sys.executable, "-m", "tests.interop.host_runner", host, str(ssp), name, f"{stop:g}",
+                           f"{step:g}", str(out), plant], cwd=ROOT, capture_output=True, text=True, timeout=900)
     return done, out
 
 
 @pytest.fixture(scope="module")
 def exported(system_ssp, tmp_path_factory) -> dict[str, Path]:
     base = tmp_path_factory.mktemp("exported")
-    return {name: export_ssp(system_ssp, base / f"{name}.ssp", name) for name in workbench.PARAMETER_SETS}
+    return {name: export_ssp(system_ssp, base / f"{name}.ssp", name) for name in SETS}
 
 
 @pytest.fixture(scope="module")
@@ -90,7 +101,8 @@ def jacobi_runs(system_ssp):
 
     def get(name):
         if name not in cache:
-            cache[name] = run(system_ssp, parameters=name, stop=STOP, step=STEP, output_interval=STEP, mode="jacobi")
+            stop, step, _ = grid(name)
+            cache[name] = run(system_ssp, parameters=name, stop=stop, step=step, output_interval=step, mode="jacobi")
         return cache[name]
 
     return get
@@ -106,7 +118,7 @@ def error_lines(text: str) -> list[str]:
             or "[warning]" in line.lower() or "traceback" in line.lower()]
 
 
-@pytest.mark.parametrize("name", workbench.PARAMETER_SETS)
+@pytest.mark.parametrize("name", SETS)
 @pytest.mark.parametrize("host", HOSTS)
 def test_host_runs_the_set_and_reproduces_the_workbench(host_runs, jacobi_runs, exported, host, name):
     futures, missing = host_runs
@@ -117,8 +129,10 @@ def test_host_runs_the_set_and_reproduces_the_workbench(host_runs, jacobi_runs, 
     assert error_lines(done.stdout + done.stderr) == []
     theirs = dict(np.load(out))
     ours, default = jacobi_runs(name), jacobi_runs(workbench.DEFAULT_PARAMETER_SET)
+    stop, step, plant = grid(name)
+    columns = state(plant)
     n = len(theirs["time"])
-    assert n == round(STOP / STEP)
+    assert n == round(stop / step)
     np.testing.assert_allclose(theirs["time"], ours["time"][1:n + 1], rtol=0, atol=1e-9)
 
     # the set was applied: what it selects reads back from the host, and it moves the trajectory
@@ -133,13 +147,15 @@ def test_host_runs_the_set_and_reproduces_the_workbench(host_runs, jacobi_runs, 
         lag = FMPY_LAG + extra
         np.testing.assert_array_equal(theirs["Controller.inputs_valid"][:3 + extra], [0] * (2 + extra) + [1])
         bound = EXACT if name in FMPY_EXACT else FMPY_LATE_START.get(name, LATE_START)
-        worst = {c: scaled_difference(theirs[c][lag:], ours[c][1:n + 1 - lag]) for c in STATE}
+        worst = {c: scaled_difference(theirs[c][lag:], ours[c][1:n + 1 - lag]) for c in columns}
     else:
         np.testing.assert_array_equal(theirs["Controller.inputs_valid"], 1)  # consistent from t0
         bound = ROUND_OFF
-        worst = {c: scaled_difference(theirs[c], ours[c][1:n + 1]) for c in STATE}
+        worst = {c: scaled_difference(theirs[c], ours[c][1:n + 1]) for c in columns}
     assert max(worst.values()) <= bound, {c: d for c, d in worst.items() if d > bound}
 
-    moved = max(scaled_difference(ours[c], default[c]) for c in STATE)
+    if plant != "Plant":  # another system: its plant's columns and the read-back show the set applied
+        return
+    moved = max(scaled_difference(ours[c], default[c]) for c in columns)
     if name != workbench.DEFAULT_PARAMETER_SET and moved > 0.0:  # controller II regulates as I does
         assert moved > 2 * bound, (name, moved)

@@ -128,8 +128,8 @@ def test_incompatible_replacement_fails_before_the_run(system_ssp, fmus, fmus3):
     "kwargs, pattern",
     [
         (dict(parameter_set="tracking-controller9"), r"no parameter set 'tracking-controller9' \(available: "
-                                                     r"actuators-dc, actuators-gain, hardware-realistic, ipacs-battery, "
-                                                     r"ipacs-orbit, regulation-controller1, .*\)"),
+                                                     r"actuators-dc, actuators-gain, hardware-realistic, "
+                                                     r"ipacs-battery, ipacs-orbit, regulation-controller1, .*\)"),
         (dict(overrides={"Controller.kk": "1"}), r"--set 'Controller.kk': Controller has no variable 'kk'"),
         (dict(overrides={"Controler.k": "1"}), r"no component 'Controler'"),
         (dict(overrides={"Plant.omega[1]": "1"}), r"Plant.omega\[1\] is an output, not a parameter"),

@@ -789,6 +789,7 @@ class MotorSlave(WorkbenchSlave):
         except ParameterError as exc:
             raise ParameterError(self.RATE_GAIN[0], exc.rule) from None
         self.servo = Servo(self.motor, gains) if self.io.chosen("drive") == "servo" else None
+        self.drive_step = None  # the servo's output at the current point (compute)
         self.drive_outputs[:] = 0.0
 
     def initialize(self) -> None:
@@ -807,6 +808,7 @@ class MotorSlave(WorkbenchSlave):
             return
         n = self.n
         s = self.servo.step(v(self.COMMAND), v(self.SPEED), v(self.LOAD), self.held_step(), self._rate_reference())
+        self.drive_step = s  # advance keeps it (the same inputs)
         m = s.motor
         out = self.outputs
         out[:n], out[n:2 * n], out[2 * n:3 * n], out[3 * n:4 * n], out[4 * n] = (s.expected, m.torque, m.current,
@@ -818,7 +820,10 @@ class MotorSlave(WorkbenchSlave):
         if self.servo is None:
             self.motor.advance(v(self.COMMAND), v(self.SPEED), step_size)
             return
-        self.servo.advance(v(self.COMMAND), v(self.SPEED), v(self.LOAD), step_size, self._rate_reference())
+        self.io.refresh()  # the outputs of the current point (compute), from the inputs set for it
+        same_step = step_size == self.held_step()
+        self.servo.advance(v(self.COMMAND), v(self.SPEED), v(self.LOAD), step_size, self._rate_reference(),
+                           self.drive_step if same_step else None)
 
 
 class PlantSlave(WorkbenchSlave):

@@ -210,6 +210,11 @@ def test_worst_run_rerun_command_reproduces_it(system_ssp, tmp_path):
     again = json.loads((tmp_path / "out" / "rerun" / worst.spec.name / "summary.json").read_text())
     assert again["attitude_error_final_deg"] == pytest.approx(worst.summary["attitude_error_final_deg"], rel=1e-12)
     assert (tmp_path / "out" / "statistics.csv").read_text().startswith("metric,runs,mean,std,p5,p50,p95")
+    settled, finished = campaign.settled()
+    expected = sum(isinstance(r.summary.get("settling_time_s"), float) for r in campaign.records)
+    assert finished == 4 and settled == expected
+    assert (f"Settled to 0.1 deg within the run: {settled} of 4 finished runs"
+            in (tmp_path / "out" / "summary.md").read_text())
     campaign.figures()
     assert (tmp_path / "out" / "histograms.png").is_file()
 

@@ -17,26 +17,27 @@ def torque_run(system_ssp):
 
 @pytest.fixture(scope="module")
 def acceleration_run(system_ssp):
-    return run(system_ssp, parameters="tracking-controller1", stop=STOP, output_interval=0.1)
+    """The acceleration-input system at the torque-input system's 1 ms step."""
+    return run(system_ssp, parameters="tracking-controller1", stop=STOP, step=1e-3, output_interval=0.1)
 
 
 def test_servo_drives_on_the_torque_plant_follow_the_acceleration_input_run(torque_run, acceleration_run):
-    """The 300 1/s rate servo at 1 kHz: its gimbal rates follow the acceleration-input run (where
-    the commanded acceleration is delivered exactly) and its motor torques carry the load that the
-    acceleration-input Plant reports as u_g.  Bounds: the servo's rate error is the load's change
-    over a step over the loop's stiffness, J_g K (measured 3e-5 rad/s in gamma_dot against rates
-    of 4e-3 rad/s, and 2e-2 of the torque scale, in 5 s)."""
-    t, a, b = torque_run, acceleration_run, torque_run
-    assert len(t["time"]) == len(a["time"]) == round(STOP / 0.1) + 1
+    """The 300 1/s rate servo at 1 kHz on the integrated commands: the gimbal rates follow the
+    acceleration-input run at the same step (where the commanded acceleration is delivered
+    exactly) and the motor torques carry the load that the acceleration-input Plant reports as
+    u_g.  What is left is the servo's tracking: the load's change over a step over the loop's
+    stiffness J_g K, and the nutation a held torque excites (measured over 5 s: 0.6 % of a gimbal
+    rate's scale, 0.3 % of the torque scale; bound 2 %)."""
+    a, b = acceleration_run, torque_run
+    assert len(b["time"]) == len(a["time"]) == round(STOP / 0.1) + 1
     for j in range(1, 5):
         rate_scale = np.max(np.abs(a[f"Plant.gamma_dot[{j}]"]))
-        assert np.max(np.abs(b[f"TorquePlant.gamma_dot[{j}]"] - a[f"Plant.gamma_dot[{j}]"])) <= 0.05 * rate_scale + 1e-6
+        assert np.max(np.abs(b[f"TorquePlant.gamma_dot[{j}]"] - a[f"Plant.gamma_dot[{j}]"])) <= 0.02 * rate_scale
     torque_scale = max(np.max(np.abs(a[f"Plant.u_g[{j}]"])) for j in range(1, 5))
     assert torque_scale > 1.0  # the gyroscopic load, not the gimbal's own inertia (~1e-3 N m here)
     for j in range(1, 5):
-        # the torque over the step to t_k+1 against the acceleration-input Plant's u_g published at t_k+1
-        ours = b[f"GimbalMotors.u_g_motor[{j}]"][:-1]
-        assert np.max(np.abs(ours - a[f"Plant.u_g[{j}]"][1:])) <= 0.05 * torque_scale
+        # the torque over the step from t_k against the acceleration-input Plant's u_g over the step to t_k
+        assert np.max(np.abs(b[f"GimbalMotors.u_g_motor[{j}]"] - a[f"Plant.u_g[{j}]"])) <= 0.02 * torque_scale
 
 
 def test_torque_plant_conserves_momentum_in_the_loop(torque_run):
@@ -60,3 +61,23 @@ def test_an_undersized_gimbal_motor_saturates_and_says_so(system_ssp):
     assert max(saturation["torque_peak_Nm"]) <= 13.5 + 1e-9
     assert any(w.startswith("GimbalMotors: the drive was at its current, voltage or torque limit")
                for w in figures["warnings"])
+
+
+def test_a_hardware_run_writes_the_estimator_and_drive_figures(system_ssp, tmp_path):
+    """hardware-realistic from the command line: its own 1 ms step from the SSP, the estimator's
+    errors against +-3 sigma and the drives' torques against their loads drawn, nothing at a limit."""
+    import json
+    import subprocess
+    import sys
+
+    out = tmp_path / "hw"
+    done = subprocess.run([sys.executable, "-m", "vscmg", "run", str(system_ssp), "-p", "hardware-realistic",
+                           "--stop", "1", "--out", str(out)], cwd=tmp_path, capture_output=True, text=True,
+                          timeout=300)
+    assert done.returncode == 0, done.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["step_s"] == pytest.approx(1e-3) and summary["rows"] == 11  # recorded every 0.1 s
+    assert summary["metrics_points"] == 1001  # the metrics see every step
+    assert summary["warnings"] == []
+    for name in ("estimator.png", "drives.png", "response.png"):
+        assert (out / name).stat().st_size > 10_000, name

@@ -34,6 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .metrics import SETTLING_THRESHOLD_DEG
 from .output import write_atomic
 from .study import RunSpec, Study, content_hash, expand, file_digest
 
@@ -351,6 +352,12 @@ class Campaign:
                       "min": float(values.min()), "max": float(values.max())}
         return out
 
+    def settled(self) -> tuple[int, int]:
+        """(runs that settled, finished runs): settled = a settling time in the summary (the error
+        stayed below the threshold from then to the end of the run)."""
+        finished = [r for r in self.records if r.status in ("done", "skipped")]
+        return sum(isinstance(r.summary.get("settling_time_s"), (int, float)) for r in finished), len(finished)
+
     def worst(self, metric: str = "attitude_error_final_deg", count: int = 5) -> list[RunRecord]:
         finished = [r for r in self.records if isinstance(r.summary.get(metric), (int, float))]
         failed = [r for r in self.records if r.status == "failed"]
@@ -374,6 +381,10 @@ class Campaign:
             for m, st in stats.items():
                 lines.append(f"| {m} | {st['runs']} | " + " | ".join(_fmt(st[k]) for k in ("mean", "std", "p5", "p50",
                                                                                            "p95")) + " |")
+            settled, done = self.settled()
+            if done:
+                lines += ["", f"Settled to {SETTLING_THRESHOLD_DEG:g} deg within the run: {settled} of {done} finished "
+                          f"runs ({100.0 * settled / done:.1f} %)."]
             lines += ["", "## Worst runs (rerun one alone)", ""]
             for rec in self.worst():
                 value = rec.summary.get("attitude_error_final_deg")

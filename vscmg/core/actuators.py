@@ -115,6 +115,11 @@ class Motor:
         self.params = {key: float(params.get(key, info.default)) for key, info in self.PARAMETERS.items()}
         self.check()
 
+    @property
+    def limited(self) -> bool:
+        """Whether a torque or speed limit applies."""
+        return self._limits_torque or self._limits_speed
+
     def check(self) -> None:
         """Validate ``self.params`` (ParameterError naming the parameter)."""
 

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .actuators import Motor, TorqueOutput
+from .actuators import IdealMotor, Motor, TorqueOutput
 from .errors import ParameterError
 
 DRIVE_MODES = ("acceleration", "servo")
@@ -64,18 +64,29 @@ class Servo:
         gains.check()
         self.motor, self.gains = motor, gains
         self.reference: np.ndarray | None = None  # integrated rate reference (None: take the speed)
+        self._reanchor: np.ndarray | None = None  # units whose reference restarts from their speed
+        # an ideal motor without limits gives the demand as it is: no motor model to run
+        self._exact = type(motor) is IdealMotor and not motor.limited
+        self._zero = np.zeros(len(motor.inertia))
 
     def reset(self) -> None:
         self.motor.reset()
-        self.reference = None
+        self.reference = self._reanchor = None
 
     def step(self, command, speed, load, h: float, rate_reference=None) -> DriveStep:
         """The drive's output over [t, t + h] (``rate_reference``: the desired rate, or None to
         use the reference integrated from the commands)."""
         command, speed, load = (np.asarray(v, float) for v in (command, speed, load))
-        reference = self._reference(speed) if rate_reference is None else np.asarray(rate_reference, float)
-        accel = command + self.gains.rate_gain * (reference - speed)
-        motor = self.motor
+        motor, K = self.motor, self.gains.rate_gain
+        if K == 0.0:
+            accel = command
+        else:
+            reference = self._reference(speed) if rate_reference is None else np.asarray(rate_reference, float)
+            accel = command + K * (reference - speed)
+        if self._exact:
+            demand = motor.inertia * accel + load
+            zero = self._zero
+            return DriveStep(TorqueOutput(demand, zero, zero, float(demand @ speed), zero, zero), accel, demand, accel)
         if motor.limits.uses_speed:
             low, high = motor.limits.acceleration_range(speed, h)
             accel = np.clip(accel, low, high)
@@ -85,15 +96,20 @@ class Servo:
         out = motor.deliver_torque(demand, speed, h, accel)
         return DriveStep(out, accel, demand, (out.torque - load) / motor.inertia)
 
-    def advance(self, command, speed, load, h: float, rate_reference=None) -> None:
-        """Move the motor's state and the integrated reference over the step (``step``'s inputs)."""
-        s = self.step(command, speed, load, h, rate_reference)
-        self.motor.advance_torque(s.demand, np.asarray(speed, float), h, s.accel)
-        if rate_reference is None:
-            reference = self._reference(np.asarray(speed, float)) + h * np.asarray(command, float)
-            self.reference = np.where(s.motor.saturated > 0.0, np.nan, reference)  # nan: re-anchor
+    def advance(self, command, speed, load, h: float, rate_reference=None, step: DriveStep | None = None) -> None:
+        """Move the motor's state and the integrated reference over the step (``step``'s inputs;
+        ``step``: what ``step`` returned for them, if at hand)."""
+        s = step if step is not None else self.step(command, speed, load, h, rate_reference)
+        if not self._exact:
+            self.motor.advance_torque(s.demand, np.asarray(speed, float), h, s.accel)
+        if rate_reference is None and self.gains.rate_gain != 0.0:
+            self.reference = self._reference(np.asarray(speed, float)) + h * np.asarray(command, float)
+            at_limit = s.motor.saturated > 0.0
+            self._reanchor = at_limit if at_limit.any() else None
 
     def _reference(self, speed: np.ndarray) -> np.ndarray:
         if self.reference is None:
             return speed
-        return np.where(np.isnan(self.reference), speed, self.reference)
+        if self._reanchor is None:
+            return self.reference
+        return np.where(self._reanchor, speed, self.reference)

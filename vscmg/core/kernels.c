@@ -25,8 +25,21 @@
 #include <string.h>
 
 #define UNIT(k, j) ((k) + 6 + 13 * (j))
+#define MAX_UNITS 64 /* the largest n of the torque plant and the controller (stack buffers) */
 
 /* ---------------------------------------------------------------- dynamics -- */
+
+/* x of [[a b c] [b d e] [c e f]] x = r (cofactors) */
+static void solve_sym(const double *S, const double *r, double *x)
+{
+    const double a = S[0], b = S[1], c = S[2], d = S[3], e = S[4], f = S[5];
+    const double c11 = d * f - e * e, c12 = c * e - b * f, c13 = b * e - c * d;
+    const double c22 = a * f - c * c, c23 = b * c - a * e, c33 = a * d - b * b;
+    const double inv = 1.0 / (a * c11 + b * c12 + c * c13);
+    x[0] = (c11 * r[0] + c12 * r[1] + c13 * r[2]) * inv;
+    x[1] = (c12 * r[0] + c22 * r[1] + c23 * r[2]) * inv;
+    x[2] = (c13 * r[0] + c23 * r[1] + c33 * r[2]) * inv;
+}
 
 /* omega_dot from Euler's equation (dynamics._omega_dot); optionally I_T (upper triangle),
  * I_T omega and h for the diagnostics. */
@@ -63,14 +76,10 @@ static void omega_dot(int n, const double *k, const double *w, const double *gam
     const double Iw1 = a11 * w1 + a12 * w2 + a13 * w3, Iw2 = a12 * w1 + a22 * w2 + a23 * w3,
                  Iw3 = a13 * w1 + a23 * w2 + a33 * w3;
     const double H1 = Iw1 + h1, H2 = Iw2 + h2, H3 = Iw3 + h3;
-    const double r1 = tau[0] - (w2 * H3 - w3 * H2) - m1, r2 = tau[1] - (w3 * H1 - w1 * H3) - m2,
-                 r3 = tau[2] - (w1 * H2 - w2 * H1) - m3;
-    const double c11 = a22 * a33 - a23 * a23, c12 = a13 * a23 - a12 * a33, c13 = a12 * a23 - a13 * a22;
-    const double c22 = a11 * a33 - a13 * a13, c23 = a12 * a13 - a11 * a23, c33 = a11 * a22 - a12 * a12;
-    const double inv = 1.0 / (a11 * c11 + a12 * c12 + a13 * c13);
-    w_dot[0] = (c11 * r1 + c12 * r2 + c13 * r3) * inv;
-    w_dot[1] = (c12 * r1 + c22 * r2 + c23 * r3) * inv;
-    w_dot[2] = (c13 * r1 + c23 * r2 + c33 * r3) * inv;
+    const double r[3] = {tau[0] - (w2 * H3 - w3 * H2) - m1, tau[1] - (w3 * H1 - w1 * H3) - m2,
+                         tau[2] - (w1 * H2 - w2 * H1) - m3};
+    const double S[6] = {a11, a12, a13, a22, a23, a33};
+    solve_sym(S, r, w_dot);
     if (I_out) {
         I_out[0] = a11; I_out[1] = a12; I_out[2] = a13; I_out[3] = a22; I_out[4] = a23; I_out[5] = a33;
     }
@@ -97,7 +106,6 @@ static void derivative(int n, const double *k, const double *x, const double *gd
  * gamma_ddot* and Omega_dot* of every unit, omega_dot from M omega_dot = I_T omega_dot(§4; *),
  * M = I_T - sum (J_g g_g g_g^T + I_Ws g_s g_s^T), then gamma_ddot = * - g_g.omega_dot,
  * Omega_dot = * - g_s.omega_dot.  n <= MAX_UNITS. */
-#define MAX_UNITS 64
 static void torque_accelerations(int n, const double *k, const double *x, const double *u_s, const double *u_g,
                                  const double *tau, double *w_dot, double *gdd, double *Od)
 {
@@ -129,12 +137,8 @@ static void torque_accelerations(int n, const double *k, const double *x, const 
         a23 -= J_g * g[1] * g[2] + I_Ws * e[1] * e[2];
         a33 -= J_g * g[2] * g[2] + I_Ws * e[2] * e[2];
     }
-    const double c11 = a22 * a33 - a23 * a23, c12 = a13 * a23 - a12 * a33, c13 = a12 * a23 - a13 * a22;
-    const double c22 = a11 * a33 - a13 * a13, c23 = a12 * a13 - a11 * a23, c33 = a11 * a22 - a12 * a12;
-    const double inv = 1.0 / (a11 * c11 + a12 * c12 + a13 * c13);
-    w_dot[0] = (c11 * r1 + c12 * r2 + c13 * r3) * inv;
-    w_dot[1] = (c12 * r1 + c22 * r2 + c23 * r3) * inv;
-    w_dot[2] = (c13 * r1 + c23 * r2 + c33 * r3) * inv;
+    const double S[6] = {a11, a12, a13, a22, a23, a33}, r[3] = {r1, r2, r3};
+    solve_sym(S, r, w_dot);
     for (int j = 0; j < n; j++) {
         const double *g = UNIT(k, j) + 6, *e = gs[j];
         gdd[j] -= w_dot[0] * g[0] + w_dot[1] * g[1] + w_dot[2] * g[2];
@@ -372,17 +376,6 @@ static void eigen_extremes(double a, double b, double c, double d, double e, dou
     *high = q + 2.0 * p * cos(phi);
 }
 
-/* x of [[a b c] [b d e] [c e f]] x = r (cofactors) */
-static void solve_sym(const double *S, const double *r, double *x)
-{
-    const double a = S[0], b = S[1], c = S[2], d = S[3], e = S[4], f = S[5];
-    const double c11 = d * f - e * e, c12 = c * e - b * f, c13 = b * e - c * d;
-    const double c22 = a * f - c * c, c23 = b * c - a * e, c33 = a * d - b * b;
-    const double inv = 1.0 / (a * c11 + b * c12 + c * c13);
-    x[0] = (c11 * r[0] + c12 * r[1] + c13 * r[2]) * inv;
-    x[1] = (c12 * r[0] + c22 * r[1] + c23 * r[2]) * inv;
-    x[2] = (c13 * r[0] + c23 * r[1] + c33 * r[2]) * inv;
-}
 
 static void dcm(double b0, double b1, double b2, double b3, double L[3][3])
 {
@@ -392,7 +385,6 @@ static void dcm(double b0, double b1, double b2, double b3, double L[3][3])
 }
 
 enum { CONTROL_OK = 0, CONTROL_GRAM_LOST = 1, CONTROL_NO_ATTITUDE = 2, CONTROL_TOO_LARGE = 3, CONTROL_NOT_FINITE = 4 };
-#define MAX_UNITS 64
 
 /* The Controller block.  gains: K(9, row-major) k law; steer: W_s0 W_g0 mu lambda CONDITION_LIMIT
  * POWER_PIVOT_LIMIT MIN_QUATERNION_NORM; in: beta_r(4) omega_r(3) omega_r_dot(3) P_ref beta_m(4)

@@ -51,8 +51,8 @@ def test_torque_plant_conserves_momentum_in_the_loop(torque_run):
 
 def test_an_undersized_gimbal_motor_saturates_and_says_so(system_ssp):
     """The default geared DC gimbal motor gives at most 3 A x 0.05 N m/A x 100 x 0.9 = 13.5 N m;
-    the tracking manoeuvre's gyroscopic load passes that within 2 s."""
-    result = run(system_ssp, parameters="tracking-torque", stop=3.0, output_interval=0.1,
+    the tracking manoeuvre's gyroscopic load passes that at t = 2.2 s (measured)."""
+    result = run(system_ssp, parameters="tracking-torque", stop=4.0, output_interval=0.1,
                  set={"GimbalMotors.model": 3})
     figures = summarize(result)
     saturation = figures["drive_saturation"]["GimbalMotors"]

@@ -281,8 +281,9 @@ of spacecraft that fly control moment gyroscopes (docs/models.md)."""
 
 def hardware_realistic_parameters(n: int = 4) -> dict[str, float | int]:
     """Regulation (Table 5.1, controller I) with real hardware: the torque-input plant, DC wheel
-    motors and geared DC gimbal motors behind servos with friction compensation (1 kHz), the
-    realistic sensors with a spacecraft-grade gyro, and the Estimator tuned from them."""
+    motors and geared DC gimbal motors behind servos with friction compensation (1 kHz; the
+    gimbal drives close a fast local loop on the steering law's desired rate, as real drives do),
+    the realistic sensors with a spacecraft-grade gyro, and the Estimator tuned from them."""
     from .core.actuators import GIMBAL_MOTORS, WHEEL_MOTORS
     from .core.drives import DRIVE_MODES
 
@@ -294,7 +295,7 @@ def hardware_realistic_parameters(n: int = 4) -> dict[str, float | int]:
                    "WheelMotors.model": _choice(WHEEL_MOTORS, "dc_motor"),
                    "GimbalMotors.model": _choice(GIMBAL_MOTORS, "geared_dc_motor"),
                    "WheelMotors.friction_compensation": 1, "GimbalMotors.friction_compensation": 1,
-                   "WheelMotors.speed_gain": 10.0})
+                   "WheelMotors.speed_gain": 10.0, "GimbalMotors.rate_reference": 2})  # 2: desired (gamma_dot_d)
     params.update({f"GimbalMotors.{k}": v for k, v in HARDWARE_GIMBAL_MOTOR.items()})
     return params
 

@@ -758,10 +758,15 @@ class MotorSlave(WorkbenchSlave):
             ("saturated", "1", "Servo: 1 where unit {i}'s motor is at a current, voltage or torque limit, else 0"),
             ("torque_shortfall", "N.m", "Servo: demanded less delivered torque of unit {i} where saturated [N m], "
              "else 0"),
+            ("torque_limit_low", "N.m", "Servo: lowest torque unit {i}'s motor can give at its speed [N m] (current, "
+             "voltage and torque limits, friction; 0 without a limit and in the acceleration drive)"),
+            ("torque_limit_high", "N.m", "Servo: highest torque unit {i}'s motor can give at its speed [N m] (current, "
+             "voltage and torque limits, friction; 0 without a limit and in the acceleration drive)"),
         ):
             io.real(name, "output", units, unit, text, element_deps=own_unit)
         self.outputs = io.block([self.DELIVERED, self.TORQUE, "current", "voltage", "P_elec"])
-        self.drive_outputs = io.block(["torque_demand", "saturated", "torque_shortfall"])
+        self.drive_outputs = io.block(["torque_demand", "saturated", "torque_shortfall", "torque_limit_low",
+                                       "torque_limit_high"])
 
     def speed_limits(self) -> tuple[float, float]:
         """(speed_min, speed_max) [rad/s] from the parameters."""
@@ -813,7 +818,10 @@ class MotorSlave(WorkbenchSlave):
         out = self.outputs
         out[:n], out[n:2 * n], out[2 * n:3 * n], out[3 * n:4 * n], out[4 * n] = (s.expected, m.torque, m.current,
                                                                                    m.voltage, m.power)
-        self.drive_outputs[:] = np.concatenate([s.demand, m.saturated, m.shortfall])
+        low, high = self.motor.torque_range(v(self.SPEED))
+        finite = np.isfinite(low) & np.isfinite(high)  # 0, 0: no limit (an ideal motor without torque_max)
+        self.drive_outputs[:] = np.concatenate([s.demand, m.saturated, m.shortfall, np.where(finite, low, 0.0),
+                                                np.where(finite, high, 0.0)])
 
     def advance(self, current_time: float, step_size: float) -> None:
         v = self.io.value

@@ -240,8 +240,8 @@ def has_drives(result: Result) -> bool:
 
 
 def drives_figure(result: Result, path: Path, title: str = "") -> Path:
-    """Each gimbal motor's torque against its load and its demand, with the times at a limit
-    shaded, and the wheel motors' torques (SPEC §16)."""
+    """Each gimbal and wheel motor's torque against its load, its demand and its limits (where it
+    has any), with the times at a limit shaded (SPEC §16)."""
     d = _thin(result.data)
     t = d["time"]
     n = unit_count(d)
@@ -259,6 +259,11 @@ def drives_figure(result: Result, path: Path, title: str = "") -> Path:
             if f"{motors}.torque_demand[{j}]" in d.dtype.names:
                 ax.plot(*_envelope(t, np.asarray(d[f"{motors}.torque_demand[{j}]"])), ":", lw=0.9, label="demand")
             ax.plot(*_envelope(t, np.asarray(d[f"{motors}.{torque}[{j}]"])), lw=0.9, label="motor")
+            for side in ("low", "high"):
+                column = f"{motors}.torque_limit_{side}[{j}]"
+                if column in d.dtype.names and np.any(np.asarray(d[column]) != 0.0):
+                    ax.plot(*_envelope(t, np.asarray(d[column])), color="C3", lw=0.7,
+                            label="limit" if side == "high" else None)
             ax.set_ylabel(f"{'gimbal' if col == 0 else 'wheel'} {j} [N m]", fontsize=8)
             ax.grid(True, alpha=0.3)
             ax.tick_params(labelsize=7)

@@ -104,7 +104,7 @@ def test_motor_dependencies_are_per_unit(fmus, model, speed, dc):
         assert inputs == {f"{command}[{j}]", f"{speed}[{j}]", *(f"{name}[{j}]" for name in servo_inputs)}
         if out.startswith("current"):  # below the voltage limit the drive cancels the back-EMF
             assert seen[out] == {f"{command}[{j}]"}, out
-        elif out.startswith(("torque_demand", "saturated", "torque_shortfall")):
+        elif out.startswith(("torque_demand", "saturated", "torque_shortfall", "torque_limit")):
             assert seen[out] == set(), out  # servo outputs: 0 in the acceleration drive
         else:
             assert seen[out] == {f"{command}[{j}]", f"{speed}[{j}]"}, out

@@ -93,6 +93,29 @@ def test_geared_dc_drive_current_limit_and_friction_compensation():
     assert q.motor.torque[0] == pytest.approx(5.0 - friction, rel=1e-6)
 
 
+def test_torque_range_is_what_the_drive_can_deliver():
+    """The limits the drives report: the geared DC motor at rest gives +-13.5 N m; at speed the
+    back-EMF takes voltage from one direction; a demand beyond the range delivers the range's end
+    once the armature has settled; an ideal motor is limited by tau_max alone."""
+    J = np.array([0.3, 0.3])
+    motor = GearedDcMotor(J)
+    speed = np.array([0.0, 0.5])
+    low, high = motor.torque_range(speed)
+    friction = motor.friction(speed)
+    assert high[0] == pytest.approx(13.5) and low[0] == pytest.approx(-13.5)
+    # 0.5 rad/s x 100: 2.5 V of back-EMF; the current limit (3 A x 2 Ohm = 6 V) still binds first
+    assert high[1] == pytest.approx(13.5 - friction[1]) and low[1] == pytest.approx(-13.5 - friction[1])
+    fast = GearedDcMotor(J, params={"V_max": 8.0})  # 8 V: at 0.5 rad/s, (8 - 2.5) / 2 = 2.75 A forward
+    assert fast.torque_range(speed)[1][1] == pytest.approx(2.75 * 4.5 - friction[1])
+    servo = Servo(fast, ServoGains())
+    for _ in range(3):
+        s = servo.step(np.zeros(2), speed, np.array([50.0, 50.0]), 0.1, speed)
+        servo.advance(np.zeros(2), speed, np.array([50.0, 50.0]), 0.1, speed)
+    np.testing.assert_allclose(s.motor.torque, fast.torque_range(speed)[1], rtol=1e-9)
+    ideal = IdealMotor(J, MotorLimits(torque_max=2.0))
+    assert ideal.torque_range(speed)[1].tolist() == [2.0, 2.0]
+
+
 def test_dc_wheel_drive_draws_the_shaft_power_plus_copper_loss():
     J = np.array([0.7])
     motor = DcMotor(J)

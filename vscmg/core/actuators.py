@@ -172,6 +172,13 @@ class Motor:
     ELECTRICAL = False
     """True where the model has an armature (P_elec = sum V i)."""
 
+    def torque_range(self, speed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(lowest, highest) axis torque [N m] the motor can give at the axis speed [rad/s] once its
+        armature has settled: +-tau_max (inf without one); the DC models add their current and
+        voltage limits and friction."""
+        limit = np.full(len(self.inertia), self.limits.torque_max)
+        return -limit, limit.copy()
+
     def friction(self, speed: np.ndarray) -> np.ndarray:
         """Friction torque [N m] at the axis (none in the ideal and gain models)."""
         return np.zeros_like(np.asarray(speed, float))
@@ -311,6 +318,16 @@ class DcMotor(Motor):
         """Friction torque [N m] at the axis for the axis speed [rad/s]."""
         p = self.params
         return p["friction_coulomb"] * np.clip(speed / FRICTION_SPEED, -1.0, 1.0) + p["friction_viscous"] * speed
+
+    def torque_range(self, speed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        p = self.params
+        gain = self.ratio * self.efficiency * p["k_t"]
+        back_emf = p["k_e"] * self.ratio * np.asarray(speed, float)
+        high = np.minimum(p["i_max"], (p["V_max"] - back_emf) / p["R"])  # V = R i + k_e w_m <= V_max
+        low = np.maximum(-p["i_max"], (-p["V_max"] - back_emf) / p["R"])
+        friction = self.friction(np.asarray(speed, float))
+        low_t, high_t = super().torque_range(speed)
+        return np.maximum(gain * low - friction, low_t), np.minimum(gain * high - friction, high_t)
 
     def _armature(self, i_request, speed, h, advance):
         """(mean current, voltage, limited) over the step for the requested current; with

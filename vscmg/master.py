@@ -31,7 +31,7 @@ import numpy as np
 from fmpy import read_model_description
 
 from .fmi import FmuError, Slave, as_choice
-from .metrics import RunMetrics
+from .metrics import RunMetrics, plant_of
 from .recording import CHUNK_ROWS, MemoryRecorder, Recorder
 from .ssp import SspError, SystemInfo, check_connections, extract_member, read_parameter_set, read_system
 
@@ -634,12 +634,9 @@ class Master:
 
     @property
     def plant(self) -> str | None:
-        """The component playing the plant: the one with an ``H_N[1]`` output (the inertial
-        momentum; Plant or TorquePlant), or None."""
-        for name, md in self.descriptions.items():
-            if any(v.name == "H_N[1]" and v.causality == "output" for v in md.modelVariables):
-                return name
-        return None
+        """The component playing the plant (``metrics.plant_of`` over the components' outputs), or None."""
+        return plant_of((f"{name}.{v.name}" for name, md in self.descriptions.items() for v in md.modelVariables
+                         if v.causality == "output"), default=None)
 
     @property
     def power_command(self) -> str | None:

@@ -39,13 +39,14 @@ def _indices(columns: list[str], prefix: str, indices) -> list[int] | None:
     return [columns.index(n) for n in names]
 
 
-def plant_of(columns) -> str:
+def plant_of(columns, default: str | None = "Plant") -> str | None:
     """The component that plays the plant in a run: the one recording the inertial momentum
-    ``H_N`` (``Plant``, or ``TorquePlant`` in a torque-input system); "Plant" when none does."""
+    ``H_N`` (``Plant``, or ``TorquePlant`` in a torque-input system) among ``Component.variable``
+    names; ``default`` when none does."""
     for c in columns:
         if c.endswith(".H_N[1]"):
             return c[: -len(".H_N[1]")]
-    return "Plant"
+    return default
 
 
 def unit_indices(columns: list[str], prefix: str) -> list[int]:

@@ -7,8 +7,8 @@ Outputs after ``do_step(t, h)``: ``P_taken`` = the bus power it took over [t, t 
 (0 at SOC_min, 1 at SOC_max; what PowerSystem.SOC_storage reads).  No feedthrough.
 """
 
-from vscmg_fmu.core import power
-from vscmg_fmu.support import WorkbenchSlave, check_finite
+from ..core import power
+from ..fmu import WorkbenchSlave, check_finite
 
 
 class Battery(WorkbenchSlave):

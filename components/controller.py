@@ -8,12 +8,13 @@ stepping.  The step itself has no state to advance.
 import math
 
 import numpy as np
-from vscmg_fmu.core.control import ControlGains
-from vscmg_fmu.core.controller import MIN_QUATERNION_NORM, controller_block
-from vscmg_fmu.core.native import CONTROL_NO_ATTITUDE, CONTROL_OK, ControllerKernel
-from vscmg_fmu.core.scenarios import Table51
-from vscmg_fmu.core.steering import SteeringGains
-from vscmg_fmu.support import (
+
+from ..core.control import ControlGains
+from ..core.controller import MIN_QUATERNION_NORM, controller_block
+from ..core.native import CONTROL_NO_ATTITUDE, CONTROL_OK, ControllerKernel
+from ..core.scenarios import Table51
+from ..core.steering import SteeringGains
+from ..fmu import (
     BODY_AXES,
     QUATERNION,
     WorkbenchSlave,

@@ -7,17 +7,18 @@ speeds) at the current time; after ``do_step(t, h)`` the time is t + h.
 """
 
 import numpy as np
-from vscmg_fmu.core.disturbances import (
+
+from ..core.csvfile import check_covers
+from ..core.disturbances import (
     DISTURBANCES,
     DisturbanceInputs,
     DisturbanceSum,
     TorqueTable,
     vector_parameters,
 )
-from vscmg_fmu.core.csvfile import check_covers
-from vscmg_fmu.core.errors import ParameterError
-from vscmg_fmu.core.spacecraft import default_geometry, table_5_1_spacecraft
-from vscmg_fmu.support import (
+from ..core.errors import ParameterError
+from ..core.spacecraft import default_geometry, table_5_1_spacecraft
+from ..fmu import (
     BODY_AXES,
     QUATERNION,
     WorkbenchSlave,

@@ -13,17 +13,18 @@ usable ``beta_m`` the outputs are zero (the Controller then commands nothing).
 import math
 
 import numpy as np
-from vscmg_fmu.core.attitude import NO_ATTITUDE_NORM
-from vscmg_fmu.core.estimator import AttitudeEstimator
-from vscmg_fmu.core.errors import ParameterError
-from vscmg_fmu.core.sensors import (
+
+from ..core.attitude import NO_ATTITUDE_NORM
+from ..core.errors import ParameterError
+from ..core.estimator import AttitudeEstimator
+from ..core.sensors import (
     ARCSEC,
     DEG_PER_HOUR,
     DEG_PER_HOUR_ROOT_HOUR,
     DEG_PER_ROOT_HOUR,
     bias_instability_sigma,
 )
-from vscmg_fmu.support import BODY_AXES, QUATERNION, WorkbenchSlave, check_finite, labels
+from ..fmu import BODY_AXES, QUATERNION, WorkbenchSlave, check_finite, labels
 
 
 class Estimator(WorkbenchSlave):

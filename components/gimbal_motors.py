@@ -5,9 +5,9 @@ Models: ideal, gain, geared_dc_motor (vscmg/core/actuators.py); the servo is vsc
 Direct feedthrough: the outputs of unit j follow its own inputs whenever they are read.
 """
 
-from vscmg_fmu.core.actuators import GIMBAL_MOTORS
-from vscmg_fmu.core.errors import ParameterError
-from vscmg_fmu.support import MotorSlave
+from ..core.actuators import GIMBAL_MOTORS
+from ..core.errors import ParameterError
+from ..fmu import MotorSlave
 
 
 class GimbalMotors(MotorSlave):

@@ -7,17 +7,12 @@ No output depends on the current inputs: the state outputs are the state at the 
 time, and the acceleration-level diagnostics (omega_dot, P_W, u_s, u_g, P_shaft) are
 evaluated at the current state with the inputs held over the step that just ended (before
 the first step: the inputs' values at initialisation).  The slave is
-``fmu_support.PlantSlave``, which the TorquePlant shares.
+``vscmg/fmu/plant.py, PlantSlave``, which the TorquePlant shares.
 """
 
-from vscmg_fmu.support import PlantSlave
+from ..fmu import PlantSlave
 
 
 class Plant(PlantSlave):
     MODEL = "Plant"
     description = "Rigid spacecraft with n VSCMGs: exact nonlinear dynamics (Richie 2001, ch. 3)"
-
-    def declare(self, io):
-        # pythonfmu 0.7.0 finds a second instance's class only if the script defines a function of
-        # it (measured: with every method inherited, the second fmi2Instantiate in one process fails)
-        super().declare(io)

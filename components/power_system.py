@@ -12,9 +12,10 @@ time is t + h.
 import math
 
 import numpy as np
-from vscmg_fmu.core.errors import ParameterError
-from vscmg_fmu.core.orbit import EARTH_RADIUS, in_shadow
-from vscmg_fmu.core.power import (
+
+from ..core.errors import ParameterError
+from ..core.orbit import EARTH_RADIUS, in_shadow
+from ..core.power import (
     ARRAY_MODES,
     LOAD_MODES,
     SOLAR_CONSTANT,
@@ -24,9 +25,9 @@ from vscmg_fmu.core.power import (
     FlywheelCharge,
     SolarArray,
 )
-from vscmg_fmu.core.reference import PowerProfile
-from vscmg_fmu.core.scenarios import RPM
-from vscmg_fmu.support import BODY_AXES, QUATERNION, WorkbenchSlave, check_finite, labels, resolve_file, unit_labels
+from ..core.reference import PowerProfile
+from ..core.scenarios import RPM
+from ..fmu import BODY_AXES, QUATERNION, WorkbenchSlave, check_finite, labels, resolve_file, unit_labels
 
 LOAD_POINTS = 6
 """Breakpoints of the piecewise-linear load profile."""

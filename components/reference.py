@@ -15,8 +15,10 @@ with the sign of beta_r kept continuous along the run.
 """
 
 import numpy as np
-from vscmg_fmu.core.errors import ParameterError
-from vscmg_fmu.core.orbit import (
+
+from ..core.errors import ParameterError
+from ..core.native import CompiledPointing
+from ..core.orbit import (
     CAPE_CANAVERAL,
     EARTH_RADIUS,
     EARTH_RATE,
@@ -28,19 +30,18 @@ from vscmg_fmu.core.orbit import (
     julian_date,
     sun_direction,
 )
-from vscmg_fmu.core.native import CompiledPointing
-from vscmg_fmu.core.pointing import TargetPointing, continue_sign
-from vscmg_fmu.core.reference import (
+from ..core.pointing import TargetPointing, continue_sign
+from ..core.reference import (
     ATTITUDE_MODES,
-    POWER_MODES,
     DEFAULT_POWER_LEVELS,
     DEFAULT_POWER_TIMES,
+    POWER_MODES,
     ConstantAttitudeReference,
     EclipsePower,
     PowerProfile,
     TableReference,
 )
-from vscmg_fmu.support import BODY_AXES, QUATERNION, WorkbenchSlave, labels, resolve_file
+from ..fmu import BODY_AXES, QUATERNION, WorkbenchSlave, labels, resolve_file
 
 
 class Reference(WorkbenchSlave):

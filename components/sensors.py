@@ -7,10 +7,10 @@ hysteresis states change only in ``do_step``.
 
 import zlib
 
-from vscmg_fmu.core import sensors
-from vscmg_fmu.core.errors import ParameterError
-from vscmg_fmu.core.scenarios import COMMUNICATION_STEP, table_5_1_initial_state
-from vscmg_fmu.support import (
+from ..core import sensors
+from ..core.errors import ParameterError
+from ..core.scenarios import COMMUNICATION_STEP, table_5_1_initial_state
+from ..fmu import (
     BODY_AXES,
     QUATERNION,
     WorkbenchSlave,

@@ -1,6 +1,6 @@
 """TorquePlant FMU: the Plant's spacecraft driven by motor torques (SPEC §16).
 
-The same parameters, state, integrator and outputs as the Plant (``fmu_support.PlantSlave``),
+The same parameters, state, integrator and outputs as the Plant (``vscmg/fmu/plant.py, PlantSlave``),
 but the inputs are the wheel and gimbal motor torques ``u_s``, ``u_g`` [N m], held over each
 step, and the plant finds the accelerations they produce (``dynamics.torque_accelerations``):
 the gimbal motors now feel the gyroscopic reaction of the spinning wheels.  Outputs add those
@@ -9,8 +9,8 @@ acceleration: the feed-forward of a computed-torque drive), all at the current s
 torques held over the step that just ended; none depends on the current inputs.
 """
 
-from vscmg_fmu.core.dynamics import advance_torque, torque_diagnostics
-from vscmg_fmu.support import PlantSlave
+from ..core.dynamics import advance_torque, torque_diagnostics
+from ..fmu import PlantSlave
 
 MODEL = "TorquePlant"
 
@@ -38,8 +38,3 @@ class TorquePlant(PlantSlave):
     TORQUE_INPUT = True
     step_function = staticmethod(advance_torque)
     diagnostics_function = staticmethod(torque_diagnostics)
-
-    def declare(self, io):
-        # pythonfmu 0.7.0 finds a second instance's class only if the script defines a function of
-        # it (measured: with every method inherited, the second fmi2Instantiate in one process fails)
-        super().declare(io)

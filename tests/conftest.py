@@ -5,16 +5,14 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
+from vscmg import build as build_fmus
 
-import build_fmus  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="session")
 def fmus(tmp_path_factory) -> dict[str, Path]:
-    """Every 4-unit FMU (build_fmus.FMUS), built from the working tree."""
+    """Every 4-unit FMU (vscmg.build.FMUS), built from the working tree."""
     return build_fmus.build_all(tmp_path_factory.mktemp("fmus4"), n=4, quiet=True)
 
 
@@ -93,24 +91,3 @@ def omsimulator_runs(background_runs):
 def pytest_collection_modifyitems(config, items):
     """The OMSimulator comparisons wait for the background runs: put them last."""
     items.sort(key=lambda item: "interop/test_omsimulator" in item.nodeid)
-
-
-# pythonfmu FMUs run inside this interpreter.  The workbench's FMUs now exit cleanly and can be
-# freed after a failure (docs/fmu-exit.md); an FMU not built by build_fmus.py (a plain pythonfmu
-# FMU such as tests/faults/fixtures) still reads freed memory at exit if a test loads it here.
-# The results are final by then, so the session ends without interpreter teardown, keeping
-# pytest's exit status.
-_EXIT_STATUS = {"code": 0}
-
-
-def pytest_sessionfinish(session, exitstatus):
-    _EXIT_STATUS["code"] = int(exitstatus)
-
-
-@pytest.hookimpl(trylast=True)
-def pytest_unconfigure(config):
-    import os
-
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(_EXIT_STATUS["code"])

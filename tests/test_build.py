@@ -1,4 +1,5 @@
-"""build_fmus.py: the exit fix applied to pythonfmu's export library (docs/fmu-exit.md)."""
+"""vscmg/build.py and vscmg/pythonfmu_fixes.py: the exit fix applied to pythonfmu's export library
+(docs/fmu-exit.md), the bundle, the build from an install."""
 
 import struct
 import zipfile
@@ -6,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-import fmu_binary
-from fmu_binary import PatchError, find_unload_destructor, patch_export_library
+from vscmg import pythonfmu_fixes as fmu_binary
+from vscmg.pythonfmu_fixes import PatchError, find_unload_destructor, patch_export_library, patch_fmu
 
 
 def shipped_library() -> bytes:
@@ -70,3 +71,30 @@ def test_an_fmu_refuses_an_older_python_in_one_line(fmus):
     assert subprocess.run([sys.executable, "-c", check], capture_output=True).returncode == 0  # this one is fine
     for fmu in fmus.values():
         assert "Python >= 3.11 with numpy" in read_model_description(str(fmu)).description
+
+
+def test_the_build_fails_where_the_library_cannot_be_patched(fmus, tmp_path):
+    """A pythonfmu whose export library is not the one the patch knows stops the build, naming it."""
+    broken = tmp_path / "Plant.fmu"
+    with zipfile.ZipFile(fmus["Plant"]) as zin, zipfile.ZipFile(broken, "w") as zout:
+        for info in zin.infolist():
+            data = zin.read(info)
+            if info.filename == "binaries/linux64/Plant.so":
+                data = data.replace(fmu_binary.UNLOAD_SYMBOL.encode(), b"_ZN12_GLOBAL__N_115onLibraryUnloaXEv")
+            zout.writestr(info, data)
+    with pytest.raises(PatchError, match=r"Plant\.fmu: binaries/linux64/Plant\.so has no .*pin pythonfmu==0\.7\.0"):
+        patch_fmu(broken)
+    already = tmp_path / "again.fmu"
+    already.write_bytes(fmus["Plant"].read_bytes())
+    patch_fmu(already)  # a patched library is accepted as it is
+    assert already.read_bytes() == fmus["Plant"].read_bytes()
+
+
+def test_the_pinned_pythonfmu_is_the_one_installed():
+    import tomllib
+
+    import pythonfmu
+
+    deps = tomllib.loads((Path(__file__).resolve().parents[1] / "pyproject.toml").read_text())["project"]
+    pin = next(d for d in deps["dependencies"] if d.startswith("pythonfmu"))
+    assert pin == f"pythonfmu=={pythonfmu.__version__}"

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-import build_fmus
+from vscmg import build as build_fmus
 from vscmg.core.closed_loop import simulate_closed_loop
 from vscmg.core.control import ControlGains
 from vscmg.core.reference import PowerProfile

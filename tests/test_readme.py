@@ -69,7 +69,7 @@ def workspace(system_ssp, fmus, tmp_path) -> Path:
     for name, path in fmus.items():
         shutil.copy2(path, tmp_path / "fmus" / f"{name}.fmu")
     shutil.copy2(system_ssp, tmp_path / "system.ssp")
-    for name in ("build_fmus.py", "components", "examples", "vscmg", "fmu_binary.py"):
+    for name in ("build_fmus.py", "components", "examples", "vscmg"):
         (tmp_path / name).symlink_to(ROOT / name)
     return tmp_path
 

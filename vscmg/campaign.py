@@ -168,7 +168,7 @@ class Campaign:
         self.specs = expand(study, base_values)
         missing = sorted({s.units for s in self.specs} - set(self.ssp))
         if missing:
-            raise ValueError(f"study '{study.name}' needs the {missing}-unit system (build it with build_fmus.py "
+            raise ValueError(f"study '{study.name}' needs the {missing}-unit system (build it with vscmg build-fmus "
                              "--vscmgs N, or let 'vscmg study' build it)")
         self._digests: dict[Path, str] = {}
         self.records = [RunRecord(spec, self._hash(spec)) for spec in self.specs]

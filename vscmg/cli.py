@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import signal
 import sys
 from pathlib import Path
@@ -213,16 +212,17 @@ def _system_for_units(ssp: Path, units: int, out: Path) -> Path:
     """The SSP for n units: the given one for 4, else built (once) into DIR/.fmus<n>/system.ssp."""
     if units == 4:
         return ssp
-    target = out / f".fmus{units}"
-    root = Path(__file__).resolve().parents[1]
-    if not (root / "build_fmus.py").is_file():
-        raise ValueError(f"the study needs {units}-unit FMUs: build them with 'python build_fmus.py --vscmgs {units} "
-                         f"--out fmus{units}' in a clone of the workbench")
-    sys.path.insert(0, str(root))
-    import build_fmus
+    from .build import build_all, build_ssp
 
-    fmus = build_fmus.build_all(target, n=units, quiet=True)
-    return build_fmus.build_ssp(fmus, target / "system.ssp", n=units, quiet=True)
+    target = out / f".fmus{units}"
+    fmus = build_all(target, n=units, quiet=True)
+    return build_ssp(fmus, target / "system.ssp", n=units, quiet=True)
+
+
+def cmd_build_fmus(args, interrupts: Interrupts) -> int:
+    from .build import run
+
+    return run(args, Path())
 
 
 def cmd_study(args, interrupts: Interrupts) -> int:
@@ -239,7 +239,7 @@ def cmd_study(args, interrupts: Interrupts) -> int:
         out = Path(args.out or Path("results") / "studies" / study.name)
         ssp = Path(args.ssp)
         if not ssp.is_file():
-            return _fail(f"'{ssp}': no such SSP file (build it with build_fmus.py)")
+            return _fail(f"'{ssp}': no such SSP file (build it with: vscmg build-fmus)")
         check_against_system(study, read_all_structures(ssp), SUMMARY_METRICS)  # before anything is built or written
         workers, note = worker_count(args.workers) if not args.scheduler else (None, None)
         if args.scheduler:
@@ -408,6 +408,14 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"vscmg {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
 
+    build = sub.add_parser("build-fmus", help="build the FMUs and system.ssp (from this install or checkout)",
+                           description="Build the FMUs (pythonfmu) into --out and write system.ssp; an FMU is "
+                           "rebuilt only when its sources, n or pythonfmu changed.")
+    from .build import add_arguments
+
+    add_arguments(build, Path())
+    build.set_defaults(func=cmd_build_fmus)
+
     run = sub.add_parser("run", help="run a scenario and write results and figures")
     run.add_argument("ssp", nargs="?", default="system.ssp", help="SSP archive (default: system.ssp)")
     run.add_argument("--parameters", "-p", metavar="NAME", help="parameter set in the SSP (default: its default)")
@@ -484,23 +492,19 @@ def main(argv: list[str] | None = None) -> int:
 def console_main() -> None:
     """Entry point of the ``vscmg`` command.
 
-    The FMUs run inside this interpreter (pythonfmu).  The workbench's own FMUs can be freed
-    after a failure and exit cleanly (docs/fmu-exit.md), but a replacement FMU made with plain
-    pythonfmu 0.7.0 cannot, so the command ends without interpreter teardown once its files are
-    closed and its output flushed: a late crash in someone else's FMU cannot replace the status.
-    A reader that closes the pipe early (``vscmg info | head``) ends the command quietly.
+    The FMUs run inside this interpreter (pythonfmu): the command ends without interpreter
+    teardown once its files are closed (``pythonfmu_fixes.exit_without_teardown``: a late crash in
+    someone else's FMU cannot replace the status).  A reader that closes the pipe early
+    (``vscmg info | head``) ends the command quietly.
     """
+    from .pythonfmu_fixes import exit_without_teardown
 
     try:
         code = main()
         sys.stdout.flush()
     except BrokenPipeError:
         code = 141  # 128 + SIGPIPE, as a program killed by the closed pipe would report
-    try:
-        sys.stderr.flush()
-    except BrokenPipeError:
-        pass
-    os._exit(code)
+    exit_without_teardown(code)
 
 
 if __name__ == "__main__":

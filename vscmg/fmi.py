@@ -25,6 +25,8 @@ from fmpy.fmi2 import (
     fmi2CallbackLoggerTYPE,
 )
 
+from .pythonfmu_fixes import free_after_failure
+
 # fmpy's logger proxy (which formats variadic messages) keeps one callback per process, so
 # all instances share one logger that routes each message by its instance name.
 _LOG_ROUTES: dict[str, list[tuple[int, str]]] = {}
@@ -100,17 +102,6 @@ def _clean(message: str) -> str:
     return text.replace("\\'", "'").replace('\\"', '"').strip()
 
 
-def _free_after_failure(unzip_dir: Path) -> bool:
-    """Whether the FMU's build configuration says a failed instance may be freed (the workbench's do)."""
-    import json
-
-    try:
-        config = json.loads((unzip_dir / "resources" / "vscmg_fmu" / "build_config.json").read_text())
-    except (OSError, ValueError):
-        return False
-    return config.get("free_after_failure") is True
-
-
 def _needed_here(name: str) -> bool:
     from fmpy import platform
 
@@ -154,7 +145,7 @@ class Slave:
             raise FmuError(self.name, "fmi2Instantiate", None, detail) from None
         self.time: float | None = None
         self._failed = False
-        self.freeable_after_failure = _free_after_failure(Path(self._unzip_dir))
+        self.freeable_after_failure = free_after_failure(Path(self._unzip_dir))
 
     # -- logging -----------------------------------------------------------------
     def _make_callbacks(self) -> fmi2CallbackFunctions:

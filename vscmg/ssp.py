@@ -442,7 +442,7 @@ def read_system(path: str | Path, parameter_set: str | None = None) -> SystemInf
 
     path = Path(path)
     if not path.is_file():
-        raise SspError(f"SSP file '{path}' not found (build it with: python build_fmus.py)")
+        raise SspError(f"SSP file '{path}' not found (build it with: vscmg build-fmus)")
     if not zipfile.is_zipfile(path):
         raise SspError(f"'{path}' is not an SSP archive (not a zip file)")
     try:

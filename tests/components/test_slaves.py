@@ -1,0 +1,92 @@
+"""The slaves as ordinary modules: imported from the package (vscmg.components), made and stepped
+in-process through the same entry points a host calls, and equal to what their FMU declares."""
+
+import importlib
+
+import numpy as np
+import pytest
+from fmpy import read_model_description
+
+from vscmg.components import slave_module
+from vscmg.workbench import ALL_COMPONENTS
+
+
+class InProcess:
+    """A slave made in this interpreter, read and written by variable name."""
+
+    def __init__(self, model: str, n: int = 4, **parameters):
+        module = importlib.import_module(f"vscmg.components.{slave_module(model)}")
+        self.slave = getattr(module, model)(instance_name=f"{model.lower()}_in_process", n=n)
+        self.vr = {v.name: vr for vr, v in self.slave.vars.items()}
+        self.slave.setup_experiment(0.0)
+        self.slave.enter_initialization_mode()
+        for name, value in parameters.items():
+            self.set(name, value)
+        self.slave.exit_initialization_mode()
+
+    def names(self, prefix: str) -> list[str]:
+        return [name for name in self.vr if name == prefix or name.startswith(prefix + "[")]
+
+    def get(self, prefix: str) -> np.ndarray:
+        return np.array(self.slave.get_real([self.vr[name] for name in self.names(prefix)]))
+
+    def set(self, prefix: str, values) -> None:
+        names = self.names(prefix)
+        self.slave.set_real([self.vr[name] for name in names], list(np.broadcast_to(values, (len(names),))))
+
+    def step(self, t: float, h: float) -> None:
+        assert self.slave.do_step(t, h)
+
+
+@pytest.mark.parametrize("model", ALL_COMPONENTS)
+def test_every_slave_is_the_object_its_fmu_declares(fmus, model):
+    """In-process and inside the FMU the same variables, with the same value references."""
+    slave = InProcess(model).slave
+    variables = read_model_description(str(fmus[model])).modelVariables
+    declared = {v.name: (v.valueReference, v.causality) for v in variables}
+    assert {v.name: (vr, v.causality.name) for vr, v in slave.vars.items()} == declared
+
+
+def test_the_plant_conserves_momentum_in_process():
+    """Torque-free and with the motors idle, H_N stays put (SPEC §4) and the quaternion a unit one."""
+    plant = InProcess("Plant")
+    plant.set("gamma_ddot", 0.01)  # the gimbals move: momentum is exchanged, not created
+    h0 = plant.get("H_N")
+    for k in range(20):
+        plant.step(0.1 * k, 0.1)
+    assert np.linalg.norm(plant.get("H_N") - h0) <= 1e-12 * np.linalg.norm(h0)
+    assert np.linalg.norm(plant.get("beta")) == pytest.approx(1.0, abs=1e-12)
+    assert plant.get("gamma_dot") == pytest.approx(np.full(4, 0.02), abs=1e-12)  # 2 s of 0.01 rad/s^2
+
+
+def test_a_three_unit_slave_from_the_keyword():
+    plant = InProcess("Plant", n=3)
+    assert "gamma[3]" in plant.vr and "gamma[4]" not in plant.vr and len(plant.get("Omega")) == 3
+
+
+def test_the_controller_at_its_reference_asks_for_nothing():
+    """Measured attitude = reference, at rest, no power asked: no torque, no motion (SPEC §7)."""
+    controller = InProcess("Controller")
+    beta = np.array([0.5, 0.5, 0.5, 0.5])
+    controller.set("beta_r", beta)
+    controller.set("beta_m", beta)
+    controller.set("omega_m", 0.0)
+    controller.set("omega_r", 0.0)
+    controller.set("P_ref", 0.0)
+    assert controller.get("tau_r") == pytest.approx(np.zeros(3), abs=1e-12)
+    assert controller.get("gamma_ddot_c") == pytest.approx(np.zeros(4), abs=1e-12)
+
+
+def test_ideal_blocks_pass_their_inputs_on():
+    sensors = InProcess("Sensors")
+    sensors.set("omega", [1e-3, -2e-3, 3e-3])
+    assert sensors.get("omega_m") == pytest.approx([1e-3, -2e-3, 3e-3], abs=0.0)
+    motors = InProcess("WheelMotors")
+    motors.set("Omega_dot_c", [1.0, 2.0, -3.0, 0.5])
+    assert motors.get("Omega_dot") == pytest.approx([1.0, 2.0, -3.0, 0.5], abs=0.0)
+    assert InProcess("Disturbance").get("tau_d") == pytest.approx(np.zeros(3), abs=0.0)
+
+
+def test_a_bad_parameter_is_named_in_process():
+    with pytest.raises(Exception, match="Plant: parameter 'tolerance'"):
+        InProcess("Plant", tolerance=1.0)

@@ -11,6 +11,7 @@ from vscmg.core.scenarios import Table51
 from vscmg.core.steering import SteeringGains
 from vscmg.master import AlgebraicLoopError, ConfigurationError, Master, SimulationError, run
 from vscmg.results import attitude_error_deg, summarize
+from vscmg.schedule import check_cycles
 
 KINKS = PowerProfile.default().times
 
@@ -175,8 +176,8 @@ def test_an_fmu_failure_stops_the_run_and_keeps_the_results(system_ssp):
 def test_algebraic_loops_are_reported_with_their_variables():
     deps = {("A", "y"): {("B", "z")}, ("B", "z"): {("A", "y")}, ("C", "w"): set()}
     with pytest.raises(AlgebraicLoopError, match=r"algebraic loop through A, B: .*A\.y.*B\.z"):
-        Master._check_cycles(deps)
-    Master._check_cycles({("A", "y"): {("B", "z")}, ("B", "z"): set()})  # a chain is fine
+        check_cycles(deps)
+    check_cycles({("A", "y"): {("B", "z")}, ("B", "z"): set()})  # a chain is fine
 
 
 def test_a_master_runs_once(system_ssp):

@@ -3,7 +3,7 @@ import json
 import numpy as np
 import pytest
 
-from vscmg.master import Result
+from vscmg.recording import Result
 from vscmg.results import attitude_error_deg, load_result, mat_name, summarize, write_result
 
 

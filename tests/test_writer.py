@@ -9,8 +9,7 @@ import pytest
 from scipy.io import loadmat
 
 from vscmg import results
-from vscmg.master import Result
-from vscmg.recording import SpoolRecorder
+from vscmg.recording import Result, SpoolRecorder
 from vscmg.results import write_result, write_run
 from vscmg.writer import BackgroundWriter
 

@@ -10,9 +10,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .master import Result  # noqa: E402
 from .metrics import plant_of  # noqa: E402
 from .output import write_atomic  # noqa: E402
+from .recording import Result  # noqa: E402
 from .results import (  # noqa: E402
     SETTLING_THRESHOLD_DEG,
     attitude_error_deg,

@@ -12,9 +12,30 @@ from __future__ import annotations
 import os
 import shutil
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+
+@dataclass
+class Result:
+    """Recorded run: a structured array with a ``time`` column and ``Component.variable`` columns."""
+
+    data: np.ndarray
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        return self.data.dtype.names
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.data[name]
+
+    def vector(self, component: str, base: str, indices) -> np.ndarray:
+        """Columns ``component.base[i]`` for i in indices, stacked (rows x len(indices))."""
+        return np.column_stack([self.data[f"{component}.{base}[{i}]"] for i in indices])
+
 
 CHUNK_ROWS = 256
 """Rows the master collects before handing them to the recorder (small enough that a reader

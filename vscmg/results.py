@@ -18,9 +18,9 @@ import numpy as np
 
 from .core.attitude import error_angles, error_rotation_vectors
 from .core.csvfile import header_line
-from .master import Result
 from .metrics import SETTLING_THRESHOLD_DEG, RunMetrics, finite_or_none, plant_of, unit_indices
 from .output import OutputFolder, write_atomic
+from .recording import Result
 
 __all__ = ["BUS_METRICS", "RUN_METRICS", "SETTLING_THRESHOLD_DEG", "SUMMARY_METRICS",
            "attitude_error_deg", "error_rotation_deg", "expected_sizes",

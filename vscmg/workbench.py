@@ -41,7 +41,7 @@ ESTIMATOR = "Estimator"
 TORQUE_PLANT = "TorquePlant"
 """The torque-input plant of the ``torque`` variant (SPEC §16)."""
 ALL_COMPONENTS = COMPONENTS + POWER_COMPONENTS + (ESTIMATOR, TORQUE_PLANT)
-"""Every FMU the workbench builds (build_fmus.FMUS maps each to its slave module)."""
+"""Every FMU the workbench builds (FMU `WheelMotors` is the slave `components/wheel_motors.py`)."""
 
 # (source component, destination component, signal base names)
 CONNECTIONS: tuple[tuple[str, str, tuple[str, ...]], ...] = (

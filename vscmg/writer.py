@@ -151,7 +151,7 @@ def _helper(inbox: int, outbox: int, part: Path, mat_part: Path, report: dict, f
     import scipy.io  # noqa: F401 - imported while the run goes on
 
     from .core.csvfile import header_line
-    from .master import Result
+    from .recording import Result
     from .results import _draw_figures, _write_csv_rows, _write_mat
 
     start = receive(inbox)

@@ -8,8 +8,8 @@ import pytest
 from fmpy import read_model_description
 
 from vscmg import workbench
+from vscmg.configuration import typed_value as _typed
 from vscmg.fmi import Slave
-from vscmg.master import _typed
 from vscmg.ssp import read_parameter_set, read_system
 
 

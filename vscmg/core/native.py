@@ -1,6 +1,6 @@
 """The compiled kernels of ``kernels.c`` through ctypes, where they were built.
 
-``build_fmus.py`` compiles ``kernels.c`` with the C compiler it finds (``$CC``, ``cc``,
+``vscmg build-fmus`` compiles ``kernels.c`` with the C compiler it finds (``$CC``, ``cc``,
 ``gcc`` or ``clang``) into ``_kernels<suffix>`` next to this module inside each FMU's
 bundle.  Where no compiler was present, the library does not load on this platform, or
 ``VSCMG_NATIVE=0`` is set, :func:`library` returns None and the blocks use the Python

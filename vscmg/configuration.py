@@ -1,0 +1,273 @@
+"""What a run is set up from, checked before any FMU is instantiated: the SSP's system, its FMUs
+(extracted, described, replacements checked against the connectors the diagram uses) and the
+parameter values (the parameter set, then ``--set``), each typed as its FMU declares it.
+
+The roles the metrics need ("plant", the power command) come from the system (``plant``,
+``power_command``), not from component names.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import shutil
+import tempfile
+from collections.abc import Mapping
+from pathlib import Path
+
+from fmpy import read_model_description
+
+from .fmi import as_choice
+from .metrics import plant_of
+from .ssp import SspError, SystemInfo, check_connections, extract_member, read_parameter_set, read_system
+
+INT32 = (-(2**31), 2**31 - 1)
+"""Range of an FMI 2.0 Integer (fmi2Integer is a C int)."""
+
+
+
+class ConfigurationError(ValueError):
+    """The run cannot start: bad SSP, parameter, replacement or experiment setting."""
+
+
+class AlgebraicLoopError(ConfigurationError):
+    """The direct-feedthrough graph has a cycle."""
+
+
+class InitializationError(ConfigurationError):
+    """An FMU rejected its parameters or start values when it was instantiated or initialised."""
+
+
+def _fmi_version(path: Path) -> str | None:
+    """The fmiVersion an FMU's modelDescription.xml declares, or None where it cannot be read."""
+    import zipfile
+
+    from .ssp import parse_xml
+
+    try:
+        with zipfile.ZipFile(path) as z:
+            return parse_xml(z.read("modelDescription.xml"), str(path)).get("fmiVersion")
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile):
+        return None
+
+
+def connector_kind(kind: str) -> str:
+    """SSP connector type of an FMI type (an Enumeration travels as an Integer)."""
+    return "Integer" if kind == "Enumeration" else kind
+
+
+def parse_assignments(items: list[str] | None) -> dict[str, str]:
+    """``['Controller.k=350', ...]`` -> ``{'Controller.k': '350'}`` with clear errors."""
+    result = {}
+    for item in items or []:
+        if "=" not in item:
+            raise ConfigurationError(f"--set '{item}': expected Component.variable=value")
+        name, value = item.split("=", 1)
+        name = name.strip()
+        if "." not in name:
+            raise ConfigurationError(f"--set '{item}': expected Component.variable=value")
+        result[name] = value.strip()
+    return result
+
+
+def typed_value(variable, text, where: str):
+    """The value of ``text`` as the FMI type of ``variable``; non-finite Reals and Integers outside
+    the C int range are errors (an FMU would wrap or reject them later, less clearly)."""
+    kind = variable.type
+    invalid = ConfigurationError(f"{where}: '{text}' is not a valid {kind} value")
+    if kind == "Real":
+        try:
+            value = float(text)
+        except (TypeError, ValueError):
+            raise invalid from None
+        if not math.isfinite(value):
+            raise ConfigurationError(f"{where}: '{text}' is not a finite Real value")
+        return value
+    if kind in ("Integer", "Enumeration"):
+        try:
+            text = as_choice(variable, text)
+        except ValueError as exc:
+            raise ConfigurationError(f"{where}: {exc}") from None
+        try:
+            f = float(text)
+            value = int(f)
+        except (TypeError, ValueError, OverflowError):
+            raise invalid from None
+        if f != value:
+            raise invalid
+        if not INT32[0] <= value <= INT32[1]:
+            raise ConfigurationError(f"{where}: {text} is outside the range of an FMI Integer "
+                                     f"({INT32[0]} .. {INT32[1]})")
+        return value
+    if kind == "Boolean":
+        lowered = str(text).strip().lower()
+        if lowered not in ("true", "false", "1", "0"):
+            raise invalid
+        return lowered in ("true", "1")
+    return str(text)
+
+
+class SystemSetup:
+    """An SSP's system with its FMUs extracted and described, replacements and parameters checked."""
+
+    def __init__(
+        self,
+        ssp: str | Path = "system.ssp",
+        parameter_set: str | None = None,
+        overrides: Mapping[str, object] | None = None,
+        replace: Mapping[str, str | Path] | None = None,
+    ):
+        self._workdir: Path | None = None
+        try:
+            self.system: SystemInfo = read_system(ssp, parameter_set)
+        except SspError as exc:
+            raise ConfigurationError(str(exc)) from None
+        self.parameter_set_name = parameter_set or self.system.default_parameter_set
+        self.overrides = {str(k): v for k, v in (overrides or {}).items()}
+        self.replacements = {name: str(Path(p).resolve()) for name, p in (replace or {}).items()}
+        # (destination component, input) -> (source component, output), one entry per connection
+        self.sources = {(dc, di): (sc_, so) for sc_, so, dc, di in self.system.connections}
+        self._workdir = Path(tempfile.mkdtemp(prefix="vscmg_ssp_"))
+        try:
+            fmu_paths = {}
+            for name, info in self.system.components.items():
+                if name in (replace or {}):
+                    continue
+                try:
+                    fmu_paths[name] = extract_member(self.system.path, info.source, self._workdir)
+                except SspError as exc:
+                    raise ConfigurationError(str(exc)) from None
+            self.descriptions = {name: self._describe(name, path) for name, path in fmu_paths.items()}
+            for name, path in (replace or {}).items():
+                fmu_paths[name] = self._check_replacement(name, Path(path))
+            self.fmu_paths = {name: fmu_paths[name] for name in self.system.components}
+            variables = {name: {v.name: v.causality for v in md.modelVariables}
+                         for name, md in self.descriptions.items()}
+            try:
+                check_connections(self.system.path, self.system.components, self.system.connections, variables)
+            except SspError as exc:
+                raise ConfigurationError(str(exc)) from None
+            self.parameters = self._collect_parameters(self.overrides)
+        except BaseException:
+            self.close()
+            raise
+
+    @property
+    def workdir(self) -> Path:
+        """The folder the system's FMUs are extracted into (removed by ``close``)."""
+        return self._workdir
+
+    def _describe(self, name: str, path: Path, origin: str | None = None):
+        """The modelDescription of component ``name``'s FMU, or a ConfigurationError naming it."""
+        where = origin or f"component {name} ('{self.system.components[name].source}' in '{self.system.path}')"
+        version = _fmi_version(path)
+        if version not in (None, "2.0"):
+            raise ConfigurationError(f"{where}: an FMI {version} FMU; the workbench runs FMI 2.0 co-simulation FMUs "
+                                     "(not FMI 1.0 or 3.0)")
+        try:
+            md = read_model_description(str(path), validate=False)
+        except Exception as exc:  # fmpy raises several types for a corrupt archive
+            raise ConfigurationError(f"{where}: not a readable FMU ({type(exc).__name__}: {exc})") from None
+        if md.coSimulation is None:
+            raise ConfigurationError(f"{where}: the FMU does not support co-simulation")
+        return md
+
+    # -- configuration checks ----------------------------------------------------------
+    def _check_replacement(self, name: str, path: Path) -> Path:
+        if name not in self.system.components:
+            raise ConfigurationError(
+                f"--replace {name}=...: the system has no component '{name}' "
+                f"(components: {', '.join(self.system.components)})")
+        if not path.is_file():
+            raise ConfigurationError(f"--replace {name}={path}: file not found")
+        md = self._describe(name, path, f"--replace {name}={path}")
+        variables = {v.name: v for v in md.modelVariables}
+        expected_types = {c: connector_kind(t) for c, (_, t) in self.system.components[name].connectors.items()}
+        problems = []
+        # what the diagram uses: every connected connector (parameters are checked when a set or
+        # --set binds them, so a replacement need not have parameters nobody sets)
+        used = {c for a, ca, b, cb in self.system.connections for comp, c in ((a, ca), (b, cb)) if comp == name}
+        connectors = sorted((item for item in self.system.components[name].connectors.items() if item[0] in used),
+                            key=lambda item: item[0])
+        for connector, (kind, _) in connectors:
+            v = variables.get(connector)
+            if v is None:
+                problems.append(f"missing {kind} '{connector}'")
+                continue
+            if v.causality != kind:
+                problems.append(f"'{connector}' is {v.causality}, the system needs {kind}")
+            want = expected_types.get(connector)
+            if want and connector_kind(v.type) != want:
+                problems.append(f"'{connector}' is {v.type}, the system needs {want}")
+        if problems:
+            shown = "; ".join(problems[:8]) + (f"; and {len(problems) - 8} more" if len(problems) > 8 else "")
+            raise ConfigurationError(f"--replace {name}={path}: incompatible with component {name}: {shown}")
+        self.descriptions[name] = md
+        return path
+
+    def _collect_parameters(self, overrides) -> dict[str, dict[str, object]]:
+        variables = {name: {v.name: v for v in md.modelVariables} for name, md in self.descriptions.items()}
+        values: dict[str, dict[str, object]] = {name: {} for name in self.system.components}
+
+        def assign(full: str, text, origin: str, allowed=("parameter",)):
+            comp, _, var = full.partition(".")
+            if comp not in variables:
+                raise ConfigurationError(f"{origin} '{full}': no component '{comp}' "
+                                         f"(components: {', '.join(variables)})")
+            v = variables[comp].get(var)
+            if v is None:
+                raise ConfigurationError(f"{origin} '{full}': {comp} has no variable '{var}'")
+            if v.causality not in allowed:
+                raise ConfigurationError(f"{origin} '{full}': {comp}.{var} is an {v.causality}, not a parameter")
+            values[comp][var] = typed_value(v, text, f"{origin} '{full}'")
+
+        if self.parameter_set_name is not None:
+            try:
+                entries = read_parameter_set(self.system, self.parameter_set_name)
+            except SspError as exc:
+                raise ConfigurationError(str(exc)) from None
+            for full, _, text in entries:
+                assign(full, text, f"parameter set '{self.parameter_set_name}'")
+        for full, text in overrides.items():
+            assign(full, text, "--set")
+        return values
+
+    @property
+    def unit_count(self) -> int | None:
+        """Number of VSCMG units of the plant (from its gamma outputs), if there is a plant."""
+        md = self.descriptions.get(self.plant) if self.plant else None
+        if md is None:
+            return None
+        return sum(1 for v in md.modelVariables if v.causality == "output" and v.name.startswith("gamma["))
+
+    def component_sources(self) -> dict[str, str]:
+        """Where each component's FMU comes from, as paths that still exist after the run."""
+        archive = self.system.path.resolve()
+        return {name: self.replacements.get(name, f"{archive}!/{self.system.components[name].source}")
+                for name in self.system.components}
+
+    @property
+    def plant(self) -> str | None:
+        """The component playing the plant (``metrics.plant_of`` over the components' outputs), or None."""
+        return plant_of((f"{name}.{v.name}" for name, md in self.descriptions.items() for v in md.modelVariables
+                         if v.causality == "output"), default=None)
+
+    @property
+    def power_command(self) -> str | None:
+        """``Component.output`` that drives the Controller's P_ref (the power the wheels are to
+        track: Reference.P_ref, or PowerSystem.P_ref in the power-bus system), or None."""
+        for name, md in self.descriptions.items():
+            if md.modelName == "Controller" and (name, "P_ref") in self.sources:
+                return ".".join(self.sources[(name, "P_ref")])
+        return None
+
+    def close(self) -> None:
+        """Delete the extracted archive (safe to call again)."""
+        if self._workdir is not None:
+            shutil.rmtree(self._workdir, ignore_errors=True)
+            self._workdir = None
+
+    def __del__(self):
+        workdir = getattr(self, "_workdir", None)
+        if workdir is not None and os.path.isdir(workdir):
+            shutil.rmtree(workdir, ignore_errors=True)

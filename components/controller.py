@@ -11,7 +11,7 @@ import numpy as np
 
 from ..core.control import ControlGains
 from ..core.controller import MIN_QUATERNION_NORM, controller_block
-from ..core.native import CONTROL_NO_ATTITUDE, CONTROL_OK, ControllerKernel
+from ..core.native import CONTROL_NO_ATTITUDE, CONTROL_OK, INTERFACE, ControllerKernel
 from ..core.scenarios import Table51
 from ..core.steering import SteeringGains
 from ..fmu import (
@@ -97,6 +97,9 @@ class Controller(WorkbenchSlave):
                                    element_deps=lambda i: ["beta_r", "omega_r", "beta_m", ("omega_m", i)])
         self.inputs = io.block(ALL_INPUTS)
         self.outputs = io.block(OUTPUTS)  # written at once, in this order, by _compute
+        # the compiled block reads and writes them: they must be its layouts (kernels.h), else the build fails
+        INTERFACE.layouts["CONTROLLER_INPUTS"].check(io.layout(ALL_INPUTS), n, "Controller inputs")
+        INTERFACE.layouts["CONTROLLER_OUTPUTS"].check(io.layout(OUTPUTS), n, "Controller outputs")
         self.robust = io.integer("robust_inverse", "output", "Steering inverses that were damped: 0 none, "
                                  "1 C1 W C1^T, 2 C2 P_N C2^T, 3 both", depends_on=STEERING_INPUTS)
         self.valid = io.integer("inputs_valid", "output", "1 when both quaternion inputs are usable (they are "

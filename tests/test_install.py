@@ -1,6 +1,7 @@
 """A wheel install used from another folder builds the FMUs and runs every command (no checkout)."""
 
 import os
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -15,9 +16,16 @@ ROOT = Path(__file__).resolve().parents[1]
 def installed(tmp_path_factory) -> Path:
     """The wheel of this tree (not editable), installed into a folder of its own."""
     base = tmp_path_factory.mktemp("install")
-    wheels, target = base / "wheels", base / "site"
+    wheels, target, source = base / "wheels", base / "site", base / "source"
+    # a copy of the sources: setuptools writes build/ and *.egg-info into the tree it builds
+    ignore = shutil.ignore_patterns("__pycache__", "*.pyc", "_kernels.*", "*.egg-info", "build")
+    source.mkdir()
+    for name in ("pyproject.toml", "README.md"):
+        shutil.copy2(ROOT / name, source / name)
+    for name in ("vscmg", "components"):
+        shutil.copytree(ROOT / name, source / name, ignore=ignore)
     build = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q",
-                            "-w", str(wheels), str(ROOT)], capture_output=True, text=True, timeout=300)
+                            "-w", str(wheels), str(source)], capture_output=True, text=True, timeout=300)
     assert build.returncode == 0, build.stderr
     wheel = next(wheels.glob("vscmg_workbench-*.whl"))
     with zipfile.ZipFile(wheel) as z:

@@ -32,8 +32,9 @@ PACKAGE = Path(__file__).resolve().parent
 CORE = PACKAGE / "core"
 FMI_LAYER = PACKAGE / "fmu"
 SLAVES = Path(components.__file__).resolve().parent
-KERNELS = CORE / "kernels.c"
-"""The compiled kernels (vscmg/core/native.py), built into each FMU's bundle where a compiler is present."""
+KERNELS = (CORE / "kernels.c", CORE / "kernels.h")
+"""The compiled kernels and their interface (vscmg/core/native.py), built into each FMU's bundle where a
+compiler is present."""
 BUNDLE = "vscmg_fmu"
 """The bundle's package name inside an FMU (not ``vscmg``: the host may have its own)."""
 FMUS = workbench.ALL_COMPONENTS
@@ -58,7 +59,7 @@ def _digest(paths: list[Path], extra: str = "") -> str:
 
 def shared_sources() -> list[Path]:
     """The code every FMU of a build shares: the core, its kernels, the FMI layer, the workarounds."""
-    return sorted(CORE.glob("*.py")) + [KERNELS] + sorted(FMI_LAYER.glob("*.py")) + [SLAVES / "__init__.py"]
+    return sorted(CORE.glob("*.py")) + list(KERNELS) + sorted(FMI_LAYER.glob("*.py")) + [SLAVES / "__init__.py"]
 
 
 def slave_source(model: str) -> Path:
@@ -78,7 +79,8 @@ def _stage_bundle(staging: Path, model: str, n: int, bid: str) -> Path:
         (bundle / name).mkdir(parents=True)
         for src in source.glob("*.py"):
             shutil.copy2(src, bundle / name / src.name)
-    shutil.copy2(KERNELS, bundle / "core" / KERNELS.name)
+    for source in KERNELS:
+        shutil.copy2(source, bundle / "core" / source.name)
     _compile_kernels(bundle / "core")
     # its own slave only: another FMU's bundle may serve this one (see _entry_point)
     (bundle / "components").mkdir()

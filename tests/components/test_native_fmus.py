@@ -20,7 +20,7 @@ def test_the_fmu_carries_its_compiled_kernels_and_their_source(fmus, model):
     with zipfile.ZipFile(fmus[model]) as z:
         names = set(z.namelist())
     assert f"resources/vscmg_fmu/core/{native.LIBRARY_NAME}" in names
-    assert "resources/vscmg_fmu/core/kernels.c" in names
+    assert "resources/vscmg_fmu/core/kernels.c" in names and "resources/vscmg_fmu/core/kernels.h" in names
 
 
 def _worst(a, b):

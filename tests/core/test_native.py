@@ -17,15 +17,13 @@ from vscmg.core.dynamics import (
 from vscmg.core.integrator import DEFAULT_TOLERANCE, IntegrationError, dormand_prince
 from vscmg.core.pointing import PointingSingularity, TargetPointing
 from vscmg.core.scenarios import Table51, table_5_1_initial_state
-from vscmg.core.steering import SteeringGains
+from vscmg.core.spacecraft import default_geometry, table_5_1_spacecraft
+from vscmg.core.steering import ROBUST_ATTITUDE, ROBUST_NONE, ROBUST_POWER, SteeringGains
 
-PLANT_OUTPUTS = ("beta", "omega", "gamma", "gamma_dot", "Omega", "omega_dot", "H_B", "H_N", "H_norm", "T_W", "P_W",
-                 "T_total", "P_shaft", "u_s", "u_g", "I_T")
-"""The Plant FMU's output order (components/plant.py), which vscmg_plant_outputs writes."""
-
-TORQUE_PLANT_OUTPUTS = ("beta", "omega", "gamma", "gamma_dot", "Omega", "omega_dot", "H_B", "H_N", "H_norm", "T_W",
-                        "P_W", "T_total", "P_shaft", "u_s_load", "u_g_load", "I_T", "gamma_ddot", "Omega_dot")
-"""The TorquePlant FMU's output order (components/torque_plant.py), which vscmg_torque_plant_outputs writes."""
+PLANT_OUTPUTS = tuple(name for name, _ in native.INTERFACE.layouts["PLANT_OUTPUTS"].fields)
+"""The Plant FMU's output order, which vscmg_plant_outputs writes (kernels.h)."""
+TORQUE_PLANT_OUTPUTS = tuple(name for name, _ in native.INTERFACE.layouts["TORQUE_PLANT_OUTPUTS"].fields)
+"""The TorquePlant FMU's output order, which vscmg_torque_plant_outputs writes (kernels.h)."""
 
 
 @pytest.fixture(scope="module")
@@ -160,27 +158,48 @@ def _python_controller(sc, gains, steering, inp):
                             inp[18 + 2 * n:], inp[0:4], inp[4:7], inp[7:10], float(inp[10]))
 
 
+@pytest.mark.parametrize("n", [3, 4, 6])
 @pytest.mark.parametrize("law", [1, 2])
-def test_controller_equals_the_python_kernel(lib, law):
+def test_controller_equals_the_numpy_reference(lib, law, n):
+    """The compiled block against the numpy form (controller.controller_commands) for n = 3, 4, 6,
+    every branch of the steering law taken: undamped; the power pivot damped (wheels at rest, power
+    asked: the compiled block damps it too); the attitude Gram matrix damped (spin axes almost in
+    one plane: the compiled block hands it back, CONTROL_GRAM_LOST, and the numpy form damps it; built
+    for n = 4 and 6 by turning every spin axis to within 1e-5 rad of the x-y plane, which the three-axis
+    cluster's z-gimbal cannot leave)."""
     t51 = Table51()
-    sc, n = t51.spacecraft, t51.spacecraft.n
+    sc = table_5_1_spacecraft(*default_geometry(n))
     gains = ControlGains(K=t51.K, k=t51.k, law=law)
     steering = SteeringGains(W_s0=t51.W_s0, W_g0=t51.W_g0, mu=t51.mu, lam=t51.lam)
-    inputs, outputs = np.zeros(18 + 3 * n), np.zeros(3 * n + 12)
+    layouts = native.INTERFACE.layouts
+    inputs, outputs = np.zeros(layouts["CONTROLLER_INPUTS"].size(n)), np.zeros(layouts["CONTROLLER_OUTPUTS"].size(n))
+    gamma = layouts["CONTROLLER_INPUTS"].slices(n)["gamma_m"]
     kernel = native.ControllerKernel(lib, sc, gains, steering, inputs, outputs)
-    rng = np.random.default_rng(20 + law)
-    flags = set()
-    for trial in range(300):
-        inputs[:] = _controller_inputs(rng, n)
+    rng = np.random.default_rng(20 + law + 10 * n)
+    compiled, reference = set(), set()
+    for trial in range(303):
+        if trial < 300:
+            inputs[:] = _controller_inputs(rng, n)
+        else:  # wheels and body at rest (no power can be exchanged); then spin axes within ~1e-5 rad of a plane
+            inputs[:] = _controller_inputs(rng, n, Omega_scale=0.0, omega_scale=0.0)
+            inputs[4:10] = 0.0
+            if trial > 300:
+                inputs[gamma] = np.arctan2(-sc.G_s0[2], sc.G_t0[2]) + 1e-5 * rng.normal(size=n)
         status, robust = kernel.compute()
         r = _python_controller(sc, gains, steering, inputs)
+        reference.add(r.steering.robust)
+        if status == native.CONTROL_GRAM_LOST:  # handed back: the numpy form answers
+            continue
         s, e = r.steering, r.error
         expected = np.concatenate([s.gamma_ddot_c, s.Omega_dot_c, s.gamma_dot_d, r.tau_r, (s.delta, s.W_s),
                                    e.beta_error, e.omega_error])
         assert status == native.CONTROL_OK and robust == s.robust, (trial, status, robust, s.robust)
-        flags.add(robust)
-        # a few elements are differences of large terms: relative to the largest of their kind
-        assert _close(outputs, expected, 1e-11), (trial, np.argmax(np.abs(outputs - expected)))
+        compiled.add(robust)
+        # relative to the largest element of its kind; delta = sqrt(lambda_min(C1 C1^T)) from the closed-form
+        # eigenvalues (C) and LAPACK (numpy) differ by ~ eps cond(C1 C1^T), up to 1e5 here: 1e-9
+        assert _close(outputs, expected, 1e-9), (trial, np.argmax(np.abs(outputs - expected)))
+    assert {ROBUST_NONE, ROBUST_POWER} <= compiled, compiled
+    assert n == 3 or any(f & ROBUST_ATTITUDE for f in reference), reference
 
 
 def test_controller_hands_the_degenerate_cases_back(lib):

@@ -59,13 +59,10 @@ def controller_block(
 ) -> ControllerOutput | None:
     """The Controller block as the FMU runs it: both quaternions normalised, and None (command
     nothing) when one is shorter than MIN_QUATERNION_NORM, e.g. a Jacobi master's first step.
-    Computed by the plain-float kernel (``controller_kernel``), equal to ``controller_commands``
-    to round-off."""
+    The readable reference of the compiled block (``vscmg_controller`` in kernels.c)."""
     beta_r, beta_m = np.asarray(beta_r, dtype=float), np.asarray(beta_m, dtype=float)
     norm_r, norm_m = math.sqrt(float(beta_r @ beta_r)), math.sqrt(float(beta_m @ beta_m))
     if min(norm_r, norm_m) < MIN_QUATERNION_NORM:
         return None
-    from .controller_kernel import controller_kernel
-
-    return controller_kernel(sc, gains, steering_gains, beta_m / norm_m, omega_m, gamma_m, gamma_dot_m, Omega_m,
-                             beta_r / norm_r, omega_r, omega_r_dot, P_ref)
+    return controller_commands(sc, gains, steering_gains, beta_m / norm_m, omega_m, gamma_m, gamma_dot_m, Omega_m,
+                               beta_r / norm_r, omega_r, omega_r_dot, P_ref)

@@ -10,7 +10,7 @@
  *   vscmg_torque_plant_step / _outputs
  *                        the same for the torque-input plant (dynamics.advance_torque,
  *                        torque_diagnostics; SPEC §16), in the TorquePlant FMU's output order.
- *   vscmg_controller     controller.controller_block = controller_kernel.controller_kernel:
+ *   vscmg_controller     controller.controller_block (controller_commands):
  *                        required torque (law I or II), weighted steering, singularity measure
  *                        and null-motion power tracking, in the Controller FMU's output order.
  *   vscmg_pointing       pointing.TargetPointing (with orbit.KeplerOrbit.state): the tracking
@@ -19,13 +19,15 @@
  * Constants of the spacecraft ("k"): I_fixed = I_sc + sum J_g g_g g_g^T as its upper triangle
  * (a11 a12 a13 a22 a23 a33), then per unit s0(3) t0(3) g(3) J_s J_t J_g I_Ws: 6 + 13 n values
  * (native.spacecraft_constants).  SI units; vectors in B unless the name says N or R.
+ * kernels.h declares the interface (prototypes, status codes, buffer layouts) once; native.py reads it.
  * tests/core/test_native.py checks every function against its Python kernel.
  */
 #include <math.h>
 #include <string.h>
 
+#include "kernels.h" /* the interface: prototypes, status codes, buffer layouts */
+
 #define UNIT(k, j) ((k) + 6 + 13 * (j))
-#define MAX_UNITS 64 /* the largest n of the torque plant and the controller (stack buffers) */
 
 /* ---------------------------------------------------------------- dynamics -- */
 
@@ -105,12 +107,12 @@ static void derivative(int n, const double *k, const double *x, const double *gd
 /* The accelerations that motor torques u_s, u_g produce (dynamics.torque_accelerations, SPEC §16):
  * gamma_ddot* and Omega_dot* of every unit, omega_dot from M omega_dot = I_T omega_dot(§4; *),
  * M = I_T - sum (J_g g_g g_g^T + I_Ws g_s g_s^T), then gamma_ddot = * - g_g.omega_dot,
- * Omega_dot = * - g_s.omega_dot.  n <= MAX_UNITS. */
+ * Omega_dot = * - g_s.omega_dot.  n <= VSCMG_MAX_UNITS. */
 static void torque_accelerations(int n, const double *k, const double *x, const double *u_s, const double *u_g,
                                  const double *tau, double *w_dot, double *gdd, double *Od)
 {
     const double *w = x + 4, *gamma = x + 7, *gamma_dot = x + 7 + n, *Omega = x + 7 + 2 * n;
-    double gs[MAX_UNITS][3], I[6], w4[3];
+    double gs[VSCMG_MAX_UNITS][3], I[6], w4[3];
     for (int j = 0; j < n; j++) {
         const double *u = UNIT(k, j), *s0 = u, *t0 = u + 3;
         const double J_s = u[9], J_t = u[10], J_g = u[11], I_Ws = u[12];
@@ -150,7 +152,7 @@ static void torque_accelerations(int n, const double *k, const double *x, const 
 static void torque_derivative(int n, const double *k, const double *x, const double *u_s, const double *u_g,
                               const double *tau, double *dx)
 {
-    double w_dot[3], gdd[MAX_UNITS], Od[MAX_UNITS];
+    double w_dot[3], gdd[VSCMG_MAX_UNITS], Od[VSCMG_MAX_UNITS];
     torque_accelerations(n, k, x, u_s, u_g, tau, w_dot, gdd, Od);
     derivative(n, k, x, gdd, Od, tau, dx);
 }
@@ -171,30 +173,24 @@ static const double A[7][6] = {
 static const double E[7] = {71.0 / 57600, 0.0, -71.0 / 16695, 71.0 / 1920, -17253.0 / 339200, 22.0 / 525,
                             -1.0 / 40};
 
-enum { STEP_OK = 0, STEP_DIVERGED = 1, STEP_TOO_MANY = 2, STEP_TOO_LARGE = 3, STEP_NOT_FINITE = 4,
-       STEP_INPUT_NOT_FINITE = 5 };
-#define MAX_STATE 256
-
-void vscmg_plant_outputs(int n, const double *k, const double *x, const double *gdd, const double *Od,
-                         const double *tau, double *out);
 
 /* Advance x (7 + 3n) by h with the inputs held; *hint: sub-step hint in/out (0: none);
  * *substeps: accepted sub-steps; *evaluations: incremented by the derivative evaluations made;
- * out (unless NULL): vscmg_plant_outputs at the new state.  Returns STEP_OK, STEP_DIVERGED,
- * STEP_TOO_MANY, STEP_NOT_FINITE (the new state has a NaN or infinity) or STEP_INPUT_NOT_FINITE
- * (a held input has: checked first); x is left as it was unless STEP_OK. */
+ * out (unless NULL): vscmg_plant_outputs at the new state.  Returns VSCMG_STEP_OK, VSCMG_STEP_DIVERGED,
+ * VSCMG_STEP_TOO_MANY, VSCMG_STEP_NOT_FINITE (the new state has a NaN or infinity) or VSCMG_STEP_INPUT_NOT_FINITE
+ * (a held input has: checked first); x is left as it was unless VSCMG_STEP_OK. */
 static int dormand_prince_step(Derivative f, int n, const double *k, double *x, const double *gdd,
                                const double *Od, const double *tau, double h, double tol, double *hint,
                                int max_substeps, int *substeps, long long *evaluations)
 {
     const int size = 7 + 3 * n;
-    double K[7][MAX_STATE], y[MAX_STATE], xc[MAX_STATE];
-    if (size > MAX_STATE) return STEP_TOO_LARGE;
+    double K[7][VSCMG_MAX_STATE], y[VSCMG_MAX_STATE], xc[VSCMG_MAX_STATE];
+    if (size > VSCMG_MAX_STATE) return VSCMG_STEP_TOO_LARGE;
     for (int i = 0; i < n; ++i)
-        if (!isfinite(gdd[i]) || !isfinite(Od[i])) return STEP_INPUT_NOT_FINITE;
-    if (!isfinite(tau[0]) || !isfinite(tau[1]) || !isfinite(tau[2])) return STEP_INPUT_NOT_FINITE;
+        if (!isfinite(gdd[i]) || !isfinite(Od[i])) return VSCMG_STEP_INPUT_NOT_FINITE;
+    if (!isfinite(tau[0]) || !isfinite(tau[1]) || !isfinite(tau[2])) return VSCMG_STEP_INPUT_NOT_FINITE;
     *substeps = 0;
-    if (h == 0.0) return STEP_OK;
+    if (h == 0.0) return VSCMG_STEP_OK;
     const double direction = h > 0 ? 1.0 : -1.0, span = fabs(h);
     double dt = *hint != 0.0 ? fmin(fabs(*hint), span) : span;
     double done = 0.0, hint_out = *hint;
@@ -227,8 +223,8 @@ static int dormand_prince_step(Derivative f, int n, const double *k, double *x, 
         }
         if (nan) norm = NAN;
         tries++;
-        if (!isfinite(norm) && dt < 1e-9 * span) return STEP_DIVERGED;
-        if (tries > max_substeps) return STEP_TOO_MANY;
+        if (!isfinite(norm) && dt < 1e-9 * span) return VSCMG_STEP_DIVERGED;
+        if (tries > max_substeps) return VSCMG_STEP_TOO_MANY;
         double grow;
         if (!isfinite(norm)) grow = 0.2;
         else if (norm == 0.0) grow = 5.0;
@@ -249,10 +245,10 @@ static int dormand_prince_step(Derivative f, int n, const double *k, double *x, 
     for (int e = 0; e < 4; e++) xc[e] /= q;
     *substeps = steps;
     for (int e = 0; e < size; e++)
-        if (!isfinite(xc[e])) return STEP_NOT_FINITE;
+        if (!isfinite(xc[e])) return VSCMG_STEP_NOT_FINITE;
     memcpy(x, xc, size * sizeof(double));
     *hint = hint_out;
-    return STEP_OK;
+    return VSCMG_STEP_OK;
 }
 
 int vscmg_plant_step(int n, const double *k, double *x, const double *gdd, const double *Od, const double *tau,
@@ -261,23 +257,20 @@ int vscmg_plant_step(int n, const double *k, double *x, const double *gdd, const
 {
     const int status = dormand_prince_step(derivative, n, k, x, gdd, Od, tau, h, tol, hint, max_substeps, substeps,
                                            evaluations);
-    if (status == STEP_OK && out) vscmg_plant_outputs(n, k, x, gdd, Od, tau, out);
+    if (status == VSCMG_STEP_OK && out) vscmg_plant_outputs(n, k, x, gdd, Od, tau, out);
     return status;
 }
 
-void vscmg_torque_plant_outputs(int n, const double *k, const double *x, const double *u_s, const double *u_g,
-                                const double *tau, double *out);
-
 /* vscmg_plant_step for the torque-input plant: u_s, u_g [N m] held instead of the accelerations;
- * out (unless NULL): vscmg_torque_plant_outputs.  n <= MAX_UNITS, else STEP_TOO_LARGE. */
+ * out (unless NULL): vscmg_torque_plant_outputs.  n <= VSCMG_MAX_UNITS, else VSCMG_STEP_TOO_LARGE. */
 int vscmg_torque_plant_step(int n, const double *k, double *x, const double *u_s, const double *u_g,
                             const double *tau, double h, double tol, double *hint, int max_substeps, int *substeps,
                             long long *evaluations, double *out)
 {
-    if (n > MAX_UNITS) return STEP_TOO_LARGE;
+    if (n > VSCMG_MAX_UNITS) return VSCMG_STEP_TOO_LARGE;
     const int status = dormand_prince_step(torque_derivative, n, k, x, u_s, u_g, tau, h, tol, hint, max_substeps,
                                            substeps, evaluations);
-    if (status == STEP_OK && out) vscmg_torque_plant_outputs(n, k, x, u_s, u_g, tau, out);
+    if (status == VSCMG_STEP_OK && out) vscmg_torque_plant_outputs(n, k, x, u_s, u_g, tau, out);
     return status;
 }
 
@@ -343,8 +336,8 @@ void vscmg_plant_outputs(int n, const double *k, const double *x, const double *
 void vscmg_torque_plant_outputs(int n, const double *k, const double *x, const double *u_s, const double *u_g,
                                 const double *tau, double *out)
 {
-    double w_dot[3], gdd[MAX_UNITS], Od[MAX_UNITS];
-    if (n > MAX_UNITS) return;
+    double w_dot[3], gdd[VSCMG_MAX_UNITS], Od[VSCMG_MAX_UNITS];
+    if (n > VSCMG_MAX_UNITS) return;
     torque_accelerations(n, k, x, u_s, u_g, tau, w_dot, gdd, Od);
     vscmg_plant_outputs(n, k, x, gdd, Od, tau, out);
     double *load_s = out + 21 + 3 * n, *load_g = out + 21 + 4 * n, *acc = out + 30 + 5 * n;
@@ -359,7 +352,7 @@ void vscmg_torque_plant_outputs(int n, const double *k, const double *x, const d
 
 /* -------------------------------------------------------------- controller -- */
 
-/* (lowest, highest) eigenvalue of the symmetric [[a b c] [b d e] [c e f]] (controller_kernel._eigen_extremes) */
+/* (lowest, highest) eigenvalue of the symmetric [[a b c] [b d e] [c e f]] (closed form; numpy's eigvalsh in steering.singularity_measure) */
 static void eigen_extremes(double a, double b, double c, double d, double e, double f, double *low, double *high)
 {
     const double p1 = b * b + c * c + e * e, q = (a + d + f) / 3.0;
@@ -384,34 +377,33 @@ static void dcm(double b0, double b1, double b2, double b3, double L[3][3])
     L[2][0] = 2.0 * (b1 * b3 + b0 * b2); L[2][1] = 2.0 * (b2 * b3 - b0 * b1); L[2][2] = b0 * b0 - b1 * b1 - b2 * b2 + b3 * b3;
 }
 
-enum { CONTROL_OK = 0, CONTROL_GRAM_LOST = 1, CONTROL_NO_ATTITUDE = 2, CONTROL_TOO_LARGE = 3, CONTROL_NOT_FINITE = 4 };
 
 /* The Controller block.  gains: K(9, row-major) k law; steer: W_s0 W_g0 mu lambda CONDITION_LIMIT
  * POWER_PIVOT_LIMIT MIN_QUATERNION_NORM; in: beta_r(4) omega_r(3) omega_r_dot(3) P_ref beta_m(4)
  * omega_m(3) gamma_m(n) gamma_dot_m(n) Omega_m(n); out: gamma_ddot_c(n) Omega_dot_c(n)
  * gamma_dot_d(n) tau_r(3) delta W_s beta_err(4) omega_err(3); *robust: 1 = C1 W C1^T damped,
- * 2 = C2 P_N C2^T damped.  CONTROL_GRAM_LOST: the Gram matrix lost its digits (the caller takes
- * the SVD path of the Python kernel); CONTROL_NO_ATTITUDE: a quaternion is too short (the caller
- * commands nothing); CONTROL_NOT_FINITE: an input is NaN or infinite (the caller names it); out is
+ * 2 = C2 P_N C2^T damped.  VSCMG_CONTROL_GRAM_LOST: the Gram matrix lost its digits (the caller takes
+ * the SVD path of the Python kernel); VSCMG_CONTROL_NO_ATTITUDE: a quaternion is too short (the caller
+ * commands nothing); VSCMG_CONTROL_NOT_FINITE: an input is NaN or infinite (the caller names it); out is
  * then not written. */
 int vscmg_controller(int n, const double *k, const double *gains, const double *steer, const double *in,
                      double *out, int *robust_out)
 {
-    if (n > MAX_UNITS) return CONTROL_TOO_LARGE;
+    if (n > VSCMG_MAX_UNITS) return VSCMG_CONTROL_TOO_LARGE;
     for (int i = 0; i < 18 + 3 * n; ++i)
-        if (!isfinite(in[i])) return CONTROL_NOT_FINITE;
+        if (!isfinite(in[i])) return VSCMG_CONTROL_NOT_FINITE;
     const double *beta_r_in = in, *wr = in + 4, *wrd = in + 7, P_ref = in[10], *beta_in = in + 11,
                  *omega = in + 15, *gamma = in + 18, *gamma_dot = in + 18 + n, *Omega = in + 18 + 2 * n;
     const double nr = sqrt(beta_r_in[0] * beta_r_in[0] + beta_r_in[1] * beta_r_in[1] + beta_r_in[2] * beta_r_in[2]
                            + beta_r_in[3] * beta_r_in[3]);
     const double nm = sqrt(beta_in[0] * beta_in[0] + beta_in[1] * beta_in[1] + beta_in[2] * beta_in[2]
                            + beta_in[3] * beta_in[3]);
-    if (fmin(nr, nm) < steer[6]) return CONTROL_NO_ATTITUDE;
+    if (fmin(nr, nm) < steer[6]) return VSCMG_CONTROL_NO_ATTITUDE;
     const double b0 = beta_in[0] / nm, b1 = beta_in[1] / nm, b2 = beta_in[2] / nm, b3 = beta_in[3] / nm;
     const double r0 = beta_r_in[0] / nr, r1 = beta_r_in[1] / nr, r2 = beta_r_in[2] / nr, r3 = beta_r_in[3] / nr;
     const double w1 = omega[0], w2 = omega[1], w3 = omega[2];
     double a11 = k[0], a12 = k[1], a13 = k[2], a22 = k[3], a23 = k[4], a33 = k[5];
-    double gs[MAX_UNITS][3], gt[MAX_UNITS][3];
+    double gs[VSCMG_MAX_UNITS][3], gt[VSCMG_MAX_UNITS][3];
     for (int j = 0; j < n; j++) {
         const double *u = UNIT(k, j), J_s = u[9], J_t = u[10];
         const double c = cos(gamma[j]), s = sin(gamma[j]);
@@ -466,7 +458,7 @@ int vscmg_controller(int n, const double *k, const double *gains, const double *
     }
 #undef I_T
     /* C1 = [E D] column by column, E Omega */
-    double cols[2 * MAX_UNITS][3];
+    double cols[2 * VSCMG_MAX_UNITS][3];
     double e1 = 0, e2 = 0, e3 = 0;
     for (int j = 0; j < n; j++) {
         const double I_Ws = UNIT(k, j)[12];
@@ -494,10 +486,10 @@ int vscmg_controller(int n, const double *k, const double *gains, const double *
     }
     double low, high;
     eigen_extremes(G[0], G[1], G[2], G[3], G[4], G[5], &low, &high);
-    if (!(low > 1e-8 * high)) return CONTROL_GRAM_LOST;
+    if (!(low > 1e-8 * high)) return VSCMG_CONTROL_GRAM_LOST;
     const double delta = sqrt(low);
     const double W_s = steer[0] * exp(-steer[2] * delta);
-    double weights[2 * MAX_UNITS];
+    double weights[2 * VSCMG_MAX_UNITS];
     for (int j = 0; j < n; j++) { weights[j] = W_s; weights[n + j] = steer[1]; }
     double S[6] = {0};
     for (int c = 0; c < 2 * n; c++) {
@@ -513,7 +505,7 @@ int vscmg_controller(int n, const double *k, const double *gains, const double *
         S[0] += damp; S[3] += damp; S[5] += damp;
         robust |= 1;
     }
-    double y[3], z_[3], u0[2 * MAX_UNITS], v[2 * MAX_UNITS], C2[2 * MAX_UNITS], c1c2[3] = {0, 0, 0};
+    double y[3], z_[3], u0[2 * VSCMG_MAX_UNITS], v[2 * VSCMG_MAX_UNITS], C2[2 * VSCMG_MAX_UNITS], c1c2[3] = {0, 0, 0};
     solve_sym(S, F_pv, y);
     for (int c = 0; c < 2 * n; c++)
         u0[c] = weights[c] * (cols[c][0] * y[0] + cols[c][1] * y[1] + cols[c][2] * y[2]);
@@ -527,7 +519,7 @@ int vscmg_controller(int n, const double *k, const double *gains, const double *
     for (int c = 0; c < n; c++) { pivot += C2[c] * v[c]; scale += C2[c] * C2[c]; }
     for (int c = 0; c < n; c++) P_m -= C2[c] * u0[c];
     double *gamma_ddot_c = out, *Omega_dot_c = out + n, *gamma_dot_d = out + 2 * n;
-    double uu[2 * MAX_UNITS];
+    double uu[2 * VSCMG_MAX_UNITS];
     if (scale == 0.0) {
         memcpy(uu, u0, 2 * n * sizeof(double));
         if (P_m != 0.0) robust |= 2;
@@ -551,7 +543,7 @@ int vscmg_controller(int n, const double *k, const double *gains, const double *
     for (int i = 0; i < 4; i++) rest[5 + i] = beta_err[i];
     for (int i = 0; i < 3; i++) rest[9 + i] = dw[i];
     *robust_out = robust;
-    return CONTROL_OK;
+    return VSCMG_CONTROL_OK;
 }
 
 /* ---------------------------------------------------------------- pointing -- */
@@ -621,12 +613,11 @@ static void quaternion_from_dcm(const double c[3][3], double *b)
     for (int j = 0; j < 4; j++) b[j] /= norm;
 }
 
-enum { POINTING_OK = 0, POINTING_SINGULAR = 1 };
 
 /* The target-pointing reference at t (pointing.TargetPointing.__call__ with orbit.KeplerOrbit.state
  * and orbit.rotating_target).  orbit: a e n M0 mu sqrt(1-e^2) sqrt(mu a) P(3) Q(3); target:
  * r0(3) earth_rate sun(3) SINGULAR_LIMIT.  out: beta_r(4) omega_r(3) omega_r_dot(3) r(3) (the
- * spacecraft position).  POINTING_SINGULAR: |z_R x l_s| < SINGULAR_LIMIT, its value in *size. */
+ * spacecraft position).  VSCMG_POINTING_SINGULAR: |z_R x l_s| < SINGULAR_LIMIT, its value in *size. */
 int vscmg_pointing(const double *orbit, const double *target, double t, double *out, double *size)
 {
     const double a = orbit[0], e = orbit[1], n = orbit[2], M0 = orbit[3], mu = orbit[4], root = orbit[5],
@@ -665,7 +656,7 @@ int vscmg_pointing(const double *orbit, const double *target, double t, double *
     const Jet zj = jet_normalize(&line);
     const Jet y_raw = jet_cross(&zj, &sun_jet);
     *size = pow(dot3(y_raw.v[0], y_raw.v[0]), 0.5);
-    if (*size < limit) return POINTING_SINGULAR;
+    if (*size < limit) return VSCMG_POINTING_SINGULAR;
     const Jet yj = jet_normalize(&y_raw);
     const Jet xj = jet_cross(&yj, &zj);
     double L[3][3][3];  /* L[d][row][col]: d-th derivative of L_RN = [x; y; z] */
@@ -689,5 +680,5 @@ int vscmg_pointing(const double *orbit, const double *target, double t, double *
     out[8] = 0.5 * (M2[0][2] - M2[2][0]);
     out[9] = 0.5 * (M2[1][0] - M2[0][1]);
     out[10] = rs[0]; out[11] = rs[1]; out[12] = rs[2];
-    return POINTING_OK;
+    return VSCMG_POINTING_OK;
 }

@@ -4,8 +4,9 @@
 ``gcc`` or ``clang``) into ``_kernels<suffix>`` next to this module inside each FMU's
 bundle.  Where no compiler was present, the library does not load on this platform, or
 ``VSCMG_NATIVE=0`` is set, :func:`library` returns None and the blocks use the Python
-kernels (``dynamics``, ``integrator``, ``controller_kernel``), which remain the reference:
-``tests/core/test_native.py`` checks the two against each other.
+kernels (``dynamics``, ``integrator``, ``controller``, ``pointing``), which remain the reference:
+``tests/core/test_native.py`` checks the two against each other.  The interface (argument types,
+status codes, buffer layouts) is declared once, in ``kernels.h`` (``kernel_interface``).
 
 :class:`PlantKernel` and :class:`ControllerKernel` bind the FMU's fixed buffers (state,
 held inputs, the outputs block) once, so a step is one foreign call without conversions.
@@ -24,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from .integrator import MAX_SUBSTEPS, IntegrationError
+from .kernel_interface import read as read_interface
 from .spacecraft import Spacecraft
 
 SOURCE = Path(__file__).with_name("kernels.c")
@@ -31,18 +33,25 @@ LIBRARY_NAME = "_kernels" + {"win32": ".dll", "darwin": ".dylib"}.get(sys.platfo
 DISABLE_VARIABLE = "VSCMG_NATIVE"
 """Set to 0 to run the Python kernels even where the compiled ones are present."""
 
+INTERFACE = read_interface()
+"""kernels.h: every constant, buffer layout and function of the compiled kernels."""
+_C = INTERFACE.constants
 _STEP_ERRORS = {
-    1: "the state became non-finite (diverging) within a step of {h:g} s",
-    2: "more than {max_substeps} sub-steps in a step of {h:g} s",
-    3: "the state has more elements than the compiled kernel supports",
+    _C["STEP_DIVERGED"]: "the state became non-finite (diverging) within a step of {h:g} s",
+    _C["STEP_TOO_MANY"]: "more than {max_substeps} sub-steps in a step of {h:g} s",
+    _C["STEP_TOO_LARGE"]: "the state has more elements than the compiled kernel supports",
 }
-STEP_NOT_FINITE = 4
-STEP_INPUT_NOT_FINITE = 5
+STEP_NOT_FINITE = _C["STEP_NOT_FINITE"]
+STEP_INPUT_NOT_FINITE = _C["STEP_INPUT_NOT_FINITE"]
+MAX_UNITS = _C["MAX_UNITS"]
 
 
 class NonFiniteInput(ValueError):
     """A held input of the compiled Plant step is NaN or infinite (the step was not taken)."""
-CONTROL_OK, CONTROL_GRAM_LOST, CONTROL_NO_ATTITUDE, CONTROL_NOT_FINITE = 0, 1, 2, 4
+
+
+CONTROL_OK, CONTROL_GRAM_LOST, CONTROL_NO_ATTITUDE, CONTROL_NOT_FINITE = (
+    _C[f"CONTROL_{name}"] for name in ("OK", "GRAM_LOST", "NO_ATTITUDE", "NOT_FINITE"))
 
 _loaded: dict[str, ctypes.CDLL | None] = {}
 
@@ -91,20 +100,15 @@ def library(path: str | Path | None = None) -> ctypes.CDLL | None:
     return _loaded[file]
 
 
+_CTYPES = {"int": ctypes.c_int, "double": ctypes.c_double, "pointer": ctypes.c_void_p, "void": None}
+
+
 def _declare(lib: ctypes.CDLL) -> ctypes.CDLL:
-    p, i, d = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
-    lib.vscmg_plant_step.argtypes = [i, p, p, p, p, p, d, d, p, i, p, p, p]
-    lib.vscmg_plant_step.restype = i
-    lib.vscmg_plant_outputs.argtypes = [i, p, p, p, p, p, p]
-    lib.vscmg_plant_outputs.restype = None
-    lib.vscmg_torque_plant_step.argtypes = [i, p, p, p, p, p, d, d, p, i, p, p, p]
-    lib.vscmg_torque_plant_step.restype = i
-    lib.vscmg_torque_plant_outputs.argtypes = [i, p, p, p, p, p, p]
-    lib.vscmg_torque_plant_outputs.restype = None
-    lib.vscmg_controller.argtypes = [i, p, p, p, p, p, p]
-    lib.vscmg_controller.restype = i
-    lib.vscmg_pointing.argtypes = [p, p, d, p, p]
-    lib.vscmg_pointing.restype = i
+    """Every function of kernels.h with its argument and result types."""
+    for function in INTERFACE.functions.values():
+        bound = getattr(lib, function.name)
+        bound.argtypes = [_CTYPES[a] for a in function.arguments]
+        bound.restype = _CTYPES[function.returns]
     return lib
 
 
@@ -115,7 +119,15 @@ def spacecraft_constants(sc: Spacecraft) -> np.ndarray:
     values = [a11, a12, a13, a22, a23, a33]
     for s0, t0, g, J_s, J_t, J_g, I_Ws in k.units:
         values += [*s0, *t0, *g, J_s, J_t, J_g, I_Ws]
-    return np.array(values, dtype=float)
+    return _laid_out(values, "CONSTANTS", sc.n)
+
+
+def _laid_out(values, layout: str, n: int = 0) -> np.ndarray:
+    """``values`` as a float64 buffer, checked against VSCMG_<layout>_LAYOUT of kernels.h."""
+    array = np.array(values, dtype=float)
+    if array.shape != (INTERFACE.layouts[layout].size(n),):
+        raise RuntimeError(f"{len(array)} values do not match VSCMG_{layout}_LAYOUT in kernels.h")
+    return array
 
 
 def _address(array: np.ndarray) -> int:
@@ -129,16 +141,16 @@ class PlantKernel:
 
     ``x`` (7 + 3n) is advanced in place; ``held`` = [gamma_ddot(n), Omega_dot(n), tau_d(3)] are
     the inputs held over the step, read at each call; ``outputs`` receives ``dynamics.diagnostics`` in the Plant
-    FMU's order (30 + 5n values, see kernels.c).  With ``torque=True`` the torque-input plant (SPEC §16):
+    FMU's order (kernels.h, VSCMG_PLANT_OUTPUTS_LAYOUT).  With ``torque=True`` the torque-input plant (SPEC §16):
     ``held`` = [u_s(n), u_g(n), tau_d(3)] and ``outputs`` = ``dynamics.torque_diagnostics`` in the TorquePlant
-    FMU's order (30 + 7n values).
+    FMU's order (VSCMG_TORQUE_PLANT_OUTPUTS_LAYOUT).
     """
 
     def __init__(self, lib: ctypes.CDLL, sc: Spacecraft, x: np.ndarray, held: np.ndarray, outputs: np.ndarray,
                  torque: bool = False):
         n = sc.n
-        size = 30 + (7 if torque else 5) * n
-        if x.shape != (7 + 3 * n,) or held.shape != (2 * n + 3,) or outputs.shape != (size,):
+        size = INTERFACE.layouts["TORQUE_PLANT_OUTPUTS" if torque else "PLANT_OUTPUTS"].size(n)
+        if x.shape != (INTERFACE.layouts["STATE"].size(n),) or held.shape != (2 * n + 3,) or outputs.shape != (size,):
             raise ValueError("PlantKernel: buffer sizes do not match the spacecraft")
         self._lib, self.n = lib, n
         self._step = lib.vscmg_torque_plant_step if torque else lib.vscmg_plant_step
@@ -191,13 +203,15 @@ class ControllerKernel:
         from .steering import CONDITION_LIMIT, POWER_PIVOT_LIMIT
 
         n = sc.n
-        if inputs.shape != (18 + 3 * n,) or outputs.shape != (3 * n + 12,):
+        layouts = INTERFACE.layouts
+        if (inputs.shape != (layouts["CONTROLLER_INPUTS"].size(n),)
+                or outputs.shape != (layouts["CONTROLLER_OUTPUTS"].size(n),)):
             raise ValueError("ControllerKernel: buffer sizes do not match the spacecraft")
         self._lib = lib
         self._constants = spacecraft_constants(sc)
-        self._gains = np.array([*np.asarray(gains.K, float).ravel(), gains.k, float(gains.law)])
-        self._steering = np.array([steering.W_s0, steering.W_g0, steering.mu, steering.lam, CONDITION_LIMIT,
-                                   POWER_PIVOT_LIMIT, MIN_QUATERNION_NORM], dtype=float)
+        self._gains = _laid_out([*np.asarray(gains.K, float).ravel(), gains.k, float(gains.law)], "CONTROLLER_GAINS")
+        self._steering = _laid_out([steering.W_s0, steering.W_g0, steering.mu, steering.lam, CONDITION_LIMIT,
+                                    POWER_PIVOT_LIMIT, MIN_QUATERNION_NORM], "CONTROLLER_STEERING")
         self._robust = ctypes.c_int(0)
         self._args = (n, _address(self._constants), _address(self._gains), _address(self._steering),
                       _address(inputs), _address(outputs), ctypes.addressof(self._robust))
@@ -221,11 +235,11 @@ class CompiledPointing:
         a, root, h, P, Q = orbit._constants
         self.pointing = pointing
         self._lib = lib
-        self._orbit = np.array([a, orbit.eccentricity, orbit.mean_motion, orbit.mean_anomaly, orbit.mu, root, h,
-                                *P, *Q])
-        self._target = np.array([*np.asarray(pointing.target, float), pointing.earth_rate,
-                                 *np.asarray(pointing.sun, float), SINGULAR_LIMIT])
-        self._out = np.zeros(13)
+        self._orbit = _laid_out([a, orbit.eccentricity, orbit.mean_motion, orbit.mean_anomaly, orbit.mu, root, h,
+                                 *P, *Q], "POINTING_ORBIT")
+        self._target = _laid_out([*np.asarray(pointing.target, float), pointing.earth_rate,
+                                  *np.asarray(pointing.sun, float), SINGULAR_LIMIT], "POINTING_TARGET")
+        self._out = np.zeros(INTERFACE.layouts["POINTING_OUTPUTS"].size(0))
         self._size = ctypes.c_double(0.0)
         self._args = (_address(self._orbit), _address(self._target))
         self._refs = (_address(self._out), ctypes.addressof(self._size))

@@ -10,7 +10,7 @@ from ..core.attitude import check_unit_quaternion
 from ..core.dynamics import StateLayout, advance, diagnostics
 from ..core.errors import ParameterError
 from ..core.integrator import DEFAULT_TOLERANCE, IntegrationError
-from ..core.native import NonFiniteInput, PlantKernel
+from ..core.native import INTERFACE, NonFiniteInput, PlantKernel
 from ..core.scenarios import table_5_1_initial_state
 from .parameters import check_finite, declare_spacecraft, spacecraft_from
 from .slave import WorkbenchSlave
@@ -92,6 +92,9 @@ class PlantSlave(WorkbenchSlave):
             out[name] = io.real(name, "output", lab, unit, text, display_unit=disp, initial_depends_on=held)
         self.out = out
         self.outputs = io.block(list(out))  # every output, written at once by _publish
+        # the compiled kernels write this block: it must be their layout (kernels.h), else the build fails
+        INTERFACE.layouts["TORQUE_PLANT_OUTPUTS" if self.TORQUE_INPUT else "PLANT_OUTPUTS"].check(
+            io.layout(list(out)), n, f"{self.MODEL} outputs")
         self.held_inputs = io.block(list(self.held_names))
         self.x = None
         self.sc = None

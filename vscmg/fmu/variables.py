@@ -97,6 +97,10 @@ class VariableTable:
         """Backing array (or list) of a declared signal."""
         return self.signals[name].values
 
+    def layout(self, names: Sequence[str]) -> list[tuple[str, int]]:
+        """(name, number of elements) of the given signals, in order (a kernel buffer's layout)."""
+        return [(name, len(self.signals[name].values)) for name in names]
+
     def block(self, names: Sequence[str]) -> np.ndarray:
         """One view over Real signals declared one after another (read or write them at once)."""
         start = self._position_of(self.signals[names[0]].values)

@@ -9,7 +9,7 @@ from fmpy.ssp.ssd import read_ssd, read_ssv
 from lxml import etree
 
 from vscmg import workbench
-from vscmg.output import _umask
+from vscmg.output import current_umask
 from vscmg.ssp import NS, SspError, read_parameter_set, read_system
 
 SCHEMA_DIR = __import__("fmpy.ssp", fromlist=["x"]).__path__[0] + "/schema"
@@ -116,10 +116,9 @@ def test_exactly_the_default_set_is_bound_and_every_set_is_shipped(system_ssp, f
             assert kind != "String", full  # other tools reject String parameters
     laws = {name: dict((n, v) for n, _, v in read_parameter_set(info, name))["Controller.law"]
             for name in info.parameter_sets}
-    assert laws == {"regulation-controller1": "1", "regulation-controller2": "2", "tracking-controller1": "1",
-                    "tracking-controller2": "2", "actuators-gain": "1", "actuators-dc": "1", "sensors-realistic": "1",
-                    "ipacs-orbit": "1", "ipacs-battery": "1", "sensors-estimated": "1", "tracking-torque": "1",
-                    "hardware-realistic": "1"}
+    # each set carries the law the workbench defines for it (controller II only where the name says so)
+    assert laws == {name: str(workbench.parameter_set(name)["Controller.law"]) for name in workbench.PARAMETER_SETS}
+    assert {name for name, law in laws.items() if law == "2"} == {"regulation-controller2", "tracking-controller2"}
     models = {name: {k: v for k, _, v in read_parameter_set(info, name) if k.endswith(".model")}
               for name in info.parameter_sets}
     assert models["actuators-gain"] == {"WheelMotors.model": "2", "GimbalMotors.model": "2"}
@@ -153,7 +152,7 @@ def test_export_binds_the_chosen_set(system_ssp, tmp_path):
     from vscmg.ssp import export_ssp
 
     out = export_ssp(system_ssp, tmp_path / "track.ssp", "tracking-controller2", stop_time=5927.0)
-    assert out.stat().st_mode & 0o777 == 0o666 & ~_umask()
+    assert out.stat().st_mode & 0o777 == 0o666 & ~current_umask()
     assert_bound_to(out, "tracking-controller2")
     info = read_system(out)
     assert info.default_parameter_set == "tracking-controller2" and info.stop_time == 5927.0
@@ -169,7 +168,7 @@ def test_export_binds_the_chosen_set(system_ssp, tmp_path):
 
 
 def test_system_ssp_is_readable_like_every_result(system_ssp):
-    assert system_ssp.stat().st_mode & 0o777 == 0o666 & ~_umask()  # 0644 under the usual umask 022
+    assert system_ssp.stat().st_mode & 0o777 == 0o666 & ~current_umask()  # 0644 under the usual umask 022
 
 
 def test_a_system_level_binding_of_another_tool_still_names_the_default(system_ssp, tmp_path):

@@ -72,9 +72,9 @@ def study_file(tmp_path, text, name="study.toml"):
 
 
 def test_every_builtin_study_loads_and_expands(system_ssp, tmp_path):
-    names = set(builtin_studies())
-    assert names == {"controller-comparison", "control-parameters", "system-parameters", "integration", "actuators",
-                     "three-actuators", "monte-carlo-regulation", "power-comparison", "monte-carlo-realistic"}
+    names = set(builtin_studies())  # every file of vscmg/studies; among them the thesis' batteries
+    assert {"controller-comparison", "control-parameters", "system-parameters", "integration", "actuators",
+            "three-actuators", "monte-carlo-regulation"} <= names
     for name in names - {"three-actuators"}:  # that one needs the 3-unit system (built by the CLI)
         campaign = Campaign(load_study(name), system_ssp, tmp_path / name)
         assert campaign.records and len({r.hash for r in campaign.records}) == len(campaign.records)

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from scipy.io import loadmat
 
-from vscmg import results
+from vscmg import plots, results
 from vscmg.recording import Result, SpoolRecorder
-from vscmg.results import write_result, write_run
-from vscmg.writer import BackgroundWriter
+from vscmg.results import write_result
+from vscmg.writer import BackgroundWriter, write_run
 
 
 def _table(rows: int = 3000, columns: int = 40, seed: int = 4) -> tuple[list[str], np.ndarray]:
@@ -72,7 +72,7 @@ def test_a_figure_error_of_the_helper_is_raised_after_every_file_is_written(tmp_
     def broken(*args, **kwargs):
         raise ValueError("no room for the legend")
 
-    monkeypatch.setattr(results, "_draw_figures", broken)  # the helper inherits it when it is forked
+    monkeypatch.setattr(plots, "draw_run_figures", broken)  # the helper inherits it when it is forked
     names, table = _table(rows=500)
     helper = BackgroundWriter(tmp_path)
     recorder, result = _spooled_run(tmp_path, helper, names, table)

@@ -89,7 +89,7 @@ def execute_run(spec: RunSpec, ssp: tuple[str, bytes], replace: dict[str, tuple[
     from . import supervisor
     from .master import ConfigurationError, Master, SimulationError
     from .recording import SpoolRecorder
-    from .results import write_run
+    from .writer import write_run
 
     t0 = time.perf_counter()
     ssp_path = _materialise("system.ssp", ssp[0], ssp[1])

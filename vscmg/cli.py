@@ -201,7 +201,8 @@ def _write_failure(folder, result, exc: OSError, figures: bool) -> str:
 def _write_run(result, folder, args, progress: _Progress, interrupts: Interrupts, helper=None) -> None:
     """Every result file of a run (binary first, summary.json last), then the figures.  A signal
     now does not stop the writing (``interrupts`` only sets a flag): what was computed is kept."""
-    from .results import run_label, write_run
+    from .results import run_label
+    from .writer import write_run
 
     write_run(result, folder, run_label(result.meta), figures=not args.no_plots, helper=helper,
               stage=lambda name: progress.stage(name if name.startswith("drawing") else f"writing {name}"))
@@ -461,9 +462,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     study = sub.add_parser("study", help="run a study (thesis ch. 6 batteries, Monte-Carlo campaigns) on local or "
                                           "Dask workers")
-    study.add_argument("study", metavar="NAME_OR_FILE", help="a built-in study (controller-comparison, "
-                       "control-parameters, system-parameters, integration, actuators, three-actuators, "
-                       "monte-carlo-regulation, monte-carlo-realistic, power-comparison) or a study TOML file")
+    from .study import builtin_studies
+
+    study.add_argument("study", metavar="NAME_OR_FILE", help=f"a built-in study ({', '.join(builtin_studies())}) "
+                       "or a study TOML file")
     study.add_argument("--ssp", default="system.ssp", help="SSP archive of the 4-unit system (default: system.ssp)")
     study.add_argument("--out", "-o", metavar="DIR", help="output folder (default results/studies/<name>); a rerun "
                        "into the same folder skips the finished runs")

@@ -18,7 +18,7 @@ from pathlib import Path
 from fmpy import read_model_description
 
 from .fmi import as_choice
-from .metrics import plant_of
+from .metrics import plant_of, unit_count
 from .ssp import SspError, SystemInfo, check_connections, extract_member, read_parameter_set, read_system
 
 INT32 = (-(2**31), 2**31 - 1)
@@ -235,10 +235,10 @@ class SystemSetup:
     @property
     def unit_count(self) -> int | None:
         """Number of VSCMG units of the plant (from its gamma outputs), if there is a plant."""
-        md = self.descriptions.get(self.plant) if self.plant else None
-        if md is None:
+        if self.plant is None:
             return None
-        return sum(1 for v in md.modelVariables if v.causality == "output" and v.name.startswith("gamma["))
+        return unit_count(f"{self.plant}.{v.name}" for v in self.descriptions[self.plant].modelVariables
+                          if v.causality == "output")
 
     def component_sources(self) -> dict[str, str]:
         """Where each component's FMU comes from, as paths that still exist after the run."""

@@ -56,6 +56,12 @@ def unit_indices(columns: list[str], prefix: str) -> list[int]:
     return [i for _, i in found]
 
 
+def unit_count(columns) -> int:
+    """Number of VSCMG units: the plant's ``gamma[j]`` among ``columns`` (``Component.variable`` names)."""
+    names = list(columns)
+    return len(unit_indices(names, f"{plant_of(names)}.gamma"))
+
+
 class RunMetrics:
     """Accumulates the summary figures of a run, block of communication points by block (``update_rows``)."""
 

@@ -49,7 +49,8 @@ def human_size(size: float) -> str:
     return f"{size / 1024:.1f} TiB"
 
 
-def _umask() -> int:
+def current_umask() -> int:
+    """The process's file-creation mask (read by setting it and back)."""
     mask = os.umask(0)
     os.umask(mask)
     return mask
@@ -83,7 +84,7 @@ def write_atomic(target: Path, writer: Callable[[Path], None]) -> Path:
     tmp = Path(name)
     try:
         writer(tmp)
-        os.chmod(tmp, 0o666 & ~_umask())
+        os.chmod(tmp, 0o666 & ~current_umask())
         os.replace(tmp, target)
     finally:
         if tmp.exists():

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import matplotlib
@@ -443,3 +444,22 @@ def work_precision_figure(labels: list[str], wall: list, error: list, path: Path
     ax.set_title(title or "Work-precision: momentum error against wall time")
     fig.tight_layout()
     return _save(fig, path)
+
+
+def draw_run_figures(result: Result, folder: Path, label: str, stage: Callable[[str], None]) -> None:
+    """A run's figures into ``folder``: response.png, and power, bus, estimator and drives figures where
+    the run has what they show; ``stage(name)`` before each."""
+    stage("drawing response.png")
+    response_figure(result, folder / "response.png", f"VSCMG Workbench: {label}")
+    if has_power_tracking(result):
+        stage("drawing power.png")
+        power_figure(result, folder / "power.png", f"Power tracking: {label}")
+    if "PowerSystem.SOC" in result.data.dtype.names:
+        stage("drawing bus.png")
+        bus_figure(result, folder / "bus.png", f"Power balance: {label}")
+    if has_estimator(result):
+        stage("drawing estimator.png")
+        estimator_figure(result, folder / "estimator.png", f"Attitude estimation: {label}")
+    if has_drives(result):
+        stage("drawing drives.png")
+        drives_figure(result, folder / "drives.png", f"Motor drives: {label}")

@@ -18,14 +18,15 @@ import numpy as np
 
 from .core.attitude import error_angles, error_rotation_vectors
 from .core.csvfile import header_line
-from .metrics import SETTLING_THRESHOLD_DEG, RunMetrics, finite_or_none, plant_of, unit_indices
+from .metrics import SETTLING_THRESHOLD_DEG, RunMetrics, finite_or_none, plant_of
+from .metrics import unit_count as count_units
 from .output import OutputFolder, write_atomic
 from .recording import Result
 
 __all__ = ["BUS_METRICS", "RUN_METRICS", "SETTLING_THRESHOLD_DEG", "SUMMARY_METRICS",
            "attitude_error_deg", "error_rotation_deg", "expected_sizes",
-           "finite_or_none", "load_result", "mat_name", "run_label", "summarize", "unit_count", "write_result",
-           "write_run"]
+           "finite_or_none", "load_result", "mat_name", "run_label", "summarize", "unit_count", "write_csv",
+           "write_csv_rows", "write_mat", "write_npz", "write_result", "write_summary"]
 
 
 RUN_METRICS = (
@@ -57,9 +58,8 @@ def _stack(data: np.ndarray, prefix: str, indices) -> np.ndarray | None:
 
 
 def unit_count(data: np.ndarray) -> int:
-    """Number of VSCMG units in a result (from the Plant.gamma columns)."""
-    names = list(data.dtype.names)
-    return len(unit_indices(names, f"{plant_of(names)}.gamma"))
+    """Number of VSCMG units in a result (``metrics.unit_count`` of its columns)."""
+    return count_units(data.dtype.names)
 
 
 def _attitudes(data: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
@@ -191,7 +191,7 @@ def expected_sizes(data: np.ndarray, figures: bool = True) -> dict[str, int]:
     return sizes
 
 
-def _write_npz(path: Path, data: np.ndarray, meta: dict) -> None:
+def write_npz(path: Path, data: np.ndarray, meta: dict) -> None:
     """``results.npz`` (np.load reads it): ``data`` and ``meta`` (JSON text), deflated at level 1
     (as small as numpy's default level within 1 %, in a fraction of the time)."""
     with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED, compresslevel=1) as z:
@@ -200,7 +200,7 @@ def _write_npz(path: Path, data: np.ndarray, meta: dict) -> None:
                 np.lib.format.write_array(f, array, allow_pickle=False)
 
 
-def _write_mat(path: Path, data: np.ndarray) -> None:
+def write_mat(path: Path, data: np.ndarray) -> None:
     """``results.mat`` (MATLAB 5), one column vector per column, uncompressed: compression saved
     about a third of the size of these tables at 60 times the writing time."""
     from scipy.io import savemat
@@ -212,7 +212,7 @@ def _write_mat(path: Path, data: np.ndarray) -> None:
         savemat(f, content, do_compression=False, oned_as="column")
 
 
-def _write_csv_rows(f, data: np.ndarray, first: int, stop: int) -> None:
+def write_csv_rows(f, data: np.ndarray, first: int, stop: int) -> None:
     """Rows [first, stop) of the table as CSV lines; repr() is the shortest text that reads
     back to the same double."""
     names = list(data.dtype.names)
@@ -223,14 +223,14 @@ def _write_csv_rows(f, data: np.ndarray, first: int, stop: int) -> None:
         f.writelines(line % tuple(row) for row in table.tolist())
 
 
-def _write_csv(path: Path, data: np.ndarray) -> None:
+def write_csv(path: Path, data: np.ndarray) -> None:
     """``results.csv``: a header of the column names, then every row."""
     with open(path, "w", encoding="utf-8") as f:
         f.write(header_line(data.dtype.names))
-        _write_csv_rows(f, data, 0, len(data))
+        write_csv_rows(f, data, 0, len(data))
 
 
-def _write_summary(path: Path, summary: dict) -> None:
+def write_summary(path: Path, summary: dict) -> None:
     Path(path).write_text(json.dumps(finite_or_none(summary), indent=2, default=str, allow_nan=False) + "\n")
 
 
@@ -247,16 +247,16 @@ def write_result(result: Result, out: OutputFolder | Path, summary: dict | None 
     disk is never held in memory at once.  ``stage(name)`` is called before each file.
     """
     chosen = {TABLE_FILES[t] for t in tables}
-    folder = _folder(out)
+    folder = run_folder(out)
     data = result.data
     summary = summary if summary is not None else summarize(result)
     stage = stage or (lambda name: None)
 
     paths = {}
-    for name, writer in (("results.npz", lambda tmp: _write_npz(tmp, data, result.meta)),
-                         ("results.mat", lambda tmp: _write_mat(tmp, data)),
-                         ("results.csv", lambda tmp: _write_csv(tmp, data)),
-                         ("summary.json", lambda tmp: _write_summary(tmp, summary))):
+    for name, writer in (("results.npz", lambda tmp: write_npz(tmp, data, result.meta)),
+                         ("results.mat", lambda tmp: write_mat(tmp, data)),
+                         ("results.csv", lambda tmp: write_csv(tmp, data)),
+                         ("summary.json", lambda tmp: write_summary(tmp, summary))):
         if name != "summary.json" and name not in chosen:
             continue
         stage(name)  # summary.json last: its presence marks a finished write
@@ -264,59 +264,11 @@ def write_result(result: Result, out: OutputFolder | Path, summary: dict | None 
     return paths
 
 
-def _folder(out: OutputFolder | Path) -> Path:
+def run_folder(out: OutputFolder | Path) -> Path:
+    """The folder of ``out`` (an OutputFolder or a path), made if it is missing."""
     folder = out.path if isinstance(out, OutputFolder) else Path(out)
     folder.mkdir(parents=True, exist_ok=True)
     return folder
-
-
-def _draw_figures(result: Result, folder: Path, label: str, stage: Callable[[str], None]) -> None:
-    from .plots import (
-        bus_figure,
-        drives_figure,
-        estimator_figure,
-        has_drives,
-        has_estimator,
-        has_power_tracking,
-        power_figure,
-        response_figure,
-    )
-
-    stage("drawing response.png")
-    response_figure(result, folder / "response.png", f"VSCMG Workbench: {label}")
-    if has_power_tracking(result):
-        stage("drawing power.png")
-        power_figure(result, folder / "power.png", f"Power tracking: {label}")
-    if "PowerSystem.SOC" in result.data.dtype.names:
-        stage("drawing bus.png")
-        bus_figure(result, folder / "bus.png", f"Power balance: {label}")
-    if has_estimator(result):
-        stage("drawing estimator.png")
-        estimator_figure(result, folder / "estimator.png", f"Attitude estimation: {label}")
-    if has_drives(result):
-        stage("drawing drives.png")
-        drives_figure(result, folder / "drives.png", f"Motor drives: {label}")
-
-
-def write_run(result: Result, out: OutputFolder | Path, label: str, figures: bool = True,
-              stage: Callable[[str], None] | None = None, helper=None, tables=tuple(TABLE_FILES)) -> dict:
-    """A run's folder as ``vscmg run`` writes it: the summary (into ``result.meta``), the result
-    files, then response.png and power.png titled with ``label`` (unless ``figures`` is false).
-    Returns the summary.
-
-    ``helper``: a :class:`vscmg.writer.BackgroundWriter` started before the run, which has been
-    formatting the CSV meanwhile and draws the figures while this process writes the binary
-    files (the same files)."""
-    stage = stage or (lambda name: None)
-    summary = result.meta["summary"] = summarize(result)
-    draw = figures and len(result.data) > 1
-    if helper is not None:
-        helper.finish(result, label, draw, summary, stage)
-        return summary
-    write_result(result, out, summary, stage=stage, tables=tables)
-    if draw:
-        _draw_figures(result, _folder(out), label, stage)
-    return summary
 
 
 def load_result(path: str | Path) -> Result:

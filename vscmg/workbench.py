@@ -26,6 +26,9 @@ System variants (further SSDs in the same archive, each for its own parameter se
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import dataclass
+
 import numpy as np
 
 from .core.reference import ATTITUDE_MODES
@@ -111,8 +114,8 @@ and the light gimbals (J_g = 0.3 kg m^2) couple the gimbals to the body in nutat
 35, 90 and 126 rad/s (Table 5.1 state), and the gyroscopic load changes by up to ~70 N m/s: a
 torque held over 0.1 s can be neither right nor corrected (SPEC §16; docs/model.md §16), so
 the drives' servo loops run at 1 kHz, as real gimbal drives do."""
-TORQUE_STEP_SETS = ("tracking-torque", "hardware-realistic")
-"""The sets of the torque-input systems (their own step, TORQUE_STEP)."""
+TORQUE_VARIANTS = ("torque", "hardware")
+"""The torque-input system variants (their own step, TORQUE_STEP)."""
 HARDWARE_STOP_TIME = 600.0
 """Length [s] of ``hardware-realistic``: the regulation slew and its settling (issue 19's 600 s)."""
 TORQUE_STOP_TIME = 60.0
@@ -329,29 +332,58 @@ def ipacs_battery_parameters(n: int = 4) -> dict[str, float | int]:
     return params
 
 
-PARAMETER_SETS = {
-    "regulation-controller1": "Regulation, Table 5.1, controller I (thesis 3.32): the thesis baseline",
-    "regulation-controller2": "Regulation, Table 5.1, controller II (thesis 3.35)",
-    "tracking-controller1": "Tracking, Table 5.2 (Iridium 25578 pointing at Cape Canaveral), controller I",
-    "tracking-controller2": "Tracking, Table 5.2 (Iridium 25578 pointing at Cape Canaveral), controller II",
-    "actuators-gain": "Regulation, controller I, wheel and gimbal motors at a uniform gain of 0.9 (thesis §6.5)",
-    "actuators-dc": "Regulation, controller I, DC wheel motors and geared DC gimbal motors (SPEC §9)",
-    "sensors-realistic": "Regulation, controller I, gyro, star tracker, encoders and tachometers with typical errors",
-    "ipacs-orbit": "Tracking, controller I, three orbits: the PowerSystem (sun-tracking array, eclipses, 680 W "
-                   "load, bus regulator) commands the flywheels' power",
-    "ipacs-battery": "The ipacs-orbit mission with a 1.5 kWh battery as the bus storage; the cluster does attitude "
-                     "control only",
-    "sensors-estimated": "sensors-realistic with the attitude estimator (MEKF, gyro bias) between the Sensors and "
-                         "the Controller",
-    "hardware-realistic": "Regulation, controller I, with real hardware: torque-input plant, DC servo drives (1 kHz), "
-                          "realistic sensors with a spacecraft-grade gyro, and the Estimator",
-    "tracking-torque": "Tracking, controller I, on the torque-input plant with ideal servo drives and no limits: the "
-                       "motors' torques show the gyroscopic loads",
-}
-EXTRA_SETS = {"actuators-gain": actuators_gain_parameters, "actuators-dc": actuators_dc_parameters,
-              "sensors-realistic": sensors_realistic_parameters, "ipacs-orbit": ipacs_orbit_parameters,
-              "ipacs-battery": ipacs_battery_parameters, "sensors-estimated": sensors_estimated_parameters,
-              "tracking-torque": tracking_torque_parameters, "hardware-realistic": hardware_realistic_parameters}
+@dataclass(frozen=True)
+class ParameterSet:
+    """A shipped scenario: its name, what it is, its values for n units and the system variant
+    (SSD) it runs on (None: the default system, SystemStructure.ssd).  A new set is one entry of
+    SETS."""
+
+    name: str
+    description: str
+    values: Callable[[int], dict]
+    variant: str | None = None
+
+
+SETS = (
+    ParameterSet("regulation-controller1", "Regulation, Table 5.1, controller I (thesis 3.32): the thesis baseline",
+                 lambda n: table_5_1_parameters(n, law=1)),
+    ParameterSet("regulation-controller2", "Regulation, Table 5.1, controller II (thesis 3.35)",
+                 lambda n: table_5_1_parameters(n, law=2)),
+    ParameterSet("tracking-controller1", "Tracking, Table 5.2 (Iridium 25578 pointing at Cape Canaveral), "
+                 "controller I", lambda n: table_5_2_parameters(n, law=1)),
+    ParameterSet("tracking-controller2", "Tracking, Table 5.2 (Iridium 25578 pointing at Cape Canaveral), "
+                 "controller II", lambda n: table_5_2_parameters(n, law=2)),
+    ParameterSet("actuators-gain", "Regulation, controller I, wheel and gimbal motors at a uniform gain of 0.9 "
+                 "(thesis §6.5)", actuators_gain_parameters),
+    ParameterSet("actuators-dc", "Regulation, controller I, DC wheel motors and geared DC gimbal motors (SPEC §9)",
+                 actuators_dc_parameters),
+    ParameterSet("sensors-realistic", "Regulation, controller I, gyro, star tracker, encoders and tachometers with "
+                 "typical errors", sensors_realistic_parameters),
+    ParameterSet("ipacs-orbit", "Tracking, controller I, three orbits: the PowerSystem (sun-tracking array, "
+                 "eclipses, 680 W load, bus regulator) commands the flywheels' power", ipacs_orbit_parameters,
+                 "power"),
+    ParameterSet("ipacs-battery", "The ipacs-orbit mission with a 1.5 kWh battery as the bus storage; the cluster "
+                 "does attitude control only", ipacs_battery_parameters, "battery"),
+    ParameterSet("sensors-estimated", "sensors-realistic with the attitude estimator (MEKF, gyro bias) between the "
+                 "Sensors and the Controller", sensors_estimated_parameters, "estimator"),
+    ParameterSet("hardware-realistic", "Regulation, controller I, with real hardware: torque-input plant, DC servo "
+                 "drives (1 kHz), realistic sensors with a spacecraft-grade gyro, and the Estimator",
+                 hardware_realistic_parameters, "hardware"),
+    ParameterSet("tracking-torque", "Tracking, controller I, on the torque-input plant with ideal servo drives and "
+                 "no limits: the motors' torques show the gyroscopic loads", tracking_torque_parameters, "torque"),
+)
+"""Every shipped parameter set, in the order the SSP lists them."""
+PARAMETER_SETS = {s.name: s.description for s in SETS}
+"""Name -> description of every shipped set."""
+
+
+def sets_of(variant: str | None) -> tuple[str, ...]:
+    """The sets that run on a system variant (None: the default system)."""
+    return tuple(s.name for s in SETS if s.variant == variant)
+
+
+TORQUE_STEP_SETS = tuple(name for variant in TORQUE_VARIANTS for name in sets_of(variant))
+"""The sets of the torque-input systems (their own step, TORQUE_STEP)."""
 
 
 def system_variants():
@@ -361,19 +393,19 @@ def system_variants():
     power = (*COMPONENTS, POWER_COMPONENTS[0])
     torque = tuple(TORQUE_PLANT if c == "Plant" else c for c in COMPONENTS)
     return (
-        SystemVariant("power", power, POWER_CONNECTIONS, ("ipacs-orbit",), IPACS_STOP_TIME, IPACS_OUTPUT_INTERVAL,
+        SystemVariant("power", power, POWER_CONNECTIONS, sets_of("power"), IPACS_STOP_TIME, IPACS_OUTPUT_INTERVAL,
                       "VSCMG Workbench with the power bus: the PowerSystem commands the flywheels' power"),
-        SystemVariant("estimator", (*COMPONENTS, ESTIMATOR), ESTIMATOR_CONNECTIONS, ("sensors-estimated",),
+        SystemVariant("estimator", (*COMPONENTS, ESTIMATOR), ESTIMATOR_CONNECTIONS, sets_of("estimator"),
                       DEFAULT_STOP_TIME, None, "VSCMG Workbench with the attitude estimator (MEKF) between the "
                       "Sensors and the Controller"),
-        SystemVariant("torque", torque, TORQUE_CONNECTIONS, TORQUE_STEP_SETS[:1], TORQUE_STOP_TIME,
+        SystemVariant("torque", torque, TORQUE_CONNECTIONS, sets_of("torque"), TORQUE_STOP_TIME,
                       TORQUE_OUTPUT_INTERVAL, "VSCMG Workbench on the torque-input plant: servo drives give the "
                       "TorquePlant the motor torques", step=TORQUE_STEP),
-        SystemVariant("hardware", (*torque, ESTIMATOR), HARDWARE_CONNECTIONS, TORQUE_STEP_SETS[1:],
+        SystemVariant("hardware", (*torque, ESTIMATOR), HARDWARE_CONNECTIONS, sets_of("hardware"),
                       HARDWARE_STOP_TIME, TORQUE_OUTPUT_INTERVAL, "VSCMG Workbench with real hardware: the "
                       "torque-input plant, DC servo drives, realistic sensors and the attitude estimator",
                       step=TORQUE_STEP),
-        SystemVariant("battery", (*power, POWER_COMPONENTS[1]), BATTERY_CONNECTIONS, ("ipacs-battery",),
+        SystemVariant("battery", (*power, POWER_COMPONENTS[1]), BATTERY_CONNECTIONS, sets_of("battery"),
                       IPACS_STOP_TIME, IPACS_OUTPUT_INTERVAL,
                       "VSCMG Workbench with the power bus on a battery; the cluster controls attitude only"),
     )
@@ -383,11 +415,7 @@ TRACKING_STOP_TIME = 5927.0
 
 def parameter_set(name: str, n: int = 4) -> dict[str, float | int | str]:
     """Values of a named scenario parameter set."""
-    if name in EXTRA_SETS:
-        return EXTRA_SETS[name](n)
-    scenario, _, law = name.rpartition("-controller")
-    if law in ("1", "2") and scenario == "regulation":
-        return table_5_1_parameters(n, law=int(law))
-    if law in ("1", "2") and scenario == "tracking":
-        return table_5_2_parameters(n, law=int(law))
+    for s in SETS:
+        if s.name == name:
+            return s.values(n)
     raise KeyError(f"unknown parameter set '{name}'; known: {', '.join(PARAMETER_SETS)}")

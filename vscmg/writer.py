@@ -5,7 +5,7 @@ forked before the FMUs are loaded (the safest moment to fork), imports matplotli
 follows the results spooled to disk and formats ``results.csv`` as the rows arrive; when the
 run ends it formats the last rows, writes ``results.mat`` and draws the figures, while this
 process writes ``results.npz``.  This process then moves the CSV and MAT files into place and
-writes ``summary.json`` last, as :func:`vscmg.results.write_run` does.  The files are the same as
+writes ``summary.json`` last, as :func:`write_run` does.  The files are the same as
 written one after another.
 
 Nothing computed is lost to the helper: if it fails or dies, this process writes what it
@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from .pipes import receive, send
+from .results import TABLE_FILES, run_folder, summarize, write_result
 
 POLL_SECONDS = 0.05
 """How often the helper looks for new rows in the spool file while the run goes on."""
@@ -76,13 +77,14 @@ class BackgroundWriter:
 
     def finish(self, result, label: str, figures: bool, summary: dict, stage: Callable[[str], None]) -> None:
         """Write the run's folder with the helper (``result.data`` is the spooled table)."""
-        from .output import _umask, write_atomic
-        from .results import _draw_figures, _write_csv, _write_csv_rows, _write_mat, _write_npz, _write_summary
+        from . import plots
+        from .output import current_umask, write_atomic
+        from .results import write_csv, write_csv_rows, write_mat, write_npz, write_summary
 
         data = result.data
         self._tell({"rows": len(data), "meta": result.meta, "label": label, "figures": figures})
         stage("results.npz")
-        write_atomic(self.folder / "results.npz", lambda tmp: _write_npz(tmp, data, result.meta))
+        write_atomic(self.folder / "results.npz", lambda tmp: write_npz(tmp, data, result.meta))
         stage("results.csv")
         # the helper stops the CSV where it is and goes on to the MAT file and the figures;
         # the rows it had not reached are appended here
@@ -90,7 +92,7 @@ class BackgroundWriter:
         message = self._next()
         if message is not None and message.get("kind") == "csv" and self.part.is_file():
             with open(self.part, "a", encoding="utf-8") as f:
-                _write_csv_rows(f, data, int(message["rows"]), len(data))
+                write_csv_rows(f, data, int(message["rows"]), len(data))
             csv_done = True
             message = None
         stage("drawing figures" if figures else "results.mat")
@@ -99,19 +101,19 @@ class BackgroundWriter:
             report = message  # it failed before the CSV was handed over
 
         # what the helper did not get to is written here
-        for name, part, done, writer in (("results.csv", self.part, csv_done, lambda tmp: _write_csv(tmp, data)),
+        for name, part, done, writer in (("results.csv", self.part, csv_done, lambda tmp: write_csv(tmp, data)),
                                          ("results.mat", self.mat_part, report.get("mat"),
-                                          lambda tmp: _write_mat(tmp, data))):
+                                          lambda tmp: write_mat(tmp, data))):
             if done and part.is_file():
-                os.chmod(part, 0o666 & ~_umask())
+                os.chmod(part, 0o666 & ~current_umask())
                 os.replace(part, self.folder / name)
             else:
                 write_atomic(self.folder / name, writer)
         figure_error = report.get("figures_error")
         if figures and not report.get("figures") and figure_error is None:
-            _draw_figures(result, self.folder, label, stage)  # the helper died before drawing
+            plots.draw_run_figures(result, self.folder, label, stage)  # the helper died before drawing
         stage("summary.json")
-        write_atomic(self.folder / "summary.json", lambda tmp: _write_summary(tmp, summary))
+        write_atomic(self.folder / "summary.json", lambda tmp: write_summary(tmp, summary))
         if figure_error is not None:
             raise RuntimeError(f"drawing the figures failed: {figure_error}")
 
@@ -150,9 +152,10 @@ def _helper(inbox: int, outbox: int, part: Path, mat_part: Path, report: dict, f
     and warmed up during the run only when there will be figures)."""
     import scipy.io  # noqa: F401 - imported while the run goes on
 
+    from . import plots
     from .core.csvfile import header_line
     from .recording import Result
-    from .results import _draw_figures, _write_csv_rows, _write_mat
+    from .results import write_csv_rows, write_mat
 
     start = receive(inbox)
     if start is None:
@@ -179,18 +182,41 @@ def _helper(inbox: int, outbox: int, part: Path, mat_part: Path, report: dict, f
             if done < available:  # one block at a time, so that the end of the run is seen soon
                 stop = min(available, done + ROWS_PER_WRITE)
                 rows = np.memmap(spool, dtype=dtype, mode="r", offset=done * dtype.itemsize, shape=(stop - done,))
-                _write_csv_rows(f, rows, 0, len(rows))
+                write_csv_rows(f, rows, 0, len(rows))
                 del rows
                 done = stop
     send(outbox, {"kind": "csv", "rows": done})
     data = np.memmap(spool, dtype=dtype, mode="r", shape=(finish["rows"],)) if finish["rows"] else \
         np.zeros(0, dtype=dtype)
-    _write_mat(mat_part, data)
+    write_mat(mat_part, data)
     report["mat"] = True
     if finish["figures"]:
         try:
-            _draw_figures(Result(data, finish["meta"]), part.parent, finish["label"], lambda name: None)
+            plots.draw_run_figures(Result(data, finish["meta"]), part.parent, finish["label"], lambda name: None)
         except Exception as exc:  # noqa: BLE001 - reported as the figures' error
             report["figures_error"] = f"{type(exc).__name__}: {exc}"
             return
         report["figures"] = True
+
+
+def write_run(result, out, label: str, figures: bool = True, stage: Callable[[str], None] | None = None,
+              helper: BackgroundWriter | None = None, tables=tuple(TABLE_FILES)) -> dict:
+    """A run's folder as ``vscmg run`` writes it: the summary (into ``result.meta``), the result
+    files, then response.png and power.png titled with ``label`` (unless ``figures`` is false).
+    Returns the summary.
+
+    ``helper``: a :class:`vscmg.writer.BackgroundWriter` started before the run, which has been
+    formatting the CSV meanwhile and draws the figures while this process writes the binary
+    files (the same files)."""
+    stage = stage or (lambda name: None)
+    summary = result.meta["summary"] = summarize(result)
+    draw = figures and len(result.data) > 1
+    if helper is not None:
+        helper.finish(result, label, draw, summary, stage)
+        return summary
+    write_result(result, out, summary, stage=stage, tables=tables)
+    if draw:
+        from . import plots  # matplotlib: only when there are figures to draw
+
+        plots.draw_run_figures(result, run_folder(out), label, stage)
+    return summary

@@ -5,13 +5,10 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
 from xml.etree.ElementTree import Element, SubElement
 
 from .units import UNIT_FACTORS, UNITS
-
-if TYPE_CHECKING:
-    from .variables import Signal, VariableTable
+from .variables import Signal, VariableTable
 
 
 def complete_model_description(table: VariableTable, root: Element) -> Element:

@@ -11,6 +11,7 @@ from pythonfmu import Fmi2Slave
 
 from ..core.errors import ParameterError
 from .failures import failure
+from .model_description import complete_model_description
 from .variables import VariableTable
 
 _ROOT_PACKAGE = __name__.split(".")[0]
@@ -111,7 +112,7 @@ class WorkbenchSlave(Fmi2Slave):
 
     # -- FMI entry points -------------------------------------------------------------
     def to_xml(self, model_options=dict()):  # noqa: B006 (pythonfmu's signature)
-        root = self.io.complete_model_description(super().to_xml(model_options))
+        root = complete_model_description(self.io, super().to_xml(model_options))
         root.set("description", f"{root.get('description', self.MODEL)}. {REQUIREMENTS}")
         return root
 

@@ -5,7 +5,7 @@ names (``omega[1]``, ``I_sc[2,3]``); every Real lives in one flat buffer, so a b
 is one indexing operation.  Outputs with direct feedthrough are recomputed lazily: setting an
 input or a parameter marks the table stale, and the next read of an output first calls the
 slave's ``compute`` callback, so outputs always reflect the current inputs.  The table also
-knows each variable's unit and dependencies (``model_description.py`` writes them).
+knows each variable's unit and dependencies (``model_description.py`` writes them into the XML).
 """
 
 from __future__ import annotations
@@ -18,7 +18,6 @@ from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Variability, Integer
 
 from ..core.errors import ParameterError
 from .failures import failure, guard_entry_points
-from .model_description import complete_model_description
 from .units import UNITS
 
 REAL_CAPACITY = 16384
@@ -264,10 +263,6 @@ class VariableTable:
     def string(self, name, causality, description, start="") -> list:
         """Declare a scalar String; returns its one-element backing list."""
         return self._add(Signal(name, causality, "string", None, [""], [str(start)], description))
-
-    def complete_model_description(self, root):
-        """Add units, output dependencies and InitialUnknowns to pythonfmu's XML."""
-        return complete_model_description(self, root)
 
 
 def labels(indices: Sequence[int]) -> list[str]:

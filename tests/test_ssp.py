@@ -149,7 +149,7 @@ def test_no_string_connector_and_selectors_list_their_choices(system_ssp, fmus):
 
 
 def test_export_binds_the_chosen_set(system_ssp, tmp_path):
-    from vscmg.ssp import export_ssp
+    from vscmg.ssp_write import export_ssp
 
     out = export_ssp(system_ssp, tmp_path / "track.ssp", "tracking-controller2", stop_time=5927.0)
     assert out.stat().st_mode & 0o777 == 0o666 & ~current_umask()
@@ -255,7 +255,7 @@ def test_system_variants_are_further_ssds_that_validate_and_are_picked_by_set(sy
 
 
 def test_export_of_a_variant_set_is_a_standalone_ssp_of_that_system(system_ssp, tmp_path):
-    from vscmg.ssp import export_ssp
+    from vscmg.ssp_write import export_ssp
 
     out = export_ssp(system_ssp, tmp_path / "ipacs.ssp", "ipacs-orbit")
     with zipfile.ZipFile(out) as z:

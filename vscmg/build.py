@@ -220,7 +220,7 @@ def build_all(out: Path, n: int = 4, models: list[str] | None = None, force: boo
 
 def build_ssp(fmus: dict[str, Path], target: Path, n: int = 4, quiet: bool = False) -> Path:
     """Write system.ssp: the block diagram of vscmg.workbench with its parameter sets."""
-    from .ssp import ParameterSetSpec, write_ssp
+    from .ssp_write import ParameterSetSpec, write_ssp
 
     sets = [ParameterSetSpec(name, text, workbench.parameter_set(name, n))
             for name, text in workbench.PARAMETER_SETS.items()]

@@ -1,72 +1,15 @@
-"""Command line: ``vscmg run``, ``compare``, ``reference-table``, ``export-ssp`` and ``info``."""
+"""Command line: ``vscmg build-fmus``, ``run``, ``study``, ``compare``, ``reference-table``, ``export-ssp``
+and ``info``."""
 
 from __future__ import annotations
 
 import argparse
 import json
-import signal
 import sys
 from pathlib import Path
 
 from . import __version__
-
-
-class Interrupts:
-    """SIGINT and SIGTERM only set a flag while a command runs: the master polls it at every
-    communication point and stops there, so an interrupt never lands inside an FMU's code
-    (where it would turn into an FMU failure) and never loses what was computed."""
-
-    SIGNALS = ("SIGINT", "SIGTERM")
-
-    def __init__(self):
-        self.received: str | None = None
-        self._previous: dict = {}
-
-    def __enter__(self) -> Interrupts:
-        for name in self.SIGNALS:
-            number = getattr(signal, name)
-            self._previous[number] = signal.signal(number, self._handle)
-        return self
-
-    def __exit__(self, *exc) -> None:
-        for number, handler in self._previous.items():
-            signal.signal(number, handler)
-
-    def _handle(self, number, _frame) -> None:
-        if self.received is None:
-            self.received = signal.Signals(number).name
-
-    def is_set(self) -> bool:
-        return self.received is not None
-
-
-class _Progress:
-    """A one-line progress bar on stderr (only when stderr is a terminal), then the writing stages."""
-
-    def __init__(self, enabled: bool):
-        self.enabled = enabled
-        self.last = -1
-
-    def __call__(self, done: float, total: float) -> None:
-        if not self.enabled:
-            return
-        pct = int(100 * done / total)
-        if pct != self.last:
-            self.last = pct
-            bar = "#" * (pct // 4)
-            sys.stderr.write(f"\r[{bar:<25}] {pct:3d}%  t = {done:.1f} / {total:.1f} s")
-            sys.stderr.flush()
-
-    def stage(self, what: str) -> None:
-        if self.enabled:
-            sys.stderr.write(f"\r\033[K{what} ...")
-            sys.stderr.flush()
-
-    def done(self) -> None:
-        if self.enabled and self.last >= 0:
-            sys.stderr.write("\r\033[K")
-            sys.stderr.flush()
-
+from .console import Interrupts, Progress
 
 INTERRUPTED = 130
 """Exit status of a command stopped by SIGINT or SIGTERM (results up to then are written)."""
@@ -106,7 +49,7 @@ def cmd_run(args, interrupts: Interrupts) -> int:
             # the second core formats the CSV while the run goes on (forked before the FMUs load)
             helper = BackgroundWriter(folder.path, figures=not args.no_plots) if BackgroundWriter.available() else None
             recorder = SpoolRecorder(folder.path / ".results.spool")
-            progress = _Progress(sys.stderr.isatty() and not args.quiet)
+            progress = Progress(sys.stderr.isatty() and not args.quiet)
             failed = None
             settings = {"stop_time": args.stop, "step": args.step, "start_time": args.start,
                         "output_interval": args.output_interval, "mode": args.mode, "progress": progress,
@@ -198,7 +141,7 @@ def _write_failure(folder, result, exc: OSError, figures: bool) -> str:
             f"{human_size(need)}; {human_size(free)} free)")
 
 
-def _write_run(result, folder, args, progress: _Progress, interrupts: Interrupts, helper=None) -> None:
+def _write_run(result, folder, args, progress: Progress, interrupts: Interrupts, helper=None) -> None:
     """Every result file of a run (binary first, summary.json last), then the figures.  A signal
     now does not stop the writing (``interrupts`` only sets a flag): what was computed is kept."""
     from .results import run_label
@@ -322,7 +265,8 @@ def cmd_reference_table(args, interrupts: Interrupts) -> int:
 
 def cmd_export_ssp(args, interrupts: Interrupts) -> int:
     from .output import OutputError, check_file_target
-    from .ssp import SspError, export_ssp
+    from .ssp import SspError
+    from .ssp_write import export_ssp
 
     try:
         if args.stop is not None and not (args.stop > 0 and args.stop < float("inf")):

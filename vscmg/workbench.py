@@ -387,8 +387,8 @@ TORQUE_STEP_SETS = tuple(name for variant in TORQUE_VARIANTS for name in sets_of
 
 
 def system_variants():
-    """The further system structures of system.ssp (vscmg.ssp.SystemVariant), with their sets."""
-    from .ssp import SystemVariant
+    """The further system structures of system.ssp (vscmg.ssp_write.SystemVariant), with their sets."""
+    from .ssp_write import SystemVariant
 
     power = (*COMPONENTS, POWER_COMPONENTS[0])
     torque = tuple(TORQUE_PLANT if c == "Plant" else c for c in COMPONENTS)

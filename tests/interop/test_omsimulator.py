@@ -8,7 +8,7 @@ import pytest
 
 from vscmg import workbench
 from vscmg.master import run
-from vscmg.ssp import export_ssp
+from vscmg.ssp_write import export_ssp
 
 from .conftest import find_tool, read_dsres, run_tool
 

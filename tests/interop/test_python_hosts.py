@@ -29,7 +29,8 @@ import pytest
 
 from vscmg import workbench
 from vscmg.master import run
-from vscmg.ssp import export_ssp, read_parameter_set, read_system
+from vscmg.ssp import read_parameter_set, read_system
+from vscmg.ssp_write import export_ssp
 
 from .host_runner import READ_BACK, state
 

@@ -1,0 +1,100 @@
+"""Where a campaign's runs go: local worker processes or an existing Dask cluster, reached
+with clear errors (a wrong address, a peer that is not a scheduler, a worker count beyond the
+cores)."""
+
+from __future__ import annotations
+
+import os
+import signal
+from contextlib import contextmanager
+
+
+class CampaignError(ValueError):
+    """The campaign cannot start: a wrong scheduler address, a bad worker count."""
+
+
+SCHEDULER_TIMEOUT = 5.0
+"""Seconds a scheduler gets to answer (a TCP connection first, then Dask's handshake)."""
+
+
+def worker_count(requested: int | None) -> tuple[int, str | None]:
+    """Local workers to start, and a note when the request was reduced to the machine's cores."""
+    cores = os.cpu_count() or 1
+    if requested is None:
+        return cores, None
+    if requested < 1:
+        raise CampaignError(f"--workers must be at least 1, got {requested}")
+    if requested > cores:
+        return cores, f"--workers {requested} reduced to {cores}, the cores of this machine (one run each)"
+    return requested, None
+
+
+def check_scheduler_address(address: str) -> tuple[str, int]:
+    """(host, port) of a ``tcp://HOST:PORT`` (or tls://) scheduler address; CampaignError otherwise."""
+    import re
+
+    m = re.fullmatch(r"(tcp|tls)://(\[[^\]]+\]|[^:/\s]+):(\d{1,5})", address)
+    if not m or not 0 < int(m.group(3)) < 65536:
+        raise CampaignError(f"--scheduler '{address}': not a Dask scheduler address (expected tcp://HOST:PORT, "
+                            "e.g. tcp://127.0.0.1:8786)")
+    return m.group(2).strip("[]"), int(m.group(3))
+
+
+def connect(workers: int | None, scheduler: str | None):
+    """(client, local cluster or None): the scheduler at ``scheduler``, or ``workers`` local processes.
+    CampaignError with one line when the scheduler cannot be reached or does not speak Dask."""
+    import socket
+
+    from distributed import Client, LocalCluster
+
+    if scheduler:
+        host, port = check_scheduler_address(scheduler)
+        try:
+            socket.create_connection((host, port), timeout=SCHEDULER_TIMEOUT).close()
+        except OSError as exc:
+            reason = exc.strerror or type(exc).__name__
+            raise CampaignError(f"--scheduler {scheduler}: cannot connect to {host}:{port} ({reason}); is a Dask "
+                                "scheduler running there?") from None
+        import threading
+
+        outcome: dict = {}
+
+        def attempt():  # in a thread of its own: a peer that never answers the handshake blocks it
+            try:
+                outcome["client"] = Client(scheduler, timeout=f"{SCHEDULER_TIMEOUT:g}s")
+            except BaseException as exc:  # noqa: BLE001 - whatever a non-Dask peer makes the client raise
+                outcome["error"] = exc
+
+        thread = threading.Thread(target=attempt, daemon=True, name="vscmg-connect")
+        thread.start()
+        thread.join(SCHEDULER_TIMEOUT)
+        if "client" in outcome:
+            return outcome["client"], None
+        exc = outcome.get("error")
+        detail = "no answer" if exc is None else f"{type(exc).__name__}: {' '.join(str(exc).split())[:200]}"
+        raise CampaignError(f"--scheduler {scheduler}: {host}:{port} answered, but not as a Dask scheduler "
+                            f"within {SCHEDULER_TIMEOUT:g} s ({detail})")
+    import dask
+
+    n, _ = worker_count(workers)
+    # the workers' statistical profiler samples the running task's stack every 10 ms: not needed here
+    with dask.config.set({"distributed.worker.profile.enabled": False}), _workers_ignore_sigint():
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
+                               silence_logs=40)
+    return Client(cluster), cluster
+
+
+@contextmanager
+def _workers_ignore_sigint():
+    """Start worker processes with SIGINT ignored (it is inherited and Python then keeps it): a
+    Ctrl-C in a terminal reaches the whole process group, and only the client should act on it
+    (it stops the campaign and closes the cluster)."""
+    try:
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    except ValueError:  # not the main thread: nothing to do
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)

@@ -83,8 +83,8 @@ def test_every_builtin_study_loads_and_expands(system_ssp, tmp_path):
     assert len(mc.records) >= 100
     system = {r.spec.name: r.spec.overrides for r in Campaign(load_study("system-parameters"), system_ssp,
                                                                tmp_path / "sys").records}
-    assert float(system["platform-x1.5"]["Plant.I_sc[1,1]"]) == pytest.approx(1.5 * 15053.0)
-    assert float(system["spin1-x2"]["Controller.I_Ws[1]"]) == pytest.approx(1.4)
+    assert float(system["platform-x1.5"]["spacecraft.I_sc[1,1]"]) == pytest.approx(1.5 * 15053.0)  # set once
+    assert system["spin1-x2"] == {"spacecraft.I_Ws[1]": repr(1.4)}
 
 
 DISPERSE = '[montecarlo]\nruns = 3\n[[montecarlo.disperse]]\nparameter = "Plant.I_sc"\n'

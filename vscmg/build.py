@@ -227,7 +227,9 @@ def build_ssp(fmus: dict[str, Path], target: Path, n: int = 4, quiet: bool = Fal
     path = write_ssp(target, fmus, workbench.CONNECTIONS, sets, workbench.DEFAULT_PARAMETER_SET,
                      workbench.DEFAULT_STOP_TIME, workbench.DEFAULT_STEP,
                      description="VSCMG Workbench (Richie 2001, Fig. 4.2) as FMI 2.0 co-simulation components",
-                     variants=workbench.system_variants(), components=workbench.COMPONENTS)
+                     variants=workbench.system_variants(), components=workbench.COMPONENTS,
+                     system_parameters=workbench.system_parameters(n),
+                     derived_parameters=workbench.derived_parameters(n))
     if not quiet:
         print(f"system: wrote {path}")
     return path

@@ -150,7 +150,7 @@ class Campaign:
 
     def __init__(self, study: Study, ssp: str | Path, out: str | Path, ssp_by_units: dict[int, Path] | None = None):
         from .results import SUMMARY_METRICS
-        from .ssp import read_all_structures, read_parameter_set, string_parameters
+        from .ssp import read_all_structures, read_parameter_set, string_parameters, system_parameter_values
         from .study import check_against_system
 
         self.study, self.out = study, Path(out)
@@ -162,8 +162,8 @@ class Campaign:
         base_values: dict[str, dict[str, str]] = {}
         for pset in {v.get("parameters", study.base.get("parameters")) for v in study.variants}:
             name = pset if pset is not None else system.default_parameter_set
-            base_values[pset] = ({} if name is None else
-                                 {full: text for full, _, text in read_parameter_set(system, name)})
+            values = {} if name is None else {full: text for full, _, text in read_parameter_set(system, name)}
+            base_values[pset] = {**system_parameter_values(system, values), **values}
         self.specs = expand(study, base_values)
         missing = sorted({s.units for s in self.specs} - set(self.ssp))
         if missing:

@@ -307,6 +307,10 @@ def cmd_info(args, interrupts: Interrupts) -> int:
         "parameter_sets": list(system.parameter_sets),
         "default_parameter_set": system.default_parameter_set,
         "system_variants": {name: member for name, member in system.variants.items()},
+        # the system's own parameters (set once: --set spacecraft.I_Ws[1]=1.4) -> the blocks they set
+        "system_parameters": {base: sorted({c for name, targets in system.system_parameters.items()
+                                            if name.split("[")[0] == base for c, _ in targets})
+                              for base in dict.fromkeys(n.split("[")[0] for n in system.system_parameters)},
         "stop_time": system.stop_time,
         "step": system.step,
     }

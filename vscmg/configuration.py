@@ -206,12 +206,19 @@ class SystemSetup:
         return path
 
     def _collect_parameters(self, overrides) -> dict[str, dict[str, object]]:
+        """Every parameter value to set, by component: the parameter set's, then the system's own
+        parameters given (``spacecraft.I_Ws[1]``: every block that models it, and the parameters
+        derived from it), then each component's own (which win: model-mismatch studies)."""
         variables = {name: {v.name: v for v in md.modelVariables} for name, md in self.descriptions.items()}
         values: dict[str, dict[str, object]] = {name: {} for name in self.system.components}
+        shared, derived = self.system.system_parameters, self.system.derived_parameters
 
         def assign(full: str, text, origin: str, allowed=("parameter",)):
             comp, _, var = full.partition(".")
             if comp not in variables:
+                if any(name.startswith(comp + ".") for name in shared):
+                    raise ConfigurationError(f"{origin} '{full}': not a parameter of the system ({comp}.* are "
+                                             f"{', '.join(sorted({n.split('[')[0] for n in shared}))})")
                 raise ConfigurationError(f"{origin} '{full}': no component '{comp}' "
                                          f"(components: {', '.join(variables)})")
             v = variables[comp].get(var)
@@ -221,6 +228,14 @@ class SystemSetup:
                 raise ConfigurationError(f"{origin} '{full}': {comp}.{var} is an {v.causality}, not a parameter")
             values[comp][var] = typed_value(v, text, f"{origin} '{full}'")
 
+        def users(name: str) -> list[tuple[str, str]]:
+            return [(c, var) for c, var in shared.get(name, ()) if var in variables.get(c, {})]
+
+        def current(name: str) -> float:
+            """A system parameter's value: of the first block that has it (as set so far, else its start)."""
+            comp, var = users(name)[0]
+            return float(values[comp].get(var, variables[comp][var].start))
+
         if self.parameter_set_name is not None:
             try:
                 entries = read_parameter_set(self.system, self.parameter_set_name)
@@ -228,8 +243,18 @@ class SystemSetup:
                 raise ConfigurationError(str(exc)) from None
             for full, _, text in entries:
                 assign(full, text, f"parameter set '{self.parameter_set_name}'")
+        given = [full for full in overrides if full in shared]
+        for full in given:
+            if not users(full):
+                raise ConfigurationError(f"--set '{full}': no component of this system has that parameter")
+            for comp, var in users(full):
+                assign(f"{comp}.{var}", overrides[full], f"--set '{full}' (system parameter):")
+        for (comp, var), sources in derived.items():
+            if var in variables.get(comp, {}) and any(s in given for s in sources):
+                values[comp][var] = sum(current(s) for s in sources)
         for full, text in overrides.items():
-            assign(full, text, "--set")
+            if full not in shared:
+                assign(full, text, "--set")
         return values
 
     @property

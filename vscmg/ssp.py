@@ -25,6 +25,7 @@ SSD_NAME = "SystemStructure.ssd"
 
 VARIANTS_ANNOTATION = "org.vscmg-workbench.variants"
 OUTPUT_ANNOTATION = "org.vscmg-workbench.output"
+SYSTEM_PARAMETERS_ANNOTATION = "org.vscmg-workbench.system-parameters"
 VSCMG_NS = "https://github.com/vscmg-workbench/ssp"
 
 
@@ -62,6 +63,11 @@ class SystemInfo:
     structure: str = SSD_NAME  # the SSD member read
     variants: dict[str, str] = field(default_factory=dict)  # parameter set -> SSD member of its variant
     output_interval: float | None = None  # the workbench's recording interval annotation [s]
+    system_parameters: dict[str, list[tuple[str, str]]] = field(default_factory=dict)
+    """The system's own parameters: name (``spacecraft.I_Ws[1]``) -> the (component, parameter) pairs it
+    sets, among this structure's components."""
+    derived_parameters: dict[tuple[str, str], list[str]] = field(default_factory=dict)
+    """(component, parameter) -> the system parameters whose sum it is (GimbalMotors.J_g = I_Wg + I_Gg)."""
 
 
 class SspError(ValueError):
@@ -152,6 +158,7 @@ def read_system(path: str | Path, parameter_set: str | None = None) -> SystemInf
             raise SspError(f"'{path}' has no {SSD_NAME}")
         root = parse_xml(read_member(path, SSD_NAME), f"'{path}': {SSD_NAME}")
         variants = _variants(path, root, names)
+        shared, derived = _system_parameters(root)
         structure = variants.get(parameter_set, SSD_NAME) if parameter_set else SSD_NAME
         if structure != SSD_NAME:
             root = parse_xml(read_member(path, structure), f"'{path}': {structure}")
@@ -196,7 +203,22 @@ def read_system(path: str | Path, parameter_set: str | None = None) -> SystemInf
     if default is not None and default not in sets:
         raise SspError(f"'{path}': the bound parameter set '{default}' has no resources/{default}.ssv")
     stop, step, interval = _experiment(path, root)
-    return SystemInfo(path, components, connections, sets, default, stop, step, structure, variants, interval)
+    shared = {name: present for name, targets in shared.items()
+              if (present := [(c, v) for c, v in targets if c in components])}
+    derived = {target: sources for target, sources in derived.items() if target[0] in components}
+    return SystemInfo(path, components, connections, sets, default, stop, step, structure, variants, interval,
+                      shared, derived)
+
+
+def _system_parameters(root) -> tuple[dict[str, list[tuple[str, str]]], dict[tuple[str, str], list[str]]]:
+    """The system parameters and the derived component parameters the default SSD's annotation lists."""
+    shared: dict[str, list[tuple[str, str]]] = {}
+    derived: dict[tuple[str, str], list[str]] = {}
+    for item in root.iterfind(f".//{{{VSCMG_NS}}}SystemParameter"):
+        shared[item.get("name") or ""] = [tuple(target.split(".", 1)) for target in (item.get("sets") or "").split()]
+    for item in root.iterfind(f".//{{{VSCMG_NS}}}DerivedParameter"):
+        derived[tuple((item.get("name") or "").split(".", 1))] = (item.get("sumOf") or "").split()
+    return shared, derived
 
 
 def read_all_structures(path: str | Path) -> SystemInfo:
@@ -209,9 +231,26 @@ def read_all_structures(path: str | Path) -> SystemInfo:
         if member in seen:
             continue
         seen.add(member)
-        for name, info in read_system(path, set_name).components.items():
+        variant = read_system(path, set_name)
+        for name, info in variant.components.items():
             system.components.setdefault(name, info)
+        for name, targets in variant.system_parameters.items():
+            merged = system.system_parameters.setdefault(name, [])
+            merged += [target for target in targets if target not in merged]
+        for target, sources in variant.derived_parameters.items():
+            system.derived_parameters.setdefault(target, sources)
     return system
+
+
+def system_parameter_values(system: SystemInfo, values: dict[str, str]) -> dict[str, str]:
+    """The system parameters' values in ``values`` (``Component.variable`` -> text, e.g. a parameter
+    set's): each that of the first block that has it."""
+    out = {}
+    for name, targets in system.system_parameters.items():
+        found = next((values[f"{c}.{v}"] for c, v in targets if f"{c}.{v}" in values), None)
+        if found is not None:
+            out[name] = found
+    return out
 
 
 def _variants(path: Path, root, names: set[str]) -> dict[str, str]:

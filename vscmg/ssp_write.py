@@ -26,6 +26,7 @@ from .ssp import (
     NS,
     OUTPUT_ANNOTATION,
     SSD_NAME,
+    SYSTEM_PARAMETERS_ANNOTATION,
     VARIANTS_ANNOTATION,
     VSCMG_NS,
     SspError,
@@ -102,13 +103,17 @@ def write_ssp(
     description: str = "",
     variants: tuple[SystemVariant, ...] = (),
     components: tuple[str, ...] | None = None,
+    system_parameters: dict[str, tuple[str, ...]] | None = None,
+    derived_parameters: dict[str, tuple[str, ...]] | None = None,
 ) -> Path:
     """Write an SSP archive of the given FMUs, connections and parameter sets.
 
     ``SystemStructure.ssd`` holds ``components`` (default: every FMU) wired by ``connections``
     (source, destination, signal base names or (output, input) pairs: every element of each
     vector); each variant adds its own SSD, and the default SSD lists the variants with their
-    sets in an annotation."""
+    sets in an annotation, and the system's own parameters (``system_parameters``: name -> the
+    ``Component.parameter`` it sets; ``derived_parameters``: ``Component.parameter`` -> the system
+    parameters whose sum it is) in another."""
     for prefix, uri in NS.items():
         register_namespace(prefix, uri)
     register_namespace("vscmg", VSCMG_NS)
@@ -130,6 +135,14 @@ def write_ssp(
         for v in variants:
             SubElement(listing, f"{{{VSCMG_NS}}}Variant", name=v.name, source=v.member,
                        parameterSets=" ".join(v.parameter_sets))
+    if system_parameters or derived_parameters:
+        annotations = root.find(_q("ssd", "System")).find(_q("ssd", "Annotations"))
+        annotation = SubElement(annotations, _q("ssc", "Annotation"), type=SYSTEM_PARAMETERS_ANNOTATION)
+        listing = SubElement(annotation, f"{{{VSCMG_NS}}}SystemParameters")
+        for name, targets in (system_parameters or {}).items():
+            SubElement(listing, f"{{{VSCMG_NS}}}SystemParameter", name=name, sets=" ".join(targets))
+        for target, sources in (derived_parameters or {}).items():
+            SubElement(listing, f"{{{VSCMG_NS}}}DerivedParameter", name=target, sumOf=" ".join(sources))
     roots = {SSD_NAME: root}
     for v in variants:
         # the same model name (OMSimulator takes it as an identifier; results keep their prefix)

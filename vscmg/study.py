@@ -355,6 +355,8 @@ def check_against_system(study: Study, system, metrics_known: tuple[str, ...]) -
     outputs = {f"{c}.{name}" for c, info in system.components.items()
                for name, (kind, _) in info.connectors.items() if kind == "output"} | {"time"}
 
+    parameters |= set(system.system_parameters)  # the system's own (spacecraft.I_Ws[1])
+
     def known_parameter(name: str) -> bool:
         return name in parameters or any(p.startswith(name + "[") for p in parameters)
 

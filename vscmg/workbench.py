@@ -139,6 +139,40 @@ def base_name(variable: str) -> str:
     return variable.split("[", 1)[0]
 
 
+SYSTEM = "spacecraft"
+"""Prefix of the system's own parameters: ``spacecraft.I_Ws[1]`` is the wheel inertia of unit 1
+wherever the spacecraft is modelled (SSP annotation; vscmg.configuration expands it)."""
+SPACECRAFT_MODELS = ("Plant", "TorquePlant", "Controller")
+"""The blocks that model the whole spacecraft (declare_spacecraft's parameters)."""
+SPACECRAFT_USES = {"g_g": ("Disturbance",), "g_s0": ("Disturbance",), "I_Ws": ("WheelMotors", "PowerSystem")}
+"""Further blocks that take one spacecraft parameter under the same name."""
+
+
+def _labels(name: str, n: int) -> list[str]:
+    if name == "I_sc":
+        return [f"[{r},{c}]" for r in range(1, 4) for c in range(1, 4)]
+    if name in ("g_g", "g_s0"):
+        return [f"[{j},{k}]" for j in range(1, n + 1) for k in range(1, 4)]
+    return [f"[{j}]" for j in range(1, n + 1)]
+
+
+def system_parameters(n: int = 4) -> dict[str, tuple[str, ...]]:
+    """``spacecraft.<parameter>`` -> every ``Component.<parameter>`` it sets (set the spacecraft once;
+    naming a component's own parameter still overrides it, for model-mismatch studies)."""
+    out = {}
+    for name in ("I_sc", "I_Ws", "I_Wt", "I_Wg", "I_Gs", "I_Gt", "I_Gg", "g_g", "g_s0"):
+        blocks = SPACECRAFT_MODELS + SPACECRAFT_USES.get(name, ())
+        for label in _labels(name, n):
+            out[f"{SYSTEM}.{name}{label}"] = tuple(f"{block}.{name}{label}" for block in blocks)
+    return out
+
+
+def derived_parameters(n: int = 4) -> dict[str, tuple[str, ...]]:
+    """``Component.<parameter>`` -> the system parameters whose sum it is: the gimbal motors' axis
+    inertia J_g = I_Wg + I_Gg (wheel and gimbal structure about the gimbal axis, SPEC §9)."""
+    return {f"GimbalMotors.J_g[{j}]": (f"{SYSTEM}.I_Wg[{j}]", f"{SYSTEM}.I_Gg[{j}]") for j in range(1, n + 1)}
+
+
 def _vector(prefix: str, values, first: int = 1) -> dict[str, float]:
     return {f"{prefix}[{i + first}]": float(v) for i, v in enumerate(np.ravel(values))}
 

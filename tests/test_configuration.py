@@ -1,0 +1,62 @@
+"""vscmg/configuration.py: the system's own parameters (the spacecraft, set once), as the SSP
+declares them and the master expands them; a component's own parameter still wins."""
+
+import numpy as np
+import pytest
+
+from vscmg import workbench
+from vscmg.configuration import ConfigurationError, SystemSetup
+from vscmg.master import run
+from vscmg.ssp import read_all_structures, read_system
+
+
+def parameters(ssp, overrides, parameter_set=None):
+    setup = SystemSetup(ssp, parameter_set, overrides)
+    try:
+        return setup.parameters
+    finally:
+        setup.close()
+
+
+def test_the_ssp_declares_which_blocks_each_system_parameter_sets(system_ssp):
+    default = read_system(system_ssp)
+    assert default.system_parameters["spacecraft.I_Ws[2]"] == [("Plant", "I_Ws[2]"), ("Controller", "I_Ws[2]"),
+                                                               ("WheelMotors", "I_Ws[2]")]
+    assert default.system_parameters["spacecraft.g_g[4,3]"][-1] == ("Disturbance", "g_g[4,3]")
+    assert default.derived_parameters[("GimbalMotors", "J_g[1]")] == ["spacecraft.I_Wg[1]", "spacecraft.I_Gg[1]"]
+    # a variant's blocks: the power bus models the flywheels, the torque-input system its own plant
+    assert ("PowerSystem", "I_Ws[2]") in read_system(system_ssp, "ipacs-orbit").system_parameters["spacecraft.I_Ws[2]"]
+    torque = read_system(system_ssp, "tracking-torque").system_parameters["spacecraft.I_sc[1,1]"]
+    assert torque == [("TorquePlant", "I_sc[1,1]"), ("Controller", "I_sc[1,1]")]
+    assert len(read_all_structures(system_ssp).system_parameters) == len(workbench.system_parameters())
+
+
+def test_one_value_reaches_every_block_and_what_derives_from_it(system_ssp):
+    p = parameters(system_ssp, {"spacecraft.I_Ws[1]": "1.4", "spacecraft.I_Gg[2]": "0.3"})
+    assert p["Plant"]["I_Ws[1]"] == p["Controller"]["I_Ws[1]"] == p["WheelMotors"]["I_Ws[1]"] == 1.4
+    assert p["Plant"]["I_Gg[2]"] == p["Controller"]["I_Gg[2]"] == 0.3
+    assert p["GimbalMotors"]["J_g[2]"] == pytest.approx(0.2 + 0.3, rel=1e-15)  # I_Wg[2] of Table 5.1 + the new I_Gg
+    assert p["GimbalMotors"]["J_g[1]"] == pytest.approx(0.3, rel=1e-15)  # its sources were not given
+
+
+def test_a_components_own_parameter_still_wins(system_ssp):
+    """Model mismatch: the spacecraft has one wheel inertia, the controller believes another."""
+    p = parameters(system_ssp, {"spacecraft.I_Ws[1]": "1.4", "Controller.I_Ws[1]": "0.7"})
+    assert (p["Plant"]["I_Ws[1]"], p["WheelMotors"]["I_Ws[1]"], p["Controller"]["I_Ws[1]"]) == (1.4, 1.4, 0.7)
+
+
+def test_a_name_the_system_does_not_have_is_refused_with_what_it_has(system_ssp):
+    with pytest.raises(ConfigurationError, match=r"--set 'spacecraft.I_Wx\[1\]': not a parameter of the system "
+                                                 r"\(spacecraft.\* are .*spacecraft.I_Ws"):
+        parameters(system_ssp, {"spacecraft.I_Wx[1]": "1"})
+    with pytest.raises(ConfigurationError, match="not a valid Real value"):
+        parameters(system_ssp, {"spacecraft.I_Ws[1]": "heavy"})
+
+
+def test_a_run_with_the_system_parameter_is_the_run_with_every_block_told(system_ssp):
+    told = {f"{block}.I_Ws[{j}]": "1.4" for block in ("Plant", "Controller", "WheelMotors") for j in (1, 2, 3, 4)}
+    once = {f"spacecraft.I_Ws[{j}]": "1.4" for j in (1, 2, 3, 4)}
+    a, b = run(system_ssp, set=told, stop=5.0), run(system_ssp, set=once, stop=5.0)
+    for column in a.columns:
+        np.testing.assert_array_equal(a[column], b[column], err_msg=column)
+    assert b.meta["overrides"] == once

@@ -43,7 +43,7 @@ class Disturbance(WorkbenchSlave):
         n = self.n
         units, axes = unit_labels(n), labels(BODY_AXES)
         shapes = {"axes": axes, "units": units, "units3": matrix_labels(n, 3)}
-        names = DISTURBANCES.names()
+        names = DISTURBANCES.choices()
         io.choice("model", "Disturbance model (the torque is the sum of model, model_2 and model_3)", names,
                   start="none")
         for slot in SLOTS[1:]:

@@ -31,7 +31,7 @@ class Sensors(WorkbenchSlave):
         units, axes, quat = unit_labels(n), labels(BODY_AXES), labels(QUATERNION)
         init = table_5_1_initial_state(n)
         io.choice("model", "Sensor model: ideal (measurement = true state) or realistic (the errors set by the "
-                  "other parameters; each 0 = off)", sensors.SENSORS.names(), start="ideal")
+                  "other parameters; each 0 = off)", sensors.SENSORS.choices(), start="ideal")
         io.integer("seed", "parameter", "Seed of the realistic model's random numbers (the same seed and instance "
                    "name give the same run)", start=1)
         io.real("h_sample", "parameter", [""], "s", "Sampling interval [s] before the first step (then each step's "

@@ -139,8 +139,8 @@ def write_ssp(
         annotations = root.find(_q("ssd", "System")).find(_q("ssd", "Annotations"))
         annotation = SubElement(annotations, _q("ssc", "Annotation"), type=SYSTEM_PARAMETERS_ANNOTATION)
         listing = SubElement(annotation, f"{{{VSCMG_NS}}}SystemParameters")
-        for name, targets in (system_parameters or {}).items():
-            SubElement(listing, f"{{{VSCMG_NS}}}SystemParameter", name=name, sets=" ".join(targets))
+        for parameter, targets in (system_parameters or {}).items():
+            SubElement(listing, f"{{{VSCMG_NS}}}SystemParameter", name=parameter, sets=" ".join(targets))
         for target, sources in (derived_parameters or {}).items():
             SubElement(listing, f"{{{VSCMG_NS}}}DerivedParameter", name=target, sumOf=" ".join(sources))
     roots = {SSD_NAME: root}

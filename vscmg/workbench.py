@@ -220,7 +220,8 @@ def table_5_2_parameters(n: int = 4, law: int = 2) -> dict[str, float | int]:
 
 
 def _choice(family, name: str) -> int:
-    return family.names().index(name) + 1
+    """The choice code of model ``name`` of a family (its stable CODE)."""
+    return family.get(name).CODE
 
 
 def actuators_gain_parameters(n: int = 4) -> dict[str, float | int]:

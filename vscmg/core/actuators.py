@@ -213,6 +213,7 @@ class IdealMotor(Motor):
     """Delivered = command (thesis "identity gain")."""
 
     NAME = "ideal"
+    CODE = 1
     STATEFUL = False
 
     def _accelerate(self, command, speed, h, advance):
@@ -244,6 +245,7 @@ class GainMotor(IdealMotor):
     """Delivered = gain x command (thesis §6.5, e.g. 0.9)."""
 
     NAME = "gain"
+    CODE = 2
     PARAMETERS = {"gain": ParameterInfo(1.0, "1", "Acceleration gain of the 'gain' model (thesis §6.5: 0.9)")}
 
     def check(self) -> None:
@@ -293,6 +295,7 @@ class DcMotor(Motor):
     """DC motor with its armature circuit, voltage and current limits and friction (SPEC §9)."""
 
     NAME = "dc_motor"
+    CODE = 3
     PARAMETERS = DC_PARAMETERS
     geared = False
     ELECTRICAL = True
@@ -375,5 +378,6 @@ class GearedDcMotor(DcMotor):
     """DC motor driving the gimbal through a gear of ratio N and efficiency eta (SPEC §9)."""
 
     NAME = "geared_dc_motor"
+    CODE = 3
     PARAMETERS = GEARED_DC_PARAMETERS
     geared = True

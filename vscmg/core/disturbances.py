@@ -93,6 +93,7 @@ def _finite(params: Mapping, *names: str) -> None:
 @DISTURBANCES.register
 class NoDisturbance(DisturbanceModel):
     NAME = "none"
+    CODE = 1
 
     def torque(self, t, h, x):
         return np.zeros(3)
@@ -104,6 +105,7 @@ OFFSET = VectorParameter("axes", 0.0, "N.m", "Constant torque (models constant, 
 @DISTURBANCES.register
 class ConstantDisturbance(DisturbanceModel):
     NAME = "constant"
+    CODE = 2
     VECTORS = {"offset": OFFSET}
 
     def check(self):
@@ -116,6 +118,7 @@ class ConstantDisturbance(DisturbanceModel):
 @DISTURBANCES.register
 class SinusoidalDisturbance(DisturbanceModel):
     NAME = "sinusoidal"
+    CODE = 3
     VECTORS = {
         "offset": OFFSET,
         "amplitude": VectorParameter("axes", 0.0, "N.m", "Sinusoid amplitude, B component {i} [N m]"),
@@ -158,6 +161,7 @@ class TorqueTable:
 @DISTURBANCES.register
 class TableDisturbance(DisturbanceModel):
     NAME = "table"
+    CODE = 4
 
     def check(self):
         table = self.params.get("table_data")
@@ -172,6 +176,7 @@ class TableDisturbance(DisturbanceModel):
 @DISTURBANCES.register
 class GravityGradient(DisturbanceModel):
     NAME = "gravity_gradient"
+    CODE = 5
     PARAMETERS = {"mu_earth": ParameterInfo(MU_EARTH, "m3/s2", "Gravitational parameter of the central body "
                                             "(gravity gradient) [m^3/s^2]")}
     USES = ("beta", "r_N", "I_T")
@@ -197,6 +202,7 @@ def gravity_gradient_torque(mu: float, beta, r_N, I_T) -> np.ndarray:
 @DISTURBANCES.register
 class WheelImbalance(DisturbanceModel):
     NAME = "wheel_imbalance"
+    CODE = 6
     VECTORS = {
         "U_s": VectorParameter("units", 0.0, "kg.m", "Static imbalance of wheel {i} [kg m]"),
         "U_d": VectorParameter("units", 0.0, "kg.m2", "Dynamic imbalance of wheel {i} [kg m^2]"),

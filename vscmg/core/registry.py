@@ -2,10 +2,12 @@
 
 A family (the wheel motors, the sensors, the disturbances, ...) is a
 :class:`ModelRegistry`; a model class registers itself with ``@FAMILY.register``
-and declares the parameters it reads in ``PARAMETERS``.  The FMU adapters list the
-names as an Integer choice (``1 = first``, ...) in registration order and create
-the selected model with :meth:`ModelRegistry.create`, so adding a model is one
-class and no ``if model == ...`` anywhere.
+and declares its stable choice ``CODE`` (the Integer users' files select it by: a code
+never changes and is never reused when models are added) and the parameters it reads in
+``PARAMETERS``.  The FMU adapters list the models as an Integer choice
+(``1 = none, 2 = constant, ...``, by code) and create the selected one with
+:meth:`ModelRegistry.create`, so adding a model is one class and no ``if model == ...``
+anywhere.
 """
 
 from __future__ import annotations
@@ -35,15 +37,26 @@ class ModelRegistry:
         self._models: dict[str, type] = {}
 
     def register(self, cls: type) -> type:
-        """Class decorator: register ``cls`` under ``cls.NAME``."""
-        name = cls.NAME
+        """Class decorator: register ``cls`` under ``cls.NAME`` with its choice code ``cls.CODE``."""
+        name, code = cls.NAME, getattr(cls, "CODE", None)
         if name in self._models:
             raise ValueError(f"{self.family}: model '{name}' registered twice")
+        if not isinstance(code, int) or code < 1:
+            raise ValueError(f"{self.family}: model '{name}' needs a choice CODE >= 1 (got {code!r})")
+        taken = {other.CODE: other.NAME for other in self._models.values()}
+        if code in taken:
+            raise ValueError(f"{self.family}: models '{taken[code]}' and '{name}' share choice code {code}")
         self._models[name] = cls
+        self._models = dict(sorted(self._models.items(), key=lambda item: item[1].CODE))
         return cls
 
     def names(self) -> tuple[str, ...]:
+        """The models' names in the order of their codes."""
         return tuple(self._models)
+
+    def choices(self) -> dict[int, str]:
+        """Choice code -> model name, as the FMUs list them."""
+        return {cls.CODE: name for name, cls in self._models.items()}
 
     def get(self, name: str) -> type:
         try:

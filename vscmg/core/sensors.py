@@ -125,6 +125,7 @@ class IdealSensors(SensorModel):
     """Measurement = true state."""
 
     NAME = "ideal"
+    CODE = 1
     STATEFUL = False
     gyro_bias = np.zeros(3)
 
@@ -201,6 +202,7 @@ class RealisticSensors(SensorModel):
     """Gyro, star tracker, encoders and tachometers with the errors of the module docstring."""
 
     NAME = "realistic"
+    CODE = 2
     PARAMETERS = _channel_parameters()
     STREAMS = ("gyro", "star_tracker", *SHAPED)
 

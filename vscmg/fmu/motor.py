@@ -33,7 +33,7 @@ class MotorSlave(WorkbenchSlave):
         from ..core.drives import DRIVE_MODES
 
         units, what, family = unit_labels(self.n), self.WHAT, self.FAMILY
-        io.choice("model", f"{what.capitalize()} motor model", family.names(), start="ideal")
+        io.choice("model", f"{what.capitalize()} motor model", family.choices(), start="ideal")
         io.choice("drive", f"Drive of the {what} motors: 'acceleration' delivers accelerations to the Plant (SPEC "
                   "§9), 'servo' torques to the TorquePlant (SPEC §16)", DRIVE_MODES, start="acceleration")
         declare_family_parameters(io, family)

@@ -10,7 +10,7 @@ knows each variable's unit and dependencies (``model_description.py`` writes the
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -61,7 +61,7 @@ class VariableTable:
         self._configure = configure
         self._compute = compute
         self.signals: dict[str, Signal] = {}
-        self._choices: dict[str, tuple[tuple[str, ...], str]] = {}  # name -> (choices, "1 = a, 2 = b")
+        self._choices: dict[str, tuple[dict[int, str], str]] = {}  # name -> ({code: choice}, "1 = a, 2 = b")
         self.stale = True  # an input or parameter changed since the outputs were computed
         self.params_stale = True  # a parameter changed since ``configure`` ran
         # Every Real variable lives in one flat buffer (signals are views into it), so
@@ -245,20 +245,24 @@ class VariableTable:
         values = np.array([int(start)], dtype=np.int64)
         return self._add(Signal(name, causality, "integer", None, [""], values, description, tuple(depends_on)))
 
-    def choice(self, name: str, description: str, choices: Sequence[str], start: str) -> np.ndarray:
+    def choice(self, name: str, description: str, choices: Sequence[str] | Mapping[int, str],
+               start: str) -> np.ndarray:
         """Declare a model or mode selector as an Integer parameter (other FMI tools reject String
-        parameters): code k selects ``choices[k - 1]``.  The description ends with the list,
+        parameters): code k selects ``choices[k]`` (a mapping: a model family's stable codes) or
+        ``choices[k - 1]`` (a sequence).  The description ends with the list,
         ``Choices: 1 = ideal, 2 = gain``, which is how a master maps names to codes."""
-        listing = ", ".join(f"{k} = {c}" for k, c in enumerate(choices, start=1))
-        self._choices[name] = (tuple(choices), listing)
-        return self.integer(name, "parameter", f"{description}. Choices: {listing}", start=choices.index(start) + 1)
+        codes = dict(choices) if isinstance(choices, Mapping) else dict(enumerate(choices, start=1))
+        listing = ", ".join(f"{k} = {c}" for k, c in sorted(codes.items()))
+        self._choices[name] = (codes, listing)
+        start_code = next(k for k, c in codes.items() if c == start)
+        return self.integer(name, "parameter", f"{description}. Choices: {listing}", start=start_code)
 
     def chosen(self, name: str) -> str:
-        """The name selected by a ``choice`` parameter; ParameterError for a code out of range."""
-        code, (choices, listing) = int(self.value(name)[0]), self._choices[name]
-        if not 1 <= code <= len(choices):
+        """The name selected by a ``choice`` parameter; ParameterError for a code it does not list."""
+        code, (codes, listing) = int(self.value(name)[0]), self._choices[name]
+        if code not in codes:
             raise ParameterError(name, f"must be one of {listing}; got {code}")
-        return choices[code - 1]
+        return codes[code]
 
     def string(self, name, causality, description, start="") -> list:
         """Declare a scalar String; returns its one-element backing list."""

@@ -8,12 +8,13 @@ speeds) at the current time; after ``do_step(t, h)`` the time is t + h.
 
 import numpy as np
 
-from ..core.csvfile import check_covers
 from ..core.disturbances import (
     DISTURBANCES,
     DisturbanceInputs,
     DisturbanceSum,
-    TorqueTable,
+    model_files,
+    model_inputs,
+    torque_dependencies,
     vector_parameters,
 )
 from ..core.errors import ParameterError
@@ -53,28 +54,21 @@ class Disturbance(WorkbenchSlave):
         declare_family_parameters(io, DISTURBANCES)
         g_g, g_s0 = default_geometry(n)
         io.real("g_g", "parameter", matrix_labels(n, 3), "1", "Gimbal axis of unit [j,k] = {label}, component k in "
-                "B (wheel_imbalance)", start=g_g.ravel())
+                "B (models that need the units' axes)", start=g_g.ravel())
         io.real("g_s0", "parameter", matrix_labels(n, 3), "1", "Spin axis at zero gimbal angle of unit [j,k] = "
-                "{label}, component k in B (wheel_imbalance)", start=g_s0.ravel())
-        io.string("table", "parameter", "CSV file of model 'table' (columns time, tau_d[1..3]); relative paths: "
-                  "working directory, then the FMU resources", start="")
+                "{label}, component k in B (models that need the units' axes)", start=g_s0.ravel())
+        for key, text in model_files().items():
+            io.string(key, "parameter", text, start="")
         self.declare_hold("tau_d (wheel_imbalance averages over it)")
-        io.real("beta", "input", labels(QUATERNION), "1", "Attitude quaternion N->B, element {i} (gravity gradient)",
-                start=np.array([1.0, 0.0, 0.0, 0.0]))
-        io.real("r_N", "input", axes, "m", "Spacecraft position, N component {i} [m] (gravity gradient)",
-                display_unit="km")
-        io.real("I_T", "input", matrix_labels(3, 3), "kg.m2", "Total inertia, element {label} in B [kg m^2] "
-                "(gravity gradient)")
-        io.real("gamma", "input", units, "rad", "Gimbal angle of unit {i} [rad] (wheel imbalance)", display_unit="deg")
-        io.real("Omega", "input", units, "rad/s", "Wheel speed of unit {i} [rad/s] (wheel imbalance)",
-                display_unit="rpm")
-        def uses(i: int) -> list:
-            # tau_i = k (r x I r)_i involves the rows of I_T other than row i
-            inertia = [("I_T", 3 * r + c) for r in range(3) for c in range(3) if r != i]
-            return ["beta", "r_N", *inertia, "gamma", "Omega"]
+        # the inputs are those the models declare: a new model's input needs no line here
+        self.shapes = {key: info.shape for key, info in model_inputs().items()}
+        input_labels = {"quaternion": labels(QUATERNION), "axes": axes, "units": units, "matrix3": matrix_labels(3, 3)}
+        for key, info in model_inputs().items():
+            io.real(key, "input", input_labels[info.shape], info.unit, info.description, start=info.start,
+                    display_unit=info.display_unit)
 
         self.tau_d = io.real("tau_d", "output", axes, "N.m", "Disturbance torque, B component {i} [N m]",
-                             element_deps=uses)
+                             element_deps=torque_dependencies)
         self.time = 0.0
 
     def configure(self):
@@ -83,16 +77,16 @@ class Disturbance(WorkbenchSlave):
         chosen = [io.chosen(slot) for slot in SLOTS]
         params = {key: np.array(v(key)) for key in vector_parameters()}
         params.update(family_parameters(io, DISTURBANCES))
-        text = str(v("table")[0])
-        if "table" in chosen:
+        models = [DISTURBANCES.get(name) for name in chosen]
+        for key in {key for model in models for key in model.FILES}:  # the files the chosen models read
+            text = str(v(key)[0])
             if not text:
-                raise ParameterError("table", "model 'table' needs the path of a CSV file (time, tau_d[1..3])")
-            table = TorqueTable.from_csv(str(resolve_file(self.resources, "table", text)))
-            end = self.stop_time if self.stop_time is not None else self.start_time
-            check_covers(table.time, self.start_time, end, "table", f"disturbance table '{text}'")
-            params["table_data"] = table
+                needing = next(m.NAME for m in models if key in m.FILES)
+                raise ParameterError(key, f"model '{needing}' needs the path of a file: {model_files()[key]}")
+            params[f"{key}_file"], params[f"{key}_name"] = resolve_file(self.resources, key, text), text
+        params["run_span"] = (self.start_time, self.stop_time if self.stop_time is not None else self.start_time)
         geometry = None
-        if "wheel_imbalance" in chosen:
+        if any(model.NEEDS_GEOMETRY for model in models):  # the units' axes (the inertias do not enter)
             geometry = table_5_1_spacecraft(v("g_g").reshape(self.n, 3), v("g_s0").reshape(self.n, 3))
         self.total = DisturbanceSum([DISTURBANCES.create(name, params, geometry) for name in chosen])
 
@@ -102,8 +96,8 @@ class Disturbance(WorkbenchSlave):
 
     def _inputs(self):
         v = self.io.value
-        return DisturbanceInputs(beta=v("beta"), r_N=v("r_N"), I_T=v("I_T").reshape(3, 3), gamma=v("gamma"),
-                                 Omega=v("Omega"))
+        return DisturbanceInputs(**{key: v(key).reshape(3, 3) if shape == "matrix3" else v(key)
+                                    for key, shape in self.shapes.items()})
 
     def compute(self):
         if self.total.idle:

@@ -14,9 +14,9 @@ from vscmg.workbench import ALL_COMPONENTS
 class InProcess:
     """A slave made in this interpreter, read and written by variable name."""
 
-    def __init__(self, model: str, n: int = 4, **parameters):
-        module = importlib.import_module(f"vscmg.components.{slave_module(model)}")
-        self.slave = getattr(module, model)(instance_name=f"{model.lower()}_in_process", n=n)
+    def __init__(self, block: str, n: int = 4, **parameters):
+        module = importlib.import_module(f"vscmg.components.{slave_module(block)}")
+        self.slave = getattr(module, block)(instance_name=f"{block.lower()}_in_process", n=n)
         self.vr = {v.name: vr for vr, v in self.slave.vars.items()}
         self.slave.setup_experiment(0.0)
         self.slave.enter_initialization_mode()
@@ -32,7 +32,12 @@ class InProcess:
 
     def set(self, prefix: str, values) -> None:
         names = self.names(prefix)
-        self.slave.set_real([self.vr[name] for name in names], list(np.broadcast_to(values, (len(names),))))
+        vrs = [self.vr[name] for name in names]
+        values = list(np.broadcast_to(values, (len(names),)))
+        if type(self.slave.vars[vrs[0]]).__name__ == "Integer":
+            self.slave.set_integer(vrs, [int(v) for v in values])
+        else:
+            self.slave.set_real(vrs, values)
 
     def step(self, t: float, h: float) -> None:
         assert self.slave.do_step(t, h)
@@ -90,3 +95,32 @@ def test_ideal_blocks_pass_their_inputs_on():
 def test_a_bad_parameter_is_named_in_process():
     with pytest.raises(Exception, match="Plant: parameter 'tolerance'"):
         InProcess("Plant", tolerance=1.0)
+
+
+def test_a_new_disturbance_model_brings_its_input_and_code_without_an_adapter_change():
+    """The extension point (issue 18): one class in the core; the Disturbance slave declares its
+    input, lists its code and derives tau_d's dependencies from what the model declares."""
+    from vscmg.core.disturbances import DISTURBANCES, DisturbanceModel, ModelInput
+
+    class Drag(DisturbanceModel):
+        NAME, CODE = "test_drag", 99
+        INPUTS = {"v_N": ModelInput("axes", "m/s", "Velocity, N component {i} [m/s] (test_drag)")}
+
+        def torque(self, t, h, x):
+            return 1e-3 * x.v_N
+
+    DISTURBANCES.register(Drag)
+    try:
+        with pytest.raises(ValueError, match="share choice code 99"):
+            DISTURBANCES.register(type("Other", (Drag,), {"NAME": "other"}))
+        disturbance = InProcess("Disturbance", model=99)
+        assert disturbance.names("v_N") == ["v_N[1]", "v_N[2]", "v_N[3]"]
+        assert "99 = test_drag" in disturbance.slave.vars[disturbance.vr["model"]].description
+        xml = disturbance.slave.to_xml()  # the modelDescription: tau_d now depends on v_N
+        index = {sv.get("name"): str(k) for k, sv in enumerate(xml.find("ModelVariables"), start=1)}
+        unknown = next(u for u in xml.find("ModelStructure/Outputs") if u.get("index") == index["tau_d[1]"])
+        assert {index["v_N[1]"], index["v_N[3]"]} <= set(unknown.get("dependencies").split())
+        disturbance.set("v_N", [100.0, -200.0, 300.0])
+        assert disturbance.get("tau_d") == pytest.approx([0.1, -0.2, 0.3], rel=1e-15)
+    finally:
+        DISTURBANCES._models.pop("test_drag", None)

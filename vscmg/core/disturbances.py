@@ -25,11 +25,12 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
+from types import SimpleNamespace
 
 import numpy as np
 
 from .attitude import dcm_from_quaternion
-from .csvfile import read_columns, table_time
+from .csvfile import check_covers, read_columns, table_time
 from .errors import ParameterError
 from .orbit import MU_EARTH
 from .registry import ModelRegistry, ParameterInfo
@@ -37,15 +38,28 @@ from .registry import ModelRegistry, ParameterInfo
 DISTURBANCES = ModelRegistry("disturbance")
 
 
-@dataclass
-class DisturbanceInputs:
-    """The state a disturbance model may use (SI; B components unless named _N)."""
+class DisturbanceInputs(SimpleNamespace):
+    """The state the disturbance models read, one attribute per input they declare (``INPUTS``;
+    SI, B components unless named _N): beta (4,), r_N [m] (3,), I_T [kg m^2] (3, 3), gamma [rad]
+    (n,), Omega [rad/s] (n,), and whatever input a new model declares."""
 
-    beta: np.ndarray  # attitude N->B (4,)
-    r_N: np.ndarray  # spacecraft position [m] in N (3,)
-    I_T: np.ndarray  # total inertia [kg m^2] in B (3, 3)
-    gamma: np.ndarray  # gimbal angles [rad] (n,)
-    Omega: np.ndarray  # wheel speeds [rad/s] (n,)
+    POSITIONAL = ("beta", "r_N", "I_T", "gamma", "Omega")
+
+    def __init__(self, *values, **named):
+        super().__init__(**dict(zip(self.POSITIONAL, values, strict=False)), **named)
+
+
+@dataclass(frozen=True)
+class ModelInput:
+    """An input a disturbance model reads: its shape ("quaternion" (4,), "axes" (3,), "matrix3"
+    (3, 3), "units" (n,)), unit, description and start value; the Disturbance FMU declares the
+    union of its models' inputs."""
+
+    shape: str
+    unit: str | None
+    description: str
+    start: tuple[float, ...] | float = 0.0
+    display_unit: str | None = None
 
 
 @dataclass(frozen=True)
@@ -62,9 +76,17 @@ class DisturbanceModel:
     """One disturbance.  ``params`` maps names to floats or arrays (see PARAMETERS/VECTORS)."""
 
     NAME = ""
+    CODE = 0  # the stable choice code (registry.py)
     PARAMETERS: dict[str, ParameterInfo] = {}
     VECTORS: dict[str, VectorParameter] = {}
-    USES: tuple[str, ...] = ()  # DisturbanceInputs fields the torque depends on
+    INPUTS: dict[str, ModelInput] = {}  # what the torque reads (DisturbanceInputs attributes)
+    FILES: dict[str, str] = {}  # String parameters naming a file the model reads: name -> description
+    NEEDS_GEOMETRY = False  # whether the model needs the units' axes (g_g, g_s0)
+
+    @classmethod
+    def torque_dependencies(cls, axis: int) -> list[str | tuple[str, int]]:
+        """The inputs (or (input, element) pairs) tau_d[axis] depends on (axis 0..2): every input by default."""
+        return list(cls.INPUTS)
 
     def __init__(self, params: Mapping, geometry=None):
         self.params = params
@@ -162,9 +184,19 @@ class TorqueTable:
 class TableDisturbance(DisturbanceModel):
     NAME = "table"
     CODE = 4
+    FILES = {"table": "CSV file of model 'table' (columns time, tau_d[1..3]); relative paths: working directory, "
+                      "then the FMU resources"}
 
     def check(self):
+        """The table: ``table_data`` (a TorqueTable) or read from ``table_file`` (the FMU resolves the
+        file parameter), covering ``run_span`` (start, stop) [s] when given."""
         table = self.params.get("table_data")
+        if table is None and self.params.get("table_file") is not None:
+            table = TorqueTable.from_csv(str(self.params["table_file"]))
+            start, stop = self.params.get("run_span", (None, None))
+            if start is not None:
+                check_covers(table.time, start, stop, "table",
+                             f"disturbance table '{self.params.get('table_name', self.params['table_file'])}'")
         if table is None:
             raise ParameterError("table", "model 'table' needs the path of a CSV file (time, tau_d[1..3])")
         self.table = table
@@ -179,7 +211,18 @@ class GravityGradient(DisturbanceModel):
     CODE = 5
     PARAMETERS = {"mu_earth": ParameterInfo(MU_EARTH, "m3/s2", "Gravitational parameter of the central body "
                                             "(gravity gradient) [m^3/s^2]")}
-    USES = ("beta", "r_N", "I_T")
+    INPUTS = {
+        "beta": ModelInput("quaternion", "1", "Attitude quaternion N->B, element {i} (gravity gradient)",
+                           (1.0, 0.0, 0.0, 0.0)),
+        "r_N": ModelInput("axes", "m", "Spacecraft position, N component {i} [m] (gravity gradient)",
+                          display_unit="km"),
+        "I_T": ModelInput("matrix3", "kg.m2", "Total inertia, element {label} in B [kg m^2] (gravity gradient)"),
+    }
+
+    @classmethod
+    def torque_dependencies(cls, axis):
+        # tau_i = k (r x I r)_i involves the rows of I_T other than row i
+        return ["beta", "r_N", *[("I_T", 3 * r + c) for r in range(3) for c in range(3) if r != axis]]
 
     def check(self):
         if not self.params["mu_earth"] > 0.0:
@@ -210,7 +253,12 @@ class WheelImbalance(DisturbanceModel):
                                "(lever arm of the static imbalance force)"),
         "theta_init": VectorParameter("units", 0.0, "rad", "Wheel {i} angle at the start [rad]"),
     }
-    USES = ("gamma", "Omega")
+    INPUTS = {
+        "gamma": ModelInput("units", "rad", "Gimbal angle of unit {i} [rad] (wheel imbalance)", display_unit="deg"),
+        "Omega": ModelInput("units", "rad/s", "Wheel speed of unit {i} [rad/s] (wheel imbalance)",
+                            display_unit="rpm"),
+    }
+    NEEDS_GEOMETRY = True
 
     def check(self):
         _finite(self.params, *self.VECTORS)
@@ -260,7 +308,7 @@ class DisturbanceSum:
 
     @property
     def uses(self) -> set[str]:
-        return {u for m in self.models for u in m.USES}
+        return {u for m in self.models for u in m.INPUTS}
 
     def reset(self, t0: float) -> None:
         for m in self.models:
@@ -278,6 +326,34 @@ class DisturbanceSum:
             m.advance(t, h, x)
 
 
+def _union(attribute: str) -> dict:
+    out: dict = {}
+    for name in DISTURBANCES.names():
+        for key, info in getattr(DISTURBANCES.get(name), attribute).items():
+            out.setdefault(key, info)
+    return out
+
+
+def model_inputs() -> dict[str, ModelInput]:
+    """Union of every model's inputs (first declaration wins): the Disturbance FMU's inputs."""
+    return _union("INPUTS")
+
+
+def model_files() -> dict[str, str]:
+    """Union of every model's file parameters: name -> description."""
+    return _union("FILES")
+
+
+def torque_dependencies(axis: int) -> list[str | tuple[str, int]]:
+    """What tau_d[axis] may depend on, whichever models are chosen (the FMU's ModelStructure)."""
+    out: list = []
+    for name in DISTURBANCES.names():
+        for item in DISTURBANCES.get(name).torque_dependencies(axis):
+            if item not in out:
+                out.append(item)
+    return out
+
+
 def vector_parameters() -> dict[str, VectorParameter]:
     """Union of every model's vector parameters (first declaration wins)."""
     out: dict[str, VectorParameter] = {}
@@ -287,4 +363,5 @@ def vector_parameters() -> dict[str, VectorParameter]:
     return out
 
 
-__all__ = ["DISTURBANCES", "DisturbanceInputs", "DisturbanceSum", "gravity_gradient_torque", "math"]
+__all__ = ["DISTURBANCES", "DisturbanceInputs", "DisturbanceSum", "ModelInput", "gravity_gradient_torque", "math",
+           "model_files", "model_inputs", "torque_dependencies"]

@@ -185,3 +185,21 @@ def test_a_master_runs_once(system_ssp):
     master.run(stop_time=0.5)
     with pytest.raises(ConfigurationError, match="runs once"):
         master.run(stop_time=0.5)
+
+
+def test_an_attached_observer_sees_every_point_and_reports_into_the_meta(system_ssp):
+    """The metrics are an observer: another one sees the same points (recorded or not)."""
+    class Counter:
+        def __init__(self, columns, step, lag, power_command):
+            self.columns, self.points = columns, 0
+            assert step == 0.1 and power_command == "Reference.P_ref"
+
+        def update_rows(self, rows):
+            self.points += len(rows)
+
+        def summary(self):
+            return {"points": self.points, "columns": len(self.columns)}, ["counted"]
+
+    result = Master(system_ssp, observer=Counter).run(stop_time=2.0, output_interval=1.0)
+    assert len(result.data) == 3 and result.meta["metrics"]["points"] == 21
+    assert result.meta["metrics"]["columns"] == len(result.columns) and result.meta["warnings"] == ["counted"]

@@ -21,6 +21,7 @@ from __future__ import annotations
 import time as _time
 from collections.abc import Callable, Mapping
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 
@@ -49,6 +50,17 @@ from .recording import CHUNK_ROWS, MemoryRecorder, Recorder, Result
 from .schedule import MODES, Grid, experiment_grid, feedthrough_order, power_lag, visiting_order  # noqa: F401
 
 
+class Observer(Protocol):
+    """What the master shows every communication point to (the run's metrics)."""
+
+    def update_rows(self, rows: np.ndarray) -> None: ...
+
+    def summary(self) -> tuple[dict, list[str]]: ...
+
+
+ObserverFactory = Callable[[list[str], float, "int | None", "str | None"], Observer]
+
+
 class SimulationError(RuntimeError):
     """An FMU failed during the run; ``result`` holds everything recorded until then."""
 
@@ -68,8 +80,13 @@ class Master(SystemSetup):
         parameter_set: str | None = None,
         overrides: Mapping[str, object] | None = None,
         replace: Mapping[str, str | Path] | None = None,
+        observer: ObserverFactory = RunMetrics,
     ):
         self.components: dict[str, Component] = {}
+        self.observer = observer
+        """What watches every communication point: ``observer(columns, step, power lag, power command)``
+        makes an object with ``update_rows(rows)`` and ``summary() -> (figures, warnings)``, which go
+        into the run's meta (``metrics``, ``warnings``); the workbench's is vscmg.metrics.RunMetrics."""
         self.activity = np.zeros(ACTIVITY_SLOTS)
         """[time of the current point, activity code of the call under way (activity_code)]; a
         supervisor (vscmg.supervisor) puts it in memory it shares with the process running this."""
@@ -134,7 +151,7 @@ class Master(SystemSetup):
         except (MemoryError, OSError) as exc:
             raise ConfigurationError(str(exc)) from None
         lag = power_lag(self.sources, self.components, self.plant, self.power_command, mode)
-        metrics = RunMetrics(columns, grid.step, lag, self.power_command)
+        metrics = self.observer(columns, grid.step, lag, self.power_command)
         # every communication point goes through ``points`` (the metrics see all of them); the
         # recorded ones (every ``every``-th, the last, an interrupted one) go on to the recorder
         points = np.empty((min(CHUNK_ROWS, grid.steps + 1), len(columns)))

@@ -8,6 +8,8 @@ import numpy as np
 import pytest
 from scipy.io import loadmat
 
+from vscmg import workbench
+
 
 def vscmg(*args, cwd):
     return subprocess.run([sys.executable, "-m", "vscmg", *map(str, args)], cwd=cwd, capture_output=True,
@@ -101,10 +103,10 @@ def test_explicit_output_folder_is_not_overwritten_silently(system_ssp, tmp_path
 def test_info_lists_the_system(system_ssp, tmp_path):
     done = vscmg("info", system_ssp, cwd=tmp_path)
     info = json.loads(done.stdout)
-    assert info["default_parameter_set"] == "regulation-controller1" and len(info["components"]) == 11
-    assert info["system_variants"] == {"ipacs-orbit": "power.ssd", "ipacs-battery": "battery.ssd",
-                                       "sensors-estimated": "estimator.ssd", "tracking-torque": "torque.ssd",
-                                       "hardware-realistic": "hardware.ssd"}
+    assert info["default_parameter_set"] == "regulation-controller1"
+    assert sorted(info["components"]) == sorted(workbench.ALL_COMPONENTS)  # the variants' blocks too
+    assert info["system_variants"] == {s.name: f"{s.variant}.ssd" for s in workbench.SETS if s.variant}
+    assert info["system_variants"]["sensors-estimated"] == "estimator.ssd"
     table = vscmg("info", system_ssp, "PowerSystem", cwd=tmp_path)  # a component of a variant only
     assert table.returncode == 0 and "PowerSystem.array_area" in table.stdout
 

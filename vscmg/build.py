@@ -25,6 +25,7 @@ import zipfile
 from pathlib import Path
 
 from . import components, workbench
+from .build_options import add_arguments
 from .core import native
 from .pythonfmu_fixes import patch_fmu
 
@@ -233,16 +234,6 @@ def build_ssp(fmus: dict[str, Path], target: Path, n: int = 4, quiet: bool = Fal
     if not quiet:
         print(f"system: wrote {path}")
     return path
-
-
-def add_arguments(parser: argparse.ArgumentParser, root: Path) -> None:
-    """The build's options (``vscmg build-fmus`` and ``build_fmus.py``); defaults under ``root``."""
-    parser.add_argument("--vscmgs", type=int, default=4, metavar="N", help="number of VSCMG units n (default 4)")
-    parser.add_argument("--out", type=Path, default=root / "fmus", help="output folder (default fmus/)")
-    parser.add_argument("--only", nargs="+", metavar="FMU", help=f"build only these ({', '.join(FMUS)})")
-    parser.add_argument("--force", action="store_true", help="rebuild even when up to date")
-    parser.add_argument("--ssp", type=Path, default=None,
-                        help="system archive to write (default system.ssp; with --out or --vscmgs: <out>/system.ssp)")
 
 
 def run(args: argparse.Namespace, root: Path) -> int:

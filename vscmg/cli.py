@@ -360,7 +360,7 @@ def build_parser() -> argparse.ArgumentParser:
     build = sub.add_parser("build-fmus", help="build the FMUs and system.ssp (from this install or checkout)",
                            description="Build the FMUs (pythonfmu) into --out and write system.ssp; an FMU is "
                            "rebuilt only when its sources, n or pythonfmu changed.")
-    from .build import add_arguments
+    from .build_options import add_arguments
 
     add_arguments(build, Path())
     build.set_defaults(func=cmd_build_fmus)
@@ -410,7 +410,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     study = sub.add_parser("study", help="run a study (thesis ch. 6 batteries, Monte-Carlo campaigns) on local or "
                                           "Dask workers")
-    from .study import builtin_studies
+    from .studies import builtin_studies
 
     study.add_argument("study", metavar="NAME_OR_FILE", help=f"a built-in study ({', '.join(builtin_studies())}) "
                        "or a study TOML file")

@@ -279,10 +279,13 @@ class SystemSetup:
 
     @property
     def power_command(self) -> str | None:
-        """``Component.output`` that drives the Controller's P_ref (the power the wheels are to
-        track: Reference.P_ref, or PowerSystem.P_ref in the power-bus system), or None."""
+        """``Component.output`` that drives the steering law's P_ref (the power the wheels are to
+        track: Reference.P_ref, or PowerSystem.P_ref in the power-bus system), or None.  The
+        steering law is the component with input ``P_ref`` and output ``Omega_dot_c`` (SPEC §15
+        names), whatever the system calls it."""
         for name, md in self.descriptions.items():
-            if md.modelName == "Controller" and (name, "P_ref") in self.sources:
+            names = {(v.causality, v.name) for v in md.modelVariables}
+            if {("input", "P_ref"), ("output", "Omega_dot_c[1]")} <= names and (name, "P_ref") in self.sources:
                 return ".".join(self.sources[(name, "P_ref")])
         return None
 

@@ -249,7 +249,7 @@ class Master(SystemSetup):
             try:
                 slave = Slave(path, instance_name=name, model_description=self.descriptions.get(name))
             except (FmuError, OSError, ValueError) as exc:
-                raise InitializationError(_initialization_message(name, exc)) from None
+                raise InitializationError(initialization_message(name, exc)) from None
             md = slave.model_description
             # an output without a dependencies attribute depends on every input (the FMI default)
             all_inputs = slave.names("input")
@@ -267,7 +267,7 @@ class Master(SystemSetup):
                 if self.parameters.get(name):
                     slave.set_values(self.parameters[name])
             except FmuError as exc:
-                raise InitializationError(_initialization_message(name, exc)) from None
+                raise InitializationError(initialization_message(name, exc)) from None
         for (dc, di), (sc_, so) in sources.items():
             if so not in self.components[sc_].outputs[:self.components[sc_].n_real]:
                 raise ConfigurationError(f"connection {sc_}.{so} -> {dc}.{di}: {sc_}.{so} is not a Real output "
@@ -316,10 +316,10 @@ class Master(SystemSetup):
         except FmuError as exc:
             if exc.call != "fmi2ExitInitializationMode":  # an exchange call: say when it was made
                 exc = FmuError(exc.component, f"{exc.call} in Initialization Mode", exc.time, exc.detail)
-            raise InitializationError(_initialization_message(exc.component, exc)) from None
+            raise InitializationError(initialization_message(exc.component, exc)) from None
 
 
-def _initialization_message(component: str, exc: Exception) -> str:
+def initialization_message(component: str, exc: Exception) -> str:
     """One line for an FMU that failed while it was set up: the FMU's own words, named once."""
     detail = exc.detail if isinstance(exc, FmuError) else str(exc)
     call = f" ({exc.call})" if isinstance(exc, FmuError) else ""

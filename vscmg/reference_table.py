@@ -15,7 +15,7 @@ import numpy as np
 
 from .core.reference import write_reference_table
 from .fmi import FmuError, Slave
-from .master import ConfigurationError, Master, _initialization_message, experiment_grid
+from .master import ConfigurationError, Master, experiment_grid, initialization_message
 from .output import write_atomic
 
 
@@ -38,12 +38,12 @@ def export_reference(
         try:
             ref = Slave(master.fmu_paths[component], component)
         except FmuError as exc:
-            raise ConfigurationError(_initialization_message(component, exc)) from None
+            raise ConfigurationError(initialization_message(component, exc)) from None
         with ref:  # freed (and its extracted folder removed) however the set-up ends
             try:
                 ref.initialize(grid.start, grid.stop, master.parameters.get(component))
             except FmuError as exc:
-                raise ConfigurationError(_initialization_message(component, exc)) from None
+                raise ConfigurationError(initialization_message(component, exc)) from None
             names = ([f"beta_r[{i}]" for i in range(4)] + [f"omega_r[{i}]" for i in (1, 2, 3)]
                      + [f"omega_r_dot[{i}]" for i in (1, 2, 3)] + ["P_ref"])
             vrs = ref.value_references(names)

@@ -49,7 +49,7 @@ from pathlib import Path
 
 import numpy as np
 
-BUILTIN_DIR = Path(__file__).resolve().parent / "studies"
+from .studies import builtin_studies
 
 DEFAULT_METRICS = (
     "attitude_error_final_deg", "settling_time_s", "peak_gimbal_rate_deg_s", "min_singularity_measure_Nms",
@@ -120,11 +120,6 @@ class Study:
     seed: int = 0
     dispersions: list[Dispersion] = field(default_factory=list)
     outputs: tuple[str, ...] = ("npz", "mat", "csv", "figures")  # what each run folder holds besides summary.json
-
-
-def builtin_studies() -> dict[str, Path]:
-    """Name -> file of the studies shipped with the workbench."""
-    return {p.stem: p for p in sorted(BUILTIN_DIR.glob("*.toml"))}
 
 
 def _expand_signal(text: str) -> list[str]:

@@ -1,4 +1,5 @@
-"""A wheel install used from another folder builds the FMUs and runs every command (no checkout)."""
+"""A wheel install used from another folder builds the FMUs and runs every command (no checkout):
+build-fmus, run, info, compare, export-ssp, reference-table, study."""
 
 import os
 import shutil
@@ -61,6 +62,12 @@ def test_a_wheel_install_builds_and_runs_from_another_folder(installed, tmp_path
     assert (tmp_path / "run" / "summary.json").is_file()
     info = vscmg(installed, tmp_path, "info", "Plant")
     assert info.returncode == 0 and "H_N[1]" in info.stdout, info.stderr
+    for args, made in ((("compare", "run", "run", "--labels", "a", "b", "--out", "cmp"), "cmp"),
+                       (("export-ssp", "-p", "tracking-controller2", "--out", "tracking2.ssp"), "tracking2.ssp"),
+                       (("reference-table", "-p", "tracking-controller1", "--stop", "10", "--out", "ref.csv"),
+                        "ref.csv")):
+        done = vscmg(installed, tmp_path, *args)
+        assert done.returncode == 0 and (tmp_path / made).exists(), (args, done.stderr[-1000:])
     # a study of 3-unit systems builds its FMUs from the install too
     (tmp_path / "units.toml").write_text('name = "units"\n[base]\nparameters = "regulation-controller1"\n'
                                          'stop = 2.0\n[[variant]]\nname = "three"\nunits = 3\n')

@@ -77,7 +77,6 @@ class BackgroundWriter:
 
     def finish(self, result, label: str, figures: bool, summary: dict, stage: Callable[[str], None]) -> None:
         """Write the run's folder with the helper (``result.data`` is the spooled table)."""
-        from . import plots
         from .output import current_umask, write_atomic
         from .results import write_csv, write_csv_rows, write_mat, write_npz, write_summary
 
@@ -111,6 +110,8 @@ class BackgroundWriter:
                 write_atomic(self.folder / name, writer)
         figure_error = report.get("figures_error")
         if figures and not report.get("figures") and figure_error is None:
+            from . import plots  # matplotlib: only when there are figures to draw
+
             plots.draw_run_figures(result, self.folder, label, stage)  # the helper died before drawing
         stage("summary.json")
         write_atomic(self.folder / "summary.json", lambda tmp: write_summary(tmp, summary))
@@ -152,7 +153,6 @@ def _helper(inbox: int, outbox: int, part: Path, mat_part: Path, report: dict, f
     and warmed up during the run only when there will be figures)."""
     import scipy.io  # noqa: F401 - imported while the run goes on
 
-    from . import plots
     from .core.csvfile import header_line
     from .recording import Result
     from .results import write_csv_rows, write_mat
@@ -192,6 +192,8 @@ def _helper(inbox: int, outbox: int, part: Path, mat_part: Path, report: dict, f
     report["mat"] = True
     if finish["figures"]:
         try:
+            from . import plots
+
             plots.draw_run_figures(Result(data, finish["meta"]), part.parent, finish["label"], lambda name: None)
         except Exception as exc:  # noqa: BLE001 - reported as the figures' error
             report["figures_error"] = f"{type(exc).__name__}: {exc}"

@@ -111,7 +111,8 @@ def _entry_point(model: str) -> str:
 
     pythonfmu slaves share the host's interpreter, so the first ``vscmg_fmu`` imported serves
     every FMU of the build; each FMU puts its own ``components`` folder first on that package's
-    path, so its own slave is found.  pythonfmu 0.7.0 finds the class by executing the script
+    path, so its own slave is found (and drops the folders that no longer exist, so the path stays
+    as short as the FMUs alive in a long campaign).  pythonfmu 0.7.0 finds the class by executing the script
     once more at every fmi2Instantiate (so it stays cheap and idempotent), and it finds the class
     of a second instance in one process only when the script defines a function of it (measured):
     hence the one method of the subclass.
@@ -123,8 +124,8 @@ def _entry_point(model: str) -> str:
         "import os\n\n"
         f"import {BUNDLE}.components as _slaves\n\n"
         f'_own = os.path.join(os.path.dirname(os.path.abspath(__file__)), "{BUNDLE}", "components")\n'
-        "if _own not in _slaves.__path__:\n"
-        "    _slaves.__path__.insert(0, _own)\n\n"
+        "# this FMU's folder first; folders of FMUs a host has freed and deleted are dropped\n"
+        "_slaves.__path__[:] = [_own] + [p for p in _slaves.__path__ if p != _own and os.path.isdir(p)]\n\n"
         f"from {BUNDLE}.components.{module} import {model} as _Slave  # noqa: E402\n\n\n"
         f"class {model}(_Slave):\n"
         "    def declare(self, io):\n"

@@ -194,3 +194,17 @@ def test_reference_power_profile_from_csv(fmus, tmp_path):
         for k in range(50):
             ref.do_step(k * 0.1, 0.1)
         assert ref.get_values(["P_ref"])["P_ref"] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_the_slaves_path_stays_as_short_as_the_fmus_alive(fmus):
+    """Each FMU puts its own slave folder first on the shared bundle's path and drops those of
+    deleted extractions: a campaign instantiating FMUs ten thousand times keeps a short path."""
+    import os
+
+    for _ in range(20):
+        with Slave(fmus["Sensors"]) as sensors:
+            sensors.initialize(0.0)
+    path = sys.modules["vscmg_fmu.components"].__path__
+    with Slave(fmus["Plant"]) as plant:
+        plant.initialize(0.0)
+        assert len(path) <= 2 and all(os.path.isdir(p) for p in path), path

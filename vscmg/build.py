@@ -125,7 +125,7 @@ def _entry_point(model: str) -> str:
         f"import {BUNDLE}.components as _slaves\n\n"
         f'_own = os.path.join(os.path.dirname(os.path.abspath(__file__)), "{BUNDLE}", "components")\n'
         "# this FMU's folder first; folders of FMUs a host has freed and deleted are dropped\n"
-        "_slaves.__path__[:] = [_own] + [p for p in _slaves.__path__ if p != _own and os.path.isdir(p)]\n\n"
+        "_slaves.__path__[:] = [p for p in dict.fromkeys([_own, *_slaves.__path__]) if os.path.isdir(p)]\n\n"
         f"from {BUNDLE}.components.{module} import {model} as _Slave  # noqa: E402\n\n\n"
         f"class {model}(_Slave):\n"
         "    def declare(self, io):\n"

@@ -198,7 +198,8 @@ def test_reference_power_profile_from_csv(fmus, tmp_path):
 
 def test_the_slaves_path_stays_as_short_as_the_fmus_alive(fmus):
     """Each FMU puts its own slave folder first on the shared bundle's path and drops those of
-    deleted extractions: a campaign instantiating FMUs ten thousand times keeps a short path."""
+    deleted extractions: a campaign instantiating FMUs ten thousand times keeps a short path (it
+    grew by one entry per instantiation)."""
     import os
 
     for _ in range(20):

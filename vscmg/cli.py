@@ -300,6 +300,9 @@ def cmd_info(args, interrupts: Interrupts) -> int:
         except (ConfigurationError, SspError) as exc:
             return _fail(str(exc))
         return 0
+    blocks: dict[str, set[str]] = {}  # the system's own parameters (--set spacecraft.I_Ws[1]=1.4) -> blocks set
+    for name, targets in system.system_parameters.items():
+        blocks.setdefault(name.split("[")[0], set()).update(component for component, _ in targets)
     info = {
         "components": {name: {"source": c.source, "connectors": len(c.connectors)}
                        for name, c in system.components.items()},
@@ -307,10 +310,7 @@ def cmd_info(args, interrupts: Interrupts) -> int:
         "parameter_sets": list(system.parameter_sets),
         "default_parameter_set": system.default_parameter_set,
         "system_variants": {name: member for name, member in system.variants.items()},
-        # the system's own parameters (set once: --set spacecraft.I_Ws[1]=1.4) -> the blocks they set
-        "system_parameters": {base: sorted({c for name, targets in system.system_parameters.items()
-                                            if name.split("[")[0] == base for c, _ in targets})
-                              for base in dict.fromkeys(n.split("[")[0] for n in system.system_parameters)},
+        "system_parameters": {base: sorted(components) for base, components in blocks.items()},
         "stop_time": system.stop_time,
         "step": system.step,
     }

@@ -128,15 +128,14 @@ def write_ssp(
     default_components = tuple(components or fmus)
     root = _ssd_root(descriptions, default_components, connections, by_name[default_set], stop_time, step, name,
                      description, None)
+    annotations = root.find(_q("ssd", "System")).find(_q("ssd", "Annotations"))
     if variants:
-        annotations = root.find(_q("ssd", "System")).find(_q("ssd", "Annotations"))
         annotation = SubElement(annotations, _q("ssc", "Annotation"), type=VARIANTS_ANNOTATION)
         listing = SubElement(annotation, f"{{{VSCMG_NS}}}Variants")
         for v in variants:
             SubElement(listing, f"{{{VSCMG_NS}}}Variant", name=v.name, source=v.member,
                        parameterSets=" ".join(v.parameter_sets))
     if system_parameters or derived_parameters:
-        annotations = root.find(_q("ssd", "System")).find(_q("ssd", "Annotations"))
         annotation = SubElement(annotations, _q("ssc", "Annotation"), type=SYSTEM_PARAMETERS_ANNOTATION)
         listing = SubElement(annotation, f"{{{VSCMG_NS}}}SystemParameters")
         for parameter, targets in (system_parameters or {}).items():

@@ -148,22 +148,14 @@ SPACECRAFT_USES = {"g_g": ("Disturbance",), "g_s0": ("Disturbance",), "I_Ws": ("
 """Further blocks that take one spacecraft parameter under the same name."""
 
 
-def _labels(name: str, n: int) -> list[str]:
-    if name == "I_sc":
-        return [f"[{r},{c}]" for r in range(1, 4) for c in range(1, 4)]
-    if name in ("g_g", "g_s0"):
-        return [f"[{j},{k}]" for j in range(1, n + 1) for k in range(1, 4)]
-    return [f"[{j}]" for j in range(1, n + 1)]
-
-
 def system_parameters(n: int = 4) -> dict[str, tuple[str, ...]]:
     """``spacecraft.<parameter>`` -> every ``Component.<parameter>`` it sets (set the spacecraft once;
     naming a component's own parameter still overrides it, for model-mismatch studies)."""
     out = {}
-    for name in ("I_sc", "I_Ws", "I_Wt", "I_Wg", "I_Gs", "I_Gt", "I_Gg", "g_g", "g_s0"):
+    for element in spacecraft_parameters(n):
+        name = element.split("[")[0]
         blocks = SPACECRAFT_MODELS + SPACECRAFT_USES.get(name, ())
-        for label in _labels(name, n):
-            out[f"{SYSTEM}.{name}{label}"] = tuple(f"{block}.{name}{label}" for block in blocks)
+        out[f"{SYSTEM}.{element}"] = tuple(f"{block}.{element}" for block in blocks)
     return out
 
 
@@ -182,15 +174,24 @@ def _matrix(prefix: str, values) -> dict[str, float]:
     return {f"{prefix}[{r + 1},{c + 1}]": float(m[r, c]) for r in range(m.shape[0]) for c in range(m.shape[1])}
 
 
+def spacecraft_parameters(n: int = 4) -> dict[str, float]:
+    """The spacecraft's parameters (declare_spacecraft's names, element by element) with their
+    Table 5.1 values: what every block that models the spacecraft is given."""
+    g_g, g_s0 = default_geometry(n)
+    sc = table_5_1_spacecraft(g_g, g_s0)
+    values = {**_matrix("I_sc", sc.I_sc), **_matrix("g_g", g_g), **_matrix("g_s0", g_s0)}
+    for name in ("I_Ws", "I_Wt", "I_Wg", "I_Gs", "I_Gt", "I_Gg"):
+        values.update(_vector(name, getattr(sc, name)))
+    return values
+
+
 def table_5_1_parameters(n: int = 4, law: int = 1) -> dict[str, float | int]:
     """The regulation scenario (Table 5.1, SPEC §12.1) as SSP parameters ``Component.variable``."""
     t51 = Table51()
     g_g, g_s0 = default_geometry(n)
     sc = table_5_1_spacecraft(g_g, g_s0)
     init = table_5_1_initial_state(n)
-    spacecraft = {**_matrix("I_sc", sc.I_sc), **_matrix("g_g", g_g), **_matrix("g_s0", g_s0)}
-    for name in ("I_Ws", "I_Wt", "I_Wg", "I_Gs", "I_Gt", "I_Gg"):
-        spacecraft.update(_vector(name, getattr(sc, name)))
+    spacecraft = spacecraft_parameters(n)
     params: dict[str, float | int] = {}
     plant = {**spacecraft, **_vector("beta_init", init.beta, 0), **_vector("omega_init", init.omega),
              **_vector("gamma_init", init.gamma), **_vector("gamma_dot_init", init.gamma_dot),

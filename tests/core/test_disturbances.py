@@ -22,9 +22,9 @@ AXES = dict(offset=np.zeros(3), amplitude=np.zeros(3), frequency=np.zeros(3), ph
 
 
 def inputs(beta=(1.0, 0, 0, 0), r_N=(7.0e6, 0, 0), I_T=np.eye(3), n=4, Omega=None, gamma=None):
-    return DisturbanceInputs(np.array(beta, float), np.array(r_N, float), np.asarray(I_T, float),
-                             np.zeros(n) if gamma is None else np.asarray(gamma, float),
-                             np.zeros(n) if Omega is None else np.asarray(Omega, float))
+    return DisturbanceInputs(beta=np.array(beta, float), r_N=np.array(r_N, float), I_T=np.asarray(I_T, float),
+                             gamma=np.zeros(n) if gamma is None else np.asarray(gamma, float),
+                             Omega=np.zeros(n) if Omega is None else np.asarray(Omega, float))
 
 
 def test_time_models():

@@ -39,14 +39,9 @@ DISTURBANCES = ModelRegistry("disturbance")
 
 
 class DisturbanceInputs(SimpleNamespace):
-    """The state the disturbance models read, one attribute per input they declare (``INPUTS``;
+    """The state the disturbance models read, one keyword per input they declare (``INPUTS``;
     SI, B components unless named _N): beta (4,), r_N [m] (3,), I_T [kg m^2] (3, 3), gamma [rad]
     (n,), Omega [rad/s] (n,), and whatever input a new model declares."""
-
-    POSITIONAL = ("beta", "r_N", "I_T", "gamma", "Omega")
-
-    def __init__(self, *values, **named):
-        super().__init__(**dict(zip(self.POSITIONAL, values, strict=False)), **named)
 
 
 @dataclass(frozen=True)

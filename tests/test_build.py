@@ -51,6 +51,32 @@ def test_every_built_fmu_carries_the_patched_binary(fmus):
         assert struct.unpack_from("<q", library, where)[0] == noop, name
 
 
+def test_every_python_file_of_an_fmu_carries_its_hash_checked_bytecode(fmus, tmp_path):
+    """The pyc beside each source is this interpreter's, checked against the source's hash (valid
+    in any extraction folder, whatever the files' times), and the import system loads it."""
+    import importlib.machinery
+    import importlib.util
+    import marshal
+
+    for name, fmu in fmus.items():
+        with zipfile.ZipFile(fmu) as z:
+            sources = {n: z.read(n) for n in z.namelist() if n.startswith("resources/") and n.endswith(".py")}
+            assert "resources/vscmg_fmu/core/dynamics.py" in sources, name
+            for source_name, source in sources.items():
+                pyc = z.read(importlib.util.cache_from_source(source_name))
+                assert pyc[:4] == importlib.util.MAGIC_NUMBER, source_name
+                assert int.from_bytes(pyc[4:8], "little") == 0b11, source_name  # hash-based, checked
+                assert pyc[8:16] == importlib.util.source_hash(source), source_name
+    with zipfile.ZipFile(fmus["Plant"]) as z:
+        z.extractall(tmp_path)  # new file times
+    source = tmp_path / "resources" / "vscmg_fmu" / "core" / "dynamics.py"
+    loader = importlib.machinery.SourceFileLoader("dynamics_under_test", str(source))
+    cached = importlib.util.cache_from_source(str(source))
+    assert loader.get_code("dynamics_under_test").co_code == marshal.loads(Path(cached).read_bytes()[16:]).co_code
+    source.write_text(source.read_text() + "\nEDITED = 1\n")  # an edited source is compiled afresh
+    assert "EDITED" in loader.get_code("dynamics_under_test").co_names
+
+
 def test_an_fmu_refuses_an_older_python_in_one_line(fmus):
     """pythonfmu FMUs run in the host's interpreter; the bundle says what it needs before the core
     fails to import on Python 3.10 (datetime.UTC), and the modelDescription says it too."""

@@ -14,7 +14,7 @@ import pytest
 
 from vscmg.core.csvfile import check_covers, header_line, read_columns, table_time
 from vscmg.core.errors import ParameterError
-from vscmg.results import load_result
+from vscmg.results import csv_lines, load_result
 
 
 def read_with_csv(path) -> tuple[list[str], list[list[str]]]:
@@ -29,6 +29,27 @@ def test_header_line_quotes_what_needs_quoting():
     assert next(csv.reader(io.StringIO(line))) == ["time", "Plant.I_T[1,2]", 'odd "name"', "Plant.beta[0]"]
 
 
+def test_csv_lines_round_trip_every_double_including_non_finite_rows():
+    rng = np.random.default_rng(7)
+    table = rng.standard_normal((200, 9)) * 10.0 ** rng.integers(-320, 308, (200, 9))
+    table[0, :4] = [0.0, -0.0, 5e-324, np.finfo(float).max]
+    table[0, 4:] = [1e-5, 1e-7, 1e16, 0.1, 1.0 / 3.0]
+    table[3, 2], table[17, 0], table[17, 8], table[199, 5] = np.nan, np.inf, -np.inf, np.nan
+    text = csv_lines(table).decode("utf-8")
+    assert text.endswith("\n") and text.count("\n") == len(table)
+    back = np.array([[float(v) for v in row] for row in csv.reader(io.StringIO(text))])
+    np.testing.assert_array_equal(back, table)  # every value reads back to the same double (NaN where NaN)
+    assert np.signbit(back[0, 1]) and back[0, 2] == 5e-324
+    lines = text.splitlines()
+    assert lines[3].split(",")[2] == "nan" and lines[17].split(",")[::8] == ["inf", "-inf"]
+    for value, written in zip(table[1:].ravel().tolist(), ",".join(lines[1:]).split(","), strict=True):
+        if "e" not in repr(value) and np.isfinite(value):
+            assert written == repr(value)  # where repr has no exponent, the same text
+    frame = pd.read_csv(io.StringIO("a,b,c,d,e,f,g,h,i\n" + text), header=0)
+    np.testing.assert_array_equal(frame.to_numpy(), table)
+    assert csv_lines(np.zeros((0, 3))) == b""
+
+
 def test_results_csv_reads_back_in_every_reader(system_ssp, tmp_path):
     out = tmp_path / "run"
     subprocess.run([sys.executable, "-m", "vscmg", "run", str(system_ssp), "--stop", "3", "--out", str(out),
@@ -41,7 +62,7 @@ def test_results_csv_reads_back_in_every_reader(system_ssp, tmp_path):
     assert {len(r) for r in rows} == {len(header)} and len(rows) == len(data)
     table = np.array(rows, dtype=float)
     for j, name in enumerate(names):
-        np.testing.assert_array_equal(table[:, j], data[name], err_msg=name)  # repr: exact round trip
+        np.testing.assert_array_equal(table[:, j], data[name], err_msg=name)  # shortest text: exact round trip
     np.testing.assert_array_equal(np.loadtxt(out / "results.csv", delimiter=",", skiprows=1), table)
     frame = pd.read_csv(out / "results.csv")
     assert list(frame.columns) == names

@@ -3,7 +3,7 @@
 Each FMU carries the bundle ``vscmg_fmu``: the pure-numpy core (``vscmg/core``, with the compiled
 kernels where a C compiler is present), the FMI layer (``vscmg/fmu``), its own slave
 (``components/<module>.py``, the package ``vscmg.components``) and ``build_config.json`` (n,
-bundle id), so it runs with only numpy and scipy installed.  The FMU's script is a generated
+bundle id), so it runs with only numpy installed.  The FMU's script is a generated
 entry point that imports the slave.  An FMU is rebuilt only when its inputs (sources, n,
 pythonfmu version) changed.  The same build runs from a checkout and from an install::
 
@@ -17,7 +17,9 @@ from __future__ import annotations
 import argparse
 import atexit
 import hashlib
+import importlib.util
 import json
+import py_compile
 import shutil
 import sys
 import tempfile
@@ -181,14 +183,51 @@ def build_one(model: str, n: int, out: Path) -> Path:
         if needed not in names:
             raise BuildError(f"{path}: {needed} is missing from the FMU")
     patch_fmu(path)
+    add_bytecode(path)
     return path
+
+
+def add_bytecode(fmu: Path) -> None:
+    """Put the compiled bytecode of every Python file of the FMU's resources beside it
+    (``__pycache__/<name>.<this interpreter's tag>.pyc``, checked against the source's hash, so
+    valid in any folder a host extracts to, whatever the files' times).  A host extracts an FMU
+    afresh for each instance, so without them every run compiles the bundle again (~0.1 s of CPU
+    for the default system); an interpreter of another version ignores them."""
+    with zipfile.ZipFile(fmu) as z:
+        members = [(info, z.read(info)) for info in z.infolist()]
+    names = {info.filename for info, _ in members}
+    added = []
+    with tempfile.TemporaryDirectory(prefix="vscmg_pyc_") as tmp:
+        for info, data in members:
+            if not (info.filename.startswith("resources/") and info.filename.endswith(".py")):
+                continue
+            target = importlib.util.cache_from_source(info.filename)
+            if target in names:
+                continue
+            source, compiled = Path(tmp) / "source.py", Path(tmp) / "compiled.pyc"
+            source.write_bytes(data)
+            try:
+                py_compile.compile(str(source), cfile=str(compiled), dfile=info.filename, doraise=True,
+                                   invalidation_mode=py_compile.PycInvalidationMode.CHECKED_HASH)
+            except py_compile.PyCompileError as exc:
+                raise BuildError(f"{fmu}: {info.filename} does not compile: {exc.msg}") from None
+            added.append((target, compiled.read_bytes()))
+    if not added:
+        return
+    part = fmu.with_name(fmu.name + ".part")
+    with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as z:
+        for info, data in members:
+            z.writestr(info, data)
+        for name, data in added:
+            z.writestr(name, data)
+    part.replace(fmu)
 
 
 def stamp(model: str, n: int) -> str:
     import pythonfmu
 
     sources = shared_sources() + [slave_source(model), Path(__file__), PACKAGE / "pythonfmu_fixes.py"]
-    return _digest(sources, f"n={n};pythonfmu={pythonfmu.__version__}")
+    return _digest(sources, f"n={n};pythonfmu={pythonfmu.__version__};python={sys.implementation.cache_tag}")
 
 
 def build_all(out: Path, n: int = 4, models: list[str] | None = None, force: bool = False,

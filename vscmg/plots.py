@@ -8,6 +8,9 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
+# titles at a fixed height: placed automatically, matplotlib measures every tick label of each panel
+# first (a sixth of a figure's drawing time); no panel has tick labels on top
+matplotlib.rcParams["axes.titley"] = 1.0
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
@@ -44,27 +47,6 @@ def _thin(data):
         return data
     rows = np.r_[np.arange(0, len(data), k), len(data) - 1]
     return data[np.unique(rows)]
-
-
-def warm_up(columns: list[str]) -> None:
-    """Draw both run figures once from three rows of zeros with these ``columns``, into a
-    temporary folder: matplotlib loads fonts, renders glyphs and sets up its artists on first
-    use, which a process that draws later (vscmg.writer's helper) can do while the run goes on."""
-    import shutil
-    import tempfile
-
-    data = np.zeros(3, dtype=[(c, np.float64) for c in columns])
-    data["time"] = [0.0, 1.0, 2.0]
-    for name in (f"{plant_of(columns)}.beta[0]", "Reference.beta_r[0]"):
-        if name in data.dtype.names:
-            data[name] = 1.0
-    folder = Path(tempfile.mkdtemp(prefix="vscmg_warm_"))
-    try:
-        response_figure(Result(data, {}), folder / "response.png", "VSCMG Workbench: warm-up")
-        if has_power_tracking(Result(data, {})):
-            power_figure(Result(data, {}), folder / "power.png", "Power tracking: warm-up")
-    finally:
-        shutil.rmtree(folder, ignore_errors=True)
 
 
 DRAWN_BUCKETS = 1000

@@ -15,6 +15,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+import orjson
 
 from .core.attitude import error_angles, error_rotation_vectors
 from .core.csvfile import header_line
@@ -24,9 +25,9 @@ from .output import OutputFolder, write_atomic
 from .recording import Result
 
 __all__ = ["BUS_METRICS", "RUN_METRICS", "SETTLING_THRESHOLD_DEG", "SUMMARY_METRICS",
-           "attitude_error_deg", "error_rotation_deg", "expected_sizes",
-           "finite_or_none", "load_result", "mat_name", "run_label", "summarize", "unit_count", "write_csv",
-           "write_csv_rows", "write_mat", "write_npz", "write_result", "write_summary"]
+           "attitude_error_deg", "csv_lines", "error_rotation_deg", "expected_sizes", "finite_or_none",
+           "load_result", "mat_name", "run_label", "summarize", "unit_count", "write_csv", "write_csv_rows",
+           "write_mat", "write_npz", "write_result", "write_summary"]
 
 
 RUN_METRICS = (
@@ -170,7 +171,7 @@ CSV_CHUNK_ROWS = 4096
 
 
 CSV_BYTES_PER_VALUE = 21
-"""About what one value takes in results.csv (shortest round-trip repr and a comma)."""
+"""About what one value takes in results.csv (shortest round-trip text and a comma)."""
 FIGURE_BYTES = 300 * 1024
 
 
@@ -201,32 +202,55 @@ def write_npz(path: Path, data: np.ndarray, meta: dict) -> None:
 
 
 def write_mat(path: Path, data: np.ndarray) -> None:
-    """``results.mat`` (MATLAB 5), one column vector per column, uncompressed: compression saved
-    about a third of the size of these tables at 60 times the writing time."""
-    from scipy.io import savemat
+    """``results.mat`` (MATLAB 5), one column vector per column and ``column_names`` (a cell array
+    of the column names), uncompressed: compression saved about a third of the size of these
+    tables at 60 times the writing time (vscmg/matfile.py)."""
+    from .matfile import write_columns
 
     names = list(data.dtype.names)
-    content = {mat_name(c): np.asarray(data[c]) for c in names}
-    content["column_names"] = np.array(names, dtype=object)
-    with open(path, "wb") as f:
-        savemat(f, content, do_compression=False, oned_as="column")
+    write_columns(path, {mat_name(c): np.asarray(data[c]) for c in names}, {"column_names": names})
+
+
+def csv_lines(table: np.ndarray) -> bytes:
+    """Rows of a 2-D float64 table as CSV lines (UTF-8 bytes, each line ended by "\\n"): every value
+    the shortest text that reads back to the same double (orjson's Ryu-style formatting of the
+    whole block in compiled code, ~14 times as fast as Python's ``repr`` per value; exponents may
+    be written ``1e-7`` where ``repr`` writes ``1e-07``).  Rows with a NaN or an infinity, which
+    JSON cannot hold, are written with ``repr`` (``nan``, ``inf``, ``-inf``)."""
+    table = np.ascontiguousarray(table, dtype=np.float64)
+    if table.ndim != 2 or not len(table):
+        return b""
+    finite = np.isfinite(table).all(axis=1)
+    if finite.all():
+        return _finite_lines(table)
+    out, start = [], 0
+    for bad in np.flatnonzero(~finite):
+        out.append(_finite_lines(table[start:bad]))
+        out.append((",".join(repr(v) for v in table[bad].tolist()) + "\n").encode())
+        start = bad + 1
+    out.append(_finite_lines(table[start:]))
+    return b"".join(out)
+
+
+def _finite_lines(table: np.ndarray) -> bytes:
+    if not len(table):
+        return b""
+    text = orjson.dumps(np.ascontiguousarray(table), option=orjson.OPT_SERIALIZE_NUMPY)  # b"[[a,b],[c,d]]"
+    return text[2:-2].replace(b"],[", b"\n") + b"\n"
 
 
 def write_csv_rows(f, data: np.ndarray, first: int, stop: int) -> None:
-    """Rows [first, stop) of the table as CSV lines; repr() is the shortest text that reads
-    back to the same double."""
+    """Rows [first, stop) of the table as CSV lines into the binary file ``f`` (see csv_lines)."""
     names = list(data.dtype.names)
-    line = ",".join(["%r"] * len(names)) + "\n"
     for start in range(first, stop, CSV_CHUNK_ROWS):
         part = data[start:min(stop, start + CSV_CHUNK_ROWS)]
-        table = np.column_stack([part[c] for c in names])
-        f.writelines(line % tuple(row) for row in table.tolist())
+        f.write(csv_lines(np.column_stack([part[c] for c in names])))
 
 
 def write_csv(path: Path, data: np.ndarray) -> None:
     """``results.csv``: a header of the column names, then every row."""
-    with open(path, "w", encoding="utf-8") as f:
-        f.write(header_line(data.dtype.names))
+    with open(path, "wb") as f:
+        f.write(header_line(data.dtype.names).encode("utf-8"))
         write_csv_rows(f, data, 0, len(data))
 
 

@@ -90,7 +90,7 @@ class BackgroundWriter:
         csv_done = False
         message = self._next()
         if message is not None and message.get("kind") == "csv" and self.part.is_file():
-            with open(self.part, "a", encoding="utf-8") as f:
+            with open(self.part, "ab") as f:
                 write_csv_rows(f, data, int(message["rows"]), len(data))
             csv_done = True
             message = None
@@ -149,10 +149,8 @@ class BackgroundWriter:
 
 def _helper(inbox: int, outbox: int, part: Path, mat_part: Path, report: dict, figures: bool = True) -> None:
     """The helper's work: CSV rows as they are spooled; at the end of the run it says how far
-    it got (the parent writes the rest), then results.mat and the figures (matplotlib is loaded
-    and warmed up during the run only when there will be figures)."""
-    import scipy.io  # noqa: F401 - imported while the run goes on
-
+    it got (the parent writes the rest), then results.mat and the figures (matplotlib is imported
+    during the run only when there will be figures)."""
     from .core.csvfile import header_line
     from .recording import Result
     from .results import write_csv_rows, write_mat
@@ -162,14 +160,12 @@ def _helper(inbox: int, outbox: int, part: Path, mat_part: Path, report: dict, f
         return  # the run never began
     columns, spool = start["columns"], Path(start["spool"])
     if figures:
-        from . import plots
-
-        plots.warm_up(columns)  # the figures' first drawing is slower: done now, while the run goes on
+        from . import plots  # noqa: F401 - matplotlib imported while the run goes on
     dtype = np.dtype([(c, np.float64) for c in columns])
     done = available = 0
     finish = None
-    with open(part, "w", encoding="utf-8") as f:
-        f.write(header_line(columns))
+    with open(part, "wb") as f:
+        f.write(header_line(columns).encode("utf-8"))
         while finish is None:
             if select.select([inbox], [], [], 0.0 if done < available else POLL_SECONDS)[0]:
                 finish = receive(inbox)

@@ -5,8 +5,9 @@ It checks the reference commit out into a temporary git worktree, builds its FMU
 runs, alternating between the two trees so that both meet the same machine:
 
 * the default ``vscmg run`` (1000 s regulation, h = 0.1 s): whole process (wall and CPU, the
-  helper and supervised child processes included), simulation (the master's wall time) per
-  communication step, time per FMU, peak memory;
+  helper and supervised child processes included), also with ``--no-plots``; simulation (the
+  master's wall time) per communication step, with and without its start-up (the FMUs'
+  instantiation and initialisation, timed by a 1-step run), time per FMU, peak memory;
 * the one-orbit tracking run (``-p tracking-controller1 --stop 5927``, ``--orbit-repeat``): the same;
 * fmpy's ``simulate_ssp`` and OMSimulator on each tree's ``system.ssp`` (default set, 1000 s,
   h = 0.1 s), whole processes, against that tree's default run (in the same repetitions);
@@ -63,7 +64,10 @@ class Tree:
     runs: dict[str, list[dict]] = field(default_factory=dict)
 
     def env(self) -> dict:
-        return {**os.environ, "PYTHONPATH": str(self.root), "PYTHONDONTWRITEBYTECODE": "1"}
+        # Python caches the tree's bytecode, as in a user's checkout (a warm-up run writes it)
+        env = {**os.environ, "PYTHONPATH": str(self.root)}
+        env.pop("PYTHONDONTWRITEBYTECODE", None)
+        return env
 
     def process(self, args: list[str], program: str | None = None, env: dict | None = None,
                 sample: bool = False) -> dict:
@@ -263,10 +267,14 @@ def main() -> int:
         new = Tree("this tree", ROOT)
         trees = (reference, new)
         fmpy: dict[str, list[dict]] = {tree.label: [] for tree in trees}
+        for tree in trees:  # unmeasured: Python writes the trees' bytecode caches
+            tree.vscmg_run("warm-up", work / f"warm-up-{tree.label}", ["--stop", "1"])
         for i in range(args.repeat):  # each repetition: both trees' default runs and fmpy on both SSPs
             for tree in trees:
                 print(f"default run {i + 1}/{args.repeat}: {tree.label} ...", file=sys.stderr)
                 tree.vscmg_run("default", work / f"default-{tree.label}-{i}", [])
+                tree.vscmg_run("no-plots", work / f"no-plots-{tree.label}-{i}", ["--no-plots"])
+                tree.vscmg_run("start-up", work / f"start-up-{tree.label}-{i}", ["--stop", "0.1", "--no-plots"])
             for tree in trees:
                 print(f"fmpy simulate_ssp {i + 1}/{args.repeat} on {tree.label}'s system.ssp ...", file=sys.stderr)
                 fmpy[tree.label].append(tree.process(["-c", FMPY_CODE, str(tree.root / "system.ssp"),
@@ -321,10 +329,21 @@ def _table(args, reference: Tree, new: Tree, fmpy: dict, oms: dict, campaigns: d
         _median(cur["default"], "whole_s"))
     row("default `vscmg run`, whole process, CPU (with its child processes)", _median(ref["default"], "cpu_s"),
         _median(cur["default"], "cpu_s"))
-    row("default run, simulation per communication step", 1e6 * _median(ref["default"], "sim_s") / steps,
-        1e6 * _median(cur["default"], "sim_s") / steps, unit="µs", fmt="{:.0f}")
-    fastest = [1e6 * min(r["sim_s"] for r in runs["default"]) / steps for runs in (ref, cur)]
-    lines.append(f"| &nbsp;&nbsp;fastest of the {args.repeat} | {fastest[0]:.0f} µs | {fastest[1]:.0f} µs | |")
+    row("`vscmg run --no-plots`, whole process, CPU (with its child processes)", _median(ref["no-plots"], "cpu_s"),
+        _median(cur["no-plots"], "cpu_s"))
+    row("default run, simulation (start-up included) per communication step",
+        1e6 * _median(ref["default"], "sim_s") / steps, 1e6 * _median(cur["default"], "sim_s") / steps, unit="µs",
+        fmt="{:.0f}")
+    row("&nbsp;&nbsp;start-up: the FMUs instantiated and initialised (a 1-step run's simulation)",
+        _median(ref["start-up"], "sim_s"), _median(cur["start-up"], "sim_s"))
+    stepping = [1e6 * (_median(runs["default"], "sim_s") - _median(runs["start-up"], "sim_s")) / steps
+                for runs in (ref, cur)]
+    row("&nbsp;&nbsp;stepping: the simulation less its start-up, per communication step", *stepping, unit="µs",
+        fmt="{:.0f}")
+    fastest = [1e6 * (min(r["sim_s"] for r in runs["default"]) - _median(runs["start-up"], "sim_s")) / steps
+               for runs in (ref, cur)]
+    lines.append(f"| &nbsp;&nbsp;&nbsp;&nbsp;fastest of the {args.repeat} | {fastest[0]:.0f} µs | {fastest[1]:.0f} µs "
+                 "| |")
     for name in _best(cur["default"])["fmu_s"]:
         a = statistics.median(r["fmu_s"].get(name, float("nan")) for r in ref["default"])
         b = statistics.median(r["fmu_s"][name] for r in cur["default"])

@@ -256,6 +256,9 @@ def build_all(out: Path, n: int = 4, models: list[str] | None = None, force: boo
             if not quiet:
                 print(f"{model}: built {target}")
         result[model] = target
+    from . import native_exchange
+
+    native_exchange.build()  # the master's compiled exchange, so that the first run does not compile it
     return result
 
 

@@ -261,6 +261,21 @@ class Slave:
         exchange.keep = (refs, buffer)  # the arrays live as long as the call
         return exchange
 
+    def function_address(self, call: str) -> int:
+        """Address of the FMU's function ``call`` (e.g. "fmi2DoStep"), for a compiled caller
+        (vscmg/native_exchange.py); ``handle`` is the instance to pass it."""
+        return ctypes.cast(getattr(self._fmu.dll, call), ctypes.c_void_p).value
+
+    @property
+    def handle(self) -> int:
+        """The fmi2Component of this instance."""
+        return self._fmu.component
+
+    def fail(self, call: str, time: float | None) -> None:
+        """Raise the FmuError of ``call`` having failed at ``time`` (a compiled caller's report)."""
+        self.time = time
+        self._raise_failure(call)
+
     def _raise_failure(self, call: str):
         self._failed = True
         raise FmuError(self.name, call, self.time, self._last_message() or f"{call} returned an error status")

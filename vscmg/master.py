@@ -169,13 +169,16 @@ class Master(SystemSetup):
         error: FmuError | None = None
         interrupted = False
         t, h, clock, activity = grid.start, grid.step, _time.perf_counter, self._activity_slots
-        k = 0
+        native = self._native(exchanges, row)  # the untimed points' calls compiled, or None
+        k, stepped = 0, grid.start  # stepped: the time of the last fmi2DoStep (an FMU's time)
         try:
             for k in range(grid.steps + 1):
                 t = grid.start + k * h
                 activity[0] = t
                 timed = k % TIMING_EVERY == 0
-                if timed:
+                if native is not None and k:
+                    native.exchange(stepped, timed)
+                elif timed:
                     exchange_timed(exchanges if k else initial, row, self.activity)
                 else:
                     exchange_untimed(exchanges, row, activity)
@@ -192,7 +195,9 @@ class Master(SystemSetup):
                     filled = 0
                 if last:
                     break
-                if timed:
+                if native is not None:
+                    native.step(t, h, timed)
+                elif timed:
                     for ex in exchanges:
                         activity[1] = ex.code_step
                         t0 = clock()
@@ -202,11 +207,16 @@ class Master(SystemSetup):
                     for ex in exchanges:
                         activity[1] = ex.code_step
                         ex.step(t, h)
+                stepped = t
                 if progress is not None:
                     progress(t + h - grid.start, grid.stop - grid.start)
         except FmuError as exc:
             error = exc
         finally:
+            if native is not None:
+                native.add_seconds()
+                for ex in exchanges:  # the FMUs' time as the Python calls would have left it
+                    ex.comp.slave.time = stepped
             flush()
             wall = _time.perf_counter() - wall0
             timed_points = k // TIMING_EVERY + 1  # the points 0, TIMING_EVERY, ... up to k
@@ -226,6 +236,19 @@ class Master(SystemSetup):
             meta["error"] = str(error)
             raise SimulationError(str(error), result)
         return result
+
+    def _native(self, exchanges: list, row: np.ndarray):
+        """The compiled exchange of these bound exchanges (vscmg/native_exchange.py), or None
+        where it is not built or the activity slots are not a float64 array."""
+        from . import native_exchange
+
+        lib = native_exchange.library()
+        if lib is None or not isinstance(self.activity, np.ndarray):
+            return None
+        try:
+            return native_exchange.NativeExchange(lib, exchanges, row, self.activity)
+        except ValueError:
+            return None
 
     def run_meta(self, grid: Grid, mode: str) -> dict:
         """What a run's metadata says of its set-up (the run adds how it went)."""

@@ -31,7 +31,9 @@ RPM_PER_RAD_S = 60.0 / (2.0 * np.pi)
 def _save(fig, path: Path) -> Path:
     """Write the figure under a unique temporary name, then rename (never a half-written PNG)."""
     try:
-        return write_atomic(Path(path), lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
+        # zlib level 1: a sixth of the encoding time of the default 6, files about 15 % larger
+        return write_atomic(Path(path), lambda tmp: fig.savefig(tmp, dpi=110, format="png",
+                                                                pil_kwargs={"compress_level": 1}))
     finally:
         plt.close(fig)
 

@@ -52,7 +52,8 @@ def cmd_run(args, interrupts: Interrupts) -> int:
             progress = Progress(sys.stderr.isatty() and not args.quiet)
             failed = None
             settings = {"stop_time": args.stop, "step": args.step, "start_time": args.start,
-                        "output_interval": args.output_interval, "mode": args.mode, "progress": progress,
+                        "output_interval": args.output_interval, "mode": args.mode,
+                        "progress": progress if progress.enabled else None,
                         "should_stop": interrupts.is_set}
             try:
                 if supervisor.available():  # the FMUs in a child process: a crash or a hang costs no row

@@ -89,10 +89,8 @@ class MemoryRecorder(Recorder):
     def close(self) -> np.ndarray:
         table = np.concatenate(self._chunks) if self._chunks else np.zeros((0, len(self.columns)))
         self._chunks = []
-        out = np.empty(len(table), dtype=_dtype(self.columns))
-        for i, c in enumerate(self.columns):
-            out[c] = table[:, i]
-        return out
+        # every column is float64: the rows are the structured records already (a view, no copy)
+        return np.ascontiguousarray(table, dtype=np.float64).view(_dtype(self.columns)).reshape(len(table))
 
 
 class SpoolRecorder(Recorder):
@@ -124,9 +122,12 @@ class SpoolRecorder(Recorder):
             self.on_open(self.columns, self.path)
 
     def append(self, rows: np.ndarray) -> None:
-        data = memoryview(np.ascontiguousarray(rows, dtype=np.float64)).cast("B")
-        while data:  # whole rows reach the file as they come (a reader may follow it)
-            data = data[self._file.write(data):]
+        rows = np.ascontiguousarray(rows, dtype=np.float64)
+        written = self._file.write(rows)  # one system call (the master's rows are contiguous already)
+        if written != rows.nbytes:  # the rest (a write the kernel cut short)
+            data = memoryview(rows).cast("B")[written or 0:]
+            while data:  # whole rows reach the file as they come (a reader may follow it)
+                data = data[self._file.write(data):]
         self.rows += len(rows)
 
     def close(self) -> np.ndarray:

@@ -60,3 +60,38 @@ def test_a_run_with_the_system_parameter_is_the_run_with_every_block_told(system
     for column in a.columns:
         np.testing.assert_array_equal(a[column], b[column], err_msg=column)
     assert b.meta["overrides"] == once
+
+
+def test_the_descriptions_of_an_unchanged_ssp_are_read_once_per_process(system_ssp, tmp_path):
+    import shutil
+    import zipfile
+
+    first, second = SystemSetup(system_ssp), SystemSetup(system_ssp)
+    try:
+        assert all(second.descriptions[n] is first.descriptions[n] for n in first.descriptions)
+    finally:
+        first.close()
+        second.close()
+    # another SSP whose Disturbance member differs (a changed description) is read afresh
+    copy = tmp_path / "system.ssp"
+    shutil.copy(system_ssp, copy)
+    member = read_system(copy).components["Disturbance"].source
+    with zipfile.ZipFile(system_ssp) as src, zipfile.ZipFile(copy, "w") as dst:
+        for info in src.infolist():
+            data = src.read(info)
+            if info.filename == member:
+                with zipfile.ZipFile(tmp_path / "d.fmu", "w") as fmu, zipfile.ZipFile(src.open(info)) as old:
+                    for item in old.infolist():
+                        text = old.read(item)
+                        if item.filename == "modelDescription.xml":
+                            text = text.replace(b'description="', b'description="changed: ', 1)
+                        fmu.writestr(item, text)
+                data = (tmp_path / "d.fmu").read_bytes()
+            dst.writestr(info, data)
+    third = SystemSetup(copy)
+    try:
+        assert third.descriptions["Disturbance"] is not first.descriptions["Disturbance"]
+        assert third.descriptions["Disturbance"].description.startswith("changed: ")
+        assert third.descriptions["Plant"] is not first.descriptions["Plant"]  # another file: its own entry
+    finally:
+        third.close()

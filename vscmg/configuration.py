@@ -12,6 +12,7 @@ import math
 import os
 import shutil
 import tempfile
+import zipfile
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -107,6 +108,11 @@ def typed_value(variable, text, where: str):
     return str(text)
 
 
+DESCRIPTIONS_KEPT = 64
+"""How many modelDescriptions of SSP members a process keeps (SystemSetup._member_description)."""
+_DESCRIPTIONS: dict[tuple, object] = {}
+
+
 class SystemSetup:
     """An SSP's system with its FMUs extracted and described, replacements and parameters checked."""
 
@@ -137,7 +143,7 @@ class SystemSetup:
                     fmu_paths[name] = extract_member(self.system.path, info.source, self._workdir)
                 except SspError as exc:
                     raise ConfigurationError(str(exc)) from None
-            self.descriptions = {name: self._describe(name, path) for name, path in fmu_paths.items()}
+            self.descriptions = {name: self._member_description(name, path) for name, path in fmu_paths.items()}
             for name, path in (replace or {}).items():
                 fmu_paths[name] = self._check_replacement(name, Path(path))
             self.fmu_paths = {name: fmu_paths[name] for name in self.system.components}
@@ -156,6 +162,24 @@ class SystemSetup:
     def workdir(self) -> Path:
         """The folder the system's FMUs are extracted into (removed by ``close``)."""
         return self._workdir
+
+    def _member_description(self, name: str, path: Path):
+        """``_describe`` of an FMU of the SSP, kept for the process: a campaign worker sets up the
+        same system for every run, and reading seven modelDescriptions is most of that (~0.1 s).
+        The key is the SSP file's identity (path, size, modification time) and the member's name
+        and CRC; the descriptions are read, never changed."""
+        stat = self.system.path.stat()
+        with zipfile.ZipFile(self.system.path) as z:
+            crc = z.getinfo(self.system.components[name].source).CRC
+        key = (str(self.system.path.resolve()), stat.st_size, stat.st_mtime_ns, self.system.components[name].source,
+               crc)
+        md = _DESCRIPTIONS.get(key)
+        if md is None:
+            md = self._describe(name, path)
+            if len(_DESCRIPTIONS) >= DESCRIPTIONS_KEPT:
+                _DESCRIPTIONS.pop(next(iter(_DESCRIPTIONS)))
+            _DESCRIPTIONS[key] = md
+        return md
 
     def _describe(self, name: str, path: Path, origin: str | None = None):
         """The modelDescription of component ``name``'s FMU, or a ConfigurationError naming it."""

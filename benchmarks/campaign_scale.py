@@ -85,20 +85,27 @@ def main() -> int:
         disk = sum(f.stat().st_size for f in out.rglob("*") if f.is_file())
         done = sum(1 for _ in (out / "runs").glob("*/summary.json"))
         after = next((s for s in samples if s[1] >= min(100, args.runs)), samples[-1])
-        end = samples[-1]
-        workers = sorted(end[3], key=end[3].get, reverse=True)[:args.workers]
+        finished = next(s for s in samples if s[1] == samples[-1][1])  # the first sample with every run done
+        peaks: dict[int, float] = {}
+        for sample in samples:
+            for pid, rss in sample[3].items():
+                peaks[pid] = max(peaks.get(pid, 0.0), rss)
+        workers = sorted(peaks, key=peaks.get, reverse=True)[:args.workers]
         task_bytes, outcome_bytes, ssp_bytes = _per_run_bytes(study, work)
         rate = done / wall * 3600.0
         print(f"{done} runs of {args.stop:g} s on {args.workers} local worker(s): {wall / 60:.1f} min, "
               f"{rate:.0f} runs/h; {disk / 1e6:.1f} MB on disk ({disk / max(done, 1) / 1e3:.1f} kB a run)")
-        print(f"client: {after[2]:.0f} MB after {after[1]} runs, {end[2]:.0f} MB at {end[1]} runs "
-              f"(growth {end[2] - after[2]:+.0f} MB), peak {max(s[2] or 0 for s in samples):.0f} MB")
+        print(f"client: {after[2]:.0f} MB after {after[1]} runs, {finished[2]:.0f} MB at {finished[1]} runs "
+              f"(growth {finished[2] - after[2]:+.0f} MB), peak {max(s[2] or 0 for s in samples):.0f} MB")
+        marks = [next(s for s in samples if s[1] >= k) for k in sorted({int(f * done) for f in (0.25, 0.5, 0.75)})
+                 if k and any(s[1] >= k for s in samples)]
+        print("client along the campaign: " + ", ".join(f"{s[2]:.0f} MB at {s[1]} runs ({s[0]:.0f} s)" for s in marks))
         for pid in workers:
-            a, e = after[3].get(pid), end[3].get(pid)
-            peak = max(s[3].get(pid, 0.0) for s in samples)
-            if a is not None and e is not None:
-                print(f"worker {pid}: {a:.0f} MB after {after[1]} runs, {e:.0f} MB at {end[1]} runs "
-                      f"(growth {e - a:+.0f} MB), peak {peak:.0f} MB")
+            series = [s[3][pid] for s in samples if pid in s[3]]
+            a = after[3].get(pid, series[0])
+            e = finished[3].get(pid, series[-1])
+            print(f"worker {pid}: {a:.0f} MB after {after[1]} runs, {e:.0f} MB at {finished[1]} runs "
+                  f"(growth {e - a:+.0f} MB), peak {peaks[pid]:.0f} MB")
         per_worker = rate / args.workers / 3600.0
         print(f"per run through Dask: task {task_bytes} B to the worker, outcome {outcome_bytes} B back "
               f"(summary only; the {ssp_bytes / 1e6:.1f} MB SSP is scattered once per worker)")

@@ -77,8 +77,11 @@ def connect(workers: int | None, scheduler: str | None):
     import dask
 
     n, _ = worker_count(workers)
-    # the workers' statistical profiler samples the running task's stack every 10 ms: not needed here
-    with dask.config.set({"distributed.worker.profile.enabled": False}), _workers_ignore_sigint():
+    # the workers' statistical profiler samples the running task's stack every 10 ms: not needed here;
+    # each process's system monitor keeps 2 minutes of its 0.5 s samples (the dashboard's plots), not
+    # an hour: the client's memory then stays flat over a long campaign (an hour's samples: ~3 MB/min)
+    settings = {"distributed.worker.profile.enabled": False, "distributed.admin.system-monitor.log-length": 240}
+    with dask.config.set(settings), _workers_ignore_sigint():
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
                                silence_logs=40)
     return Client(cluster), cluster

@@ -113,6 +113,15 @@ DESCRIPTIONS_KEPT = 64
 _DESCRIPTIONS: dict[tuple, object] = {}
 
 
+def _members_identity(ssp: Path) -> tuple:
+    """(resolved path, size, modification time, {member: CRC}) of an SSP archive: one stat and
+    one read of its directory for every member's description key."""
+    stat = ssp.stat()
+    with zipfile.ZipFile(ssp) as z:
+        crcs = {info.filename: info.CRC for info in z.infolist()}
+    return str(ssp.resolve()), stat.st_size, stat.st_mtime_ns, crcs
+
+
 class SystemSetup:
     """An SSP's system with its FMUs extracted and described, replacements and parameters checked."""
 
@@ -143,7 +152,9 @@ class SystemSetup:
                     fmu_paths[name] = extract_member(self.system.path, info.source, self._workdir)
                 except SspError as exc:
                     raise ConfigurationError(str(exc)) from None
-            self.descriptions = {name: self._member_description(name, path) for name, path in fmu_paths.items()}
+            identity = _members_identity(self.system.path)
+            self.descriptions = {name: self._member_description(name, path, identity)
+                                 for name, path in fmu_paths.items()}
             for name, path in (replace or {}).items():
                 fmu_paths[name] = self._check_replacement(name, Path(path))
             self.fmu_paths = {name: fmu_paths[name] for name in self.system.components}
@@ -163,16 +174,14 @@ class SystemSetup:
         """The folder the system's FMUs are extracted into (removed by ``close``)."""
         return self._workdir
 
-    def _member_description(self, name: str, path: Path):
+    def _member_description(self, name: str, path: Path, identity: tuple):
         """``_describe`` of an FMU of the SSP, kept for the process: a campaign worker sets up the
         same system for every run, and reading seven modelDescriptions is most of that (~0.1 s).
-        The key is the SSP file's identity (path, size, modification time) and the member's name
-        and CRC; the descriptions are read, never changed."""
-        stat = self.system.path.stat()
-        with zipfile.ZipFile(self.system.path) as z:
-            crc = z.getinfo(self.system.components[name].source).CRC
-        key = (str(self.system.path.resolve()), stat.st_size, stat.st_mtime_ns, self.system.components[name].source,
-               crc)
+        The key is the SSP file's ``identity`` (_members_identity) and the member's name and CRC;
+        the descriptions are read, never changed."""
+        ssp, size, mtime, crcs = identity
+        member = self.system.components[name].source
+        key = (ssp, size, mtime, member, crcs.get(member))
         md = _DESCRIPTIONS.get(key)
         if md is None:
             md = self._describe(name, path)

@@ -235,7 +235,7 @@ class Slave:
     def stepper(self) -> Callable[[float, float], None]:
         """A call ``step(t, h)`` = fmi2DoStep(t, h, noSetFMUStatePriorToCurrentPoint = true)."""
         fn = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int)(
-            ctypes.cast(self._fmu.dll.fmi2DoStep, ctypes.c_void_p).value)
+            self.function_address("fmi2DoStep"))
         component = self._fmu.component
 
         def step(t: float, h: float) -> None:
@@ -251,7 +251,7 @@ class Slave:
         n = len(vrs)
         refs = (ctypes.c_uint * n)(*vrs)
         fn = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t, ctypes.c_void_p)(
-            ctypes.cast(getattr(self._fmu.dll, call), ctypes.c_void_p).value)
+            self.function_address(call))
         component, address, data = self._fmu.component, ctypes.addressof(refs), buffer.ctypes.data
 
         def exchange() -> None:
@@ -262,8 +262,8 @@ class Slave:
         return exchange
 
     def function_address(self, call: str) -> int:
-        """Address of the FMU's function ``call`` (e.g. "fmi2DoStep"), for a compiled caller
-        (vscmg/native_exchange.py); ``handle`` is the instance to pass it."""
+        """Address of the FMU's function ``call`` (e.g. "fmi2DoStep"), for the bound calls and a
+        compiled caller (vscmg/native_exchange.py); ``handle`` is the instance to pass it."""
         return ctypes.cast(getattr(self._fmu.dll, call), ctypes.c_void_p).value
 
     @property

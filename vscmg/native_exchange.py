@@ -108,10 +108,6 @@ def library() -> ctypes.CDLL | None:
     return _LOADED[key]
 
 
-def _address(array) -> int | None:
-    return None if array is None else ctypes.addressof(array) if isinstance(array, ctypes.Array) else array.ctypes.data
-
-
 class NativeExchange:
     """The untimed exchange and steps of a run's bound exchanges (vscmg.exchange.Exchange) on
     ``row``, writing the activity codes into ``activity`` (float64, contiguous)."""
@@ -138,15 +134,16 @@ class NativeExchange:
                 refs = write.keep[0]
                 columns = np.ascontiguousarray(columns, dtype=np.intp)
                 keep += [columns, buffer, refs]
-                setattr(unit, field, _Inputs(columns.ctypes.data, _address(refs), buffer.ctypes.data, len(columns)))
+                inputs = _Inputs(columns.ctypes.data, ctypes.addressof(refs), buffer.ctypes.data, len(columns))
+                setattr(unit, field, inputs)
             refs, target = ex.read_real.keep
             keep += [refs, target]
-            unit.output_vrs, unit.n_outputs = _address(refs), len(target)
+            unit.output_vrs, unit.n_outputs = ctypes.addressof(refs), len(target)
             unit.output_offset = (target.ctypes.data - base) // 8 if len(target) else 0
             if ex.read_flags is not None:
                 refs, flags = ex.read_flags.keep
                 keep += [refs, flags]
-                unit.flag_vrs, unit.n_flags, unit.flags = _address(refs), len(flags), flags.ctypes.data
+                unit.flag_vrs, unit.n_flags, unit.flags = ctypes.addressof(refs), len(flags), flags.ctypes.data
                 unit.flag_offset = ex.flag_columns.start
             unit.code_set, unit.code_get, unit.code_step = ex.code_set, ex.code_get, ex.code_step
         self.seconds = np.zeros(len(units))

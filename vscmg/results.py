@@ -218,7 +218,9 @@ def csv_lines(table: np.ndarray) -> bytes:
     be written ``1e-7`` where ``repr`` writes ``1e-07``).  Rows with a NaN or an infinity, which
     JSON cannot hold, are written with ``repr`` (``nan``, ``inf``, ``-inf``)."""
     table = np.ascontiguousarray(table, dtype=np.float64)
-    if table.ndim != 2 or not len(table):
+    if table.ndim != 2:
+        raise ValueError(f"CSV lines need a 2-D table (rows x columns), got shape {table.shape}")
+    if not len(table):
         return b""
     finite = np.isfinite(table).all(axis=1)
     if finite.all():
@@ -233,9 +235,10 @@ def csv_lines(table: np.ndarray) -> bytes:
 
 
 def _finite_lines(table: np.ndarray) -> bytes:
+    """csv_lines of finite rows (a C-contiguous block of them)."""
     if not len(table):
         return b""
-    text = orjson.dumps(np.ascontiguousarray(table), option=orjson.OPT_SERIALIZE_NUMPY)  # b"[[a,b],[c,d]]"
+    text = orjson.dumps(table, option=orjson.OPT_SERIALIZE_NUMPY)  # b"[[a,b],[c,d]]"
     return text[2:-2].replace(b"],[", b"\n") + b"\n"
 
 

@@ -40,6 +40,26 @@ def check_scheduler_address(address: str) -> tuple[str, int]:
     return m.group(2).strip("[]"), int(m.group(3))
 
 
+LOCAL_CLUSTER_SETTINGS = {
+    # the workers' statistical profiler samples the running task's stack every 10 ms: not needed here
+    "distributed.worker.profile.enabled": False,
+    # Dask's housekeeping wakes every process up to 50 times a second (event-loop ticks every 20 ms,
+    # system monitors every 0.5 s, the nannies' memory check every 0.1 s, the cluster's repr and the
+    # client's scheduler info): ~20 % of a core on an idle 2-worker cluster, taken from the runs when
+    # both cores compute.  Runs last seconds: a tick a second, a sample every 5 s and a memory check
+    # a second are plenty (~3 % of a core idle)
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "5s",
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.deploy.cluster-repr-interval": "10s",
+    "distributed.client.scheduler-info-interval": "10s",
+    # each process's system monitor keeps 2 minutes of samples (the dashboard's plots), not an hour's:
+    # the client's memory then stays flat over a long campaign (an hour's samples grew it ~3 MB/min)
+    "distributed.admin.system-monitor.log-length": 24,
+}
+"""Dask settings of the local cluster ``vscmg study`` starts (an existing cluster keeps its own)."""
+
+
 def connect(workers: int | None, scheduler: str | None):
     """(client, local cluster or None): the scheduler at ``scheduler``, or ``workers`` local processes.
     CampaignError with one line when the scheduler cannot be reached or does not speak Dask."""
@@ -77,14 +97,10 @@ def connect(workers: int | None, scheduler: str | None):
     import dask
 
     n, _ = worker_count(workers)
-    # the workers' statistical profiler samples the running task's stack every 10 ms: not needed here;
-    # each process's system monitor keeps 2 minutes of its 0.5 s samples (the dashboard's plots), not
-    # an hour: the client's memory then stays flat over a long campaign (an hour's samples: ~3 MB/min)
-    settings = {"distributed.worker.profile.enabled": False, "distributed.admin.system-monitor.log-length": 240}
-    with dask.config.set(settings), _workers_ignore_sigint():
+    with dask.config.set(LOCAL_CLUSTER_SETTINGS), _workers_ignore_sigint():  # read as each part starts
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
                                silence_logs=40)
-    return Client(cluster), cluster
+        return Client(cluster), cluster
 
 
 @contextmanager

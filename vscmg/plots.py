@@ -69,6 +69,28 @@ def _envelope(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return t[keep], y[keep]
 
 
+_SUPERSCRIPT = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
+
+
+def _power_of_ten(value: float, _position=None) -> str:
+    """A log axis' major tick label as plain text, ``10⁻³`` (matplotlib's default is mathtext,
+    whose first use in a process builds its parser: a fifth of a figure's drawing time)."""
+    if value <= 0.0:
+        return ""
+    exponent = int(np.round(np.log10(value)))
+    return "10" + str(exponent).translate(_SUPERSCRIPT)
+
+
+def _log_axis(axis) -> None:
+    """Decade labels as plain text; minor ticks at 2 and 5 of each decade, labelled (plain text
+    too) only when the axis spans too few decades to show more than one decade label."""
+    from matplotlib.ticker import FuncFormatter, LogFormatter, LogLocator
+
+    axis.set_major_formatter(FuncFormatter(_power_of_ten))
+    axis.set_minor_locator(LogLocator(base=10.0, subs=(2.0, 5.0)))
+    axis.set_minor_formatter(LogFormatter(base=10.0, labelOnlyBase=False, minor_thresholds=(1, 0.4)))
+
+
 def _columns(data, prefix, indices):
     return [(i, data[f"{prefix}[{i}]"]) for i in indices if f"{prefix}[{i}]" in data.dtype.names]
 
@@ -124,6 +146,8 @@ def _error_angle_panel(ax, lines: list[tuple[np.ndarray, np.ndarray | None, str 
         ax.axhline(SETTLING_THRESHOLD_DEG, color="k", ls="--", lw=0.8,
                    label=f"settled: {SETTLING_THRESHOLD_DEG:g}°")
         ax.legend(fontsize=6, loc="best")
+    if drawn:
+        _log_axis(ax.yaxis)
     ax.set_title("attitude error angle (B from R, any law)", fontsize=9)
     ax.set_ylabel("[deg]", fontsize=8)
     ax.grid(True, which="both", alpha=0.3)

@@ -1,0 +1,63 @@
+"""The run figures (vscmg.plots): what they draw and what drawing them costs."""
+
+import matplotlib.mathtext
+import numpy as np
+import pytest
+
+from vscmg import plots
+from vscmg.recording import Result
+
+
+def _regulation_like(n=2001, step=0.5):
+    """A slew whose error angle falls from 120 deg over six decades, with 4 units."""
+    t = step * np.arange(n)
+    angle = np.radians(120.0) * np.exp(-t / 70.0)  # error rotation about b3
+    cols = {"time": t, "Plant.beta[0]": np.cos(angle / 2), "Plant.beta[1]": 0 * t, "Plant.beta[2]": 0 * t,
+            "Plant.beta[3]": np.sin(angle / 2), "Reference.beta_r[0]": 1 + 0 * t, "Reference.beta_r[1]": 0 * t,
+            "Reference.beta_r[2]": 0 * t, "Reference.beta_r[3]": 0 * t, "Plant.H_N[1]": 1 + 0 * t,
+            "Plant.H_N[2]": 0 * t, "Plant.H_N[3]": 0 * t}
+    for j in range(1, 5):
+        cols.update({f"Plant.gamma[{j}]": 0.1 * j * np.sin(t / 50), f"Plant.gamma_dot[{j}]": 0.002 * j * np.cos(t / 50),
+                     f"Plant.Omega[{j}]": 5000.0 + j + 0 * t, f"Plant.omega[{min(j, 3)}]": -angle / 70.0})
+    data = np.rec.fromarrays(list(cols.values()), names=list(cols)).view(np.ndarray)
+    return Result(data, {"step": step, "output_interval": step})
+
+
+def test_decade_labels_are_plain_text_powers_of_ten():
+    assert plots._power_of_ten(1e-3) == "10⁻³"
+    assert plots._power_of_ten(100.0) == "10²"
+    assert plots._power_of_ten(1.0) == "10⁰"
+    assert plots._power_of_ten(9.999999e-6) == "10⁻⁵"  # a decade a rounding below its value
+
+
+def test_the_response_figure_is_drawn_without_mathtext(tmp_path, monkeypatch):
+    """matplotlib's default log labels are mathtext, whose first use per process builds its parser;
+    the run figures label their log axis in plain text instead."""
+    def refuse(*args, **kwargs):
+        raise AssertionError("mathtext used")
+
+    monkeypatch.setattr(matplotlib.mathtext.MathTextParser, "parse", refuse)
+    path = plots.response_figure(_regulation_like(), tmp_path / "response.png", "test")
+    assert path.stat().st_size > 10_000 and path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize("low, high", [(1e-5, 200.0), (0.3, 0.9)])
+def test_a_log_axis_has_labels_whatever_decades_it_spans(low, high):
+    """Six decades: a label per decade; less than one decade (no power of ten inside): the minor
+    ticks at 2 and 5 carry the labels."""
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots()
+    try:
+        ax.semilogy([0, 1], [low, high])
+        plots._log_axis(ax.yaxis)
+        fig.canvas.draw()
+        inside = lambda tick: low <= tick.get_loc() <= high  # noqa: E731
+        labels = [t.label1.get_text() for t in ax.yaxis.get_major_ticks() + ax.yaxis.get_minor_ticks()
+                  if inside(t) and t.label1.get_visible() and t.label1.get_text()]
+    finally:
+        plt.close(fig)
+    assert len(labels) >= 2, labels
+    assert not any("$" in label for label in labels)
+    if high / low > 100:
+        assert {"10⁻⁴", "10⁻²", "10⁰", "10²"} <= set(labels)

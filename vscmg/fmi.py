@@ -3,7 +3,7 @@
 It resolves variable names to value references, applies typed start values,
 captures the FMU's log so that a failing call raises :class:`FmuError` naming the
 component, the FMI call, the simulation time and the FMU's own message, and owns
-the folder the FMU was extracted to.
+the folder the FMU was unpacked to (unless it is a cache entry, vscmg/extraction.py).
 """
 
 from __future__ import annotations
@@ -16,7 +16,8 @@ from ctypes import byref
 from pathlib import Path
 
 import numpy as np
-from fmpy import extract, read_model_description
+from fmpy import platform as fmpy_platform
+from fmpy import read_model_description
 from fmpy.fmi2 import (
     FMU2Slave,
     fmi2CallbackAllocateMemoryTYPE,
@@ -25,6 +26,7 @@ from fmpy.fmi2 import (
     fmi2CallbackLoggerTYPE,
 )
 
+from .extraction import unpacked
 from .pythonfmu_fixes import free_after_failure
 
 # fmpy's logger proxy (which formats variadic messages) keeps one callback per process, so
@@ -103,9 +105,7 @@ def _clean(message: str) -> str:
 
 
 def _needed_here(name: str) -> bool:
-    from fmpy import platform
-
-    return not name.startswith("binaries/") or name.startswith(f"binaries/{platform}/")
+    return not name.startswith("binaries/") or name.startswith(f"binaries/{fmpy_platform}/")
 
 
 class Slave:
@@ -126,8 +126,9 @@ class Slave:
         self.name = instance_name or md.modelName
         self.variables = {v.name: v for v in md.modelVariables}
         self.messages: list[tuple[int, str]] = []
-        # this platform's binaries, the resources and the description (not other platforms' binaries)
-        self._unzip_dir = extract(str(self.path), include=_needed_here)
+        # this platform's binaries, the resources and the description (not other platforms' binaries);
+        # the workbench's own FMUs from the user's cache (unpacked once per content), others afresh
+        self._unzip_dir, self._shared_dir = unpacked(self.path, _needed_here, fmpy_platform)
         self._callbacks = self._make_callbacks()
         self._fmu = FMU2Slave(
             guid=md.guid,
@@ -141,7 +142,7 @@ class Slave:
             detail = self._last_message() or str(exc)
             _LOG_ROUTES.pop(self.name, None)
             self._fmu.freeLibrary()
-            shutil.rmtree(self._unzip_dir, ignore_errors=True)
+            self._remove_unpacked()
             raise FmuError(self.name, "fmi2Instantiate", None, detail) from None
         self.time: float | None = None
         self._failed = False
@@ -303,7 +304,7 @@ class Slave:
         self._call("fmi2DoStep", self._fmu.doStep, time, step)
 
     def close(self) -> None:
-        """Terminate (unless a call failed), free the instance and delete the extracted folder.
+        """Terminate (unless a call failed), free the instance and delete its unpacked folder (not a cache entry).
 
         An instance whose call failed gets only fmi2FreeInstance.  The workbench's FMUs can be
         freed after a failure (they keep the objects pythonfmu would release twice and say so in
@@ -323,7 +324,12 @@ class Slave:
         self._fmu = None
         if _LOG_ROUTES.get(self.name) is self.messages:
             del _LOG_ROUTES[self.name]
-        shutil.rmtree(self._unzip_dir, ignore_errors=True)
+        self._remove_unpacked()
+
+    def _remove_unpacked(self) -> None:
+        """The instance's own unpacked folder is removed; a cache entry stays for the next."""
+        if not self._shared_dir:
+            shutil.rmtree(self._unzip_dir, ignore_errors=True)
 
     def __enter__(self) -> Slave:
         return self

@@ -26,6 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .user_cache import cache_folder
+
 SOURCE = Path(__file__).with_name("native_exchange.c")
 CALLS = {1: "fmi2SetReal", 2: "fmi2GetReal", 3: "fmi2GetInteger", 4: "fmi2DoStep"}
 """The call named by the low three bits of a failure code (native_exchange.c: FAILED)."""
@@ -43,14 +45,6 @@ class _Unit(ctypes.Structure):
                 ("output_vrs", _VP), ("n_outputs", _SIZE), ("output_offset", _DIFF),
                 ("flag_vrs", _VP), ("n_flags", _SIZE), ("flag_offset", _DIFF), ("flags", _VP),
                 ("code_set", ctypes.c_double), ("code_get", ctypes.c_double), ("code_step", ctypes.c_double)]
-
-
-def cache_folder() -> Path:
-    """Where the compiled library is kept."""
-    if os.environ.get("VSCMG_CACHE"):
-        return Path(os.environ["VSCMG_CACHE"])
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "vscmg"
 
 
 def library_path() -> Path:

@@ -196,16 +196,23 @@ def test_reference_power_profile_from_csv(fmus, tmp_path):
         assert ref.get_values(["P_ref"])["P_ref"] == pytest.approx(0.0, abs=1e-9)
 
 
-def test_the_slaves_path_stays_as_short_as_the_fmus_alive(fmus):
+@pytest.mark.parametrize("cache", ["1", "0"])
+def test_the_slaves_path_stays_as_short_as_the_fmus_alive(fmus, monkeypatch, cache):
     """Each FMU puts its own slave folder first on the shared bundle's path and drops those of
     deleted extractions: a campaign instantiating FMUs ten thousand times keeps a short path (it
-    grew by one entry per instantiation)."""
+    grew by one entry per instantiation).  Unpacked once into the cache, an FMU's folder is the
+    same at every instantiation; unpacked afresh, each is gone after its instance."""
     import os
 
+    monkeypatch.setenv("VSCMG_FMU_CACHE", cache)
+    with Slave(fmus["Sensors"]) as sensors:
+        sensors.initialize(0.0)
+    path = sys.modules["vscmg_fmu.components"].__path__
+    before = len(path)
     for _ in range(20):
         with Slave(fmus["Sensors"]) as sensors:
             sensors.initialize(0.0)
-    path = sys.modules["vscmg_fmu.components"].__path__
     with Slave(fmus["Plant"]) as plant:
         plant.initialize(0.0)
-        assert len(path) <= 2 and all(os.path.isdir(p) for p in path), path
+        assert len(path) <= before + 1 and len(set(path)) == len(path), path
+        assert all(os.path.isdir(p) for p in path), path

@@ -1,0 +1,122 @@
+"""FMUs unpacked once per content into the user's cache (vscmg.extraction)."""
+
+import os
+import shutil
+import time
+import zipfile
+from concurrent.futures import ProcessPoolExecutor
+
+import pytest
+from fmpy import platform
+
+from vscmg import extraction
+from vscmg.fmi import Slave, _needed_here
+
+
+@pytest.fixture
+def cache(tmp_path, monkeypatch):
+    folder = tmp_path / "cache"
+    monkeypatch.setenv("VSCMG_CACHE", str(folder))
+    monkeypatch.delenv("VSCMG_FMU_CACHE", raising=False)
+    return folder / "fmus"
+
+
+def _variant(fmu, folder, comment: bytes):
+    """The same FMU in another archive (another comment): another content hash."""
+    copy = folder / fmu.name
+    folder.mkdir(exist_ok=True)
+    shutil.copy(fmu, copy)
+    with zipfile.ZipFile(copy, "a") as z:
+        z.comment = comment
+    return copy
+
+
+def test_a_workbench_fmu_is_unpacked_once_and_kept(fmus, cache):
+    with Slave(fmus["Sensors"]) as a, Slave(fmus["Sensors"], "second") as b:
+        a.initialize(0.0)
+        b.initialize(0.0)
+        assert a._unzip_dir == b._unzip_dir and a._shared_dir
+        folder = a._unzip_dir
+    assert os.path.dirname(folder) == str(cache) and os.path.isfile(os.path.join(folder, ".complete"))
+    assert os.path.isfile(os.path.join(folder, "modelDescription.xml"))  # kept for the next instance
+    assert os.listdir(os.path.join(folder, "binaries")) == [platform]  # no other platform's binaries
+    with Slave(fmus["Sensors"]) as again:
+        assert again._unzip_dir == folder
+
+
+def test_a_changed_fmu_gets_a_folder_of_its_own(fmus, cache, tmp_path):
+    first, _ = extraction.unpacked(fmus["Sensors"], _needed_here, platform)
+    second, _ = extraction.unpacked(_variant(fmus["Sensors"], tmp_path / "v", b"rebuilt"), _needed_here, platform)
+    assert first != second and os.path.isdir(first) and os.path.isdir(second)
+
+
+def test_without_the_cache_each_instance_unpacks_afresh_and_cleans_up(fmus, cache, monkeypatch):
+    monkeypatch.setenv("VSCMG_FMU_CACHE", "0")
+    with Slave(fmus["Sensors"]) as s:
+        folder = s._unzip_dir
+        assert not s._shared_dir and os.path.isdir(folder)
+    assert not os.path.exists(folder) and not cache.exists()
+
+
+def test_other_fmus_are_not_cached(cache, tmp_path):
+    """An FMU the workbench did not build may write into its folder: each instance its own."""
+    fmu = tmp_path / "Other.fmu"
+    with zipfile.ZipFile(fmu, "w") as z:
+        z.writestr("modelDescription.xml", "<fmiModelDescription/>")
+        z.writestr("resources/data.txt", "x")
+    folder, shared = extraction.unpacked(fmu, _needed_here, platform)
+    try:
+        assert not shared and os.path.isfile(os.path.join(folder, "resources", "data.txt"))
+        assert not cache.exists()
+    finally:
+        shutil.rmtree(folder)
+
+
+def test_an_unusable_cache_falls_back_to_unpacking_afresh(fmus, tmp_path, monkeypatch):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a folder")
+    monkeypatch.setenv("VSCMG_CACHE", str(blocker))
+    with Slave(fmus["Sensors"]) as s:
+        s.initialize(0.0)
+        assert not s._shared_dir
+
+
+def test_a_folder_in_the_way_without_its_marker_is_not_used(fmus, cache):
+    folder, _ = extraction.unpacked(fmus["Sensors"], _needed_here, platform)
+    os.remove(os.path.join(folder, ".complete"))  # as if someone else had left it half-made
+    other, shared = extraction.unpacked(fmus["Sensors"], _needed_here, platform)
+    try:
+        assert not shared and other != folder
+    finally:
+        shutil.rmtree(other)
+
+
+def test_the_least_recently_used_entries_and_stale_scratch_folders_go(fmus, cache, tmp_path, monkeypatch):
+    monkeypatch.setattr(extraction, "CACHE_ENTRIES", 2)
+    made = []
+    for k in range(3):
+        folder, _ = extraction.unpacked(_variant(fmus["Sensors"], tmp_path / f"v{k}", b"%d" % k), _needed_here,
+                                        platform)
+        made.append(folder)
+        past = time.time() - 100 + k
+        os.utime(os.path.join(folder, ".complete"), (past, past))
+    assert not os.path.exists(made[0]) and all(os.path.isdir(f) for f in made[1:])
+    stale = cache / ".Sensors-half.abc"
+    stale.mkdir()
+    old = time.time() - 2 * extraction.STALE_S
+    os.utime(stale, (old, old))
+    extraction.unpacked(_variant(fmus["Sensors"], tmp_path / "v3", b"3"), _needed_here, platform)
+    assert not stale.exists() and len([p for p in cache.iterdir() if not p.name.startswith(".")]) == 2
+
+
+def _unpack(path):
+    return extraction.unpacked(path, _needed_here, platform)
+
+
+def test_two_processes_unpacking_the_same_fmu_at_once_both_get_it(fmus, cache, tmp_path):
+    fmu = _variant(fmus["Sensors"], tmp_path / "v", b"concurrent")
+    with ProcessPoolExecutor(2) as pool:
+        results = list(pool.map(_unpack, [fmu] * 4))
+    assert len({folder for folder, _ in results}) == 1 and all(shared for _, shared in results)
+    assert os.path.isfile(os.path.join(results[0][0], ".complete"))
+    assert [p.name for p in cache.iterdir() if p.name.startswith(".")] == []  # no scratch left

@@ -1,0 +1,104 @@
+"""Where an FMU instance finds its unpacked files: the workbench's own FMUs once per content.
+
+An FMI host unpacks an FMU before it loads it.  Unpacking the workbench's seven FMUs (about a
+hundred files each: the slave's Python package with its bytecode and the binary) took ~0.15 s
+of CPU at every run, a tenth of a campaign run.  The FMUs the workbench builds never write into
+their folder (their sources and bytecode are read-only resources, as FMI 2.0 wants them), so
+:func:`unpacked` keeps each one unpacked in the user's cache (``$VSCMG_CACHE``, else
+``$XDG_CACHE_HOME/vscmg``, else ``~/.cache/vscmg``) under ``fmus/<model>-<SHA-256 of the
+archive>-<platform>`` and every later instance, in any process, loads it from there: a changed
+FMU is another archive, hence another folder.  Any other FMU (a user's ``--replace``) is
+unpacked afresh for each instance into a temporary folder its instance removes, as before.
+
+An entry is made in a folder of its own and renamed into place with a ``.complete`` marker
+inside, so a process killed half-way leaves no entry another would use; two processes that
+unpack the same FMU at once both succeed (one rename wins).  At most :data:`CACHE_ENTRIES`
+entries are kept (the least recently used go first).  ``VSCMG_FMU_CACHE=0``, or a cache that
+cannot be written, unpacks every FMU afresh.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import tempfile
+import time
+import zipfile
+from collections.abc import Callable
+from pathlib import Path
+
+from fmpy import extract
+
+from .user_cache import cache_folder
+
+WORKBENCH_MARK = "resources/vscmg_fmu/build_config.json"
+"""The member only FMUs built by the workbench carry (vscmg.build)."""
+CACHE_ENTRIES = 64
+"""Unpacked FMUs kept in the cache (nine builds of the seven-FMU system and a few more)."""
+COMPLETE = ".complete"
+STALE_S = 3600.0
+"""A half-made entry older than this is a killed process's and is removed."""
+
+
+def enabled() -> bool:
+    return os.environ.get("VSCMG_FMU_CACHE", "1") != "0"
+
+
+def unpacked(path: Path, include: Callable[[str], bool], platform: str) -> tuple[str, bool]:
+    """(folder, shared): the folder holding ``path``'s members that ``include`` accepts.
+    ``shared``: the folder is a cache entry (leave it); otherwise the caller removes it."""
+    if enabled():
+        try:
+            folder = _cached(Path(path), include, platform)
+        except OSError:  # an unwritable or full cache: unpacked afresh
+            folder = None
+        if folder is not None:
+            return str(folder), True
+    return extract(str(path), include=include), False
+
+
+def _cached(path: Path, include: Callable[[str], bool], platform: str) -> Path | None:
+    data = path.read_bytes()
+    with zipfile.ZipFile(path) as archive:
+        names = archive.namelist()
+    if WORKBENCH_MARK not in names:
+        return None
+    root = cache_folder() / "fmus"
+    folder = root / f"{path.stem}-{hashlib.sha256(data).hexdigest()[:32]}-{platform}"
+    marker = folder / COMPLETE
+    if marker.is_file():
+        os.utime(marker)  # recently used: pruned last
+        return folder
+    root.mkdir(parents=True, exist_ok=True)
+    scratch = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=root))
+    try:
+        extract(str(path), unzipdir=str(scratch), include=include)
+        (scratch / COMPLETE).write_bytes(b"")
+        try:
+            os.rename(scratch, folder)
+        except OSError:  # another process made it first (or a folder without marker is in the way)
+            if not marker.is_file():
+                raise
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+    _prune(root, keep=folder)
+    return folder
+
+
+def _prune(root: Path, keep: Path) -> None:
+    """Remove the least recently used entries beyond CACHE_ENTRIES and stale half-made ones."""
+    now = time.time()
+    entries = []
+    for entry in root.iterdir():
+        try:
+            if entry.name.startswith("."):
+                if now - entry.stat().st_mtime > STALE_S:
+                    shutil.rmtree(entry, ignore_errors=True)
+            elif entry != keep:
+                entries.append(((entry / COMPLETE).stat().st_mtime, entry))
+        except OSError:  # gone meanwhile, or no marker: not an entry of ours
+            continue
+    entries.sort()
+    for _, entry in entries[: max(0, len(entries) + 1 - CACHE_ENTRIES)]:
+        shutil.rmtree(entry, ignore_errors=True)

@@ -356,8 +356,10 @@ def _table(args, reference: Tree, new: Tree, fmpy: dict, oms: dict, campaigns: d
             if not runs_by_tree.get(tree.label):
                 continue
             theirs, ours = _median(runs_by_tree[tree.label], "cpu_s"), _median(runs["default"], "cpu_s")
+            bare = _median(runs["no-plots"], "cpu_s")  # the host draws no figure either
             lines.append(f"| {host} on {tree.label}'s SSP (default set, 1000 s), whole process CPU | {theirs:.2f} s "
-                         f"| | {theirs / ours:.2f}× the CPU of {tree.label}'s `vscmg run` |")
+                         f"| | {theirs / ours:.2f}× the CPU of {tree.label}'s `vscmg run`, {theirs / bare:.2f}× "
+                         "with `--no-plots` |")
     for workers in (1, 2):
         a, b = campaigns.get((reference.label, workers)), campaigns.get((new.label, workers))
         if a is None or b is None:

@@ -14,7 +14,9 @@ An entry is made in a folder of its own and renamed into place with a ``.complet
 inside, so a process killed half-way leaves no entry another would use; two processes that
 unpack the same FMU at once both succeed (one rename wins).  At most :data:`CACHE_ENTRIES`
 entries are kept (the least recently used go first).  ``VSCMG_FMU_CACHE=0``, or a cache that
-cannot be written, unpacks every FMU afresh.
+cannot be written, unpacks every FMU afresh.  (A host interpreter of another Python version than
+the build's compiles the FMU's sources once and writes that bytecode beside them, as Python does
+anywhere, atomically: the only write into an entry.)
 """
 
 from __future__ import annotations
@@ -59,13 +61,13 @@ def unpacked(path: Path, include: Callable[[str], bool], platform: str) -> tuple
 
 
 def _cached(path: Path, include: Callable[[str], bool], platform: str) -> Path | None:
-    data = path.read_bytes()
     with zipfile.ZipFile(path) as archive:
-        names = archive.namelist()
-    if WORKBENCH_MARK not in names:
-        return None
+        if WORKBENCH_MARK not in archive.namelist():
+            return None  # read no further: another tool's FMU may be large
+    with open(path, "rb") as file:
+        digest = hashlib.file_digest(file, "sha256").hexdigest()[:32]
     root = cache_folder() / "fmus"
-    folder = root / f"{path.stem}-{hashlib.sha256(data).hexdigest()[:32]}-{platform}"
+    folder = root / f"{path.stem}-{digest}-{platform}"
     marker = folder / COMPLETE
     if marker.is_file():
         os.utime(marker)  # recently used: pruned last

@@ -2,7 +2,9 @@
 
 Direct feedthrough: every output is computed from the current inputs whenever it
 is read, so a master can propagate the commands at a communication point before
-stepping.  The step itself has no state to advance.
+stepping.  The only state is the electrical power loop's correction (core/power_loop.py,
+``power_gain`` > 0), advanced in the step from ``P_ref`` and the measured ``P_meas``; no
+output depends on ``P_meas`` at the same point.
 """
 
 import math
@@ -11,7 +13,9 @@ import numpy as np
 
 from ..core.control import ControlGains
 from ..core.controller import MIN_QUATERNION_NORM, controller_block
+from ..core.errors import ParameterError
 from ..core.native import CONTROL_NO_ATTITUDE, CONTROL_OK, INTERFACE, ControllerKernel
+from ..core.power_loop import PowerLoop, PowerLoopGains
 from ..core.scenarios import Table51
 from ..core.steering import SteeringGains
 from ..fmu import (
@@ -60,6 +64,10 @@ class Controller(WorkbenchSlave):
         io.real("lambda", "parameter", [""], "1/s", "Gimbal rate loop gain lambda > 0 (thesis 3.36) [1/s]",
                 start=t51.lam)
         declare_spacecraft(io, n)
+        io.real("power_gain", "parameter", [""], "1/s", "Electrical power loop: integral gain lambda [1/s] on P_ref - "
+                "P_meas (0 = no loop: the steering law is given P_ref; stable for lambda h < 2)", start=0.0)
+        io.real("power_correction_max", "parameter", [""], "W", "Electrical power loop: largest correction |P_cmd - "
+                "P_ref| [W] (anti-windup)", start=100.0)
 
         io.real("beta_r", "input", quat, "1", "Reference attitude quaternion N->R, element {i} (scalar first)",
                 start=t51.beta_r)
@@ -75,6 +83,8 @@ class Controller(WorkbenchSlave):
         io.real("gamma_dot_m", "input", units, "rad/s", "Measured gimbal rate of unit {i} [rad/s]")
         io.real("Omega_m", "input", units, "rad/s", "Measured wheel speed of unit {i} [rad/s]",
                 start=np.resize(init.Omega, n), display_unit="rpm")
+        self.P_meas = io.real("P_meas", "input", [""], "W", "Electrical power the wheel motors draw [W] (the power "
+                              "loop's feedback, e.g. WheelMotors.P_elec; read in the step only)")
 
         # gamma_ddot_c[j] = lambda (gamma_dot_d[j] - gamma_dot_m[j]): its own measured rate only
         io.real("gamma_ddot_c", "output", units, "rad/s2", "Commanded gimbal acceleration of "
@@ -95,7 +105,10 @@ class Controller(WorkbenchSlave):
         io.real("omega_err", "output", axes, "rad/s", "Rate error, B component {i}: omega - "
                                    "omega_r (law 1) or omega - L_BR omega_r (law 2) [rad/s]",
                                    element_deps=lambda i: ["beta_r", "omega_r", "beta_m", ("omega_m", i)])
+        self.P_cmd = io.real("P_cmd", "output", [""], "W", "Wheel power the steering law is given [W]: P_ref plus "
+                             "the power loop's correction", depends_on=("P_ref",))
         self.inputs = io.block(ALL_INPUTS)
+        self._P_ref_index = sum(len(v) for v in (io.value(name) for name in REFERENCE[:REFERENCE.index("P_ref")]))
         self.outputs = io.block(OUTPUTS)  # written at once, in this order, by _compute
         # the compiled block reads and writes them: they must be its layouts (kernels.h), else the build fails
         INTERFACE.layouts["CONTROLLER_INPUTS"].check(io.layout(ALL_INPUTS), n, "Controller inputs")
@@ -113,13 +126,28 @@ class Controller(WorkbenchSlave):
         self.gains = ControlGains(K=v("K").reshape(3, 3), k=float(v("k")[0]), law=int(v("law")[0]))
         self.steering = SteeringGains(W_s0=float(v("W_s0")[0]), W_g0=float(v("W_g0")[0]),
                                       mu=float(v("mu")[0]), lam=float(v("lambda")[0]))
+        previous = getattr(self, "power_loop", None)
+        self.power_loop = PowerLoop(PowerLoopGains(float(v("power_gain")[0]), float(v("power_correction_max")[0])))
+        if previous is not None and self.running:  # a parameter changed during the run: keep the correction
+            self.power_loop.correction = previous.correction
+        self._loop_checked = False
+        # with the power loop the kernel reads a copy of the inputs whose P_ref is the loop's P_cmd
+        self.kernel_inputs = self.inputs.copy() if self.power_loop.active else self.inputs
         # the compiled block where it was built (vscmg_fmu/core/native.py), else the Python kernel
         lib = self.compiled_kernels()
-        self.kernel = None if lib is None else ControllerKernel(lib, self.sc, self.gains, self.steering, self.inputs,
-                                                                self.outputs)
+        self.kernel = None if lib is None else ControllerKernel(lib, self.sc, self.gains, self.steering,
+                                                                self.kernel_inputs, self.outputs)
+
+    def initialize(self):
+        self.power_loop.reset()
 
     def compute(self):
         v = self.io.value
+        P_cmd = self.power_loop.command(float(self.inputs[self._P_ref_index]))
+        self.P_cmd[0] = P_cmd
+        if self.kernel_inputs is not self.inputs:
+            self.kernel_inputs[:] = self.inputs
+            self.kernel_inputs[self._P_ref_index] = P_cmd
         if self.kernel is not None:  # it checks that every input is finite
             status, robust = self.kernel.compute()
             if status == CONTROL_OK:
@@ -135,7 +163,7 @@ class Controller(WorkbenchSlave):
             raise ValueError(f"{MODEL}: input {bad[0]} is not finite: {list(v(bad[0]))}")
         result = controller_block(
             self.sc, self.gains, self.steering, v("beta_m"), v("omega_m"), v("gamma_m"), v("gamma_dot_m"),
-            v("Omega_m"), v("beta_r"), v("omega_r"), v("omega_r_dot"), float(v("P_ref")[0]),
+            v("Omega_m"), v("beta_r"), v("omega_r"), v("omega_r_dot"), P_cmd,
         )
         if result is None:
             self._command_nothing()
@@ -145,6 +173,21 @@ class Controller(WorkbenchSlave):
         self.outputs[:] = np.concatenate([s.gamma_ddot_c, s.Omega_dot_c, s.gamma_dot_d, result.tau_r,
                                           (s.delta, s.W_s), e.beta_error, e.omega_error])
         self.robust[0] = s.robust
+
+    def advance(self, current_time, step_size):
+        loop = self.power_loop
+        if not loop.active:
+            return
+        if not self._loop_checked:
+            try:
+                loop.gains.check(step_size)
+            except ParameterError as exc:
+                raise exc.in_component(MODEL) from None
+            self._loop_checked = True
+        P_meas = float(self.P_meas[0])
+        if not math.isfinite(P_meas):
+            raise ValueError(f"{MODEL}: input P_meas is not finite: {P_meas}")
+        loop.advance(float(self.inputs[self._P_ref_index]), P_meas, step_size)
 
     def _command_nothing(self):
         """No attitude yet (e.g. a Jacobi master whose connections start at 0): command nothing."""

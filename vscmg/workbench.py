@@ -1,7 +1,7 @@
 """The VSCMG Workbench block diagram (thesis Fig. 4.2) and its scenario parameter sets.
 
 Blocks are FMUs (SPEC §15 names); each connection joins an output and an input
-of the same name (every element of a vector signal):
+of the same name (every element of a vector signal) unless an arrow renames it:
 
     Reference --beta_r, omega_r, omega_r_dot, P_ref--> Controller
     Sensors   --beta_m, omega_m, gamma_m, gamma_dot_m, Omega_m--> Controller
@@ -12,6 +12,8 @@ of the same name (every element of a vector signal):
     Plant --Omega--> WheelMotors,  Plant --gamma_dot--> GimbalMotors  (speeds for the motor models)
     Plant --beta, I_T, gamma, Omega--> Disturbance,  Reference --r_N--> Disturbance
           (state-dependent disturbances: gravity gradient, wheel imbalance)
+    WheelMotors --P_elec->P_meas--> Controller  (its electrical power loop; used when
+          Controller.power_gain > 0, read in the step only: no algebraic loop)
 
 System variants (further SSDs in the same archive, each for its own parameter sets):
 
@@ -60,6 +62,7 @@ CONNECTIONS: tuple[tuple[str, str, tuple[str, ...]], ...] = (
     ("Plant", "GimbalMotors", ("gamma_dot",)),
     ("Plant", "Disturbance", ("beta", "I_T", "gamma", "Omega")),
     ("Reference", "Disturbance", ("r_N",)),
+    ("WheelMotors", "Controller", (("P_elec", "P_meas"),)),
 )
 
 _ATTITUDE_REFERENCE = ("Reference", "Controller", ("beta_r", "omega_r", "omega_r_dot"))
@@ -318,11 +321,18 @@ SPACE_GRADE_GYRO = {"gyro_arw": 0.005, "gyro_bias_instability": 0.003, "gyro_rrw
 of spacecraft that fly control moment gyroscopes (docs/models.md)."""
 
 
+HARDWARE_POWER_GAIN = 100.0
+"""Power loop gain [1/s] of ``hardware-realistic``: the drawn power follows a change of the
+losses with a 10 ms time constant (lambda h = 0.1 at the 1 ms step)."""
+
+
 def hardware_realistic_parameters(n: int = 4) -> dict[str, float | int]:
     """Regulation (Table 5.1, controller I) with real hardware: the torque-input plant, DC wheel
     motors and geared DC gimbal motors behind servos with friction compensation (1 kHz; the
     gimbal drives close a fast local loop on the steering law's desired rate, as real drives do),
-    the realistic sensors with a spacecraft-grade gyro, and the Estimator tuned from them."""
+    the realistic sensors with a spacecraft-grade gyro, and the Estimator tuned from them; the
+    drives start running (armatures carrying current) and the Controller's power loop makes the
+    wheels' electrical power track P_ref."""
     from .core.actuators import GIMBAL_MOTORS, WHEEL_MOTORS
     from .core.drives import DRIVE_MODES
 
@@ -334,7 +344,10 @@ def hardware_realistic_parameters(n: int = 4) -> dict[str, float | int]:
                    "WheelMotors.model": _choice(WHEEL_MOTORS, "dc_motor"),
                    "GimbalMotors.model": _choice(GIMBAL_MOTORS, "geared_dc_motor"),
                    "WheelMotors.friction_compensation": 1, "GimbalMotors.friction_compensation": 1,
-                   "WheelMotors.speed_gain": 10.0, "GimbalMotors.rate_reference": 2})  # 2: desired (gamma_dot_d)
+                   "WheelMotors.speed_gain": 10.0, "GimbalMotors.rate_reference": 2,  # 2: desired (gamma_dot_d)
+                   # drives already running at the start; the wheels' drawn power tracks P_ref
+                   "WheelMotors.armature_start": 1, "GimbalMotors.armature_start": 1,
+                   "Controller.power_gain": HARDWARE_POWER_GAIN})
     params.update({f"GimbalMotors.{k}": v for k, v in HARDWARE_GIMBAL_MOTOR.items()})
     return params
 

@@ -124,3 +124,26 @@ def test_a_new_disturbance_model_brings_its_input_and_code_without_an_adapter_ch
         assert disturbance.get("tau_d") == pytest.approx([0.1, -0.2, 0.3], rel=1e-15)
     finally:
         DISTURBANCES._models.pop("test_drag", None)
+
+
+def test_the_controller_power_loop_gives_the_steering_law_p_ref_plus_its_correction():
+    """P_cmd = P_ref + x; x grows by h lambda (P_ref - P_meas) in the step; the commands' wheel power
+    sum I_Ws Omega Omega_dot_c is P_cmd (the null motion's power row, SPEC §8); P_meas changes no
+    output at the same point."""
+    controller = InProcess("Controller", power_gain=50.0, power_correction_max=100.0)
+    controller.set("P_ref", 1000.0)
+    I_Ws, Omega = controller.get("I_Ws"), controller.get("Omega_m")
+    assert controller.get("P_cmd")[0] == 1000.0
+    before = controller.get("Omega_dot_c")
+    controller.set("P_meas", 1040.0)
+    assert np.array_equal(controller.get("Omega_dot_c"), before)
+    controller.step(0.0, 1e-3)
+    P_cmd = controller.get("P_cmd")[0]
+    assert P_cmd == pytest.approx(1000.0 - 1e-3 * 50.0 * 40.0, rel=1e-12)
+    assert float(I_Ws * Omega @ controller.get("Omega_dot_c")) == pytest.approx(P_cmd, rel=1e-9)
+
+
+def test_an_unstable_power_loop_is_refused_at_the_step_naming_the_parameter():
+    controller = InProcess("Controller", power_gain=50.0)
+    with pytest.raises(Exception, match="Controller: parameter 'power_gain'.*unstable"):
+        controller.step(0.0, 0.1)

@@ -131,3 +131,34 @@ def test_deliver_into_writes_what_deliver_returns(model, limits):
         out = np.full(4 * 4 + 1, np.nan)
         motor.deliver_into(command, speed, 0.1, out)
         np.testing.assert_array_equal(out, np.concatenate([o.accel, o.torque, o.current, o.voltage, [o.power]]))
+
+
+def test_a_running_armature_starts_at_the_steady_current_of_its_first_request():
+    """armature_start = 1: from the first step the motor gives what one that has long carried the
+    request gives (no armature rise), in the acceleration and the torque drive; 0: from rest."""
+    params = {**NO_FRICTION, "R": 0.5, "L": 5e-4, "k_t": 0.1, "k_e": 0.1, "V_max": 1e6, "i_max": 1e6}
+    inertia, speed, h = np.array([0.7, 0.7]), np.array([100.0, -50.0]), 1e-3
+    command = np.array([2.0, -1.0])
+    settled = DcMotor(inertia, params=params)
+    for _ in range(40):  # 40 L/R
+        settled.advance(command, speed, h)
+    running = DcMotor(inertia, params={**params, "armature_start": 1.0})
+    at_rest = DcMotor(inertia, params=params)
+    assert running.deliver(command, speed, h).accel == pytest.approx(settled.deliver(command, speed, h).accel,
+                                                                      rel=1e-12)
+    assert abs(at_rest.deliver(command, speed, h).accel[0]) < 0.7 * abs(command[0])
+    running.advance(command, speed, h)
+    assert running.current == pytest.approx(settled.current, rel=1e-12)
+    # in the torque drive, and only until the first step: a new request then rises from the current
+    demand = np.array([1.4, -0.7])
+    torque_drive = DcMotor(inertia, params={**params, "armature_start": 1.0})
+    first = torque_drive.deliver_torque(demand, speed, h, np.zeros(2))
+    assert first.torque == pytest.approx(demand, rel=1e-12)
+    torque_drive.advance_torque(demand, speed, h, np.zeros(2))
+    second = torque_drive.deliver_torque(2.0 * demand, speed, h, np.zeros(2))
+    assert np.all(np.abs(second.torque) < np.abs(2.0 * demand) * 0.99)
+
+
+def test_armature_start_is_zero_or_one():
+    with pytest.raises(ParameterError, match="armature_start"):
+        DcMotor(np.ones(2), params={"armature_start": 0.5})

@@ -277,6 +277,9 @@ def _dc_parameters(axis: str, k: float, R: float, L: float, V_max: float, i_max:
         "friction_coulomb": ParameterInfo(coulomb, "N.m", f"Coulomb friction torque at the {axis} [N m]"),
         "friction_viscous": ParameterInfo(viscous, "N.m.s/rad", f"Viscous friction coefficient at the {axis} "
                                           "[N m s/rad]"),
+        "armature_start": ParameterInfo(0.0, "1", "Armature current at the start: 0 = at rest (0 A), 1 = already "
+                                        "carrying the steady current of the first step's request (a drive that "
+                                        "was running)"),
     }
 
 
@@ -306,6 +309,8 @@ class DcMotor(Motor):
             positive(name, p[name])
         for name in ("friction_coulomb", "friction_viscous"):
             positive(name, p[name], allow_zero=True)
+        if p["armature_start"] not in (0.0, 1.0):
+            raise ParameterError("armature_start", f"must be 0 (at rest) or 1 (steady); got {p['armature_start']:g}")
         self.ratio = positive("gear_ratio", p["gear_ratio"]) if self.geared else 1.0
         self.efficiency = p["gear_efficiency"] if self.geared else 1.0
         if not 0.0 < self.efficiency <= 1.0:
@@ -316,6 +321,7 @@ class DcMotor(Motor):
 
     def reset(self) -> None:
         self.current = np.zeros_like(self.inertia)
+        self._steady_start = self.params["armature_start"] == 1.0  # until the first step is taken
 
     def friction(self, speed: np.ndarray) -> np.ndarray:
         """Friction torque [N m] at the axis for the axis speed [rad/s]."""
@@ -342,9 +348,10 @@ class DcMotor(Motor):
         voltage = np.clip(wanted, -p["V_max"], p["V_max"])
         i_ss = (voltage - p["k_e"] * w_m) / p["R"]
         x = h * p["R"] / p["L"]  # steps in armature time constants
-        i0 = self.current
+        i0 = i_ss if self._steady_start else self.current
         if advance:
             self.current = i_ss + (i0 - i_ss) * math.exp(-x)
+            self._steady_start = False
             return None
         mean_factor = -math.expm1(-x) / x if x > 0.0 else 1.0  # (1 - e^-x)/x
         return i_ss + (i0 - i_ss) * mean_factor, voltage, (i_c != i_request) | (voltage != wanted)

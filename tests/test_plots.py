@@ -61,3 +61,31 @@ def test_a_log_axis_has_labels_whatever_decades_it_spans(low, high):
     assert not any("$" in label for label in labels)
     if high / low > 100:
         assert {"10⁻⁴", "10⁻²", "10⁰", "10²"} <= set(labels)
+
+
+def _power_run(loss: float):
+    """A 1 kW charge whose wheel drives draw ``loss`` W more than the wheels take (0: ideal motors,
+    P_elec is the shaft power)."""
+    t = 0.1 * np.arange(201)
+    P_ref = np.where(t < 10.0, 1000.0, -700.0)
+    cols = {"time": t, "Reference.P_ref": P_ref, "Plant.P_W": P_ref - loss, "WheelMotors.P_elec": P_ref + 0.0 * t,
+            "Plant.H_N[1]": 1 + 0 * t}
+    if loss == 0.0:
+        cols["WheelMotors.P_elec"] = cols["Plant.P_W"]
+    data = np.rec.fromarrays(list(cols.values()), names=list(cols)).view(np.ndarray)
+    return Result(data, {"step": 0.1, "output_interval": 0.1})
+
+
+@pytest.mark.parametrize("loss, drawn", [(40.0, True), (0.0, False)])
+def test_the_power_figure_shows_the_drives_electrical_power_where_it_is_not_the_shaft_power(
+        tmp_path, monkeypatch, loss, drawn):
+    figures = []
+    monkeypatch.setattr(plots, "_save", lambda fig, path: figures.append(fig) or path)
+    plots.power_figure(_power_run(loss), tmp_path / "power.png")
+    top, bottom = figures[0].axes
+    labels = [line.get_label() for line in top.lines]
+    assert ("P_elec (wheel drives)" in labels) == drawn
+    if drawn:  # the drives track P_ref here, the wheels 40 W below it
+        difference = {line.get_label(): line.get_ydata() for line in bottom.lines}
+        assert np.max(np.abs(difference["P_elec − P_ref"])) == 0.0
+        assert np.allclose(difference["P_W − P_ref"], -40.0)

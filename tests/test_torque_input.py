@@ -63,6 +63,26 @@ def test_an_undersized_gimbal_motor_saturates_and_says_so(system_ssp):
                for w in figures["warnings"])
 
 
+def test_the_power_loop_holds_the_electrical_draw_on_p_ref_in_the_loop(system_ssp):
+    """hardware-realistic's first 0.3 s: the drives' P_elec within 5 % of P_ref at every step and
+    within 1 W once the loop (100 1/s) has converged, the wheels' P_W below P_ref by the losses,
+    and P_cmd = P_ref + the correction; without the loop (power_gain = 0) P_elec stays above."""
+    def ends(gain):
+        result = run(system_ssp, parameters="hardware-realistic", stop=0.3, output_interval=0.1,
+                     set={"Controller.power_gain": gain})
+        d = result.data
+        return summarize(result), d["WheelMotors.P_elec"][-1], d["TorquePlant.P_W"][-1], d["Controller.P_cmd"][-1], \
+            d["Reference.P_ref"][-1]
+
+    figures, P_elec, P_W, P_cmd, P_ref = ends(100.0)
+    assert figures["wheel_electrical_power_error_rel"] < 0.05
+    assert abs(P_elec - P_ref) < 1.0
+    assert 10.0 < P_ref - P_W < 100.0  # copper loss, friction, the body's reaction: tens of watts
+    assert P_cmd == pytest.approx(P_W, abs=2.0)  # the null motion gives the wheels what it is given
+    _, P_elec_open, _, P_cmd_open, _ = ends(0.0)
+    assert P_cmd_open == P_ref and P_elec_open - P_ref > 10.0
+
+
 def test_a_hardware_run_writes_the_estimator_and_drive_figures(system_ssp, tmp_path):
     """hardware-realistic from the command line: its own 1 ms step from the SSP, the estimator's
     errors against +-3 sigma and the drives' torques against their loads drawn, nothing at a limit."""
@@ -79,5 +99,8 @@ def test_a_hardware_run_writes_the_estimator_and_drive_figures(system_ssp, tmp_p
     assert summary["step_s"] == pytest.approx(1e-3) and summary["rows"] == 11  # recorded every 0.1 s
     assert summary["metrics_points"] == 1001  # the metrics see every step
     assert summary["warnings"] == []
+    # the power loop holds the drives' electrical draw on P_ref (1 kW) from the first step: the
+    # worst is the loop's start from no correction (the ~40 W losses, 4 %); issue 19's 5 %
+    assert summary["wheel_electrical_power_error_rel"] < 0.05
     for name in ("estimator.png", "drives.png", "response.png"):
         assert (out / name).stat().st_size > 10_000, name

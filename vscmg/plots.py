@@ -284,8 +284,23 @@ def drives_figure(result: Result, path: Path, title: str = "") -> Path:
     return _save(fig, path)
 
 
+ELECTRICAL_POWER = "WheelMotors.P_elec"
+"""The wheel drives' electrical power: drawn in the power figure where it differs from P_W."""
+
+
+def _electrical_power(d, P_W: np.ndarray, P_ref: np.ndarray) -> np.ndarray | None:
+    """The wheel drives' electrical power where recorded and not just the shaft power (DC
+    models: copper loss and friction), else None."""
+    if ELECTRICAL_POWER not in (d.dtype.names or ()):
+        return None
+    P_elec = np.asarray(d[ELECTRICAL_POWER])
+    scale = max(float(np.max(np.abs(P_ref), initial=0.0)), 1.0)
+    return P_elec if float(np.max(np.abs(P_elec - P_W), initial=0.0)) > 1e-3 * scale else None
+
+
 def power_figure(result: Result, path: Path, title: str = "") -> Path:
-    """Fig. 6.5: wheel power against the reference profile, and the difference.
+    """Fig. 6.5: wheel power against the reference profile, and the difference; with DC wheel
+    drives also their electrical power P_elec and its difference to P_ref.
 
     With a row at every communication point the difference is the tracking error
     P_W(t_k) - P_ref(t_k-lag) (see vscmg.metrics); with thinned rows it is the same-time
@@ -302,10 +317,13 @@ def power_figure(result: Result, path: Path, title: str = "") -> Path:
     source = "profile" if command.startswith("Reference.") else command.split(".", 1)[0]
     top.plot(*_envelope(t, np.asarray(d[command])), "k--", lw=1.2, label=f"P_ref ({source})")
     top.plot(*_envelope(t, np.asarray(d[wheels])), lw=1.0, label="P_W (wheels)")
+    P_W, P_ref = np.asarray(d[wheels]), np.asarray(d[command])
+    P_elec = _electrical_power(d, P_W, P_ref)
+    if P_elec is not None:
+        top.plot(*_envelope(t, P_elec), lw=1.0, label="P_elec (wheel drives)")
     top.set_ylabel("power [W]")
     top.grid(True, alpha=0.3)
     top.legend(fontsize=8)
-    P_W, P_ref = np.asarray(d[wheels]), np.asarray(d[command])
     if every_point and lag and len(t) > lag:
         # P_W(t_k) is the power over the step that ended at t_k, commanded for P_ref(t_k-lag)
         bottom.plot(*_envelope(t[lag:], P_W[lag:] - P_ref[:-lag]), lw=0.8)
@@ -313,6 +331,10 @@ def power_figure(result: Result, path: Path, title: str = "") -> Path:
     else:
         bottom.plot(*_envelope(t[1:], P_W[1:] - P_ref[1:]), lw=0.8)
         bottom.set_ylabel("P_W(t) − P_ref(t), same time [W]", fontsize=8)
+    if P_elec is not None:  # the drives' draw over the step from t_k, for the command of t_k: same time
+        bottom.lines[0].set_label("P_W − P_ref")
+        bottom.plot(*_envelope(t, P_elec - P_ref), lw=0.8, color="C1", label="P_elec − P_ref")
+        bottom.legend(fontsize=7)
     bottom.set_xlabel("time [s]")
     bottom.grid(True, alpha=0.3)
     fig.suptitle(title or "Power tracking", fontsize=11)

@@ -13,7 +13,6 @@ import numpy as np
 
 from ..core.control import ControlGains
 from ..core.controller import MIN_QUATERNION_NORM, controller_block
-from ..core.errors import ParameterError
 from ..core.native import CONTROL_NO_ATTITUDE, CONTROL_OK, INTERFACE, ControllerKernel
 from ..core.power_loop import PowerLoop, PowerLoopGains
 from ..core.scenarios import Table51
@@ -64,8 +63,9 @@ class Controller(WorkbenchSlave):
         io.real("lambda", "parameter", [""], "1/s", "Gimbal rate loop gain lambda > 0 (thesis 3.36) [1/s]",
                 start=t51.lam)
         declare_spacecraft(io, n)
-        io.real("power_gain", "parameter", [""], "1/s", "Electrical power loop: integral gain lambda [1/s] on P_ref - "
-                "P_meas (0 = no loop: the steering law is given P_ref; stable for lambda h < 2)", start=0.0)
+        io.real("power_gain", "parameter", [""], "1/s", "Electrical power loop: gain lambda [1/s] on P_ref - P_meas, "
+                "the drawn power's error decaying as exp(-lambda t) at any step (0 = no loop: the steering law is "
+                "given P_ref)", start=0.0)
         io.real("power_correction_max", "parameter", [""], "W", "Electrical power loop: largest correction |P_cmd - "
                 "P_ref| [W] (anti-windup)", start=100.0)
 
@@ -130,7 +130,6 @@ class Controller(WorkbenchSlave):
         self.power_loop = PowerLoop(PowerLoopGains(float(v("power_gain")[0]), float(v("power_correction_max")[0])))
         if previous is not None and self.running:  # a parameter changed during the run: keep the correction
             self.power_loop.correction = previous.correction
-        self._loop_checked = False
         # with the power loop the kernel reads a copy of the inputs whose P_ref is the loop's P_cmd
         self.kernel_inputs = self.inputs.copy() if self.power_loop.active else self.inputs
         # the compiled block where it was built (vscmg_fmu/core/native.py), else the Python kernel
@@ -178,12 +177,6 @@ class Controller(WorkbenchSlave):
         loop = self.power_loop
         if not loop.active:
             return
-        if not self._loop_checked:
-            try:
-                loop.gains.check(step_size)
-            except ParameterError as exc:
-                raise exc.in_component(MODEL) from None
-            self._loop_checked = True
         P_meas = float(self.P_meas[0])
         if not math.isfinite(P_meas):
             raise ValueError(f"{MODEL}: input P_meas is not finite: {P_meas}")

@@ -323,7 +323,7 @@ of spacecraft that fly control moment gyroscopes (docs/models.md)."""
 
 HARDWARE_POWER_GAIN = 100.0
 """Power loop gain [1/s] of ``hardware-realistic``: the drawn power follows a change of the
-losses with a 10 ms time constant (lambda h = 0.1 at the 1 ms step)."""
+losses with a 10 ms time constant."""
 
 
 def hardware_realistic_parameters(n: int = 4) -> dict[str, float | int]:

@@ -2,6 +2,7 @@
 in-process through the same entry points a host calls, and equal to what their FMU declares."""
 
 import importlib
+import math
 
 import numpy as np
 import pytest
@@ -139,11 +140,10 @@ def test_the_controller_power_loop_gives_the_steering_law_p_ref_plus_its_correct
     assert np.array_equal(controller.get("Omega_dot_c"), before)
     controller.step(0.0, 1e-3)
     P_cmd = controller.get("P_cmd")[0]
-    assert P_cmd == pytest.approx(1000.0 - 1e-3 * 50.0 * 40.0, rel=1e-12)
+    assert P_cmd == pytest.approx(1000.0 + math.expm1(-1e-3 * 50.0) * 40.0, rel=1e-12)
     assert float(I_Ws * Omega @ controller.get("Omega_dot_c")) == pytest.approx(P_cmd, rel=1e-9)
 
 
-def test_an_unstable_power_loop_is_refused_at_the_step_naming_the_parameter():
-    controller = InProcess("Controller", power_gain=50.0)
-    with pytest.raises(Exception, match="Controller: parameter 'power_gain'.*unstable"):
-        controller.step(0.0, 0.1)
+def test_a_bad_power_gain_is_named():
+    with pytest.raises(Exception, match="Controller: parameter 'power_gain'"):
+        InProcess("Controller", power_gain=-1.0)

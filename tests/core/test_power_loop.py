@@ -1,5 +1,7 @@
 """The Controller's electrical power loop (core/power_loop.py) against its closed form."""
 
+import math
+
 import pytest
 
 from vscmg.core.errors import ParameterError
@@ -22,15 +24,15 @@ def test_without_gain_the_steering_law_gets_the_reference():
     assert loop.command(-500.0) == -500.0
 
 
-@pytest.mark.parametrize("gain, h", [(100.0, 1e-3), (10.0, 0.1), (1500.0, 1e-3)])
-def test_the_drawn_power_error_decays_by_one_minus_lambda_h_a_step(gain, h):
-    """x(k) = -L (1 - (1 - lambda h)^k): the drawn power's error L (1 - lambda h)^k, also when it
-    oscillates (1 < lambda h < 2)."""
+@pytest.mark.parametrize("gain, h", [(100.0, 1e-3), (10.0, 0.1), (1500.0, 1e-3), (100.0, 0.1)])
+def test_the_drawn_power_error_decays_as_exp_minus_lambda_t_at_any_step(gain, h):
+    """x(k) = -L (1 - exp(-lambda h k)): the drawn power's error L exp(-lambda t_k), also where
+    lambda h is far above 2 (a forward-Euler integrator would diverge there)."""
     loop = PowerLoop(PowerLoopGains(gain=gain, correction_max=1e3))
     loss = 40.0
     drawn = _run(loop, 1000.0, loss, h, 30)
     for k, P in enumerate(drawn):
-        assert P - 1000.0 == pytest.approx(loss * (1.0 - gain * h) ** k, abs=1e-9)
+        assert P - 1000.0 == pytest.approx(loss * math.exp(-gain * h * k), rel=1e-9, abs=1e-9)
 
 
 def test_the_correction_stops_at_its_bound():
@@ -43,12 +45,11 @@ def test_the_correction_stops_at_its_bound():
     assert loop.correction == pytest.approx(-40.0, abs=1e-6)
 
 
-@pytest.mark.parametrize("gains, h, name", [
-    (PowerLoopGains(gain=-1.0), None, "power_gain"),
-    (PowerLoopGains(gain=float("nan")), None, "power_gain"),
-    (PowerLoopGains(gain=2000.0), 1e-3, "power_gain"),
-    (PowerLoopGains(gain=1.0, correction_max=-1.0), None, "power_correction_max"),
+@pytest.mark.parametrize("gains, name", [
+    (PowerLoopGains(gain=-1.0), "power_gain"),
+    (PowerLoopGains(gain=float("nan")), "power_gain"),
+    (PowerLoopGains(gain=1.0, correction_max=-1.0), "power_correction_max"),
 ])
-def test_unusable_gains_name_the_parameter(gains, h, name):
+def test_unusable_gains_name_the_parameter(gains, name):
     with pytest.raises(ParameterError, match=name):
-        gains.check(h)
+        gains.check()

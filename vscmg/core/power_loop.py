@@ -7,15 +7,16 @@ law the reference plus an integral correction on the measured electrical power P
 (WheelMotors.P_elec; > 0 drawn from the bus)::
 
     P_cmd(t)     = P_ref(t) + x(t)
-    x(t + h)     = clip(x(t) + h lambda (P_ref(t) - P_meas(t)), -x_max, x_max)
+    x(t + h)     = clip(x(t) + (1 - exp(-lambda h)) (P_ref(t) - P_meas(t)), -x_max, x_max)
 
 P_meas(t) is the power the motors draw over [t, t + h] for the commands of t, so P_cmd(t)
 depends on x(t) only (no algebraic loop with the motors).  With P_meas = P_cmd + loss the
-correction obeys x(k+1) - x* = (1 - h lambda) (x(k) - x*), x* = -loss: stable for
-0 < h lambda < 2, dead-beat at h lambda = 1.  The clip (anti-windup) keeps x inside what the
-losses can plausibly be: near a singular configuration the null motion cannot deliver the
-power at all, and an unbounded integrator would then wind up.  lambda = 0: no loop
-(P_cmd = P_ref, the thesis' feed-forward).
+correction obeys x(k+1) - x* = exp(-lambda h) (x(k) - x*), x* = -loss: the drawn power's error
+decays as exp(-lambda t) at any step h (the step gain 1 - exp(-lambda h) ~ lambda h for
+lambda h << 1 never exceeds dead-beat), so a longer step cannot make the loop unstable.  The clip
+(anti-windup) keeps x inside what the losses can plausibly be: near a singular configuration the
+null motion cannot deliver the power at all, and an unbounded integrator would then wind up.
+lambda = 0: no loop (P_cmd = P_ref, the thesis' feed-forward).
 """
 
 from __future__ import annotations
@@ -33,13 +34,10 @@ class PowerLoopGains:
     gain: float = 0.0
     correction_max: float = 100.0
 
-    def check(self, h: float | None = None) -> None:
+    def check(self) -> None:
         """ParameterError naming ``power_gain`` / ``power_correction_max`` when unusable."""
         if not (math.isfinite(self.gain) and self.gain >= 0.0):
             raise ParameterError("power_gain", f"must be finite and not negative; got {self.gain:g}")
-        if h is not None and self.gain * h >= 2.0:
-            raise ParameterError("power_gain", f"lambda h = {self.gain * h:g} >= 2: the power loop is unstable at "
-                                 f"the step h = {h:g} s (lambda < {2.0 / h:g} 1/s)")
         if not (math.isfinite(self.correction_max) and self.correction_max >= 0.0):
             raise ParameterError("power_correction_max", f"must be finite and not negative; got "
                                  f"{self.correction_max:g}")
@@ -69,5 +67,5 @@ class PowerLoop:
         if not self.active:
             return
         x_max = self.gains.correction_max
-        x = self.correction + h * self.gains.gain * (P_ref - P_meas)
+        x = self.correction - math.expm1(-self.gains.gain * h) * (P_ref - P_meas)
         self.correction = min(max(x, -x_max), x_max)

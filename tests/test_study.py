@@ -213,7 +213,7 @@ def test_worst_run_rerun_command_reproduces_it(system_ssp, tmp_path):
     settled, finished = campaign.settled()
     expected = sum(isinstance(r.summary.get("settling_time_s"), float) for r in campaign.records)
     assert finished == 4 and settled == expected
-    assert (f"Settled to 0.1 deg within the run: {settled} of 4 finished runs"
+    assert (f"Settled to 0.1 deg within the run: {settled} of 4 finished runs ("
             in (tmp_path / "out" / "summary.md").read_text())
     campaign.figures()
     assert (tmp_path / "out" / "histograms.png").is_file()
@@ -359,3 +359,28 @@ def test_each_run_keeps_what_the_study_asks_for(system_ssp, tmp_path):
         assert sorted(p.name for p in campaign.run_dir(rec).iterdir()) == ["run.json", "summary.json"]
     assert (tmp_path / "mc" / "histograms.png").is_file()  # from the summaries
     assert load_study(study_file(tmp_path, 'name = "all"\n', "all.toml")).outputs == ("npz", "mat", "csv", "figures")
+
+
+@pytest.mark.parametrize("successes, trials", [(0, 10), (10, 10), (27, 28), (95, 100), (3, 7)])
+def test_the_settled_fraction_interval_is_the_exact_binomial_one(successes, trials):
+    """At the lower end, `successes` or more happen with probability 2.5 %; at the upper end,
+    `successes` or fewer (summed binomial terms, independent of the beta quantiles used)."""
+    from math import comb
+
+    from vscmg.campaign import fraction_interval
+
+    def at_least(k, p):
+        return sum(comb(trials, i) * p**i * (1 - p) ** (trials - i) for i in range(k, trials + 1))
+
+    low, high = fraction_interval(successes, trials)
+    assert 0.0 <= low <= successes / trials <= high <= 1.0
+    if successes > 0:
+        assert at_least(successes, low) == pytest.approx(0.025, rel=1e-6)
+    else:
+        assert low == 0.0
+    if successes < trials:
+        assert 1.0 - at_least(successes + 1, high) == pytest.approx(0.025, rel=1e-6)
+    else:
+        assert high == 1.0
+    with pytest.raises(ValueError, match="fraction_interval"):
+        fraction_interval(trials + 1, trials)

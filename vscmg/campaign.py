@@ -382,8 +382,10 @@ class Campaign:
                                                                                            "p95")) + " |")
             settled, done = self.settled()
             if done:
+                low, high = fraction_interval(settled, done)
                 lines += ["", f"Settled to {SETTLING_THRESHOLD_DEG:g} deg within the run: {settled} of {done} finished "
-                          f"runs ({100.0 * settled / done:.1f} %)."]
+                          f"runs ({100.0 * settled / done:.1f} %; 95 % confidence interval of the fraction over all "
+                          f"such runs {100.0 * low:.1f}–{100.0 * high:.1f} %, Clopper–Pearson)."]
             lines += ["", "## Worst runs (rerun one alone)", ""]
             for rec in self.worst():
                 value = rec.summary.get("attitude_error_final_deg")
@@ -439,6 +441,21 @@ def _fmt(value) -> str:
     if isinstance(value, float):
         return "—" if not math.isfinite(value) else f"{value:.4g}"
     return str(value)
+
+
+def fraction_interval(successes: int, trials: int, confidence: float = 0.95) -> tuple[float, float]:
+    """Clopper-Pearson (exact binomial) interval [low, high] of a fraction from ``successes`` of
+    ``trials``: ``low`` is the fraction at which ``successes`` or more would happen with
+    probability (1 - confidence)/2, ``high`` the one at which ``successes`` or fewer would;
+    0 and 1 at the ends."""
+    from scipy.stats import beta
+
+    if not 0 <= successes <= trials or trials == 0:
+        raise ValueError(f"fraction_interval: {successes} successes of {trials} trials")
+    tail = (1.0 - confidence) / 2.0
+    low = 0.0 if successes == 0 else float(beta.ppf(tail, successes, trials - successes + 1))
+    high = 1.0 if successes == trials else float(beta.ppf(1.0 - tail, successes + 1, trials - successes))
+    return low, high
 
 
 def rerun_command(campaign: Campaign, rec: RunRecord) -> str:

@@ -110,7 +110,8 @@ def test_the_least_recently_used_entries_and_stale_scratch_folders_go(fmus, cach
 
 
 def _unpack(path):
-    return extraction.unpacked(path, _needed_here, platform)
+    folder, lease = extraction.unpacked(path, _needed_here, platform)
+    return folder, lease is not None
 
 
 def test_two_processes_unpacking_the_same_fmu_at_once_both_get_it(fmus, cache, tmp_path):
@@ -120,3 +121,41 @@ def test_two_processes_unpacking_the_same_fmu_at_once_both_get_it(fmus, cache, t
     assert len({folder for folder, _ in results}) == 1 and all(shared for _, shared in results)
     assert os.path.isfile(os.path.join(results[0][0], ".complete"))
     assert [p.name for p in cache.iterdir() if p.name.startswith(".")] == []  # no scratch left
+
+
+def test_an_entry_in_use_is_not_pruned_and_goes_once_released(fmus, cache, tmp_path, monkeypatch):
+    """A live instance's entry is the least recently used and beyond the limit: kept while the
+    instance holds it, removed by the next pruning after it closed."""
+    monkeypatch.setattr(extraction, "CACHE_ENTRIES", 1)
+    with Slave(_variant(fmus["Sensors"], tmp_path / "v0", b"in use")) as live:
+        live.initialize(0.0)
+        past = time.time() - 100
+        os.utime(os.path.join(live._unzip_dir, ".complete"), (past, past))
+        _, lease = extraction.unpacked(_variant(fmus["Sensors"], tmp_path / "v1", b"other"), _needed_here, platform)
+        lease.release()
+        assert os.path.isfile(os.path.join(live._unzip_dir, ".complete"))
+        live.do_step(0.0, 0.1)  # still usable
+        folder = live._unzip_dir
+    extraction.unpacked(_variant(fmus["Sensors"], tmp_path / "v2", b"third"), _needed_here, platform)
+    assert not os.path.exists(folder)
+
+
+def test_an_entry_removed_before_it_is_leased_is_unpacked_again(fmus, cache, monkeypatch):
+    """Between finding an entry's marker and locking it, another process pruned the entry: the
+    instance does not use the removed folder."""
+    folder, lease = extraction.unpacked(fmus["Sensors"], _needed_here, platform)
+    lease.release()
+    real_lease = extraction._lease
+    calls = []
+
+    def pruned_first(marker):
+        if not calls:
+            calls.append(marker)
+            shutil.rmtree(marker.parent)  # as another process's pruning would, just before
+        return real_lease(marker)
+
+    monkeypatch.setattr(extraction, "_lease", pruned_first)
+    again, lease = extraction.unpacked(fmus["Sensors"], _needed_here, platform)
+    assert lease is not None and again == folder and os.path.isfile(os.path.join(again, ".complete"))
+    assert os.path.isfile(os.path.join(again, "modelDescription.xml"))
+    lease.release()

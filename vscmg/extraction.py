@@ -13,7 +13,11 @@ unpacked afresh for each instance into a temporary folder its instance removes, 
 An entry is made in a folder of its own and renamed into place with a ``.complete`` marker
 inside, so a process killed half-way leaves no entry another would use; two processes that
 unpack the same FMU at once both succeed (one rename wins).  At most :data:`CACHE_ENTRIES`
-entries are kept (the least recently used go first).  ``VSCMG_FMU_CACHE=0``, or a cache that
+entries are kept (the least recently used go first), but never one in use: an instance holds a
+shared lock on its entry's marker (:class:`Lease`, released when the instance closes or its
+process ends) and pruning removes only entries whose marker it can lock exclusively; an
+instance that finds its entry removed between finding and locking it unpacks it again.
+``VSCMG_FMU_CACHE=0``, or a cache that
 cannot be written, unpacks every FMU afresh.  (A host interpreter of another Python version than
 the build's compiles the FMU's sources once and writes that bytecode beside them, as Python does
 anywhere, atomically: the only write into an entry.)
@@ -22,6 +26,7 @@ anywhere, atomically: the only write into an entry.)
 from __future__ import annotations
 
 import hashlib
+import io
 import os
 import shutil
 import tempfile
@@ -33,6 +38,11 @@ from pathlib import Path
 from fmpy import extract
 
 from .user_cache import cache_folder
+
+try:
+    import fcntl
+except ImportError:  # not POSIX: entries are not locked (pruning may then remove one in use)
+    fcntl = None
 
 WORKBENCH_MARK = "resources/vscmg_fmu/build_config.json"
 """The member only FMUs built by the workbench carry (vscmg.build)."""
@@ -47,20 +57,52 @@ def enabled() -> bool:
     return os.environ.get("VSCMG_FMU_CACHE", "1") != "0"
 
 
-def unpacked(path: Path, include: Callable[[str], bool], platform: str) -> tuple[str, bool]:
-    """(folder, shared): the folder holding ``path``'s members that ``include`` accepts.
-    ``shared``: the folder is a cache entry (leave it); otherwise the caller removes it."""
+class Lease:
+    """A shared lock on a cache entry's marker: the entry is in use and is not pruned."""
+
+    def __init__(self, file: io.BufferedReader | None):
+        self._file = file
+
+    def release(self) -> None:
+        if self._file is not None:
+            self._file.close()
+            self._file = None
+
+
+def _lease(marker: Path) -> Lease | None:
+    """A lease on the entry of ``marker``, or None when the entry is gone (or going)."""
+    try:
+        file = open(marker, "rb")  # noqa: SIM115 - held open for the lease's life
+    except FileNotFoundError:
+        return None
+    if fcntl is None:
+        return Lease(file)
+    try:
+        fcntl.flock(file.fileno(), fcntl.LOCK_SH)  # waits while a pruner removes the entry
+        if os.fstat(file.fileno()).st_ino == os.stat(marker).st_ino:
+            return Lease(file)
+    except OSError:  # removed meanwhile
+        pass
+    file.close()
+    return None
+
+
+def unpacked(path: Path, include: Callable[[str], bool], platform: str) -> tuple[str, Lease | None]:
+    """(folder, lease): the folder holding ``path``'s members that ``include`` accepts.  With a
+    lease the folder is a cache entry: leave it and release the lease when done with it;
+    without, the caller removes the folder."""
     if enabled():
         try:
-            folder = _cached(Path(path), include, platform)
+            cached = _cached(Path(path), include, platform)
         except OSError:  # an unwritable or full cache: unpacked afresh
-            folder = None
-        if folder is not None:
-            return str(folder), True
-    return extract(str(path), include=include), False
+            cached = None
+        if cached is not None:
+            folder, lease = cached
+            return str(folder), lease
+    return extract(str(path), include=include), None
 
 
-def _cached(path: Path, include: Callable[[str], bool], platform: str) -> Path | None:
+def _cached(path: Path, include: Callable[[str], bool], platform: str) -> tuple[Path, Lease] | None:
     with zipfile.ZipFile(path) as archive:
         if WORKBENCH_MARK not in archive.namelist():
             return None  # read no further: another tool's FMU may be large
@@ -70,8 +112,10 @@ def _cached(path: Path, include: Callable[[str], bool], platform: str) -> Path |
     folder = root / f"{path.stem}-{digest}-{platform}"
     marker = folder / COMPLETE
     if marker.is_file():
-        os.utime(marker)  # recently used: pruned last
-        return folder
+        lease = _lease(marker)
+        if lease is not None:
+            os.utime(marker)  # recently used: pruned last
+            return folder, lease
     root.mkdir(parents=True, exist_ok=True)
     scratch = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=root))
     try:
@@ -84,8 +128,11 @@ def _cached(path: Path, include: Callable[[str], bool], platform: str) -> Path |
                 raise
     finally:
         shutil.rmtree(scratch, ignore_errors=True)
+    lease = _lease(marker)
+    if lease is None:  # pruned by another process in the moment since: unpack afresh instead
+        raise FileNotFoundError(marker)
     _prune(root, keep=folder)
-    return folder
+    return folder, lease
 
 
 def _prune(root: Path, keep: Path) -> None:
@@ -103,4 +150,19 @@ def _prune(root: Path, keep: Path) -> None:
             continue
     entries.sort()
     for _, entry in entries[: max(0, len(entries) + 1 - CACHE_ENTRIES)]:
+        _remove_unused(entry)
+
+
+def _remove_unused(entry: Path) -> None:
+    """Remove ``entry`` unless an instance holds a lease on it."""
+    try:
+        file = open(entry / COMPLETE, "rb")  # noqa: SIM115
+    except OSError:
+        return
+    with file:
+        if fcntl is not None:
+            try:
+                fcntl.flock(file.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:  # in use
+                return
         shutil.rmtree(entry, ignore_errors=True)

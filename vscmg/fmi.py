@@ -128,7 +128,8 @@ class Slave:
         self.messages: list[tuple[int, str]] = []
         # this platform's binaries, the resources and the description (not other platforms' binaries);
         # the workbench's own FMUs from the user's cache (unpacked once per content), others afresh
-        self._unzip_dir, self._shared_dir = unpacked(self.path, _needed_here, fmpy_platform)
+        self._unzip_dir, self._lease = unpacked(self.path, _needed_here, fmpy_platform)
+        self._shared_dir = self._lease is not None
         self._callbacks = self._make_callbacks()
         self._fmu = FMU2Slave(
             guid=md.guid,
@@ -327,8 +328,11 @@ class Slave:
         self._remove_unpacked()
 
     def _remove_unpacked(self) -> None:
-        """The instance's own unpacked folder is removed; a cache entry stays for the next."""
-        if not self._shared_dir:
+        """The instance's own unpacked folder is removed; a cache entry stays for the next (its
+        lease released)."""
+        if self._lease is not None:
+            self._lease.release()
+        else:
             shutil.rmtree(self._unzip_dir, ignore_errors=True)
 
     def __enter__(self) -> Slave:

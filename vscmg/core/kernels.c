@@ -15,6 +15,9 @@
  *                        and null-motion power tracking, in the Controller FMU's output order.
  *   vscmg_pointing       pointing.TargetPointing (with orbit.KeplerOrbit.state): the tracking
  *                        reference attitude, its rate and acceleration, and the orbit position.
+ *   vscmg_drive          drives.Servo.step / advance on the actuators motor models (ideal, gain,
+ *                        DC and geared DC with their armature, limits and friction), in the
+ *                        motor FMUs' output order.
  *
  * Constants of the spacecraft ("k"): I_fixed = I_sc + sum J_g g_g g_g^T as its upper triangle
  * (a11 a12 a13 a22 a23 a33), then per unit s0(3) t0(3) g(3) J_s J_t J_g I_Ws: 6 + 13 n values
@@ -681,4 +684,120 @@ int vscmg_pointing(const double *orbit, const double *target, double t, double *
     out[9] = 0.5 * (M2[1][0] - M2[0][1]);
     out[10] = rs[0]; out[11] = rs[1]; out[12] = rs[2];
     return VSCMG_POINTING_OK;
+}
+
+/* ------------------------------------------------------------------- drives -- */
+
+enum { DP_MODEL, DP_EXACT, DP_COMPENSATION, DP_RATE_GAIN, DP_TORQUE_MAX, DP_SPEED_MIN, DP_SPEED_MAX, DP_GAIN, DP_K_T,
+       DP_K_E, DP_R, DP_L, DP_V_MAX, DP_I_MAX, DP_COULOMB, DP_VISCOUS, DP_RATIO, DP_EFFICIENCY, DP_FRICTION_SPEED,
+       DP_UNITS };
+
+static double clip(double x, double low, double high) { return x < low ? low : (x > high ? high : x); }
+
+/* actuators.DcMotor.friction: the axis friction torque at the axis speed w (none for ideal and gain) */
+static double drive_friction(const double *p, double w)
+{
+    if ((int)p[DP_MODEL] != VSCMG_DRIVE_MODEL_DC) return 0.0;
+    return p[DP_COULOMB] * clip(w / p[DP_FRICTION_SPEED], -1.0, 1.0) + p[DP_VISCOUS] * w;
+}
+
+/* drives.Servo.step (advance = 0: the outputs) or .advance (advance = 1: the state) for one set of
+ * n units; rate_reference NULL: the reference integrated from the commands (Servo._reference) */
+void vscmg_drive(int n, const double *p, double *state, const double *command, const double *speed,
+                 const double *load, const double *rate_reference, double h, int advance, double *out)
+{
+    const int model = (int)p[DP_MODEL], exact = p[DP_EXACT] != 0.0;
+    const double K = p[DP_RATE_GAIN], tmax = p[DP_TORQUE_MAX];
+    const int torque_limited = isfinite(tmax), speed_limited = isfinite(p[DP_SPEED_MIN]) || isfinite(p[DP_SPEED_MAX]);
+    const double k_axis = p[DP_RATIO] * p[DP_EFFICIENCY] * p[DP_K_T]; /* axis torque per ampere */
+    const double x = h * p[DP_R] / p[DP_L], decay = exp(-x), mean_factor = x > 0.0 ? -expm1(-x) / x : 1.0;
+    double *current = state + 3, *reference = state + 3 + n, *reanchor = state + 3 + 2 * n;
+    double *o_expected = out, *o_torque = out + n, *o_current = out + 2 * n, *o_voltage = out + 3 * n;
+    double *o_demand = out + 4 * n + 1, *o_saturated = out + 5 * n + 1, *o_shortfall = out + 6 * n + 1;
+    double *o_low = out + 7 * n + 1, *o_high = out + 8 * n + 1;
+    double power = 0.0;
+    int any_at_limit = 0;
+    for (int j = 0; j < n; j++) {
+        const double I = p[DP_UNITS + 2 * j], I_eff = p[DP_UNITS + 2 * j + 1], w = speed[j];
+        double accel = command[j];
+        if (K != 0.0) {
+            double ref = w;
+            if (rate_reference) ref = rate_reference[j];
+            else if (state[1] != 0.0) ref = (state[2] != 0.0 && reanchor[j] != 0.0) ? w : reference[j];
+            accel = command[j] + K * (ref - w);
+        }
+        double demand, torque = 0.0, i_mean = 0.0, voltage = 0.0, saturated = 0.0;
+        if (exact) {
+            demand = I * accel + load[j];
+            torque = demand;
+        } else {
+            if (speed_limited) {
+                const double low = fmin(0.0, (p[DP_SPEED_MIN] - w) / h), high = fmax(0.0, (p[DP_SPEED_MAX] - w) / h);
+                accel = clip(accel, low, high);
+            }
+            demand = I * accel + load[j];
+            if (p[DP_COMPENSATION] != 0.0) demand = demand + drive_friction(p, w);
+            const double limited = torque_limited ? clip(demand, -tmax, tmax) : demand;
+            int cut = 0;
+            if (model == VSCMG_DRIVE_MODEL_DC) {
+                const double rotor = (I_eff - I) * accel; /* torque spent on the reflected rotor */
+                const double i_request = (limited + rotor) / k_axis;
+                const double i_c = clip(i_request, -p[DP_I_MAX], p[DP_I_MAX]);
+                const double w_m = p[DP_RATIO] * w;
+                const double wanted = p[DP_R] * i_c + p[DP_K_E] * w_m;
+                voltage = clip(wanted, -p[DP_V_MAX], p[DP_V_MAX]);
+                const double i_ss = (voltage - p[DP_K_E] * w_m) / p[DP_R];
+                const double i0 = state[0] != 0.0 ? i_ss : current[j];
+                cut = i_c != i_request || voltage != wanted;
+                if (advance) {
+                    current[j] = i_ss + (i0 - i_ss) * decay;
+                } else {
+                    i_mean = i_ss + (i0 - i_ss) * mean_factor;
+                    torque = k_axis * i_mean - drive_friction(p, w) - rotor;
+                }
+            } else {
+                torque = model == VSCMG_DRIVE_MODEL_GAIN ? p[DP_GAIN] * limited : limited;
+            }
+            if (torque_limited) torque = clip(torque, -tmax, tmax);
+            saturated = (cut || limited != demand) ? 1.0 : 0.0; /* the same in the step and its advance */
+        }
+        if (advance) {
+            if (!rate_reference && K != 0.0) { /* w_ref(t + h) = w_ref(t) + h a_c, re-anchored after a limit */
+                double ref = w;
+                if (state[1] != 0.0) ref = (state[2] != 0.0 && reanchor[j] != 0.0) ? w : reference[j];
+                reference[j] = ref + h * command[j];
+            }
+            if (saturated > 0.0) any_at_limit = 1;
+            reanchor[j] = saturated; /* this step's limits: where the next reference restarts */
+            continue;
+        }
+        o_expected[j] = exact ? accel : (torque - load[j]) / I;
+        o_torque[j] = torque;
+        o_current[j] = i_mean;
+        o_voltage[j] = voltage;
+        o_demand[j] = demand;
+        o_saturated[j] = saturated;
+        o_shortfall[j] = saturated * fabs(demand - torque);
+        power += model == VSCMG_DRIVE_MODEL_DC && !exact ? voltage * i_mean : torque * w;
+        /* actuators.Motor.torque_range (DcMotor: current, voltage and torque limits, friction);
+         * 0, 0 where unlimited (the FMU's convention) */
+        double low = -tmax, high = tmax;
+        if (model == VSCMG_DRIVE_MODEL_DC) {
+            const double back_emf = p[DP_K_E] * p[DP_RATIO] * w, f = drive_friction(p, w);
+            const double i_high = fmin(p[DP_I_MAX], (p[DP_V_MAX] - back_emf) / p[DP_R]);
+            const double i_low = fmax(-p[DP_I_MAX], (-p[DP_V_MAX] - back_emf) / p[DP_R]);
+            low = fmax(k_axis * i_low - f, low);
+            high = fmin(k_axis * i_high - f, high);
+        }
+        const int finite = isfinite(low) && isfinite(high);
+        o_low[j] = finite ? low : 0.0;
+        o_high[j] = finite ? high : 0.0;
+    }
+    if (!advance) {
+        out[4 * n] = power;
+        return;
+    }
+    if (model == VSCMG_DRIVE_MODEL_DC) state[0] = 0.0; /* the first step taken: the armature runs on */
+    if (!rate_reference && K != 0.0) state[1] = 1.0;
+    state[2] = any_at_limit ? 1.0 : 0.0;
 }

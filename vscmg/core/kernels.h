@@ -48,12 +48,22 @@
 #define VSCMG_POINTING_ORBIT_LAYOUT "a:1 e:1 n_mean:1 M0:1 mu:1 root:1 h:1 P:3 Q:3"
 #define VSCMG_POINTING_TARGET_LAYOUT "r0:3 earth_rate:1 sun:3 singular_limit:1"
 #define VSCMG_POINTING_OUTPUTS_LAYOUT "beta_r:4 omega_r:3 omega_r_dot:3 r:3"
+/* a servo drive (drives.Servo on an actuators.Motor; model 1 ideal, 2 gain, 3 DC, geared or not;
+ * exact = an ideal motor without limits; torque_max, speed_min, speed_max +-inf for none) */
+#define VSCMG_DRIVE_MODEL_IDEAL 1
+#define VSCMG_DRIVE_MODEL_GAIN 2
+#define VSCMG_DRIVE_MODEL_DC 3
+#define VSCMG_DRIVE_PARAMETERS_LAYOUT "model:1 exact:1 friction_compensation:1 rate_gain:1 torque_max:1 speed_min:1 speed_max:1 gain:1 k_t:1 k_e:1 R:1 L:1 V_max:1 i_max:1 coulomb:1 viscous:1 ratio:1 efficiency:1 friction_speed:1 {inertia:1 effective_inertia:1}*n"
+#define VSCMG_DRIVE_STATE_LAYOUT "steady_start:1 has_reference:1 has_reanchor:1 current:n reference:n reanchor:n"
+/* the motor FMUs' outputs in their order (MotorSlave: the delivered block, then the servo's) */
+#define VSCMG_DRIVE_OUTPUTS_LAYOUT "expected:n torque:n current:n voltage:n power:1 demand:n saturated:n shortfall:n limit_low:n limit_high:n"
 
 int vscmg_plant_step(int n, const double *k, double *x, const double *gdd, const double *Od, const double *tau, double h, double tol, double *hint, int max_substeps, int *substeps, long long *evaluations, double *out);
 void vscmg_plant_outputs(int n, const double *k, const double *x, const double *gdd, const double *Od, const double *tau, double *out);
 int vscmg_torque_plant_step(int n, const double *k, double *x, const double *u_s, const double *u_g, const double *tau, double h, double tol, double *hint, int max_substeps, int *substeps, long long *evaluations, double *out);
 void vscmg_torque_plant_outputs(int n, const double *k, const double *x, const double *u_s, const double *u_g, const double *tau, double *out);
 int vscmg_controller(int n, const double *k, const double *gains, const double *steer, const double *in, double *out, int *robust_out);
+void vscmg_drive(int n, const double *p, double *state, const double *command, const double *speed, const double *load, const double *rate_reference, double h, int advance, double *out);
 int vscmg_pointing(const double *orbit, const double *target, double t, double *out, double *size);
 
 #endif

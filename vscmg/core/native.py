@@ -4,11 +4,12 @@
 ``gcc`` or ``clang``) into ``_kernels<suffix>`` next to this module inside each FMU's
 bundle.  Where no compiler was present, the library does not load on this platform, or
 ``VSCMG_NATIVE=0`` is set, :func:`library` returns None and the blocks use the Python
-kernels (``dynamics``, ``integrator``, ``controller``, ``pointing``), which remain the reference:
+kernels (``dynamics``, ``integrator``, ``controller``, ``pointing``, ``drives`` on the ``actuators``
+motor models), which remain the reference:
 ``tests/core/test_native.py`` checks the two against each other.  The interface (argument types,
 status codes, buffer layouts) is declared once, in ``kernels.h`` (``kernel_interface``).
 
-:class:`PlantKernel` and :class:`ControllerKernel` bind the FMU's fixed buffers (state,
+:class:`PlantKernel`, :class:`ControllerKernel` and :class:`DriveKernel` bind the FMU's fixed buffers (state,
 held inputs, the outputs block) once, so a step is one foreign call without conversions.
 """
 
@@ -259,3 +260,68 @@ class CompiledPointing:
         """The spacecraft position [m] in N at t (from the last call when it was at t)."""
         return self._out[10:13].copy() if self._at == t else np.array(self.pointing.orbit.state(t)[0])
 
+
+
+class DriveKernel:
+    """A servo drive (drives.Servo on its motor model) in compiled code on its FMU's buffers.
+
+    ``command``, ``speed``, ``load`` and ``rate_reference`` (None: the reference integrated from
+    the commands) are the FMU's input arrays, read at each call; ``outputs`` is its output block
+    in VSCMG_DRIVE_OUTPUTS_LAYOUT order (the delivered acceleration, torque, current, voltage,
+    P_elec, then the demand, saturation, shortfall and torque limits).  :meth:`for_servo` gives
+    None for a motor model the kernel does not know (the servo then runs in Python).
+    """
+
+    def __init__(self, lib: ctypes.CDLL, parameters: np.ndarray, steady_start: bool, command: np.ndarray,
+                 speed: np.ndarray, load: np.ndarray, rate_reference: np.ndarray | None, outputs: np.ndarray):
+        n = len(command)
+        layouts = INTERFACE.layouts
+        if (parameters.shape != (layouts["DRIVE_PARAMETERS"].size(n),)
+                or outputs.shape != (layouts["DRIVE_OUTPUTS"].size(n),)
+                or any(a is not None and a.shape != (n,) for a in (speed, load, rate_reference))):
+            raise ValueError("DriveKernel: buffer sizes do not match the motor set")
+        self._lib, self.n, self._steady_start = lib, n, steady_start
+        self._parameters = parameters
+        self.state = np.zeros(layouts["DRIVE_STATE"].size(n))
+        self.reset()
+        self._args = (n, _address(parameters), _address(self.state), _address(command), _address(speed),
+                      _address(load), None if rate_reference is None else _address(rate_reference))
+        self._out = _address(outputs)
+
+    @classmethod
+    def for_servo(cls, lib: ctypes.CDLL, servo, command, speed, load, rate_reference, outputs) -> DriveKernel | None:
+        from .actuators import FRICTION_SPEED, DcMotor, GainMotor, IdealMotor
+
+        motor, gains = servo.motor, servo.gains
+        kind = type(motor)
+        if issubclass(kind, DcMotor):
+            model, p = 3, motor.params
+            dc = [p["k_t"], p["k_e"], p["R"], p["L"], p["V_max"], p["i_max"], p["friction_coulomb"],
+                  p["friction_viscous"], motor.ratio, motor.efficiency]
+            effective = motor.effective_inertia
+        elif kind in (IdealMotor, GainMotor):
+            model = 2 if kind is GainMotor else 1
+            dc = [1.0, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0]  # unused (k_t, R, L, ratio, efficiency 1)
+            effective = motor.inertia
+        else:
+            return None  # a model of another's: its Python
+        limits = motor.limits
+        units = np.column_stack([motor.inertia, effective]).ravel()
+        values = [model, float(servo._exact), float(gains.friction_compensation), gains.rate_gain, limits.torque_max,
+                  limits.speed_min, limits.speed_max, motor.params.get("gain", 1.0), *dc, FRICTION_SPEED, *units]
+        steady = model == 3 and motor.params["armature_start"] == 1.0
+        return cls(lib, _laid_out(values, "DRIVE_PARAMETERS", len(motor.inertia)), steady, command, speed, load,
+                   rate_reference, outputs)
+
+    def reset(self) -> None:
+        """The start of a run: the armatures at rest (or running), no integrated reference."""
+        self.state[:] = 0.0
+        self.state[0] = 1.0 if self._steady_start else 0.0
+
+    def compute(self, h: float) -> None:
+        """The outputs for the current inputs, held over a step of h [s]."""
+        self._lib.vscmg_drive(*self._args, h, 0, self._out)
+
+    def advance(self, h: float) -> None:
+        """The state over the step [t, t + h] for the current inputs."""
+        self._lib.vscmg_drive(*self._args, h, 1, None)

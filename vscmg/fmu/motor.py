@@ -89,6 +89,9 @@ class MotorSlave(WorkbenchSlave):
         self.outputs = io.block([self.DELIVERED, self.TORQUE, "current", "voltage", "P_elec"])
         self.drive_outputs = io.block(["torque_demand", "saturated", "torque_shortfall", "torque_limit_low",
                                        "torque_limit_high"])
+        # both, one after the other: the compiled servo's output block (kernels.h VSCMG_DRIVE_OUTPUTS_LAYOUT)
+        self.servo_outputs = io.block([self.DELIVERED, self.TORQUE, "current", "voltage", "P_elec", "torque_demand",
+                                       "saturated", "torque_shortfall", "torque_limit_low", "torque_limit_high"])
 
     def speed_limits(self) -> tuple[float, float]:
         """(speed_min, speed_max) [rad/s] from the parameters."""
@@ -118,9 +121,20 @@ class MotorSlave(WorkbenchSlave):
         self.servo = Servo(self.motor, gains) if self.io.chosen("drive") == "servo" else None
         self.drive_step = None  # the servo's output at the current point (compute)
         self.drive_outputs[:] = 0.0
+        self.kernel = None  # the servo in compiled code where it was built (vscmg_fmu/core/native.py)
+        lib = self.compiled_kernels() if self.servo is not None else None
+        if lib is not None:
+            from ..core.native import DriveKernel
+
+            v = self.io.value
+            rate = self._rate_reference()
+            self.kernel = DriveKernel.for_servo(lib, self.servo, v(self.COMMAND), v(self.SPEED), v(self.LOAD), rate,
+                                                self.servo_outputs)
 
     def initialize(self) -> None:
         (self.servo or self.motor).reset()
+        if self.kernel is not None:
+            self.kernel.reset()
 
     def _rate_reference(self):
         """The servo's rate reference: the desired-rate input where chosen, else None (integrated)."""
@@ -132,6 +146,9 @@ class MotorSlave(WorkbenchSlave):
         v = self.io.value
         if self.servo is None:
             self.motor.deliver_into(v(self.COMMAND), v(self.SPEED), self.held_step(), self.outputs)
+            return
+        if self.kernel is not None:
+            self.kernel.compute(self.held_step())
             return
         n = self.n
         s = self.servo.step(v(self.COMMAND), v(self.SPEED), v(self.LOAD), self.held_step(), self._rate_reference())
@@ -149,6 +166,9 @@ class MotorSlave(WorkbenchSlave):
         v = self.io.value
         if self.servo is None:
             self.motor.advance(v(self.COMMAND), v(self.SPEED), step_size)
+            return
+        if self.kernel is not None:
+            self.kernel.advance(step_size)
             return
         self.io.refresh()  # the outputs of the current point (compute), from the inputs set for it
         same_step = step_size == self.held_step()

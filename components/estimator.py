@@ -17,6 +17,7 @@ import numpy as np
 from ..core.attitude import NO_ATTITUDE_NORM
 from ..core.errors import ParameterError
 from ..core.estimator import AttitudeEstimator
+from ..core.native import mekf_propagate
 from ..core.sensors import (
     ARCSEC,
     DEG_PER_HOUR,
@@ -79,6 +80,7 @@ class Estimator(WorkbenchSlave):
         )
         self.settings["sigma_theta0"] = 3.0 * float(np.max(self.settings["sigma_st"]))
         AttitudeEstimator(**self.settings)  # checks the values (ParameterError naming the parameter)
+        self.lib = self.compiled_kernels()  # the propagation in compiled code where it was built
 
     def initialize(self):
         self.filter = AttitudeEstimator(**self.settings)
@@ -119,5 +121,9 @@ class Estimator(WorkbenchSlave):
         if used:
             self.last_sample = self.beta_m.copy()
         self.filter = post
-        if post.initialised:
+        if not post.initialised:
+            return
+        if self.lib is not None:
+            mekf_propagate(self.lib, post, self.omega_m, step_size)
+        else:
             post.propagate(self.omega_m, step_size)

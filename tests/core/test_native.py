@@ -293,3 +293,31 @@ def test_torque_plant_conserves_momentum_and_its_energy_rate_is_the_shaft_power(
     rate = (kinetic_energy(sc, ahead) - kinetic_energy(sc, behind)) / (2 * dt)
     expected = d["P_shaft"] + float(x[4:7] @ tau)
     assert rate == pytest.approx(expected, rel=1e-6, abs=1e-9)
+
+
+@pytest.mark.parametrize("rate", [0.0, 3e-5, 0.02, 2.0])
+def test_mekf_propagation_equals_the_python_estimator(lib, rate):
+    """Attitude and covariance over 200 steps of 1 ms and one of 0.1 s, at rates whose w h lies
+    below, near and above the series' switch (1e-4), with updates between."""
+    from vscmg.core.estimator import AttitudeEstimator
+
+    rng = np.random.default_rng(7)
+    settings = dict(sigma_v=2e-5, sigma_u=3e-9, sigma_st=np.array([3e-5, 3e-5, 2e-4]))
+    python, compiled = AttitudeEstimator(**settings), AttitudeEstimator(**settings)
+    beta0 = rng.normal(size=4)
+    python.initialise(beta0, bias=np.array([1e-6, -2e-6, 5e-7]))
+    compiled.initialise(beta0, bias=np.array([1e-6, -2e-6, 5e-7]))
+    python.P[:], compiled.P[:] = 0.0, 0.0  # perfect knowledge: the first step's P is the noise Q alone
+    for k in range(201):
+        omega_m = rate * np.array([0.3, -0.5, 0.81]) + rng.normal(0.0, 1e-6, 3)
+        h = 0.1 if k == 200 else 1e-3
+        python.propagate(omega_m, h)
+        native.mekf_propagate(lib, compiled, omega_m, h)
+        scale = np.sqrt(np.outer(np.diag(python.P), np.diag(python.P)))  # each element against its variances
+        assert _close(compiled.beta, python.beta, 1e-13), k
+        assert np.max(np.abs(compiled.P - python.P) / scale) <= 1e-12, k
+        if k % 50 == 49:
+            beta_m = python.beta + rng.normal(0.0, 1e-5, 4)
+            python.update(beta_m)
+            compiled.update(beta_m)
+    assert np.allclose(compiled.P, compiled.P.T, rtol=0.0, atol=1e-15 * np.max(np.abs(compiled.P)))

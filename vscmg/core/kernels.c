@@ -15,6 +15,8 @@
  *                        and null-motion power tracking, in the Controller FMU's output order.
  *   vscmg_pointing       pointing.TargetPointing (with orbit.KeplerOrbit.state): the tracking
  *                        reference attitude, its rate and acceleration, and the orbit position.
+ *   vscmg_mekf_propagate estimator.AttitudeEstimator.propagate: the MEKF's attitude and its 6x6
+ *                        covariance over a step with the gyro rate held.
  *   vscmg_drive          drives.Servo.step / advance on the actuators motor models (ideal, gain,
  *                        DC and geared DC with their armature, limits and friction), in the
  *                        motor FMUs' output order.
@@ -800,4 +802,69 @@ void vscmg_drive(int n, const double *p, double *state, const double *command, c
     if (model == VSCMG_DRIVE_MODEL_DC) state[0] = 0.0; /* the first step taken: the armature runs on */
     if (!rate_reference && K != 0.0) state[1] = 1.0;
     state[2] = any_at_limit ? 1.0 : 0.0;
+}
+
+/* ---------------------------------------------------------------- estimator -- */
+
+/* estimator.AttitudeEstimator.propagate: w = omega_m - bias held over h; beta <- L(w h) beta
+ * (sensors.small_rotation); P <- Phi P Phi^T + Q, Phi = [[R, -J], [0, 1]] with R = exp(-[w x] h),
+ * J = int_0^h exp(-[w x] s) ds (estimator._rotation_and_integral), Q the Farrenkopf noise of
+ * sv2 = sigma_v^2, su2 = sigma_u^2.  P is 6x6, row-major. */
+void vscmg_mekf_propagate(const double *omega_m, const double *bias, double *beta, double *P, double h, double sv2,
+                          double su2)
+{
+    const double w[3] = {omega_m[0] - bias[0], omega_m[1] - bias[1], omega_m[2] - bias[2]};
+    const double v[3] = {w[0] * h, w[1] * h, w[2] * h};
+    const double angle = sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+    if (angle != 0.0) {
+        const double s = sin(angle / 2.0) / angle;
+        const double d0 = cos(angle / 2.0), d1 = s * v[0], d2 = s * v[1], d3 = s * v[2];
+        const double b0 = beta[0], b1 = beta[1], b2 = beta[2], b3 = beta[3];
+        double o[4] = {d0 * b0 - d1 * b1 - d2 * b2 - d3 * b3, d1 * b0 + d0 * b1 + d3 * b2 - d2 * b3,
+                       d2 * b0 - d3 * b1 + d0 * b2 + d1 * b3, d3 * b0 + d2 * b1 - d1 * b2 + d0 * b3};
+        const double norm = sqrt(o[0] * o[0] + o[1] * o[1] + o[2] * o[2] + o[3] * o[3]);
+        const double sign = (o[0] * b0 + o[1] * b1 + o[2] * b2 + o[3] * b3) >= 0.0 ? 1.0 : -1.0; /* beta's sign */
+        for (int i = 0; i < 4; i++) beta[i] = sign * (o[i] / norm);
+    }
+    const double W[3][3] = {{0.0, -w[2], w[1]}, {w[2], 0.0, -w[0]}, {-w[1], w[0], 0.0}};
+    double W2[3][3];
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++) W2[i][j] = W[i][0] * W[0][j] + W[i][1] * W[1][j] + W[i][2] * W[2][j];
+    const double a = sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]), x = a * h;
+    double sine, one_cos, x_sine; /* R = 1 - W sine + W2 one_cos, J = h - W one_cos + W2 x_sine */
+    if (x < 1e-4) {
+        const double a2 = a * a;
+        sine = h - a2 * h * h * h / 6.0;
+        one_cos = h * h / 2.0 - a2 * h * h * h * h / 24.0;
+        x_sine = h * h * h / 6.0 - a2 * h * h * h * h * h / 120.0;
+    } else {
+        sine = sin(x) / a;
+        one_cos = (1.0 - cos(x)) / (a * a);
+        x_sine = (x - sin(x)) / (a * a * a);
+    }
+    double Phi[6][6] = {{0.0}};
+    for (int i = 0; i < 3; i++) {
+        for (int j = 0; j < 3; j++) {
+            const double eye = i == j ? 1.0 : 0.0;
+            Phi[i][j] = eye - W[i][j] * sine + W2[i][j] * one_cos;
+            Phi[i][3 + j] = -(eye * h - W[i][j] * one_cos + W2[i][j] * x_sine);
+        }
+        Phi[3 + i][3 + i] = 1.0;
+    }
+    double T[6][6];
+    for (int i = 0; i < 6; i++)
+        for (int j = 0; j < 6; j++) {
+            double sum = 0.0;
+            for (int k = 0; k < 6; k++) sum += Phi[i][k] * P[6 * k + j];
+            T[i][j] = sum;
+        }
+    const double q_tt = sv2 * h + su2 * h * h * h / 3.0, q_tb = -(su2 * h * h / 2.0), q_bb = su2 * h;
+    for (int i = 0; i < 6; i++)
+        for (int j = 0; j < 6; j++) {
+            double sum = 0.0;
+            for (int k = 0; k < 6; k++) sum += T[i][k] * Phi[j][k];
+            double q = 0.0;
+            if (i % 3 == j % 3) q = (i < 3 && j < 3) ? q_tt : ((i >= 3 && j >= 3) ? q_bb : q_tb);
+            P[6 * i + j] = sum + q;
+        }
 }

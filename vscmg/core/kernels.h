@@ -64,6 +64,7 @@ int vscmg_torque_plant_step(int n, const double *k, double *x, const double *u_s
 void vscmg_torque_plant_outputs(int n, const double *k, const double *x, const double *u_s, const double *u_g, const double *tau, double *out);
 int vscmg_controller(int n, const double *k, const double *gains, const double *steer, const double *in, double *out, int *robust_out);
 void vscmg_drive(int n, const double *p, double *state, const double *command, const double *speed, const double *load, const double *rate_reference, double h, int advance, double *out);
+void vscmg_mekf_propagate(const double *omega_m, const double *bias, double *beta, double *P, double h, double sv2, double su2);
 int vscmg_pointing(const double *orbit, const double *target, double t, double *out, double *size);
 
 #endif

@@ -325,3 +325,13 @@ class DriveKernel:
     def advance(self, h: float) -> None:
         """The state over the step [t, t + h] for the current inputs."""
         self._lib.vscmg_drive(*self._args, h, 1, None)
+
+
+def mekf_propagate(lib: ctypes.CDLL, estimator, omega_m: np.ndarray, h: float) -> None:
+    """``estimator.propagate(omega_m, h)`` (estimator.AttitudeEstimator) in compiled code: its
+    ``beta`` and ``P`` advanced in place."""
+    beta, P = estimator.beta, estimator.P
+    if not (beta.flags.writeable and P.flags.writeable and P.shape == (6, 6)):
+        raise ValueError("mekf_propagate: the estimator's beta and P must be writable, P 6x6")
+    lib.vscmg_mekf_propagate(_address(np.ascontiguousarray(omega_m, dtype=float)), _address(estimator.bias),
+                             _address(beta), _address(P), h, estimator.sigma_v ** 2, estimator.sigma_u ** 2)

@@ -690,17 +690,13 @@ int vscmg_pointing(const double *orbit, const double *target, double t, double *
 
 /* ------------------------------------------------------------------- drives -- */
 
-enum { DP_MODEL, DP_EXACT, DP_COMPENSATION, DP_RATE_GAIN, DP_TORQUE_MAX, DP_SPEED_MIN, DP_SPEED_MAX, DP_GAIN, DP_K_T,
-       DP_K_E, DP_R, DP_L, DP_V_MAX, DP_I_MAX, DP_COULOMB, DP_VISCOUS, DP_RATIO, DP_EFFICIENCY, DP_FRICTION_SPEED,
-       DP_UNITS };
-
 static double clip(double x, double low, double high) { return x < low ? low : (x > high ? high : x); }
 
-/* actuators.DcMotor.friction: the axis friction torque at the axis speed w (none for ideal and gain) */
-static double drive_friction(const double *p, double w)
+/* the friction torque at the axis speed w (actuators.DcMotor.friction; none for ideal and gain) */
+static double drive_friction(int model, double coulomb, double viscous, double friction_speed, double w)
 {
-    if ((int)p[DP_MODEL] != VSCMG_DRIVE_MODEL_DC) return 0.0;
-    return p[DP_COULOMB] * clip(w / p[DP_FRICTION_SPEED], -1.0, 1.0) + p[DP_VISCOUS] * w;
+    if (model != VSCMG_DRIVE_MODEL_DC) return 0.0;
+    return coulomb * clip(w / friction_speed, -1.0, 1.0) + viscous * w;
 }
 
 /* drives.Servo.step (advance = 0: the outputs) or .advance (advance = 1: the state) for one set of
@@ -708,11 +704,16 @@ static double drive_friction(const double *p, double w)
 void vscmg_drive(int n, const double *p, double *state, const double *command, const double *speed,
                  const double *load, const double *rate_reference, double h, int advance, double *out)
 {
-    const int model = (int)p[DP_MODEL], exact = p[DP_EXACT] != 0.0;
-    const double K = p[DP_RATE_GAIN], tmax = p[DP_TORQUE_MAX];
-    const int torque_limited = isfinite(tmax), speed_limited = isfinite(p[DP_SPEED_MIN]) || isfinite(p[DP_SPEED_MAX]);
-    const double k_axis = p[DP_RATIO] * p[DP_EFFICIENCY] * p[DP_K_T]; /* axis torque per ampere */
-    const double x = h * p[DP_R] / p[DP_L], decay = exp(-x), mean_factor = x > 0.0 ? -expm1(-x) / x : 1.0;
+    /* the parameters in VSCMG_DRIVE_PARAMETERS_LAYOUT order */
+    const double *q = p;
+    const int model = (int)*q++, exact = *q++ != 0.0, compensation = *q++ != 0.0;
+    const double K = *q++, tmax = *q++, speed_min = *q++, speed_max = *q++, gain = *q++, k_t = *q++, k_e = *q++;
+    const double R = *q++, L = *q++, V_max = *q++, i_max = *q++, coulomb = *q++, viscous = *q++, ratio = *q++;
+    const double efficiency = *q++, friction_speed = *q++;
+    const double *units = q; /* per unit: inertia, effective inertia */
+    const int torque_limited = isfinite(tmax), speed_limited = isfinite(speed_min) || isfinite(speed_max);
+    const double k_axis = ratio * efficiency * k_t; /* axis torque per ampere */
+    const double x = h * R / L, decay = exp(-x), mean_factor = x > 0.0 ? -expm1(-x) / x : 1.0;
     double *current = state + 3, *reference = state + 3 + n, *reanchor = state + 3 + 2 * n;
     double *o_expected = out, *o_torque = out + n, *o_current = out + 2 * n, *o_voltage = out + 3 * n;
     double *o_demand = out + 4 * n + 1, *o_saturated = out + 5 * n + 1, *o_shortfall = out + 6 * n + 1;
@@ -720,7 +721,7 @@ void vscmg_drive(int n, const double *p, double *state, const double *command, c
     double power = 0.0;
     int any_at_limit = 0;
     for (int j = 0; j < n; j++) {
-        const double I = p[DP_UNITS + 2 * j], I_eff = p[DP_UNITS + 2 * j + 1], w = speed[j];
+        const double I = units[2 * j], I_eff = units[2 * j + 1], w = speed[j];
         double accel = command[j];
         if (K != 0.0) {
             double ref = w;
@@ -734,31 +735,31 @@ void vscmg_drive(int n, const double *p, double *state, const double *command, c
             torque = demand;
         } else {
             if (speed_limited) {
-                const double low = fmin(0.0, (p[DP_SPEED_MIN] - w) / h), high = fmax(0.0, (p[DP_SPEED_MAX] - w) / h);
+                const double low = fmin(0.0, (speed_min - w) / h), high = fmax(0.0, (speed_max - w) / h);
                 accel = clip(accel, low, high);
             }
             demand = I * accel + load[j];
-            if (p[DP_COMPENSATION] != 0.0) demand = demand + drive_friction(p, w);
+            if (compensation) demand = demand + drive_friction(model, coulomb, viscous, friction_speed, w);
             const double limited = torque_limited ? clip(demand, -tmax, tmax) : demand;
             int cut = 0;
             if (model == VSCMG_DRIVE_MODEL_DC) {
                 const double rotor = (I_eff - I) * accel; /* torque spent on the reflected rotor */
                 const double i_request = (limited + rotor) / k_axis;
-                const double i_c = clip(i_request, -p[DP_I_MAX], p[DP_I_MAX]);
-                const double w_m = p[DP_RATIO] * w;
-                const double wanted = p[DP_R] * i_c + p[DP_K_E] * w_m;
-                voltage = clip(wanted, -p[DP_V_MAX], p[DP_V_MAX]);
-                const double i_ss = (voltage - p[DP_K_E] * w_m) / p[DP_R];
+                const double i_c = clip(i_request, -i_max, i_max);
+                const double w_m = ratio * w;
+                const double wanted = R * i_c + k_e * w_m;
+                voltage = clip(wanted, -V_max, V_max);
+                const double i_ss = (voltage - k_e * w_m) / R;
                 const double i0 = state[0] != 0.0 ? i_ss : current[j];
                 cut = i_c != i_request || voltage != wanted;
                 if (advance) {
                     current[j] = i_ss + (i0 - i_ss) * decay;
                 } else {
                     i_mean = i_ss + (i0 - i_ss) * mean_factor;
-                    torque = k_axis * i_mean - drive_friction(p, w) - rotor;
+                    torque = k_axis * i_mean - drive_friction(model, coulomb, viscous, friction_speed, w) - rotor;
                 }
             } else {
-                torque = model == VSCMG_DRIVE_MODEL_GAIN ? p[DP_GAIN] * limited : limited;
+                torque = model == VSCMG_DRIVE_MODEL_GAIN ? gain * limited : limited;
             }
             if (torque_limited) torque = clip(torque, -tmax, tmax);
             saturated = (cut || limited != demand) ? 1.0 : 0.0; /* the same in the step and its advance */
@@ -785,9 +786,9 @@ void vscmg_drive(int n, const double *p, double *state, const double *command, c
          * 0, 0 where unlimited (the FMU's convention) */
         double low = -tmax, high = tmax;
         if (model == VSCMG_DRIVE_MODEL_DC) {
-            const double back_emf = p[DP_K_E] * p[DP_RATIO] * w, f = drive_friction(p, w);
-            const double i_high = fmin(p[DP_I_MAX], (p[DP_V_MAX] - back_emf) / p[DP_R]);
-            const double i_low = fmax(-p[DP_I_MAX], (-p[DP_V_MAX] - back_emf) / p[DP_R]);
+            const double back_emf = k_e * ratio * w, f = drive_friction(model, coulomb, viscous, friction_speed, w);
+            const double i_high = fmin(i_max, (V_max - back_emf) / R);
+            const double i_low = fmax(-i_max, (-V_max - back_emf) / R);
             low = fmax(k_axis * i_low - f, low);
             high = fmin(k_axis * i_high - f, high);
         }

@@ -32,6 +32,15 @@ def test_summary_figures():
     assert s["time_share"] == {"Plant": 0.5, "master": 0.5}
 
 
+def test_time_shares_estimated_above_the_wall_time_are_scaled_to_it():
+    """The FMUs' times come from every 8th point; on a busy machine their estimate can exceed the
+    wall time: the shares then fill it and the master's is 0, never negative."""
+    result = _synthetic()
+    result.meta.update({"fmu_time_s": {"Plant": 1.5, "Sensors": 1.0}, "master_time_s": -0.5})
+    shares = summarize(result)["time_share"]
+    assert shares["master"] == 0.0 and shares["Plant"] == pytest.approx(0.6) and shares["Sensors"] == pytest.approx(0.4)
+
+
 def test_attitude_error_is_the_rotation_angle():
     err = attitude_error_deg(_synthetic().data)
     assert err[0] == pytest.approx(10.0) and np.all(np.diff(err) < 0)

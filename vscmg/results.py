@@ -122,8 +122,12 @@ def summarize(result: Result) -> dict:
         out["real_time_factor"] = float((t[-1] - t[0]) / meta["wall_time_s"])
     wall = meta.get("wall_time_s") or 0.0
     if wall > 0:
-        shares = {name: s / wall for name, s in meta.get("fmu_time_s", {}).items()}
-        shares["master"] = meta.get("master_time_s", 0.0) / wall
+        # the FMUs' times are estimated from every TIMING_EVERY-th point; where the estimate exceeds
+        # the wall time (a busy machine preempting a timed call), they are scaled to fill it
+        fmu = meta.get("fmu_time_s", {})
+        scale = min(1.0, wall / total) if (total := sum(fmu.values())) > 0 else 1.0
+        shares = {name: s * scale / wall for name, s in fmu.items()}
+        shares["master"] = max(0.0, wall - total * scale) / wall
         out["time_share"] = shares
     if "metrics" in meta:
         figures = dict(meta["metrics"])

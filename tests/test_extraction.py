@@ -35,7 +35,7 @@ def test_a_workbench_fmu_is_unpacked_once_and_kept(fmus, cache):
     with Slave(fmus["Sensors"]) as a, Slave(fmus["Sensors"], "second") as b:
         a.initialize(0.0)
         b.initialize(0.0)
-        assert a._unzip_dir == b._unzip_dir and a._shared_dir
+        assert a._unzip_dir == b._unzip_dir and a.from_cache
         folder = a._unzip_dir
     assert os.path.dirname(folder) == str(cache) and os.path.isfile(os.path.join(folder, ".complete"))
     assert os.path.isfile(os.path.join(folder, "modelDescription.xml"))  # kept for the next instance
@@ -54,7 +54,7 @@ def test_without_the_cache_each_instance_unpacks_afresh_and_cleans_up(fmus, cach
     monkeypatch.setenv("VSCMG_FMU_CACHE", "0")
     with Slave(fmus["Sensors"]) as s:
         folder = s._unzip_dir
-        assert not s._shared_dir and os.path.isdir(folder)
+        assert not s.from_cache and os.path.isdir(folder)
     assert not os.path.exists(folder) and not cache.exists()
 
 
@@ -78,7 +78,7 @@ def test_an_unusable_cache_falls_back_to_unpacking_afresh(fmus, tmp_path, monkey
     monkeypatch.setenv("VSCMG_CACHE", str(blocker))
     with Slave(fmus["Sensors"]) as s:
         s.initialize(0.0)
-        assert not s._shared_dir
+        assert not s.from_cache
 
 
 def test_a_folder_in_the_way_without_its_marker_is_not_used(fmus, cache):

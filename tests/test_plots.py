@@ -89,3 +89,46 @@ def test_the_power_figure_shows_the_drives_electrical_power_where_it_is_not_the_
         difference = {line.get_label(): line.get_ydata() for line in bottom.lines}
         assert np.max(np.abs(difference["P_elec − P_ref"])) == 0.0
         assert np.allclose(difference["P_W − P_ref"], -40.0)
+
+
+def _run_with_power():
+    """The slew of _regulation_like with a 1 kW charge: response.png and power.png."""
+    base = _regulation_like(n=401)
+    t = base.data["time"]
+    extra = {"Reference.P_ref": 1000.0 + 0 * t, "Plant.P_W": 990.0 + 0 * t}
+    cols = {name: base.data[name] for name in base.data.dtype.names} | extra
+    data = np.rec.fromarrays(list(cols.values()), names=list(cols)).view(np.ndarray)
+    return Result(data, base.meta)
+
+
+def test_figures_drawn_in_two_processes_are_those_drawn_in_one(tmp_path):
+    import matplotlib.image
+
+    result = _run_with_power()
+    names = [name for name, _ in plots.run_figures(result, "test")]
+    assert names == ["response.png", "power.png"]
+    for folder, parallel in (("one", False), ("two", True)):
+        (tmp_path / folder).mkdir()
+        plots.draw_run_figures(result, tmp_path / folder, "test", lambda stage: None, parallel=parallel)
+    for name in names:
+        one, two = (matplotlib.image.imread(tmp_path / folder / name) for folder in ("one", "two"))
+        np.testing.assert_array_equal(one, two)
+
+
+def test_an_error_of_the_forked_figure_is_raised_with_its_name(tmp_path, monkeypatch):
+    def broken(*args, **kwargs):
+        raise ValueError("no room for the legend")
+
+    monkeypatch.setattr(plots, "power_figure", broken)  # drawn by the child, which inherits it
+    with pytest.raises(RuntimeError, match="power.png: ValueError: no room for the legend"):
+        plots.draw_run_figures(_run_with_power(), tmp_path, "test", lambda stage: None, parallel=True)
+    assert (tmp_path / "response.png").is_file()  # the other figure is drawn all the same
+
+
+def test_a_figure_process_that_dies_is_an_error(tmp_path, monkeypatch):
+    import os
+    import signal
+
+    monkeypatch.setattr(plots, "power_figure", lambda *args: os.kill(os.getpid(), signal.SIGKILL))
+    with pytest.raises(RuntimeError, match="drawing power.png died"):
+        plots.draw_run_figures(_run_with_power(), tmp_path, "test", lambda stage: None, parallel=True)

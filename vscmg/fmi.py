@@ -129,7 +129,6 @@ class Slave:
         # this platform's binaries, the resources and the description (not other platforms' binaries);
         # the workbench's own FMUs from the user's cache (unpacked once per content), others afresh
         self._unzip_dir, self._lease = unpacked(self.path, _needed_here, fmpy_platform)
-        self._shared_dir = self._lease is not None
         self._callbacks = self._make_callbacks()
         self._fmu = FMU2Slave(
             guid=md.guid,
@@ -326,6 +325,12 @@ class Slave:
         if _LOG_ROUTES.get(self.name) is self.messages:
             del _LOG_ROUTES[self.name]
         self._remove_unpacked()
+
+    @property
+    def from_cache(self) -> bool:
+        """Whether the FMU runs from an entry of the user's cache (shared, leased) rather than
+        from a folder of its own."""
+        return self._lease is not None
 
     def _remove_unpacked(self) -> None:
         """The instance's own unpacked folder is removed; a cache entry stays for the next (its

@@ -2,20 +2,22 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
 from pathlib import Path
 
 import matplotlib
 
-matplotlib.use("Agg")
 # titles at a fixed height: placed automatically, matplotlib measures every tick label of each panel
 # first (a sixth of a figure's drawing time); no panel has tick labels on top
 matplotlib.rcParams["axes.titley"] = 1.0
-import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
 
 from .metrics import plant_of  # noqa: E402
 from .output import write_atomic  # noqa: E402
+from .pipes import receive, send  # noqa: E402
 from .recording import Result  # noqa: E402
 from .results import (  # noqa: E402
     SETTLING_THRESHOLD_DEG,
@@ -28,14 +30,20 @@ from .results import (  # noqa: E402
 RPM_PER_RAD_S = 60.0 / (2.0 * np.pi)
 
 
+def _figure(*args, figsize: tuple[float, float], **kwargs):
+    """A figure on the Agg canvas and its axes (``Figure.subplots`` arguments).  No pyplot: no
+    global figure registry to close, nothing shared between threads, and a tenth of a second
+    less to import."""
+    fig = Figure(figsize=figsize)
+    FigureCanvasAgg(fig)
+    return fig, fig.subplots(*args, **kwargs)
+
+
 def _save(fig, path: Path) -> Path:
     """Write the figure under a unique temporary name, then rename (never a half-written PNG)."""
-    try:
-        # zlib level 1: a sixth of the encoding time of the default 6, files about 15 % larger
-        return write_atomic(Path(path), lambda tmp: fig.savefig(tmp, dpi=110, format="png",
-                                                                pil_kwargs={"compress_level": 1}))
-    finally:
-        plt.close(fig)
+    # zlib level 1: a sixth of the encoding time of the default 6, files about 15 % larger
+    return write_atomic(Path(path), lambda tmp: fig.savefig(tmp, dpi=110, format="png",
+                                                            pil_kwargs={"compress_level": 1}))
 
 
 MAX_POINTS = 100_000
@@ -113,7 +121,7 @@ def response_figure(result: Result, path: Path, title: str = "") -> Path:
     n = unit_count(d)
     units = range(1, n + 1)
     plant = plant_of(d.dtype.names)
-    fig, axes = plt.subplots(4, 2, figsize=(11, 10), sharex=True)
+    fig, axes = _figure(4, 2, figsize=(11, 10), sharex=True)
     _panel(axes[0, 0], t, _columns(d, f"{plant}.beta", range(4)), "attitude β (N→B)", "[-]", label_fmt="β{}")
     _error_angle_panel(axes[0, 1], [(t, attitude_error_deg(d), None)])
     _panel(axes[1, 0], t, _columns(d, f"{plant}.omega", range(1, 4)), "body rate ω", "[rad/s]", label_fmt="ω{}")
@@ -168,7 +176,7 @@ def bus_figure(result: Result, path: Path, title: str = "") -> Path:
     t = d["time"]
     names = d.dtype.names
     wheels = f"{plant_of(names)}.P_W"
-    fig, (top, middle, bottom) = plt.subplots(3, 1, figsize=(10, 8), sharex=True, height_ratios=(3, 2, 1))
+    fig, (top, middle, bottom) = _figure(3, 1, figsize=(10, 8), sharex=True, height_ratios=(3, 2, 1))
     dark = np.asarray(d["PowerSystem.eclipse"]) > 0.5
     for ax in (top, middle, bottom):
         ax.fill_between(t, 0, 1, where=dark, transform=ax.get_xaxis_transform(), color="0.85", lw=0,
@@ -213,7 +221,7 @@ def estimator_figure(result: Result, path: Path, title: str = "") -> Path:
     started = np.linalg.norm(estimate, axis=1) > 0.5  # zeros until the first star-tracker sample
     angle_err = np.zeros((len(t), 3))
     angle_err[started] = np.degrees(error_rotation_vectors(truth[started], estimate[started]))
-    fig, axes = plt.subplots(2, 3, figsize=(12, 6), sharex=True)
+    fig, axes = _figure(2, 3, figsize=(12, 6), sharex=True)
     for k in range(3):
         sigma = np.degrees(np.asarray(d[f"Estimator.sigma_theta[{k + 1}]"]))
         ax = axes[0, k]
@@ -255,7 +263,7 @@ def drives_figure(result: Result, path: Path, title: str = "") -> Path:
     t = d["time"]
     n = unit_count(d)
     plant = plant_of(d.dtype.names)
-    fig, axes = plt.subplots(n, 2, figsize=(11, 2.2 * n + 1), sharex=True, squeeze=False)
+    fig, axes = _figure(n, 2, figsize=(11, 2.2 * n + 1), sharex=True, squeeze=False)
     for j in range(1, n + 1):
         for col, (motors, torque, load) in enumerate((("GimbalMotors", "u_g_motor", "u_g_load"),
                                                        ("WheelMotors", "u_s_motor", "u_s_load"))):
@@ -313,7 +321,7 @@ def power_figure(result: Result, path: Path, title: str = "") -> Path:
     d = result.data if every_point else _thin(result.data)
     t = d["time"]
     wheels = f"{plant_of(d.dtype.names)}.P_W"
-    fig, (top, bottom) = plt.subplots(2, 1, figsize=(9, 6), sharex=True, height_ratios=(3, 1))
+    fig, (top, bottom) = _figure(2, 1, figsize=(9, 6), sharex=True, height_ratios=(3, 1))
     source = "profile" if command.startswith("Reference.") else command.split(".", 1)[0]
     top.plot(*_envelope(t, np.asarray(d[command])), "k--", lw=1.2, label=f"P_ref ({source})")
     top.plot(*_envelope(t, np.asarray(d[wheels])), lw=1.0, label="P_W (wheels)")
@@ -360,7 +368,7 @@ def compare_figures(results: list[Result], labels: list[str], out_dir: Path) -> 
     """Figs. 6.3/6.4: channel-by-channel overlays of several runs."""
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
-    fig, axes = plt.subplots(4, 2, figsize=(11, 10), sharex=True)
+    fig, axes = _figure(4, 2, figsize=(11, 10), sharex=True)
     for i in range(1, 4):
         _overlay(axes[i - 1, 0], results, labels, f"Controller.omega_err[{i}]", f"δω{i} [rad/s]")
     # the attitude error in one convention for every law: the rotation from R to B (controller I's
@@ -381,7 +389,7 @@ def compare_figures(results: list[Result], labels: list[str], out_dir: Path) -> 
     paths.append(_save(fig, out_dir / "compare_response.png"))
 
     n = max(unit_count(r.data) for r in results)
-    fig, axes = plt.subplots(n, 2, figsize=(11, 2.2 * n + 1), sharex=True, squeeze=False)
+    fig, axes = _figure(n, 2, figsize=(11, 2.2 * n + 1), sharex=True, squeeze=False)
     for j in range(1, n + 1):
         for col_i, (prefix, label) in enumerate((("Controller.Omega_dot_c", "Ω̇_c{} [rad/s²]"),
                                                  ("Controller.gamma_dot_d", "γ̇_d{} [rad/s]"))):
@@ -409,7 +417,7 @@ def overlay_figure(results: list[Result], labels: list[str], columns: list[str],
         half = int(np.ceil(len(columns) / 2)) if len(columns) > 3 else len(columns)
         slots = [columns[:half], columns[half:]] if len(columns) > 3 else [columns]
     cols, rows = len(slots), max(len(s) for s in slots)
-    fig, axes = plt.subplots(rows, cols, figsize=(11 if cols == 2 else 7, 2.0 * rows + 1.2), sharex=True,
+    fig, axes = _figure(rows, cols, figsize=(11 if cols == 2 else 7, 2.0 * rows + 1.2), sharex=True,
                              squeeze=False)
     for c, slot in enumerate(slots):
         for r in range(rows):
@@ -439,7 +447,7 @@ def histogram_figure(values: dict[str, list[float]], title: str, path: Path) -> 
     names = [m for m, v in values.items() if len(v)]
     cols = 2
     rows = max(1, int(np.ceil(len(names) / cols)))
-    fig, axes = plt.subplots(rows, cols, figsize=(10, 2.6 * rows + 0.8), squeeze=False)
+    fig, axes = _figure(rows, cols, figsize=(10, 2.6 * rows + 0.8), squeeze=False)
     for k, name in enumerate(names):
         ax = axes[k // cols, k % cols]
         v = np.asarray(values[name], dtype=float)
@@ -463,7 +471,7 @@ def histogram_figure(values: dict[str, list[float]], title: str, path: Path) -> 
 
 def work_precision_figure(labels: list[str], wall: list, error: list, path: Path, title: str = "") -> Path:
     """Momentum error against wall time (a work-precision diagram), one point per run."""
-    fig, ax = plt.subplots(figsize=(7, 5))
+    fig, ax = _figure(figsize=(7, 5))
     for label, w, e in zip(labels, wall, error, strict=True):
         if w is not None and e is not None and e > 0:
             ax.loglog([w], [e], "o")
@@ -476,20 +484,64 @@ def work_precision_figure(labels: list[str], wall: list, error: list, path: Path
     return _save(fig, path)
 
 
-def draw_run_figures(result: Result, folder: Path, label: str, stage: Callable[[str], None]) -> None:
-    """A run's figures into ``folder``: response.png, and power, bus, estimator and drives figures where
-    the run has what they show; ``stage(name)`` before each."""
-    stage("drawing response.png")
-    response_figure(result, folder / "response.png", f"VSCMG Workbench: {label}")
+def run_figures(result: Result, label: str) -> list[tuple[str, Callable[[Path], Path]]]:
+    """The figures of one run, as (file name, draw into a path): response.png, and the power, bus,
+    estimator and drives figures where the run has what they show."""
+    figures = [("response.png", lambda path: response_figure(result, path, f"VSCMG Workbench: {label}"))]
     if has_power_tracking(result):
-        stage("drawing power.png")
-        power_figure(result, folder / "power.png", f"Power tracking: {label}")
+        figures.append(("power.png", lambda path: power_figure(result, path, f"Power tracking: {label}")))
     if "PowerSystem.SOC" in result.data.dtype.names:
-        stage("drawing bus.png")
-        bus_figure(result, folder / "bus.png", f"Power balance: {label}")
+        figures.append(("bus.png", lambda path: bus_figure(result, path, f"Power balance: {label}")))
     if has_estimator(result):
-        stage("drawing estimator.png")
-        estimator_figure(result, folder / "estimator.png", f"Attitude estimation: {label}")
+        figures.append(("estimator.png", lambda path: estimator_figure(result, path, f"Attitude estimation: {label}")))
     if has_drives(result):
-        stage("drawing drives.png")
-        drives_figure(result, folder / "drives.png", f"Motor drives: {label}")
+        figures.append(("drives.png", lambda path: drives_figure(result, path, f"Motor drives: {label}")))
+    return figures
+
+
+def draw_run_figures(result: Result, folder: Path, label: str, stage: Callable[[str], None],
+                     parallel: bool = False) -> None:
+    """A run's figures (:func:`run_figures`) into ``folder``; ``stage(name)`` before each.
+
+    ``parallel``: every other figure (the first, third, ...) is drawn here and the rest by a
+    child forked from this process (matplotlib already imported: the fork costs milliseconds),
+    so that on two cores the end of a run waits for about half the drawing.  An error of either
+    is raised here."""
+    figures = run_figures(result, label)
+    if not parallel or len(figures) < 2 or not hasattr(os, "fork"):
+        for name, draw in figures:
+            stage(f"drawing {name}")
+            draw(folder / name)
+        return
+    first, rest = figures[0::2], figures[1::2]
+    reader, writer = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # the child: the other figures, then its error (or None) on the pipe
+        os.close(reader)
+        error = None
+        try:
+            for name, draw in rest:
+                draw(folder / name)
+        except BaseException as exc:  # noqa: BLE001 - reported to the parent
+            error = f"{name}: {type(exc).__name__}: {exc}"[:60000]
+        finally:
+            try:
+                send(writer, error)
+            finally:
+                os._exit(0)
+    os.close(writer)
+    try:
+        for name, draw in first:
+            stage(f"drawing {name}")
+            draw(folder / name)
+    finally:
+        try:
+            stage("drawing " + ", ".join(name for name, _ in rest))
+            error = receive(reader)  # None also when the child died without a word
+            died = os.waitpid(pid, 0)[1] != 0
+        finally:
+            os.close(reader)
+    if error is not None:
+        raise RuntimeError(error)
+    if died:
+        raise RuntimeError("the process drawing " + ", ".join(name for name, _ in rest) + " died")

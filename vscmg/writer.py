@@ -190,7 +190,8 @@ def _helper(inbox: int, outbox: int, part: Path, mat_part: Path, report: dict, f
         try:
             from . import plots
 
-            plots.draw_run_figures(Result(data, finish["meta"]), part.parent, finish["label"], lambda name: None)
+            plots.draw_run_figures(Result(data, finish["meta"]), part.parent, finish["label"], lambda name: None,
+                                   parallel=True)
         except Exception as exc:  # noqa: BLE001 - reported as the figures' error
             report["figures_error"] = f"{type(exc).__name__}: {exc}"
             return

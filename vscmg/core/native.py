@@ -295,12 +295,12 @@ class DriveKernel:
         motor, gains = servo.motor, servo.gains
         kind = type(motor)
         if issubclass(kind, DcMotor):
-            model, p = 3, motor.params
+            model, p = _C["DRIVE_MODEL_DC"], motor.params
             dc = [p["k_t"], p["k_e"], p["R"], p["L"], p["V_max"], p["i_max"], p["friction_coulomb"],
                   p["friction_viscous"], motor.ratio, motor.efficiency]
             effective = motor.effective_inertia
         elif kind in (IdealMotor, GainMotor):
-            model = 2 if kind is GainMotor else 1
+            model = _C["DRIVE_MODEL_GAIN" if kind is GainMotor else "DRIVE_MODEL_IDEAL"]
             dc = [1.0, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0]  # unused (k_t, R, L, ratio, efficiency 1)
             effective = motor.inertia
         else:
@@ -309,7 +309,7 @@ class DriveKernel:
         units = np.column_stack([motor.inertia, effective]).ravel()
         values = [model, float(servo._exact), float(gains.friction_compensation), gains.rate_gain, limits.torque_max,
                   limits.speed_min, limits.speed_max, motor.params.get("gain", 1.0), *dc, FRICTION_SPEED, *units]
-        steady = model == 3 and motor.params["armature_start"] == 1.0
+        steady = model == _C["DRIVE_MODEL_DC"] and motor.params["armature_start"] == 1.0
         return cls(lib, _laid_out(values, "DRIVE_PARAMETERS", len(motor.inertia)), steady, command, speed, load,
                    rate_reference, outputs)
 

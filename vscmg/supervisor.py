@@ -52,10 +52,10 @@ def _die_with_parent() -> None:
     """Linux: this process is killed when the supervisor dies (a kill -9 of it leaves no orphan
     running the FMUs); elsewhere nothing."""
     import ctypes
-    import ctypes.util
 
     try:
-        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+        # the process' own symbols, libc's among them (find_library would run ldconfig: ~10 ms)
+        libc = ctypes.CDLL(None, use_errno=True)
         libc.prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG
     except (OSError, AttributeError):
         pass

@@ -55,3 +55,48 @@ def test_interrupts_at_random_times_always_leave_a_complete_partial_result(syste
         partial = [future.result() for future in [pool.submit(_interrupt_once, system_ssp, command, *p) for p in plan]]
     assert command.leftovers() == []
     assert any(partial), "no signal landed inside a simulation: the runs are too short for this test"
+
+
+def _children(pid: int) -> list[int]:
+    """The direct children of ``pid`` (Linux /proc)."""
+    path = f"/proc/{pid}/task/{pid}/children"
+    try:
+        with open(path) as f:
+            return [int(c) for c in f.read().split()]
+    except FileNotFoundError:
+        return []
+
+
+def _alive(pid: int) -> bool:
+    """Running (a zombie, dead but not yet reaped by its new parent, counts as gone)."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+def test_a_run_killed_outright_leaves_no_simulation_running(system_ssp, command):
+    """kill -9 of ``vscmg run`` gives it no chance to stop its children: the simulation process
+    (and the writer's helper) must die with it, not run on as orphans."""
+    import os
+    import sys
+
+    import pytest
+
+    if not sys.platform.startswith("linux"):
+        pytest.skip("PR_SET_PDEATHSIG and /proc are Linux's")
+    proc = command.start("run", system_ssp, "--stop", "1e6", "--no-plots", "--out", "killed")
+    deadline = time.monotonic() + 120
+    while len(_children(proc.pid)) < 2:  # the writer's helper and the simulation
+        assert proc.poll() is None, proc.communicate()
+        assert time.monotonic() < deadline, "the run never started its processes"
+        time.sleep(0.01)
+    time.sleep(0.5)  # into the simulation
+    children = _children(proc.pid)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.communicate(timeout=60)
+    deadline = time.monotonic() + 30
+    while any(_alive(c) for c in children) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not [c for c in children if _alive(c)], "processes of the killed run still running"

@@ -1,6 +1,8 @@
 """vscmg/configuration.py: the system's own parameters (the spacecraft, set once), as the SSP
 declares them and the master expands them; a component's own parameter still wins."""
 
+import zipfile
+
 import numpy as np
 import pytest
 
@@ -95,3 +97,39 @@ def test_the_descriptions_of_an_unchanged_ssp_are_read_once_per_process(system_s
         assert third.descriptions["Plant"] is not first.descriptions["Plant"]  # another file: its own entry
     finally:
         third.close()
+
+
+def test_fmus_extracted_to_a_kept_folder_are_extracted_once_and_outlive_the_set_up(system_ssp, tmp_path):
+    """``extract_to`` (a campaign worker's folder beside its copy of the SSP): the FMUs are
+    extracted there by the first set-up and used as they are by the next; closing a set-up
+    removes its own scratch folder, never them; a member found cut short is extracted again."""
+    kept = tmp_path / "members"
+    first = SystemSetup(system_ssp, extract_to=kept)
+    paths = dict(first.fmu_paths)
+    stamps = {name: (p.stat().st_ino, p.stat().st_mtime_ns) for name, p in paths.items()}
+    scratch = first.scratch
+    assert all(p.is_relative_to(kept) for p in paths.values()) and scratch.is_dir()
+    first.close()
+    assert not scratch.exists(), "the set-up's own folder survived close"
+    assert all(p.is_file() for p in paths.values()), "close removed the kept FMUs"
+    plant = paths["Plant"]
+    size = plant.stat().st_size
+    with open(plant, "r+b") as f:  # a copy cut short (the disk filled up, say)
+        f.truncate(size // 2)
+    second = SystemSetup(system_ssp, extract_to=kept)
+    try:
+        assert second.fmu_paths == paths
+        assert {n: (p.stat().st_ino, p.stat().st_mtime_ns) for n, p in paths.items() if n != "Plant"} == \
+            {n: s for n, s in stamps.items() if n != "Plant"}, "an intact FMU was extracted again"
+        assert plant.stat().st_size == size
+        with zipfile.ZipFile(system_ssp) as z:
+            assert plant.read_bytes() == z.read(second.system.components["Plant"].source)
+        assert sorted(p.name for p in plant.parent.iterdir() if p.name.startswith(".")) == []
+    finally:
+        second.close()
+    # the default: a temporary folder of the set-up's own, removed by close
+    third = SystemSetup(system_ssp)
+    workdir = third.workdir
+    assert third.fmu_paths["Plant"].is_relative_to(workdir)
+    third.close()
+    assert not workdir.exists()

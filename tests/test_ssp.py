@@ -1,6 +1,7 @@
 """system.ssp as other SSP tools see it."""
 
 import zipfile
+from pathlib import Path
 
 import pytest
 import xmlschema
@@ -267,3 +268,55 @@ def test_export_of_a_variant_set_is_a_standalone_ssp_of_that_system(system_ssp, 
     assert_bound_to(out, "ipacs-orbit")
     ssd = read_ssd(str(out))  # what fmpy (and every other host) reads: the power system
     assert "PowerSystem" in [e.name for e in ssd.system.elements]
+
+
+def _rewrite_stop_time(source, target, stop: str) -> None:
+    """``target`` := ``source`` with the default experiment's stop time changed (written in place)."""
+    with zipfile.ZipFile(source) as z:
+        members = [(info, z.read(info)) for info in z.infolist()]
+    with zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as z:
+        for info, data in members:
+            if info.filename == "SystemStructure.ssd":
+                root = etree.fromstring(data)
+                root.find("ssd:DefaultExperiment", NS).set("stopTime", stop)
+                data = etree.tostring(root, xml_declaration=True, encoding="UTF-8")
+            z.writestr(info.filename, data)
+
+
+def test_an_archive_is_read_once_per_process_and_read_afresh_when_rewritten(system_ssp, tmp_path, monkeypatch):
+    """A campaign worker reads the same SSP for every run: what it read is kept, keyed by the
+    file's identity (vscmg.ssp.ArchiveIdentity); each caller gets its own copy, and a rewrite of
+    the file (here in place, under the same name) is read again."""
+    import shutil
+
+    from vscmg import ssp as ssp_module
+
+    copy = tmp_path / "system.ssp"
+    shutil.copy(system_ssp, copy)
+    reads = []
+    real = ssp_module._read_system
+    monkeypatch.setattr(ssp_module, "_read_system", lambda *a: reads.append(a) or real(*a))
+    first = read_system(copy)
+    second = read_system(copy)
+    assert len(reads) == 1, "the unchanged archive was read twice"
+    assert second == first and second is not first
+    first.components.clear()  # what one caller does to its copy (read_all_structures merges into it)
+    first.connections.append(("a", "b", "c", "d"))
+    third = read_system(copy)
+    assert len(reads) == 1 and set(third.components) == set(second.components)
+    assert third.connections == second.connections
+    monkeypatch.chdir(tmp_path)  # the path as this caller names it
+    assert read_system("system.ssp").path == Path("system.ssp")
+    # the parameter sets too
+    values = read_parameter_set(second, second.default_parameter_set)
+    values.clear()
+    assert read_parameter_set(second, second.default_parameter_set) != []
+
+    _rewrite_stop_time(copy, copy, "123.0")
+    changed = read_system(copy)
+    assert len(reads) == 2 and changed.stop_time == 123.0
+    # a broken archive is not kept: each read says what is wrong
+    copy.write_bytes(b"not a zip")
+    for _ in range(2):
+        with pytest.raises(SspError, match="not an SSP archive"):
+            read_system(copy)

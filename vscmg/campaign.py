@@ -105,7 +105,9 @@ def execute_run(spec: RunSpec, ssp: tuple[str, bytes], replace: dict[str, tuple[
             recorder = SpoolRecorder(Path(tmp) / ".results.spool")
             settings = {"stop_time": spec.stop, "step": spec.step, "output_interval": spec.output_interval}
             try:
-                master = Master(ssp_path, spec.parameters, dict(spec.overrides), replacements)
+                # the SSP's FMUs extracted once beside this worker's copy of it (named by its digest)
+                master = Master(ssp_path, spec.parameters, dict(spec.overrides), replacements,
+                                extract_to=ssp_path.parent / "members")
                 try:  # the FMUs in a child process where it can fork: a crash or hang fails this run only
                     if supervisor.available():
                         result = supervisor.run_supervised(master, recorder, step_timeout=spec.step_timeout,

@@ -12,7 +12,6 @@ import math
 import os
 import shutil
 import tempfile
-import zipfile
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -20,7 +19,15 @@ from fmpy import read_model_description
 
 from .fmi import as_choice
 from .metrics import plant_of, unit_count
-from .ssp import SspError, SystemInfo, check_connections, extract_member, read_parameter_set, read_system
+from .ssp import (
+    ArchiveIdentity,
+    SspError,
+    SystemInfo,
+    check_connections,
+    extract_member,
+    read_parameter_set,
+    read_system,
+)
 
 INT32 = (-(2**31), 2**31 - 1)
 """Range of an FMI 2.0 Integer (fmi2Integer is a C int)."""
@@ -113,15 +120,6 @@ DESCRIPTIONS_KEPT = 64
 _DESCRIPTIONS: dict[tuple, object] = {}
 
 
-def _members_identity(ssp: Path) -> tuple:
-    """(resolved path, size, modification time, {member: CRC}) of an SSP archive: one stat and
-    one read of its directory for every member's description key."""
-    stat = ssp.stat()
-    with zipfile.ZipFile(ssp) as z:
-        crcs = {info.filename: info.CRC for info in z.infolist()}
-    return str(ssp.resolve()), stat.st_size, stat.st_mtime_ns, crcs
-
-
 class SystemSetup:
     """An SSP's system with its FMUs extracted and described, replacements and parameters checked."""
 
@@ -131,8 +129,14 @@ class SystemSetup:
         parameter_set: str | None = None,
         overrides: Mapping[str, object] | None = None,
         replace: Mapping[str, str | Path] | None = None,
+        extract_to: str | Path | None = None,
     ):
+        """``extract_to``: a folder that holds this archive's FMUs only (its caller names it by
+        the archive's content: a campaign worker's copy of the SSP), where they are extracted
+        once and kept for every later set-up of the same archive; by default each set-up
+        extracts them into a temporary folder that ``close`` removes."""
         self._workdir: Path | None = None
+        self._tmp: Path | None = None  # this set-up's own folder, removed by close
         try:
             self.system: SystemInfo = read_system(ssp, parameter_set)
         except SspError as exc:
@@ -142,17 +146,20 @@ class SystemSetup:
         self.replacements = {name: str(Path(p).resolve()) for name, p in (replace or {}).items()}
         # (destination component, input) -> (source component, output), one entry per connection
         self.sources = {(dc, di): (sc_, so) for sc_, so, dc, di in self.system.connections}
-        self._workdir = Path(tempfile.mkdtemp(prefix="vscmg_ssp_"))
+        self._tmp = Path(tempfile.mkdtemp(prefix="vscmg_ssp_"))
+        self._workdir = self._tmp if extract_to is None else Path(extract_to)
         try:
             fmu_paths = {}
             for name, info in self.system.components.items():
                 if name in (replace or {}):
                     continue
                 try:
-                    fmu_paths[name] = extract_member(self.system.path, info.source, self._workdir)
-                except SspError as exc:
-                    raise ConfigurationError(str(exc)) from None
-            identity = _members_identity(self.system.path)
+                    fmu_paths[name] = extract_member(self.system.path, info.source, self._workdir,
+                                                     reuse=extract_to is not None)
+                except (SspError, OSError) as exc:
+                    where = f"extracting '{info.source}' of '{self.system.path}' into '{self._workdir}'"
+                    raise ConfigurationError(str(exc) if isinstance(exc, SspError) else f"{where}: {exc}") from None
+            identity = ArchiveIdentity.of(self.system.path)
             self.descriptions = {name: self._member_description(name, path, identity)
                                  for name, path in fmu_paths.items()}
             for name, path in (replace or {}).items():
@@ -171,17 +178,21 @@ class SystemSetup:
 
     @property
     def workdir(self) -> Path:
-        """The folder the system's FMUs are extracted into (removed by ``close``)."""
+        """The folder the system's FMUs are extracted into (removed by ``close`` unless kept)."""
         return self._workdir
+
+    @property
+    def scratch(self) -> Path:
+        """A folder of this set-up's own, removed by ``close`` (a run's temporary files)."""
+        return self._tmp
 
     def _member_description(self, name: str, path: Path, identity: tuple):
         """``_describe`` of an FMU of the SSP, kept for the process: a campaign worker sets up the
         same system for every run, and reading seven modelDescriptions is most of that (~0.1 s).
-        The key is the SSP file's ``identity`` (_members_identity) and the member's name and CRC;
-        the descriptions are read, never changed."""
-        ssp, size, mtime, crcs = identity
+        The key is the SSP file's ``identity`` (vscmg.ssp.ArchiveIdentity) and the member's name
+        and CRC; the descriptions are read, never changed."""
         member = self.system.components[name].source
-        key = (ssp, size, mtime, member, crcs.get(member))
+        key = (identity.path, identity.size, identity.mtime_ns, member, identity.crc(member))
         md = _DESCRIPTIONS.get(key)
         if md is None:
             md = self._describe(name, path)
@@ -323,12 +334,14 @@ class SystemSetup:
         return None
 
     def close(self) -> None:
-        """Delete the extracted archive (safe to call again)."""
-        if self._workdir is not None:
-            shutil.rmtree(self._workdir, ignore_errors=True)
-            self._workdir = None
+        """Delete the extracted archive, unless it is kept (``extract_to``), and the set-up's own
+        folder (safe to call again)."""
+        if self._tmp is not None:
+            shutil.rmtree(self._tmp, ignore_errors=True)
+            self._tmp = None
+        self._workdir = None
 
     def __del__(self):
-        workdir = getattr(self, "_workdir", None)
-        if workdir is not None and os.path.isdir(workdir):
-            shutil.rmtree(workdir, ignore_errors=True)
+        tmp = getattr(self, "_tmp", None)
+        if tmp is not None and os.path.isdir(tmp):
+            shutil.rmtree(tmp, ignore_errors=True)

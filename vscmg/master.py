@@ -81,6 +81,7 @@ class Master(SystemSetup):
         overrides: Mapping[str, object] | None = None,
         replace: Mapping[str, str | Path] | None = None,
         observer: ObserverFactory = RunMetrics,
+        extract_to: str | Path | None = None,
     ):
         self.components: dict[str, Component] = {}
         self.observer = observer
@@ -93,7 +94,7 @@ class Master(SystemSetup):
         self._row: np.ndarray | None = None
         self._visiting: list[str] = []
         self._ran = False
-        super().__init__(ssp, parameter_set, overrides, replace)
+        super().__init__(ssp, parameter_set, overrides, replace, extract_to)
 
     def run(
         self,

@@ -10,8 +10,12 @@ parsed safely, and what is wrong is named with the archive and the member.
 
 from __future__ import annotations
 
+import copy
+import dataclasses
+import os
 import shutil
 import zipfile
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -119,18 +123,76 @@ def parse_xml(data: bytes, where: str):
     return root
 
 
-def extract_member(path: Path, name: str, target_dir: Path) -> Path:
-    """Copy one archive member below ``target_dir`` (its own name, never outside) and return the file."""
+def extract_member(path: Path, name: str, target_dir: Path, reuse: bool = False) -> Path:
+    """Copy one archive member below ``target_dir`` (its own name, never outside) and return the file.
+
+    ``reuse``: ``target_dir`` holds this archive's members only (its caller names it by the
+    archive's content), so a member already there of the right size is this one and is not
+    copied again; a new copy is written beside it and renamed into place, so a process that
+    reads it never sees half a file, and two that extract it at once both succeed."""
     target = target_dir.joinpath(*name.split("/"))
     if not target.resolve().is_relative_to(target_dir.resolve()):
         raise SspError(f"'{path}': member '{name}' is not a path inside the archive")
     with zipfile.ZipFile(path) as z:
         info = z.getinfo(name)
         check_size(path, info)
+        if reuse and target.is_file() and target.stat().st_size == info.file_size:
+            return target
         target.parent.mkdir(parents=True, exist_ok=True)
-        with z.open(info) as src, open(target, "wb") as dst:
-            shutil.copyfileobj(src, dst, 1 << 20)
+        part = target.with_name(f".{target.name}.{os.getpid()}.part") if reuse else target
+        try:
+            with z.open(info) as src, open(part, "wb") as dst:
+                shutil.copyfileobj(src, dst, 1 << 20)
+            if reuse:
+                os.replace(part, target)
+        finally:
+            if reuse:
+                part.unlink(missing_ok=True)
     return target
+
+
+@dataclass(frozen=True)
+class ArchiveIdentity:
+    """What tells one archive file from another, or from itself rewritten: its resolved path,
+    inode, size, modification and change times, and every member's CRC-32 (one stat and one
+    read of the zip directory).  What a process keeps of what it read from an archive is kept
+    under this (a campaign worker reads the same archive for every run)."""
+
+    path: str
+    inode: int
+    size: int
+    mtime_ns: int
+    ctime_ns: int
+    crcs: tuple[tuple[str, int], ...]
+
+    @classmethod
+    def of(cls, path: Path) -> ArchiveIdentity:
+        stat = path.stat()
+        with zipfile.ZipFile(path) as z:
+            crcs = tuple(sorted((info.filename, info.CRC) for info in z.infolist()))
+        return cls(str(path.resolve()), stat.st_ino, stat.st_size, stat.st_mtime_ns, stat.st_ctime_ns, crcs)
+
+    def crc(self, member: str) -> int | None:
+        return dict(self.crcs).get(member)
+
+
+READS_KEPT = 32
+"""How many results of reading archives (systems, parameter sets) a process keeps."""
+_READS: dict[tuple, object] = {}
+
+
+def _kept(key: tuple, read: Callable[[], object]) -> object:
+    """A deep copy of what ``read()`` returned for ``key`` before, else of what it returns now
+    (errors are not kept: a broken archive is read, and reported, every time).  The size limits
+    are part of the key: what was read under other limits is read again."""
+    key = (*key, MAX_XML_BYTES, MAX_MEMBER_BYTES)
+    if key not in _READS:
+        value = read()
+        if len(_READS) >= READS_KEPT:
+            _READS.pop(next(iter(_READS)))
+        _READS[key] = copy.deepcopy(value)
+        return value
+    return copy.deepcopy(_READS[key])
 
 
 def read_system(path: str | Path, parameter_set: str | None = None) -> SystemInfo:
@@ -144,13 +206,23 @@ def read_system(path: str | Path, parameter_set: str | None = None) -> SystemInf
     a member of the archive, and that the connections join declared connectors of declared
     components, from an output to an input, with at most one connection into each input.
     """
-    from fmpy.ssp.ssd import Component, add_tree_info, handle_system, validate_tree
-
     path = Path(path)
     if not path.is_file():
         raise SspError(f"SSP file '{path}' not found (build it with: vscmg build-fmus)")
     if not zipfile.is_zipfile(path):
         raise SspError(f"'{path}' is not an SSP archive (not a zip file)")
+    try:
+        identity = ArchiveIdentity.of(path)
+    except (OSError, zipfile.BadZipFile, ValueError):
+        return _read_system(path, parameter_set)  # not kept: reading it says what is wrong
+    system = _kept(("system", identity, parameter_set), lambda: _read_system(path, parameter_set))
+    return dataclasses.replace(system, path=path)  # as this caller names it
+
+
+def _read_system(path: Path, parameter_set: str | None) -> SystemInfo:
+    """read_system's reading and checks, every time."""
+    from fmpy.ssp.ssd import Component, add_tree_info, handle_system, validate_tree
+
     try:
         with zipfile.ZipFile(path) as z:
             names = set(z.namelist())
@@ -366,11 +438,19 @@ def read_parameter_set(ssp: SystemInfo, name: str) -> list[tuple[str, str, str]]
         known = ", ".join(ssp.parameter_sets) or "none"
         raise SspError(f"'{ssp.path}' has no parameter set '{name}' (available: {known})")
     resource = ssp.parameter_sets[name]
+
+    def read() -> list[tuple[str, str, str]]:
+        try:
+            parse_xml(read_member(ssp.path, resource), f"'{ssp.path}': {resource}")
+            ps = read_ssv(str(ssp.path), resource=resource, validate=True)
+        except SspError:
+            raise
+        except Exception as exc:
+            raise SspError(f"'{ssp.path}': parameter set '{name}' is invalid: {exc}") from None
+        return [(p.name, p.type, p.value) for p in ps.parameters]
+
     try:
-        parse_xml(read_member(ssp.path, resource), f"'{ssp.path}': {resource}")
-        ps = read_ssv(str(ssp.path), resource=resource, validate=True)
-    except SspError:
-        raise
-    except Exception as exc:
-        raise SspError(f"'{ssp.path}': parameter set '{name}' is invalid: {exc}") from None
-    return [(p.name, p.type, p.value) for p in ps.parameters]
+        identity = ArchiveIdentity.of(Path(ssp.path))
+    except (OSError, zipfile.BadZipFile, ValueError):
+        return read()
+    return _kept(("parameter set", identity, resource), read)

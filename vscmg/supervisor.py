@@ -67,7 +67,7 @@ def _child(master: Master, recorder: SpoolRecorder, outbox: int, shared: np.ndar
         _die_with_parent()
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # the supervisor decides what an interrupt stops
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
-        scratch = master.workdir / "fmus"
+        scratch = master.scratch / "fmus"
         scratch.mkdir(exist_ok=True)
         tempfile.tempdir = str(scratch)  # every extracted FMU below the folder the supervisor removes
         master.activity = shared[:STOP_SLOT]

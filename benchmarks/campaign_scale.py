@@ -30,7 +30,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from speed import _descendants, _rss_MB  # noqa: E402
+from speed import _descendants, _rss_MB, steady_rate  # noqa: E402
 from study_throughput import STUDY  # noqa: E402
 
 
@@ -70,7 +70,7 @@ def main() -> int:
         study.write_text(STUDY.format(runs=args.runs, stop=args.stop))
         out = work / "out"
         samples: list = []
-        t0 = time.perf_counter()
+        t0, started = time.perf_counter(), time.time()
         proc = subprocess.Popen([sys.executable, "-m", "vscmg", "study", str(study), "--out", str(out), "--workers",
                                  str(args.workers), "--quiet"], cwd=ROOT, stdout=subprocess.PIPE,
                                 stderr=subprocess.PIPE, text=True)
@@ -93,8 +93,11 @@ def main() -> int:
         workers = sorted(peaks, key=peaks.get, reverse=True)[:args.workers]
         task_bytes, outcome_bytes, ssp_bytes = _per_run_bytes(study, work)
         rate = done / wall * 3600.0
+        steady = steady_rate(out / "runs", args.workers, started, wall)
         print(f"{done} runs of {args.stop:g} s on {args.workers} local worker(s): {wall / 60:.1f} min, "
               f"{rate:.0f} runs/h; {disk / 1e6:.1f} MB on disk ({disk / max(done, 1) / 1e3:.1f} kB a run)")
+        print(f"once every worker is under way: {steady['steady_runs_per_h']:.0f} runs/h; the whole process adds "
+              f"{steady['fixed_s']:.1f} s to that (the first run done at {steady['first_done_s']:.1f} s)")
         print(f"client: {after[2]:.0f} MB after {after[1]} runs, {finished[2]:.0f} MB at {finished[1]} runs "
               f"(growth {finished[2] - after[2]:+.0f} MB), peak {max(s[2] or 0 for s in samples):.0f} MB")
         marks = [next(s for s in samples if s[1] >= k) for k in sorted({int(f * done) for f in (0.25, 0.5, 0.75)})

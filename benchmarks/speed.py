@@ -143,14 +143,31 @@ def _watch(proc: subprocess.Popen, samples: list, t0: float) -> None:
 from study_throughput import STUDY as CAMPAIGN  # noqa: E402 - the same campaign (stop, runs to fill in)
 
 
+def steady_rate(runs_dir: Path, workers: int, started: float, wall: float) -> dict:
+    """A campaign's throughput once every worker is under way, from when the client recorded each
+    run (its ``run.json``, written as the outcome arrives): runs per hour between the
+    ``workers``-th completion and the last, and the fixed cost the whole process adds to that
+    rate (start-up: imports, the cluster, the workers' first runs; the final tables), so that
+    ``fixed_s + N / rate`` is the wall time of N runs.  ``started``: the process's start (epoch
+    seconds); ``wall``: its wall time [s]."""
+    times = sorted(f.stat().st_mtime - started for f in runs_dir.glob("*/run.json"))
+    if len(times) <= workers + 1:
+        return {"steady_runs_per_h": float("nan"), "fixed_s": float("nan"), "first_done_s": float("nan")}
+    window = times[-1] - times[workers - 1]
+    rate = (len(times) - workers) / window * 3600.0
+    return {"steady_runs_per_h": rate, "fixed_s": wall - len(times) / rate * 3600.0, "first_done_s": times[0]}
+
+
 def _campaign(tree: Tree, work: Path, runs: int, workers: int) -> dict:
     """One campaign of ``runs`` runs on ``workers`` local workers in ``tree``."""
     study = work / f"campaign-{runs}.toml"
     study.write_text(CAMPAIGN.format(runs=runs, stop=1000.0))
     out = work / f"campaign-{tree.label.replace(' ', '_')}-{workers}"
     shutil.rmtree(out, ignore_errors=True)
+    started = time.time()
     record = tree.process(["-m", "vscmg", "study", str(study), "--out", str(out), "--workers", str(workers)],
                           sample=True)
+    steady = steady_rate(out / "runs", workers, started, record["whole_s"])
     written = sum(f.stat().st_size for f in (out / "runs").rglob("*") if f.is_file())
     # the largest worker: the descendant with the highest peak; its memory in the second half
     peaks: dict[int, float] = {}
@@ -167,7 +184,7 @@ def _campaign(tree: Tree, work: Path, runs: int, workers: int) -> dict:
     shutil.rmtree(out, ignore_errors=True)
     return {"wall_s": record["whole_s"], "cpu_s": record["cpu_s"], "runs_per_h": runs / record["whole_s"] * 3600.0,
             "worker_peak_MB": max((peaks[p] for p in workers_rss), default=float("nan")),
-            "worker_growth_MB": growth, "bytes_per_run": written / runs}
+            "worker_growth_MB": growth, "bytes_per_run": written / runs, **steady}
 
 
 def _omsimulator() -> str | None:
@@ -371,14 +388,25 @@ def _table(args, reference: Tree, new: Tree, fmpy: dict, oms: dict, campaigns: d
                      f"{b['worker_peak_MB']:.0f} / {b['worker_growth_MB']:.0f} MB | |")
         lines.append(f"| &nbsp;&nbsp;bytes written per run | {a['bytes_per_run'] / 1e6:.2f} MB | "
                      f"{b['bytes_per_run'] / 1e3:.1f} kB | |")
+    for workers in (1, 2):
+        a, b = campaigns.get((reference.label, workers)), campaigns.get((new.label, workers))
+        if a is None or b is None:
+            continue
+        lines.append(f"| &nbsp;&nbsp;{workers} worker(s), once every worker is under way: runs per hour / fixed "
+                     f"cost of the whole process | {a['steady_runs_per_h']:.0f} / {a['fixed_s']:.1f} s | "
+                     f"{b['steady_runs_per_h']:.0f} / {b['fixed_s']:.1f} s | "
+                     f"{b['steady_runs_per_h'] / a['steady_runs_per_h']:.2f}× |")
     for tree in (reference, new):
         one, two = campaigns.get((tree.label, 1)), campaigns.get((tree.label, 2))
         if one and two:
-            lines.append(f"| 2 workers against 1, {tree.label} | | | {two['runs_per_h'] / one['runs_per_h']:.2f}× |")
+            lines.append(f"| 2 workers against 1, {tree.label}: whole processes / once under way | | | "
+                         f"{two['runs_per_h'] / one['runs_per_h']:.2f}× / "
+                         f"{two['steady_runs_per_h'] / one['steady_runs_per_h']:.2f}× |")
     two = campaigns.get((new.label, 2))
     if two:
-        lines.append(f"| 1000 runs of 1000 s on 2 workers, extrapolated from the campaign | | "
-                     f"{1000 / two['runs_per_h'] * 60:.1f} min | |")
+        minutes = (two["fixed_s"] + 1000 / two["steady_runs_per_h"] * 3600) / 60
+        lines.append(f"| 1000 runs of 1000 s on 2 workers, extrapolated from the campaign (its fixed cost + 1000 "
+                     f"runs at its rate once under way) | | {minutes:.1f} min | |")
     for kind, (beta, gamma, omega) in accuracy.items():
         lines.append(f"| {kind} run against the reference: max Δβ, Δγ [rad], max ΔΩ/Ω | | {beta:.1e}, {gamma:.1e}, "
                      f"{omega:.1e} | |")

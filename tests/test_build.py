@@ -124,3 +124,44 @@ def test_the_pinned_pythonfmu_is_the_one_installed():
     deps = tomllib.loads((Path(__file__).resolve().parents[1] / "pyproject.toml").read_text())["project"]
     pin = next(d for d in deps["dependencies"] if d.startswith("pythonfmu"))
     assert pin == f"pythonfmu=={pythonfmu.__version__}"
+
+
+def _description(fmu: Path):
+    from lxml import etree
+
+    with zipfile.ZipFile(fmu) as z:
+        return etree.fromstring(z.read("modelDescription.xml"))
+
+
+def test_the_same_sources_build_the_same_bytes_and_a_content_derived_guid(fmus, fmus3, tmp_path, monkeypatch):
+    """A rebuild (another folder, another time) gives the session's FMU byte for byte, so the
+    same sources give the same system.ssp, whose digest names a study's runs (a campaign resumed
+    after a rebuild keeps its runs).  The guid follows the contents: the 3-unit Plant has its own."""
+    import time
+    import uuid
+
+    from vscmg.build import ZIP_EPOCH, build_one
+
+    time.sleep(1.1)  # another second than the session's build: no time may enter the archive
+    again = build_one("Disturbance", 4, tmp_path)
+    assert again.read_bytes() == fmus["Disturbance"].read_bytes()
+    guids = {name: _description(path).get("guid") for name, path in fmus.items()}
+    assert all(uuid.UUID(g) for g in guids.values()) and len(set(guids.values())) == len(guids)
+    assert _description(fmus3["Plant"]).get("guid") != guids["Plant"]
+    with zipfile.ZipFile(again) as z:
+        infos = z.infolist()
+    assert [i.filename for i in infos] == sorted(i.filename for i in infos)
+    if "SOURCE_DATE_EPOCH" not in __import__("os").environ:
+        assert {i.date_time for i in infos} == {ZIP_EPOCH}
+        assert _description(again).get("generationDateAndTime") is None
+    # SOURCE_DATE_EPOCH (reproducible-builds.org) dates the build
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", "1766016000")  # 2025-12-18 00:00:00 UTC
+    dated = build_one("Disturbance", 4, tmp_path / "dated")
+    assert _description(dated).get("generationDateAndTime") == "2025-12-18T00:00:00Z"
+    with zipfile.ZipFile(dated) as z:
+        assert {i.date_time for i in z.infolist()} == {(2025, 12, 18, 0, 0, 0)}
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", "yesterday")
+    from vscmg.build import BuildError
+
+    with pytest.raises(BuildError, match="SOURCE_DATE_EPOCH='yesterday'"):
+        build_one("Disturbance", 4, tmp_path / "bad")

@@ -184,7 +184,72 @@ def build_one(model: str, n: int, out: Path) -> Path:
             raise BuildError(f"{path}: {needed} is missing from the FMU")
     patch_fmu(path)
     add_bytecode(path)
+    make_reproducible(path)
     return path
+
+
+ZIP_EPOCH = (1980, 1, 1, 0, 0, 0)
+"""The time every member of a built FMU carries (the zip format's first day), unless
+``SOURCE_DATE_EPOCH`` gives one (reproducible-builds.org)."""
+
+
+def _build_time() -> tuple[tuple[int, ...], str | None]:
+    """(zip member time, generationDateAndTime or None) of a build: ``SOURCE_DATE_EPOCH``'s
+    (seconds since 1970, UTC) where set, else the zip epoch and no date."""
+    import datetime
+    import os
+
+    text = os.environ.get("SOURCE_DATE_EPOCH", "").strip()
+    if not text:
+        return ZIP_EPOCH, None
+    try:
+        when = datetime.datetime.fromtimestamp(int(text), tz=datetime.UTC)
+    except (ValueError, OverflowError, OSError):
+        raise BuildError(f"SOURCE_DATE_EPOCH='{text}': expected whole seconds since 1970-01-01 UTC") from None
+    stamp = max(when, datetime.datetime(1980, 1, 1, tzinfo=datetime.UTC))
+    return stamp.timetuple()[:6], when.strftime("%Y-%m-%dT%H:%M:%SZ")
+
+
+def make_reproducible(fmu: Path) -> None:
+    """Rewrite the FMU so that the same sources build the same bytes on any machine and at any
+    time (and so the same system.ssp, whose digest names a study's runs): the members in name
+    order, each with one time (:func:`_build_time`) and plain permissions (executable kept); the
+    modelDescription's ``guid`` derived from the FMU's contents (pythonfmu draws a time-based
+    one per build; the FMU's code never compares it) and its ``generationDateAndTime`` that of
+    ``SOURCE_DATE_EPOCH``, else left out (it is optional)."""
+    import re
+    import uuid
+
+    with zipfile.ZipFile(fmu) as z:
+        members = {info.filename: (info, z.read(info)) for info in z.infolist() if not info.is_dir()}
+    if "modelDescription.xml" not in members:
+        raise BuildError(f"{fmu}: no modelDescription.xml")
+    date_time, generated = _build_time()
+    xml = members["modelDescription.xml"][1].decode("utf-8")
+    xml = re.sub(r'\s+generationDateAndTime="[^"]*"', "", xml, count=1)
+    if generated is not None:
+        xml = xml.replace("<fmiModelDescription ", f'<fmiModelDescription generationDateAndTime="{generated}" ', 1)
+    content = hashlib.sha256()
+    for name in sorted(members):
+        data = re.sub(r'guid="[^"]*"', 'guid=""', xml, count=1).encode() if name == "modelDescription.xml" \
+            else members[name][1]
+        content.update(name.encode() + b"\0" + hashlib.sha256(data).digest())
+    guid = uuid.UUID(bytes=content.digest()[:16], version=5)
+    xml, found = re.subn(r'guid="[^"]*"', f'guid="{guid}"', xml, count=1)
+    if not found:
+        raise BuildError(f"{fmu}: modelDescription.xml has no guid")
+    members["modelDescription.xml"] = (members["modelDescription.xml"][0], xml.encode("utf-8"))
+    part = fmu.with_name(fmu.name + ".part")
+    with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as z:
+        for name in sorted(members):
+            old, data = members[name]
+            info = zipfile.ZipInfo(name, date_time)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            executable = (old.external_attr >> 16) & 0o111
+            info.external_attr = ((0o100755 if executable else 0o100644) << 16)
+            info.create_system = 3  # Unix: the permissions above are read
+            z.writestr(info, data)
+    part.replace(fmu)
 
 
 def add_bytecode(fmu: Path) -> None:

@@ -132,3 +132,40 @@ def test_a_figure_process_that_dies_is_an_error(tmp_path, monkeypatch):
     monkeypatch.setattr(plots, "power_figure", lambda *args: os.kill(os.getpid(), signal.SIGKILL))
     with pytest.raises(RuntimeError, match="drawing power.png died"):
         plots.draw_run_figures(_run_with_power(), tmp_path, "test", lambda stage: None, parallel=True)
+
+
+def _drives_run(n: int = 3) -> Result:
+    """Torque-input drives at rest-to-slew: each unit's load, demand, motor torque and limits."""
+    t = 0.01 * np.arange(301)
+    cols = {"time": t, "TorquePlant.H_N[1]": 1 + 0 * t}
+    for j in range(1, n + 1):
+        cols[f"TorquePlant.gamma[{j}]"] = 0 * t
+        for motors, torque, load, limit in (("GimbalMotors", "u_g_motor", "u_g_load", 200.0),
+                                            ("WheelMotors", "u_s_motor", "u_s_load", 0.6)):
+            demand = limit * np.sin(t + j)
+            cols[f"TorquePlant.{load}[{j}]"] = 0.5 * demand
+            cols[f"{motors}.torque_demand[{j}]"] = demand
+            cols[f"{motors}.{torque}[{j}]"] = np.clip(demand, -0.9 * limit, 0.9 * limit)
+            cols[f"{motors}.saturated[{j}]"] = (np.abs(demand) > 0.9 * limit).astype(float)
+            cols[f"{motors}.torque_limit_low[{j}]"] = -limit + 0 * t
+            cols[f"{motors}.torque_limit_high[{j}]"] = limit + 0 * t
+    data = np.rec.fromarrays(list(cols.values()), names=list(cols)).view(np.ndarray)
+    return Result(data, {"step": 0.01, "output_interval": 0.01})
+
+
+def test_the_drives_legend_is_one_row_above_every_panel(tmp_path, monkeypatch):
+    """drives.png: one legend for all panels, under the title and over none of them (inside the
+    first panel it covered its curves or its limit line)."""
+    figures = []
+    monkeypatch.setattr(plots, "_save", lambda fig, path: figures.append(fig) or path)
+    plots.drives_figure(_drives_run(), tmp_path / "drives.png", "drives")
+    fig = figures[0]
+    assert all(ax.get_legend() is None for ax in fig.axes)
+    [legend] = fig.legends
+    assert [text.get_text() for text in legend.get_texts()] == ["at a limit", "load", "demand", "motor", "limit"]
+    renderer = fig.canvas.get_renderer()
+    box = legend.get_window_extent(renderer)
+    title = fig._suptitle.get_window_extent(renderer)
+    for ax in fig.axes:
+        assert box.y0 > ax.get_tightbbox(renderer).y1, "the legend overlaps a panel"
+    assert box.y1 <= title.y0 + 1.0, "the legend overlaps the title"

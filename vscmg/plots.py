@@ -284,11 +284,19 @@ def drives_figure(result: Result, path: Path, title: str = "") -> Path:
             ax.set_ylabel(f"{'gimbal' if col == 0 else 'wheel'} {j} [N m]", fontsize=8)
             ax.grid(True, alpha=0.3)
             ax.tick_params(labelsize=7)
-    axes[0, 0].legend(fontsize=7, ncol=4)
+    # one legend for every panel, in a row under the title: inside a panel it covered the curves
+    # or the limit lines, wherever matplotlib put it
+    entries: dict[str, object] = {}
+    for ax in axes.flat:
+        for handle, label in zip(*ax.get_legend_handles_labels(), strict=True):
+            entries.setdefault(label, handle)
     for ax in axes[-1]:
         ax.set_xlabel("time [s]")
-    fig.suptitle(title or "Motor drives", fontsize=11)
-    fig.tight_layout()
+    fig.suptitle(title or "Motor drives", fontsize=11, y=0.995)
+    height = fig.get_figheight()  # [in]: the title and the legend's row take the top ~0.5 in (with padding)
+    fig.legend(list(entries.values()), list(entries), loc="upper center", ncol=len(entries), fontsize=8,
+               frameon=False, bbox_to_anchor=(0.5, 1.0 - 0.2 / height))
+    fig.tight_layout(rect=(0.0, 0.0, 1.0, 1.0 - 0.3 / height))
     return _save(fig, path)
 
 

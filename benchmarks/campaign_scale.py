@@ -85,7 +85,9 @@ def main() -> int:
         disk = sum(f.stat().st_size for f in out.rglob("*") if f.is_file())
         done = sum(1 for _ in (out / "runs").glob("*/summary.json"))
         after = next((s for s in samples if s[1] >= min(100, args.runs)), samples[-1])
-        finished = next(s for s in samples if s[1] == samples[-1][1])  # the first sample with every run done
+        # the last sample while runs went on: once every run is done the client draws the study's
+        # figures (matplotlib's import: ~20 MB once), which is not growth over the runs
+        finished = next((s for s in reversed(samples) if s[1] < samples[-1][1]), samples[-1])
         peaks: dict[int, float] = {}
         for sample in samples:
             for pid, rss in sample[3].items():
@@ -99,7 +101,8 @@ def main() -> int:
         print(f"once every worker is under way: {steady['steady_runs_per_h']:.0f} runs/h; the whole process adds "
               f"{steady['fixed_s']:.1f} s to that (the first run done at {steady['first_done_s']:.1f} s)")
         print(f"client: {after[2]:.0f} MB after {after[1]} runs, {finished[2]:.0f} MB at {finished[1]} runs "
-              f"(growth {finished[2] - after[2]:+.0f} MB), peak {max(s[2] or 0 for s in samples):.0f} MB")
+              f"(growth {finished[2] - after[2]:+.0f} MB), peak {max(s[2] or 0 for s in samples):.0f} MB "
+              f"(with the study's figures at the end)")
         marks = [next(s for s in samples if s[1] >= k) for k in sorted({int(f * done) for f in (0.25, 0.5, 0.75)})
                  if k and any(s[1] >= k for s in samples)]
         print("client along the campaign: " + ", ".join(f"{s[2]:.0f} MB at {s[1]} runs ({s[0]:.0f} s)" for s in marks))

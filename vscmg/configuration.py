@@ -25,6 +25,7 @@ from .ssp import (
     SystemInfo,
     check_connections,
     extract_member,
+    kept,
     read_parameter_set,
     read_system,
 )
@@ -115,11 +116,6 @@ def typed_value(variable, text, where: str):
     return str(text)
 
 
-DESCRIPTIONS_KEPT = 64
-"""How many modelDescriptions of SSP members a process keeps (SystemSetup._member_description)."""
-_DESCRIPTIONS: dict[tuple, object] = {}
-
-
 class SystemSetup:
     """An SSP's system with its FMUs extracted and described, replacements and parameters checked."""
 
@@ -186,20 +182,14 @@ class SystemSetup:
         """A folder of this set-up's own, removed by ``close`` (a run's temporary files)."""
         return self._tmp
 
-    def _member_description(self, name: str, path: Path, identity: tuple):
+    def _member_description(self, name: str, path: Path, identity: ArchiveIdentity):
         """``_describe`` of an FMU of the SSP, kept for the process: a campaign worker sets up the
         same system for every run, and reading seven modelDescriptions is most of that (~0.1 s).
         The key is the SSP file's ``identity`` (vscmg.ssp.ArchiveIdentity) and the member's name
         and CRC; the descriptions are read, never changed."""
         member = self.system.components[name].source
-        key = (identity.path, identity.size, identity.mtime_ns, member, identity.crc(member))
-        md = _DESCRIPTIONS.get(key)
-        if md is None:
-            md = self._describe(name, path)
-            if len(_DESCRIPTIONS) >= DESCRIPTIONS_KEPT:
-                _DESCRIPTIONS.pop(next(iter(_DESCRIPTIONS)))
-            _DESCRIPTIONS[key] = md
-        return md
+        key = ("description", identity.path, identity.size, identity.mtime_ns, member, identity.crc(member))
+        return kept(key, lambda: self._describe(name, path), copied=False)
 
     def _describe(self, name: str, path: Path, origin: str | None = None):
         """The modelDescription of component ``name``'s FMU, or a ConfigurationError naming it."""

@@ -176,23 +176,25 @@ class ArchiveIdentity:
         return dict(self.crcs).get(member)
 
 
-READS_KEPT = 32
-"""How many results of reading archives (systems, parameter sets) a process keeps."""
+READS_KEPT = 96
+"""How many results of reading archives a process keeps (systems, parameter sets and the
+members' modelDescriptions: several builds of the seven-FMU system); the oldest go first."""
 _READS: dict[tuple, object] = {}
 
 
-def _kept(key: tuple, read: Callable[[], object]) -> object:
-    """A deep copy of what ``read()`` returned for ``key`` before, else of what it returns now
-    (errors are not kept: a broken archive is read, and reported, every time).  The size limits
-    are part of the key: what was read under other limits is read again."""
+def kept(key: tuple, read: Callable[[], object], copied: bool = True) -> object:
+    """What ``read()`` returned for ``key`` before, else what it returns now; ``copied``: each
+    caller gets a deep copy of its own (for what callers may change; a value nobody changes is
+    shared).  Errors are not kept: a broken archive is read, and reported, every time.  The size
+    limits are part of the key: what was read under other limits is read again."""
     key = (*key, MAX_XML_BYTES, MAX_MEMBER_BYTES)
     if key not in _READS:
         value = read()
         if len(_READS) >= READS_KEPT:
             _READS.pop(next(iter(_READS)))
-        _READS[key] = copy.deepcopy(value)
+        _READS[key] = copy.deepcopy(value) if copied else value
         return value
-    return copy.deepcopy(_READS[key])
+    return copy.deepcopy(_READS[key]) if copied else _READS[key]
 
 
 def read_system(path: str | Path, parameter_set: str | None = None) -> SystemInfo:
@@ -215,7 +217,7 @@ def read_system(path: str | Path, parameter_set: str | None = None) -> SystemInf
         identity = ArchiveIdentity.of(path)
     except (OSError, zipfile.BadZipFile, ValueError):
         return _read_system(path, parameter_set)  # not kept: reading it says what is wrong
-    system = _kept(("system", identity, parameter_set), lambda: _read_system(path, parameter_set))
+    system = kept(("system", identity, parameter_set), lambda: _read_system(path, parameter_set))
     return dataclasses.replace(system, path=path)  # as this caller names it
 
 
@@ -453,4 +455,4 @@ def read_parameter_set(ssp: SystemInfo, name: str) -> list[tuple[str, str, str]]
         identity = ArchiveIdentity.of(Path(ssp.path))
     except (OSError, zipfile.BadZipFile, ValueError):
         return read()
-    return _kept(("parameter set", identity, resource), read)
+    return kept(("parameter set", identity, resource), read)

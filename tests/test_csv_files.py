@@ -50,6 +50,23 @@ def test_csv_lines_round_trip_every_double_including_non_finite_rows():
     assert csv_lines(np.zeros((0, 3))) == b""
 
 
+def test_csv_rows_of_a_table_whose_columns_are_not_packed_doubles():
+    """A recorded table is viewed as a 2-D block; one with other column types is converted."""
+    from vscmg.results import write_csv_rows
+
+    mixed = np.zeros(5, dtype=[("time", np.float64), ("count", np.int32), ("x", np.float32), ("y", np.float64)])
+    mixed["time"], mixed["count"], mixed["x"], mixed["y"] = np.arange(5) * 0.1, np.arange(5) - 2, 0.5, 1.0 / 3.0
+    packed = np.zeros(5, dtype=[("time", np.float64), ("y", np.float64)])
+    packed["time"], packed["y"] = mixed["time"], mixed["y"]
+    for table in (mixed, packed, packed[1:4]):
+        f = io.BytesIO()
+        write_csv_rows(f, table, 1, len(table))
+        rows = list(csv.reader(io.StringIO(f.getvalue().decode())))
+        assert len(rows) == len(table) - 1
+        for k, row in enumerate(rows, start=1):
+            assert [float(v) for v in row] == [float(table[k][c]) for c in table.dtype.names]
+
+
 def test_results_csv_reads_back_in_every_reader(system_ssp, tmp_path):
     out = tmp_path / "run"
     subprocess.run([sys.executable, "-m", "vscmg", "run", str(system_ssp), "--stop", "3", "--out", str(out),

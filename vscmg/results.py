@@ -242,16 +242,21 @@ def _finite_lines(table: np.ndarray) -> bytes:
     """csv_lines of finite rows (a C-contiguous block of them)."""
     if not len(table):
         return b""
-    text = orjson.dumps(table, option=orjson.OPT_SERIALIZE_NUMPY)  # b"[[a,b],[c,d]]"
-    return text[2:-2].replace(b"],[", b"\n") + b"\n"
+    # a row at a time, b"[a,b]" less its brackets: a third of the time of dumping the block and
+    # replacing every b"],[" in its text (a pass and a copy over the whole text)
+    dumps, option = orjson.dumps, orjson.OPT_SERIALIZE_NUMPY
+    return b"".join([dumps(row, option=option)[1:-1] + b"\n" for row in table])
 
 
 def write_csv_rows(f, data: np.ndarray, first: int, stop: int) -> None:
     """Rows [first, stop) of the table as CSV lines into the binary file ``f`` (see csv_lines)."""
-    names = list(data.dtype.names)
+    from numpy.lib.recfunctions import structured_to_unstructured  # numpy.ma: ~10 ms to import
+
     for start in range(first, stop, CSV_CHUNK_ROWS):
         part = data[start:min(stop, start + CSV_CHUNK_ROWS)]
-        f.write(csv_lines(np.column_stack([part[c] for c in names])))
+        # the rows as a 2-D float64 table: a view of them where the columns are packed float64
+        # (a spooled or recorded table), else a copy
+        f.write(csv_lines(structured_to_unstructured(part, dtype=np.float64, copy=False)))
 
 
 def write_csv(path: Path, data: np.ndarray) -> None:

@@ -400,9 +400,11 @@ class Campaign:
 
     def figures(self) -> list[Path]:
         """The study's overlay figures (one colour per variant) and, for Monte Carlo, histograms."""
-        from .plots import histogram_figure, overlay_figure, work_precision_figure
+        from .imports import import_frozen
         from .results import load_result
         from .ssp import connector_units, read_all_structures
+
+        plots = import_frozen("vscmg.plots")  # matplotlib
 
         paths = []
         units = connector_units(read_all_structures(self.ssp[4]))  # the same names for any number of units
@@ -417,12 +419,12 @@ class Campaign:
                 path = self.out / f"{fig.name}.png"
                 labels = [r.spec.label for r in chosen]
                 if fig.kind == "work-precision":
-                    paths.append(work_precision_figure(labels, [r.summary.get("wall_time_s") for r in chosen],
+                    paths.append(plots.work_precision_figure(labels, [r.summary.get("wall_time_s") for r in chosen],
                                                        [r.summary.get("momentum_drift_rel") for r in chosen], path,
                                                        fig.title))
                     continue
                 results = [load_result(self.run_dir(r) / "results.npz") for r in chosen]
-                paths.append(overlay_figure(results, labels, list(fig.signals), fig.title or fig.name, path,
+                paths.append(plots.overlay_figure(results, labels, list(fig.signals), fig.title or fig.name, path,
                                             units=units))
         else:
             stats = self.statistics()
@@ -430,7 +432,7 @@ class Campaign:
             values = {m: [r.summary[m] for r in finished if isinstance(r.summary.get(m), (int, float))]
                       for m in metrics}
             if metrics:
-                paths.append(histogram_figure(values, f"{self.study.name}: {len(finished)} runs",
+                paths.append(plots.histogram_figure(values, f"{self.study.name}: {len(finished)} runs",
                                               self.out / "histograms.png"))
         return paths
 

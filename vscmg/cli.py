@@ -240,9 +240,9 @@ def cmd_compare(args, interrupts: Interrupts) -> int:
     except (FileNotFoundError, OutputError, ValueError, OSError) as exc:
         return _fail(str(exc))
     try:
-        from .plots import compare_figures
+        from .imports import import_frozen
 
-        paths = compare_figures(results, labels, folder.path)
+        paths = import_frozen("vscmg.plots").compare_figures(results, labels, folder.path)
     finally:
         folder.release()
     print("wrote " + ", ".join(str(p) for p in paths))

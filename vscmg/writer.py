@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .imports import import_frozen
 from .pipes import receive, send
 from .results import TABLE_FILES, run_folder, summarize, write_result
 
@@ -110,8 +111,7 @@ class BackgroundWriter:
                 write_atomic(self.folder / name, writer)
         figure_error = report.get("figures_error")
         if figures and not report.get("figures") and figure_error is None:
-            from . import plots  # matplotlib: only when there are figures to draw
-
+            plots = import_frozen("vscmg.plots")  # matplotlib: only when there are figures to draw
             plots.draw_run_figures(result, self.folder, label, stage)  # the helper died before drawing
         stage("summary.json")
         write_atomic(self.folder / "summary.json", lambda tmp: write_summary(tmp, summary))
@@ -160,7 +160,7 @@ def _helper(inbox: int, outbox: int, part: Path, mat_part: Path, report: dict, f
         return  # the run never began
     columns, spool = start["columns"], Path(start["spool"])
     if figures:
-        from . import plots  # noqa: F401 - matplotlib imported while the run goes on
+        import_frozen("vscmg.plots")  # matplotlib imported while the run goes on
     dtype = np.dtype([(c, np.float64) for c in columns])
     done = available = 0
     finish = None
@@ -188,8 +188,7 @@ def _helper(inbox: int, outbox: int, part: Path, mat_part: Path, report: dict, f
     report["mat"] = True
     if finish["figures"]:
         try:
-            from . import plots
-
+            plots = import_frozen("vscmg.plots")
             plots.draw_run_figures(Result(data, finish["meta"]), part.parent, finish["label"], lambda name: None,
                                    parallel=True)
         except Exception as exc:  # noqa: BLE001 - reported as the figures' error
@@ -215,7 +214,6 @@ def write_run(result, out, label: str, figures: bool = True, stage: Callable[[st
         return summary
     write_result(result, out, summary, stage=stage, tables=tables)
     if draw:
-        from . import plots  # matplotlib: only when there are figures to draw
-
+        plots = import_frozen("vscmg.plots")  # matplotlib: only when there are figures to draw
         plots.draw_run_figures(result, run_folder(out), label, stage)
     return summary

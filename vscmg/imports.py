@@ -1,0 +1,34 @@
+"""A large library imported once per process without the cyclic garbage collector scanning it.
+
+Importing matplotlib makes some 10^5 long-lived objects (classes, functions, their generated
+docstrings) and triggers collections of every generation meanwhile; each later collection of
+the oldest generation scans them all again, also while a figure is drawn.  Pausing the
+collector during the import and freezing what exists afterwards (``gc.freeze``: moved to a
+permanent generation that collections skip, as the ``gc`` documentation suggests for
+long-lived processes and before a fork) removes both costs.
+"""
+
+from __future__ import annotations
+
+import gc
+import importlib
+import sys
+from types import ModuleType
+
+
+def import_frozen(name: str) -> ModuleType:
+    """``importlib.import_module(name)``; the first time in a process with the cyclic collector
+    paused, then every object that exists frozen (never collected again; an import's objects
+    live as long as the process anyway).  Measured for vscmg.plots and a default run's two
+    figures: import ~0.48 -> 0.30 s, drawing ~0.76 -> 0.51 s of CPU (medians of 5)."""
+    module = sys.modules.get(name)
+    if module is not None:
+        return module
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        return importlib.import_module(name)
+    finally:
+        gc.freeze()
+        if enabled:
+            gc.enable()

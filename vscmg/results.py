@@ -250,13 +250,20 @@ def _finite_lines(table: np.ndarray) -> bytes:
 
 def write_csv_rows(f, data: np.ndarray, first: int, stop: int) -> None:
     """Rows [first, stop) of the table as CSV lines into the binary file ``f`` (see csv_lines)."""
-    from numpy.lib.recfunctions import structured_to_unstructured  # numpy.ma: ~10 ms to import
-
     for start in range(first, stop, CSV_CHUNK_ROWS):
-        part = data[start:min(stop, start + CSV_CHUNK_ROWS)]
-        # the rows as a 2-D float64 table: a view of them where the columns are packed float64
-        # (a spooled or recorded table), else a copy
-        f.write(csv_lines(structured_to_unstructured(part, dtype=np.float64, copy=False)))
+        f.write(csv_lines(_float_block(data[start:min(stop, start + CSV_CHUNK_ROWS)])))
+
+
+def _float_block(rows: np.ndarray) -> np.ndarray:
+    """Rows of a structured table as a 2-D float64 array: a view where the columns are native
+    float64 packed in order (a spooled or recorded table), else a copy.  (numpy's
+    structured_to_unstructured does the same, but importing it imports numpy.ma: ~25 ms.)"""
+    names, fields = rows.dtype.names, rows.dtype.fields
+    packed = rows.dtype.itemsize == 8 * len(names) and all(
+        fields[c][0] == np.dtype(np.float64) and fields[c][1] == 8 * k for k, c in enumerate(names))
+    if packed and rows.flags.c_contiguous:
+        return rows.view(np.float64).reshape(len(rows), len(names))
+    return np.column_stack([np.asarray(rows[c], dtype=np.float64) for c in names])
 
 
 def write_csv(path: Path, data: np.ndarray) -> None:

@@ -451,14 +451,16 @@ def fraction_interval(successes: int, trials: int, confidence: float = 0.95) -> 
     """Clopper-Pearson (exact binomial) interval [low, high] of a fraction from ``successes`` of
     ``trials``: ``low`` is the fraction at which ``successes`` or more would happen with
     probability (1 - confidence)/2, ``high`` the one at which ``successes`` or fewer would;
-    0 and 1 at the ends."""
-    from scipy.stats import beta
+    0 and 1 at the ends.  The beta quantiles are the inverse regularised incomplete beta
+    function (scipy.special.betaincinv(a, b, q) = scipy.stats.beta.ppf(q, a, b)): importing
+    scipy.stats costs the campaign's client ~1.3 s of CPU, scipy.special ~0.4 s."""
+    from scipy.special import betaincinv
 
     if not 0 <= successes <= trials or trials == 0:
         raise ValueError(f"fraction_interval: {successes} successes of {trials} trials")
     tail = (1.0 - confidence) / 2.0
-    low = 0.0 if successes == 0 else float(beta.ppf(tail, successes, trials - successes + 1))
-    high = 1.0 if successes == trials else float(beta.ppf(1.0 - tail, successes + 1, trials - successes))
+    low = 0.0 if successes == 0 else float(betaincinv(successes, trials - successes + 1, tail))
+    high = 1.0 if successes == trials else float(betaincinv(successes + 1, trials - successes, 1.0 - tail))
     return low, high
 
 

@@ -173,3 +173,25 @@ def test_measure_into_writes_what_measure_returns(model):
     sensor.measure_into(state, 0.0, out)
     expected = np.concatenate(sensor.measure(Measurement.from_block(state, n), 0.0).values())
     np.testing.assert_array_equal(out, expected)
+
+
+def test_each_channels_stages_act_on_that_channel_alone():
+    """Stages set on different channels at once give each channel what it gives alone (the
+    shaped channels are processed as one block with a parameter per element)."""
+    effects = {"omega": ("max", 0.004), "gamma": ("hysteresis", 0.02), "gamma_dot": ("backlash", 0.01),
+               "Omega": ("quantum", 0.5)}
+    sweep = np.concatenate([np.linspace(0.0, 0.1, 41), np.linspace(0.1, -0.1, 81), np.linspace(-0.1, 0.1, 81)])
+
+    def truth(k):
+        x = sweep[k]
+        return Measurement(np.array([1.0, 0.0, 0.0, 0.0]), np.full(3, 0.1 * x), np.full(4, x), np.full(4, 0.5 * x),
+                           np.full(4, 5000.0 + 10.0 * x))
+
+    together = run(RealisticSensors(4, {f"{c}_{k}": v for c, (k, v) in effects.items()}), len(sweep), 0.1, truth)
+    for channel, (key, value) in effects.items():
+        alone = run(RealisticSensors(4, {f"{channel}_{key}": value}), len(sweep), 0.1, truth)
+        got = np.array([getattr(y, channel) for y in together])
+        want = np.array([getattr(y, channel) for y in alone])
+        np.testing.assert_array_equal(got, want, err_msg=channel)
+        true = np.array([getattr(truth(k), channel) for k in range(len(sweep))])
+        assert np.any(want != true), f"{channel}: the {key} changed nothing"

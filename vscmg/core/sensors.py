@@ -216,6 +216,25 @@ class RealisticSensors(SensorModel):
         self.gm_sigma = bias_instability_sigma(p["gyro_bias_instability"])
         self.star_sigma = np.array([p["star_tracker_noise_xy"]] * 2 + [p["star_tracker_noise_z"]]) * ARCSEC
 
+    def _block_parameters(self) -> None:
+        """Per element of the shaped block (omega, gamma, gamma_dot, Omega one after another):
+        each stage's parameter, and which stages any element uses (the others are skipped)."""
+        p = self.params
+        sizes = {c: 3 if c == "omega" else self.n for c in SHAPED}
+
+        def per_element(key: str) -> np.ndarray:
+            return np.concatenate([np.full(sizes[c], p[f"{c}_{key}"]) for c in SHAPED])
+
+        self.noise = per_element("noise")
+        backlash, hysteresis = per_element("backlash"), per_element("hysteresis")
+        limit, quantum = per_element("max"), per_element("quantum")
+        self.half_play = backlash / 2.0
+        self.hysteresis_on, self.half_loop = hysteresis > 0.0, hysteresis / 2.0
+        self.limit = np.where(limit > 0.0, limit, np.inf)  # clip(y, -inf, inf) is y
+        self.quantum_on, self.quantum = quantum > 0.0, np.where(quantum > 0.0, quantum, 1.0)
+        self.uses = {"backlash": bool(np.any(backlash > 0.0)), "hysteresis": bool(np.any(self.hysteresis_on)),
+                     "max": bool(np.any(limit > 0.0)), "quantum": bool(np.any(self.quantum_on))}
+
     def reset(self, t0: float, state: Measurement) -> None:
         root = np.random.SeedSequence([self.seed & 0xFFFFFFFF, self.stream & 0xFFFFFFFF])
         self.rng = {name: np.random.default_rng(s) for name, s in zip(self.STREAMS, root.spawn(len(self.STREAMS)),
@@ -226,10 +245,11 @@ class RealisticSensors(SensorModel):
         self.bias_gm = gyro.standard_normal(3) * self.gm_sigma  # stationary from the start
         self.star_next = t0
         self.star_held: np.ndarray | None = None
-        # per shaped channel: last input, direction of motion, backlash output
-        self.last = {c: np.array(getattr(state, c), dtype=float) for c in SHAPED}
-        self.direction = {c: np.zeros(len(self.last[c])) for c in SHAPED}
-        self.play = {c: np.array(getattr(state, c), dtype=float) for c in SHAPED}
+        self._block_parameters()
+        # per element of the shaped block: last input, direction of motion, backlash output
+        self.last = self._shaped(state)
+        self.direction = np.zeros(len(self.last))
+        self.play = self.last.copy()
         self._draw()
 
     @property
@@ -237,57 +257,64 @@ class RealisticSensors(SensorModel):
         """The gyro's true bias now [rad/s, B]: turn-on + rate random walk + bias instability."""
         return self.bias_turn_on + self.bias_rrw + self.bias_gm
 
+    @staticmethod
+    def _shaped(state: Measurement) -> np.ndarray:
+        """The shaped channels of a state as one block (a new float array)."""
+        return np.concatenate([np.asarray(getattr(state, c), dtype=float) for c in SHAPED])
+
     def _draw(self) -> None:
-        """Unit normal samples for the next measurement."""
-        self.white = {c: self.rng[c].standard_normal(3 if c == "omega" else self.n) for c in SHAPED}
+        """Unit normal samples for the next measurement (each channel from its own stream)."""
+        self.white = np.concatenate([self.rng[c].standard_normal(3 if c == "omega" else self.n) for c in SHAPED])
         self.arw_draw = self.rng["gyro"].standard_normal(3)
         self.star_draw = self.rng["star_tracker"].standard_normal(3)
 
     def _star_due(self, t: float) -> bool:
         return self.star_held is None or t >= self.star_next - 1e-9 * max(1.0, abs(t))
 
-    def _stages(self, c: str, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(backlash output, direction, measured) of channel c for the noisy input x."""
-        p = self.params
-        y = x
-        if p[f"{c}_backlash"] > 0.0:
-            half = p[f"{c}_backlash"] / 2.0
-            y = np.clip(self.play[c], y - half, y + half)
+    def _stages(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(backlash output, direction, measured) of the shaped block for its noisy input x:
+        backlash, hysteresis, saturation, quantisation, each where its parameter is set."""
+        y = np.clip(self.play, x - self.half_play, x + self.half_play) if self.uses["backlash"] else x
         play = y
-        direction = self.direction[c]
-        if p[f"{c}_hysteresis"] > 0.0:
-            move = np.sign(y - self.last[c])
-            direction = np.where(move != 0.0, move, direction)
-            y = y - direction * p[f"{c}_hysteresis"] / 2.0
-        if p[f"{c}_max"] > 0.0:
-            y = np.clip(y, -p[f"{c}_max"], p[f"{c}_max"])
-        if p[f"{c}_quantum"] > 0.0:
-            q = p[f"{c}_quantum"]
-            y = q * np.round(y / q)
+        direction = self.direction
+        if self.uses["hysteresis"]:
+            move = np.sign(y - self.last)
+            direction = np.where(self.hysteresis_on & (move != 0.0), move, direction)
+            y = np.where(self.hysteresis_on, y - direction * self.half_loop, y)
+        if self.uses["max"]:
+            y = np.clip(y, -self.limit, self.limit)
+        if self.uses["quantum"]:
+            y = np.where(self.quantum_on, self.quantum * np.round(y / self.quantum), y)
         return play, direction, y
 
-    def _noisy(self, c: str, state: Measurement) -> np.ndarray:
-        x = np.array(getattr(state, c), dtype=float)
-        if c == "omega":
-            x = x + self.bias_turn_on + self.bias_rrw + self.bias_gm + self.arw / math.sqrt(self.h) * self.arw_draw
-        return x + self.params[f"{c}_noise"] * self.white[c]
+    def _noisy(self, shaped: np.ndarray) -> np.ndarray:
+        """The shaped block with the gyro's bias and rate noise and every channel's white noise."""
+        x = shaped.copy()
+        x[:3] = x[:3] + self.bias_turn_on + self.bias_rrw + self.bias_gm + self.arw / math.sqrt(self.h) * self.arw_draw
+        return x + self.noise * self.white
+
+    def _attitude(self, beta, t: float) -> np.ndarray:
+        """The measured attitude: the star tracker's sample when one is due, else the held one."""
+        beta = attitude_input(beta)
+        if beta is None and self.star_held is None:  # nothing to measure yet: no attitude either
+            return np.zeros(4)
+        if self._star_due(t) and beta is not None:
+            return small_rotation(beta, self.star_sigma * self.star_draw)
+        return self.star_held
 
     def measure(self, state: Measurement, t: float) -> Measurement:
-        beta = attitude_input(state.beta)
-        if beta is None and self.star_held is None:  # nothing to measure yet: no attitude either
-            beta_m = np.zeros(4)
-        elif self._star_due(t) and beta is not None:
-            beta_m = small_rotation(beta, self.star_sigma * self.star_draw)
-        else:
-            beta_m = self.star_held
-        shaped = {c: self._stages(c, self._noisy(c, state))[2] for c in SHAPED}
-        return Measurement(beta=beta_m, **shaped)
+        y = self._stages(self._noisy(self._shaped(state)))[2]
+        n = self.n
+        return Measurement(beta=self._attitude(state.beta, t), omega=y[:3], gamma=y[3:3 + n],
+                           gamma_dot=y[3 + n:3 + 2 * n], Omega=y[3 + 2 * n:])
+
+    def measure_into(self, state: np.ndarray, t: float, out: np.ndarray) -> None:
+        out[:4] = self._attitude(state[0:4], t)
+        out[4:] = self._stages(self._noisy(np.asarray(state[4:], dtype=float)))[2]
 
     def advance(self, state: Measurement, t: float, h: float) -> None:
-        for c in SHAPED:
-            x = self._noisy(c, state)
-            self.play[c], self.direction[c], _ = self._stages(c, x)
-            self.last[c] = self.play[c]
+        self.play, self.direction, _ = self._stages(self._noisy(self._shaped(state)))
+        self.last = self.play
         beta = attitude_input(state.beta)
         if self._star_due(t) and beta is not None:  # no attitude: the first real one is sampled at once
             self.star_held = small_rotation(beta, self.star_sigma * self.star_draw)

@@ -405,7 +405,6 @@ class Campaign:
         from .ssp import connector_units, read_all_structures
 
         plots = import_frozen("vscmg.plots")  # matplotlib
-
         paths = []
         units = connector_units(read_all_structures(self.ssp[4]))  # the same names for any number of units
         finished = [r for r in self.records if r.status in ("done", "skipped")]
@@ -420,12 +419,12 @@ class Campaign:
                 labels = [r.spec.label for r in chosen]
                 if fig.kind == "work-precision":
                     paths.append(plots.work_precision_figure(labels, [r.summary.get("wall_time_s") for r in chosen],
-                                                       [r.summary.get("momentum_drift_rel") for r in chosen], path,
-                                                       fig.title))
+                                                             [r.summary.get("momentum_drift_rel") for r in chosen],
+                                                             path, fig.title))
                     continue
                 results = [load_result(self.run_dir(r) / "results.npz") for r in chosen]
                 paths.append(plots.overlay_figure(results, labels, list(fig.signals), fig.title or fig.name, path,
-                                            units=units))
+                                                  units=units))
         else:
             stats = self.statistics()
             metrics = [m for m in stats if m != "wall_time_s"]
@@ -433,7 +432,7 @@ class Campaign:
                       for m in metrics}
             if metrics:
                 paths.append(plots.histogram_figure(values, f"{self.study.name}: {len(finished)} runs",
-                                              self.out / "histograms.png"))
+                                                    self.out / "histograms.png"))
         return paths
 
 

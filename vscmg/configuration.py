@@ -185,10 +185,9 @@ class SystemSetup:
     def _member_description(self, name: str, path: Path, identity: ArchiveIdentity):
         """``_describe`` of an FMU of the SSP, kept for the process: a campaign worker sets up the
         same system for every run, and reading seven modelDescriptions is most of that (~0.1 s).
-        The key is the SSP file's ``identity`` (vscmg.ssp.ArchiveIdentity) and the member's name
-        and CRC; the descriptions are read, never changed."""
-        member = self.system.components[name].source
-        key = ("description", identity.path, identity.size, identity.mtime_ns, member, identity.crc(member))
+        The key is the SSP file's ``identity`` (vscmg.ssp.ArchiveIdentity: every member's CRC among
+        it) and the member's name; the descriptions are read, never changed."""
+        key = ("description", identity, self.system.components[name].source)
         return kept(key, lambda: self._describe(name, path), copied=False)
 
     def _describe(self, name: str, path: Path, origin: str | None = None):

@@ -172,9 +172,6 @@ class ArchiveIdentity:
             crcs = tuple(sorted((info.filename, info.CRC) for info in z.infolist()))
         return cls(str(path.resolve()), stat.st_ino, stat.st_size, stat.st_mtime_ns, stat.st_ctime_ns, crcs)
 
-    def crc(self, member: str) -> int | None:
-        return dict(self.crcs).get(member)
-
 
 READS_KEPT = 96
 """How many results of reading archives a process keeps (systems, parameter sets and the

@@ -215,6 +215,7 @@ class RealisticSensors(SensorModel):
         self.rrw = p["gyro_rrw"] * DEG_PER_HOUR_ROOT_HOUR  # rad/s/sqrt(s)
         self.gm_sigma = bias_instability_sigma(p["gyro_bias_instability"])
         self.star_sigma = np.array([p["star_tracker_noise_xy"]] * 2 + [p["star_tracker_noise_z"]]) * ARCSEC
+        self._block_parameters()
 
     def _block_parameters(self) -> None:
         """Per element of the shaped block (omega, gamma, gamma_dot, Omega one after another):
@@ -245,7 +246,6 @@ class RealisticSensors(SensorModel):
         self.bias_gm = gyro.standard_normal(3) * self.gm_sigma  # stationary from the start
         self.star_next = t0
         self.star_held: np.ndarray | None = None
-        self._block_parameters()
         # per element of the shaped block: last input, direction of motion, backlash output
         self.last = self._shaped(state)
         self.direction = np.zeros(len(self.last))

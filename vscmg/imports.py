@@ -1,11 +1,12 @@
 """A large library imported once per process without the cyclic garbage collector scanning it.
 
-Importing matplotlib makes some 10^5 long-lived objects (classes, functions, their generated
-docstrings) and triggers collections of every generation meanwhile; each later collection of
-the oldest generation scans them all again, also while a figure is drawn.  Pausing the
-collector during the import and freezing what exists afterwards (``gc.freeze``: moved to a
-permanent generation that collections skip, as the ``gc`` documentation suggests for
-long-lived processes and before a fork) removes both costs.
+Importing matplotlib makes ~48 000 long-lived objects the collector tracks (classes,
+functions, their generated docstrings; counted with ``gc.get_objects``) and triggers
+collections of every generation meanwhile; each later collection of the oldest generation
+scans them all again, also while a figure is drawn.  Pausing the collector during the import
+and freezing what exists afterwards (``gc.freeze``: moved to a permanent generation that
+collections skip, as the ``gc`` documentation suggests for long-lived processes and before a
+fork) removes both costs.
 """
 
 from __future__ import annotations

@@ -4,6 +4,7 @@ cores)."""
 
 from __future__ import annotations
 
+import logging
 import os
 import signal
 from contextlib import contextmanager
@@ -98,8 +99,12 @@ def connect(workers: int | None, scheduler: str | None):
 
     n, _ = worker_count(workers)
     with dask.config.set(LOCAL_CLUSTER_SETTINGS), _workers_ignore_sigint():  # read as each part starts
+        # the local processes log nothing below CRITICAL: a failing run reaches the campaign as its
+        # outcome (execute_run never raises) or as a lost worker (the run's error), while Dask's
+        # ERROR lines come from its own shutdown races (a worker's heartbeat in flight as the cluster
+        # closes, at the end of a campaign or after a Ctrl-C: a traceback on the user's terminal)
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
-                               silence_logs=40)
+                               silence_logs=logging.CRITICAL)
         return Client(cluster), cluster
 
 

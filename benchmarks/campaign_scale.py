@@ -45,8 +45,8 @@ def _sample(proc: subprocess.Popen, runs_dir: Path, samples: list, t0: float) ->
 def _per_run_bytes(study_file: Path, work: Path) -> tuple[int, int, int]:
     """(pickled task, pickled outcome, SSP) bytes of one run of the study, executed here as a
     worker of a remote cluster would (its files come back with the outcome)."""
-    from vscmg.campaign import Campaign, execute_run
-    from vscmg.study import load_study
+    from vscmg.campaigns.campaign import Campaign, execute_run
+    from vscmg.campaigns.study import load_study
 
     ssp = ROOT / "system.ssp"
     campaign = Campaign(load_study(study_file), ssp, work / "bytes")

@@ -86,8 +86,8 @@ def machine_scaling(ssp: Path, stop: float, out: Path) -> tuple[float, float]:
 
 def campaign_time(study_path: Path, ssp: Path, out: Path, workers: int | None = None,
                   scheduler: str | None = None) -> float:
-    from vscmg.campaign import Campaign
-    from vscmg.study import load_study
+    from vscmg.campaigns.campaign import Campaign
+    from vscmg.campaigns.study import load_study
 
     shutil.rmtree(out, ignore_errors=True)
     t0 = time.perf_counter()

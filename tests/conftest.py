@@ -5,14 +5,14 @@ from pathlib import Path
 
 import pytest
 
-from vscmg import build as build_fmus
+from vscmg.system import build as build_fmus
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="session")
 def fmus(tmp_path_factory) -> dict[str, Path]:
-    """Every 4-unit FMU (vscmg.build.FMUS), built from the working tree."""
+    """Every 4-unit FMU (vscmg.system.build.FMUS), built from the working tree."""
     return build_fmus.build_all(tmp_path_factory.mktemp("fmus4"), n=4, quiet=True)
 
 
@@ -31,7 +31,7 @@ def system_ssp(fmus, tmp_path_factory) -> Path:
 @pytest.fixture(scope="session")
 def regulation_runs(system_ssp):
     """The 1000 s regulation scenario at h = 0.1 s with controllers I and II (run once per session)."""
-    from vscmg.master import run
+    from vscmg.cosim.master import run
 
     return {law: run(system_ssp, parameters=f"regulation-controller{law}") for law in (1, 2)}
 
@@ -39,7 +39,7 @@ def regulation_runs(system_ssp):
 def _start_tracking_runs(system_ssp, base):
     import subprocess
 
-    from vscmg.workbench import TRACKING_STOP_TIME
+    from vscmg.system.workbench import TRACKING_STOP_TIME
 
     return {law: subprocess.Popen([sys.executable, "-m", "vscmg", "run", str(system_ssp), "-p",
                                    f"tracking-controller{law}", "--stop", f"{TRACKING_STOP_TIME:g}", "--no-plots",
@@ -73,7 +73,7 @@ def background_runs(request, tmp_path_factory):
 @pytest.fixture(scope="session")
 def tracking_runs(background_runs):
     """One orbit (Table 5.2) with controllers I and II, as two `vscmg run` processes."""
-    from vscmg.results import load_result
+    from vscmg.results.files import load_result
 
     base, procs = background_runs["tracking"]
     for law, proc in procs.items():

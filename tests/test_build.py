@@ -1,4 +1,4 @@
-"""vscmg/build.py and vscmg/pythonfmu_fixes.py: the exit fix applied to pythonfmu's export library
+"""vscmg/system/build.py and vscmg/cosim/pythonfmu_fixes.py: the exit fix applied to pythonfmu's export library
 (docs/fmu-exit.md), the bundle, the build from an install."""
 
 import struct
@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from vscmg import pythonfmu_fixes as fmu_binary
-from vscmg.pythonfmu_fixes import PatchError, find_unload_destructor, patch_export_library, patch_fmu
+from vscmg.cosim import pythonfmu_fixes as fmu_binary
+from vscmg.cosim.pythonfmu_fixes import PatchError, find_unload_destructor, patch_export_library, patch_fmu
 
 
 def shipped_library() -> bytes:
@@ -140,7 +140,7 @@ def test_the_same_sources_build_the_same_bytes_and_a_content_derived_guid(fmus, 
     import time
     import uuid
 
-    from vscmg.build import ZIP_EPOCH, build_one
+    from vscmg.system.build import ZIP_EPOCH, build_one
 
     time.sleep(1.1)  # another second than the session's build: no time may enter the archive
     again = build_one("Disturbance", 4, tmp_path)
@@ -161,7 +161,7 @@ def test_the_same_sources_build_the_same_bytes_and_a_content_derived_guid(fmus, 
     with zipfile.ZipFile(dated) as z:
         assert {i.date_time for i in z.infolist()} == {(2025, 12, 18, 0, 0, 0)}
     monkeypatch.setenv("SOURCE_DATE_EPOCH", "yesterday")
-    from vscmg.build import BuildError
+    from vscmg.system.build import BuildError
 
     with pytest.raises(BuildError, match="SOURCE_DATE_EPOCH='yesterday'"):
         build_one("Disturbance", 4, tmp_path / "bad")

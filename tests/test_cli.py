@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.io import loadmat
 
-from vscmg import workbench
+from vscmg.system import workbench
 
 
 def vscmg(*args, cwd):

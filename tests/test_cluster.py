@@ -1,8 +1,8 @@
-"""The local Dask cluster a campaign starts (vscmg.cluster)."""
+"""The local Dask cluster a campaign starts (vscmg.campaigns.cluster)."""
 
 import pytest
 
-from vscmg.cluster import LOCAL_CLUSTER_SETTINGS, CampaignError, check_scheduler_address, connect
+from vscmg.campaigns.cluster import LOCAL_CLUSTER_SETTINGS, CampaignError, check_scheduler_address, connect
 
 
 def _settings_here() -> dict:

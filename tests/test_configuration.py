@@ -1,4 +1,4 @@
-"""vscmg/configuration.py: the system's own parameters (the spacecraft, set once), as the SSP
+"""vscmg/cosim/configuration.py: the system's own parameters (the spacecraft, set once), as the SSP
 declares them and the master expands them; a component's own parameter still wins."""
 
 import zipfile
@@ -6,10 +6,10 @@ import zipfile
 import numpy as np
 import pytest
 
-from vscmg import workbench
-from vscmg.configuration import ConfigurationError, SystemSetup
-from vscmg.master import run
-from vscmg.ssp import read_all_structures, read_system
+from vscmg.cosim.configuration import ConfigurationError, SystemSetup
+from vscmg.cosim.master import run
+from vscmg.cosim.ssp import read_all_structures, read_system
+from vscmg.system import workbench
 
 
 def parameters(ssp, overrides, parameter_set=None):

@@ -14,7 +14,7 @@ import pytest
 
 from vscmg.core.csvfile import check_covers, header_line, read_columns, table_time
 from vscmg.core.errors import ParameterError
-from vscmg.results import csv_lines, load_result
+from vscmg.results.files import csv_lines, load_result
 
 
 def read_with_csv(path) -> tuple[list[str], list[list[str]]]:
@@ -52,7 +52,7 @@ def test_csv_lines_round_trip_every_double_including_non_finite_rows():
 
 def test_csv_rows_of_a_table_whose_columns_are_not_packed_doubles():
     """A recorded table is viewed as a 2-D block; one with other column types is converted."""
-    from vscmg.results import write_csv_rows
+    from vscmg.results.files import write_csv_rows
 
     mixed = np.zeros(5, dtype=[("time", np.float64), ("count", np.int32), ("x", np.float32), ("y", np.float64)])
     mixed["time"], mixed["count"], mixed["x"], mixed["y"] = np.arange(5) * 0.1, np.arange(5) - 2, 0.5, 1.0 / 3.0
@@ -88,8 +88,8 @@ def test_results_csv_reads_back_in_every_reader(system_ssp, tmp_path):
 
 
 def test_study_tables_read_back_in_every_reader(system_ssp, tmp_path):
-    from vscmg.campaign import Campaign
-    from vscmg.study import load_study
+    from vscmg.campaigns.campaign import Campaign
+    from vscmg.campaigns.study import load_study
 
     study = tmp_path / "study.toml"
     study.write_text("""
@@ -117,7 +117,7 @@ set = { "Controller.K[1,1]" = 350.0 }
 
 
 def test_statistics_csv_reads_back(tmp_path):
-    from vscmg.campaign import Campaign
+    from vscmg.campaigns.campaign import Campaign
 
     class Stub(Campaign):  # the table writer alone, on figures with a comma in a metric name
         def __init__(self):

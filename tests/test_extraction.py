@@ -1,4 +1,4 @@
-"""FMUs unpacked once per content into the user's cache (vscmg.extraction)."""
+"""FMUs unpacked once per content into the user's cache (vscmg.cosim.extraction)."""
 
 import os
 import shutil
@@ -9,8 +9,8 @@ from concurrent.futures import ProcessPoolExecutor
 import pytest
 from fmpy import platform
 
-from vscmg import extraction
-from vscmg.fmi import Slave, _needed_here
+from vscmg.cosim import extraction
+from vscmg.cosim.fmi import Slave, _needed_here
 
 
 @pytest.fixture

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from vscmg.master import run
+from vscmg.cosim.master import run
 
 ROOT = Path(__file__).resolve().parents[1]
 UNITS = range(1, 5)
@@ -115,7 +115,7 @@ def test_native_fmu_swapped_in_matches_the_python_block(system_ssp, native_distu
 
 
 def test_native_fmu_that_lacks_a_connector_is_refused(system_ssp, fmus):
-    from vscmg.master import ConfigurationError, Master
+    from vscmg.cosim.master import ConfigurationError, Master
 
     with pytest.raises(ConfigurationError, match=r"--replace Disturbance=.*incompatible with component Disturbance: "
                                                  r"missing input"):
@@ -129,7 +129,7 @@ def test_disturbance_table_through_the_fmu(system_ssp, tmp_path):
     t = result["time"]
     np.testing.assert_allclose(result["Disturbance.tau_d[1]"], 0.02 * t, rtol=1e-12, atol=1e-15)
     np.testing.assert_allclose(result["Disturbance.tau_d[3]"], -0.005 * t, rtol=1e-12, atol=1e-15)
-    from vscmg.master import InitializationError
+    from vscmg.cosim.master import InitializationError
 
     covers = r"Disturbance.*'table'.*covers 0 \.\. 10 s, the run needs 0 \.\. 20 s"
     with pytest.raises(InitializationError, match=covers):

@@ -44,12 +44,12 @@ def test_plots_imported_frozen_draw_the_same_figure(tmp_path):
     draw = """
         import numpy as np
         from pathlib import Path
-        from vscmg.recording import Result
+        from vscmg.results.recording import Result
         if {frozen}:
             from vscmg.imports import import_frozen
-            plots = import_frozen("vscmg.plots")
+            plots = import_frozen("vscmg.results.plots")
         else:
-            import vscmg.plots as plots
+            import vscmg.results.plots as plots
         t = np.linspace(0.0, 10.0, 201)
         data = np.zeros(len(t), dtype=[("time", float), ("Plant.beta[0]", float), ("Plant.beta[1]", float)])
         data["time"], data["Plant.beta[0]"], data["Plant.beta[1]"] = t, np.cos(t / 4), np.sin(t / 4)

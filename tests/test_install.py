@@ -31,8 +31,8 @@ def installed(tmp_path_factory) -> Path:
     wheel = next(wheels.glob("vscmg_workbench-*.whl"))
     with zipfile.ZipFile(wheel) as z:
         names = set(z.namelist())
-    assert {"vscmg/components/plant.py", "vscmg/fmu/slave.py", "vscmg/build.py", "vscmg/core/kernels.c",
-            "vscmg/studies/three-actuators.toml"} <= names
+    assert {"vscmg/components/plant.py", "vscmg/fmu/slave.py", "vscmg/system/build.py", "vscmg/core/kernels.c",
+            "vscmg/campaigns/studies/three-actuators.toml"} <= names
     done = subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(target),
                            str(wheel)], capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
@@ -49,8 +49,8 @@ def vscmg(site: Path, cwd: Path, *args: str) -> subprocess.CompletedProcess:
 def test_a_wheel_install_builds_and_runs_from_another_folder(installed, tmp_path):
     probe = vscmg(installed, tmp_path, "info", "--help")
     assert probe.returncode == 0, probe.stderr
-    where = subprocess.run([sys.executable, "-c", "import vscmg.components, vscmg.build; "
-                            "print(vscmg.components.__file__, vscmg.build.SLAVES)"],
+    where = subprocess.run([sys.executable, "-c", "import vscmg.components, vscmg.system.build; "
+                            "print(vscmg.components.__file__, vscmg.system.build.SLAVES)"],
                            cwd=tmp_path, env={**os.environ, "PYTHONPATH": str(installed)}, capture_output=True,
                            text=True)
     assert where.stdout.startswith(str(installed)) and str(ROOT) not in where.stdout, where.stdout + where.stderr

@@ -3,15 +3,15 @@
 import numpy as np
 import pytest
 
-from vscmg import build as build_fmus
 from vscmg.core.closed_loop import simulate_closed_loop
 from vscmg.core.control import ControlGains
 from vscmg.core.reference import PowerProfile
 from vscmg.core.scenarios import Table51
 from vscmg.core.steering import SteeringGains
-from vscmg.master import AlgebraicLoopError, ConfigurationError, Master, SimulationError, run
-from vscmg.results import attitude_error_deg, summarize
-from vscmg.schedule import check_cycles
+from vscmg.cosim.master import AlgebraicLoopError, ConfigurationError, Master, SimulationError, run
+from vscmg.cosim.schedule import check_cycles
+from vscmg.results.files import attitude_error_deg, summarize
+from vscmg.system import build as build_fmus
 
 KINKS = PowerProfile.default().times
 

@@ -1,12 +1,12 @@
-"""The MAT-file writer (vscmg/matfile.py), read back by an independent reader, scipy.io.loadmat,
+"""The MAT-file writer (vscmg/results/matfile.py), read back by an independent reader, scipy.io.loadmat,
 and against what scipy.io.savemat writes for the same table."""
 
 import numpy as np
 import pytest
 import scipy.io
 
-from vscmg.matfile import write_columns
-from vscmg.results import mat_name, write_mat
+from vscmg.results.files import mat_name, write_mat
+from vscmg.results.matfile import write_columns
 
 
 def test_columns_and_strings_read_back(tmp_path):

@@ -1,4 +1,4 @@
-"""vscmg/native_exchange.py: the compiled exchange makes the Python exchange's calls (results
+"""vscmg/cosim/native_exchange.py: the compiled exchange makes the Python exchange's calls (results
 bit-identical in both exchange modes), is built once into the cache, can be switched off, and
 names the component and call that failed."""
 
@@ -7,9 +7,9 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from vscmg import native_exchange
 from vscmg.core.native import compilers
-from vscmg.master import Master
+from vscmg.cosim import native_exchange
+from vscmg.cosim.master import Master
 
 needs_compiler = pytest.mark.skipif(not compilers(), reason="no C compiler on this machine: the Python exchange runs")
 

@@ -1,11 +1,11 @@
-"""The run figures (vscmg.plots): what they draw and what drawing them costs."""
+"""The run figures (vscmg.results.plots): what they draw and what drawing them costs."""
 
 import matplotlib.mathtext
 import numpy as np
 import pytest
 
-from vscmg import plots
-from vscmg.recording import Result
+from vscmg.results import plots
+from vscmg.results.recording import Result
 
 
 def _regulation_like(n=2001, step=0.5):

@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 
 from vscmg.core.power import SOLAR_CONSTANT
-from vscmg.master import run
-from vscmg.metrics import RunMetrics
-from vscmg.results import BUS_METRICS, summarize
-from vscmg.workbench import parameter_set
+from vscmg.cosim.master import run
+from vscmg.results.files import BUS_METRICS, summarize
+from vscmg.results.metrics import RunMetrics
+from vscmg.system.workbench import parameter_set
 
 STOP = 4500.0
 SUN = {f"Reference.sun_direction[{i}]": v for i, v in

@@ -3,8 +3,8 @@ import json
 import numpy as np
 import pytest
 
-from vscmg.recording import Result
-from vscmg.results import attitude_error_deg, load_result, mat_name, summarize, write_result
+from vscmg.results.files import attitude_error_deg, load_result, mat_name, summarize, write_result
+from vscmg.results.recording import Result
 
 
 def _synthetic(n=101, step=0.1):
@@ -90,7 +90,7 @@ def test_result_files_get_the_permissions_of_any_new_file(tmp_path):
 
 
 def test_spooled_rows_come_back_identical_and_the_spool_is_removed(tmp_path):
-    from vscmg.recording import MemoryRecorder, SpoolRecorder
+    from vscmg.results.recording import MemoryRecorder, SpoolRecorder
 
     rows = np.random.default_rng(1).normal(size=(5000, 3))
     columns = ["time", "a", "b"]
@@ -110,7 +110,7 @@ def test_spooled_rows_come_back_identical_and_the_spool_is_removed(tmp_path):
 def test_recorders_refuse_tables_they_cannot_hold(tmp_path, monkeypatch):
     import shutil
 
-    from vscmg.recording import MemoryRecorder, SpoolRecorder
+    from vscmg.results.recording import MemoryRecorder, SpoolRecorder
 
     with pytest.raises(MemoryError, match="record less often"):
         MemoryRecorder().open(["time", "x"], 10**12)
@@ -121,7 +121,7 @@ def test_recorders_refuse_tables_they_cannot_hold(tmp_path, monkeypatch):
 
 
 def test_metrics_use_every_point_whatever_is_recorded(system_ssp):
-    from vscmg.master import run
+    from vscmg.cosim.master import run
 
     full = summarize(run(system_ssp, stop=60.0))
     thin = run(system_ssp, stop=60.0, output_interval=5.0)
@@ -137,7 +137,7 @@ def test_metrics_use_every_point_whatever_is_recorded(system_ssp):
 
 
 def test_the_final_point_is_always_recorded(system_ssp):
-    from vscmg.master import run
+    from vscmg.cosim.master import run
 
     res = run(system_ssp, stop=1.0, output_interval=5.0)
     np.testing.assert_allclose(res["time"], [0.0, 1.0], atol=1e-12)
@@ -148,7 +148,7 @@ def test_the_final_point_is_always_recorded(system_ssp):
 def test_meta_records_what_was_run(system_ssp, fmus):
     from pathlib import Path
 
-    from vscmg.master import run
+    from vscmg.cosim.master import run
 
     res = run(system_ssp, stop=1.0, set={"Controller.k": "50"}, replace={"Sensors": fmus["Sensors"]})
     meta = res.meta
@@ -161,7 +161,7 @@ def test_meta_records_what_was_run(system_ssp, fmus):
 
 def test_a_singular_configuration_is_warned_about(system_ssp):
     """All gimbal axes parallel and all spin axes parallel: C1 has rank 2 at every point."""
-    from vscmg.master import run
+    from vscmg.cosim.master import run
 
     parallel = {}
     for comp in ("Plant", "Controller"):
@@ -178,7 +178,7 @@ def test_a_singular_configuration_is_warned_about(system_ssp):
 
 
 def test_the_error_rotation_is_the_same_for_both_laws_and_either_quaternion_sign(regulation_runs):
-    from vscmg.results import error_rotation_deg
+    from vscmg.results.files import error_rotation_deg
 
     one, two = (error_rotation_deg(regulation_runs[law].data) for law in (1, 2))
     np.testing.assert_allclose(one, two, atol=1e-9)  # laws I and II move the spacecraft alike in regulation
@@ -196,7 +196,7 @@ def test_the_error_rotation_is_the_same_for_both_laws_and_either_quaternion_sign
 
 
 def test_every_summary_metric_a_study_may_name_is_in_a_run_summary(regulation_runs):
-    from vscmg.results import RUN_METRICS
+    from vscmg.results.files import RUN_METRICS
 
     summary = summarize(regulation_runs[1])
     assert set(RUN_METRICS) <= set(summary), set(RUN_METRICS) - set(summary)

@@ -9,9 +9,9 @@ from fmpy import read_model_description
 from fmpy.ssp.ssd import read_ssd, read_ssv
 from lxml import etree
 
-from vscmg import workbench
-from vscmg.output import current_umask
-from vscmg.ssp import NS, SspError, read_parameter_set, read_system
+from vscmg.cosim.ssp import NS, SspError, read_parameter_set, read_system
+from vscmg.results.output import current_umask
+from vscmg.system import workbench
 
 SCHEMA_DIR = __import__("fmpy.ssp", fromlist=["x"]).__path__[0] + "/schema"
 
@@ -134,7 +134,7 @@ def test_exactly_the_default_set_is_bound_and_every_set_is_shipped(system_ssp, f
 
 
 def test_no_string_connector_and_selectors_list_their_choices(system_ssp, fmus):
-    from vscmg.fmi import choices
+    from vscmg.cosim.fmi import choices
 
     root = etree.fromstring(zipfile.ZipFile(system_ssp).read("SystemStructure.ssd"))
     assert root.findall(".//ssd:Connector/ssc:String", namespaces=NS) == []
@@ -150,7 +150,7 @@ def test_no_string_connector_and_selectors_list_their_choices(system_ssp, fmus):
 
 
 def test_export_binds_the_chosen_set(system_ssp, tmp_path):
-    from vscmg.ssp_write import export_ssp
+    from vscmg.system.ssp_write import export_ssp
 
     out = export_ssp(system_ssp, tmp_path / "track.ssp", "tracking-controller2", stop_time=5927.0)
     assert out.stat().st_mode & 0o777 == 0o666 & ~current_umask()
@@ -256,7 +256,7 @@ def test_system_variants_are_further_ssds_that_validate_and_are_picked_by_set(sy
 
 
 def test_export_of_a_variant_set_is_a_standalone_ssp_of_that_system(system_ssp, tmp_path):
-    from vscmg.ssp_write import export_ssp
+    from vscmg.system.ssp_write import export_ssp
 
     out = export_ssp(system_ssp, tmp_path / "ipacs.ssp", "ipacs-orbit")
     with zipfile.ZipFile(out) as z:
@@ -285,11 +285,11 @@ def _rewrite_stop_time(source, target, stop: str) -> None:
 
 def test_an_archive_is_read_once_per_process_and_read_afresh_when_rewritten(system_ssp, tmp_path, monkeypatch):
     """A campaign worker reads the same SSP for every run: what it read is kept, keyed by the
-    file's identity (vscmg.ssp.ArchiveIdentity); each caller gets its own copy, and a rewrite of
+    file's identity (vscmg.cosim.ssp.ArchiveIdentity); each caller gets its own copy, and a rewrite of
     the file (here in place, under the same name) is read again."""
     import shutil
 
-    from vscmg import ssp as ssp_module
+    from vscmg.cosim import ssp as ssp_module
 
     copy = tmp_path / "system.ssp"
     shutil.copy(system_ssp, copy)

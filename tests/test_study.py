@@ -1,4 +1,4 @@
-"""Study files, Monte-Carlo dispersions and campaigns (vscmg/study.py, vscmg/campaign.py)."""
+"""Study files, Monte-Carlo dispersions and campaigns (vscmg/campaigns/study.py, vscmg/campaigns/campaign.py)."""
 
 import json
 import os
@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from vscmg.campaign import Campaign
-from vscmg.study import StudyError, builtin_studies, expand, load_study
+from vscmg.campaigns.campaign import Campaign
+from vscmg.campaigns.study import StudyError, builtin_studies, expand, load_study
 
 SHORT = """
 name = "short"
@@ -321,7 +321,7 @@ def test_study_command_errors_are_one_line_and_write_nothing(system_ssp, tmp_pat
 
 def test_a_table_a_run_reads_is_part_of_its_hash_and_travels_with_it(system_ssp, tmp_path):
     """Editing a table reruns what used it; the worker gets the table's bytes, not its path."""
-    from vscmg.campaign import execute_run
+    from vscmg.campaigns.campaign import execute_run
 
     table = tmp_path / "torque.csv"
     table.write_text("time,tau_d[1],tau_d[2],tau_d[3]\n0,0.01,0,0\n100,0.01,0,0\n")
@@ -367,7 +367,7 @@ def test_the_settled_fraction_interval_is_the_exact_binomial_one(successes, tria
     `successes` or fewer (summed binomial terms, independent of the beta quantiles used)."""
     from math import comb
 
-    from vscmg.campaign import fraction_interval
+    from vscmg.campaigns.campaign import fraction_interval
 
     def at_least(k, p):
         return sum(comb(trials, i) * p**i * (1 - p) ** (trials - i) for i in range(k, trials + 1))

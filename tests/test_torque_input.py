@@ -4,8 +4,8 @@ acceleration-input system of the same scenario."""
 import numpy as np
 import pytest
 
-from vscmg.master import run
-from vscmg.results import summarize
+from vscmg.cosim.master import run
+from vscmg.results.files import summarize
 
 STOP = 5.0
 

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from vscmg.results import attitude_error_deg, summarize
-from vscmg.workbench import TRACKING_STOP_TIME
+from vscmg.results.files import attitude_error_deg, summarize
+from vscmg.system.workbench import TRACKING_STOP_TIME
 
 
 @pytest.mark.parametrize("law", [1, 2])

@@ -1,4 +1,4 @@
-"""The helper process that writes a run's CSV while it runs and draws its figures (vscmg.writer):
+"""The helper process that writes a run's CSV while it runs and draws its figures (vscmg.results.writer):
 the same files as written one after another, and nothing lost when the helper fails."""
 
 import os
@@ -8,10 +8,11 @@ import numpy as np
 import pytest
 from scipy.io import loadmat
 
-from vscmg import plots, results
-from vscmg.recording import Result, SpoolRecorder
-from vscmg.results import write_result
-from vscmg.writer import BackgroundWriter, write_run
+from vscmg.results import files as results
+from vscmg.results import plots
+from vscmg.results.files import write_result
+from vscmg.results.recording import Result, SpoolRecorder
+from vscmg.results.writer import BackgroundWriter, write_run
 
 
 def _table(rows: int = 3000, columns: int = 40, seed: int = 4) -> tuple[list[str], np.ndarray]:

@@ -1,5 +1,5 @@
 """``python -m vscmg`` is the ``vscmg`` command."""
 
-from .cli import console_main
+from vscmg.cli.main import console_main
 
 console_main()

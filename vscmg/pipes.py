@@ -1,5 +1,5 @@
 """Messages between the workbench's own processes (a run and the processes it forks:
-vscmg.writer's helper, vscmg.supervisor's simulation): length-prefixed pickles on a pipe.
+vscmg.results.writer's helper, vscmg.cosim.supervisor's simulation): length-prefixed pickles on a pipe.
 Only ever read from a process this one forked, or that forked it."""
 
 from __future__ import annotations

@@ -1,5 +1,5 @@
 """The user's cache folder: what the workbench makes once and keeps between runs (the compiled
-exchange, vscmg/native_exchange.py; the unpacked FMUs, vscmg/extraction.py)."""
+exchange, vscmg/cosim/native_exchange.py; the unpacked FMUs, vscmg/cosim/extraction.py)."""
 
 from __future__ import annotations
 

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from vscmg.core.sensors import small_rotation
-from vscmg.fmi import Slave
+from vscmg.cosim.fmi import Slave
 
 QUAT = [f"beta_e[{i}]" for i in range(4)]
 BIAS = [f"bias_e[{i}]" for i in (1, 2, 3)]
@@ -57,7 +57,7 @@ def test_a_held_sample_is_used_once(fmus):
 
 
 def test_estimator_rejects_a_bad_correlation_time(fmus):
-    from vscmg.fmi import FmuError
+    from vscmg.cosim.fmi import FmuError
 
     with Slave(fmus["Estimator"]) as est, pytest.raises(FmuError, match="gyro_bias_time"):
         est.initialize(0.0, parameters={"gyro_bias_time": 0.0})

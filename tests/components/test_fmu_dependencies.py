@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from fmpy import read_model_description
 
-from vscmg.fmi import Slave
+from vscmg.cosim.fmi import Slave
 
 
 def declared(path) -> dict[str, set[str]]:

@@ -9,7 +9,7 @@ import pytest
 from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
-from vscmg.fmi import FmuError, Slave
+from vscmg.cosim.fmi import FmuError, Slave
 
 SPEC_NAMES = {  # SPEC §15 (n = 4)
     "Reference": (["beta_r[0]", "beta_r[3]", "omega_r[1]", "omega_r_dot[3]", "P_ref", "r_N[1]", "s_N[3]", "eclipse"],

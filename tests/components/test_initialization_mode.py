@@ -7,10 +7,10 @@ import math
 import pytest
 from fmpy import read_model_description
 
-from vscmg import workbench
-from vscmg.configuration import typed_value as _typed
-from vscmg.fmi import Slave
-from vscmg.ssp import read_parameter_set, read_system
+from vscmg.cosim.configuration import typed_value as _typed
+from vscmg.cosim.fmi import Slave
+from vscmg.cosim.ssp import read_parameter_set, read_system
+from vscmg.system import workbench
 
 
 def parameters_of(system_ssp, fmus, name: str) -> dict[str, dict]:

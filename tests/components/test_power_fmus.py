@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from vscmg.core.power import SOLAR_CONSTANT, WH
-from vscmg.fmi import FmuError, Slave
+from vscmg.cosim.fmi import FmuError, Slave
 
 SUNLIT = {"beta[0]": 1.0, "r_N[1]": 7.0e6, "s_N[1]": 1.0}  # sun along x: the default tracking array (axis y) is lit
 PEAK = 0.28 * 4.4 * SOLAR_CONSTANT

@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from vscmg import workbench
 from vscmg.core.attitude import q_matrix
 from vscmg.core.orbit import IRIDIUM_ELEMENTS, KeplerOrbit, in_shadow, sun_direction
-from vscmg.fmi import FmuError, Slave
-from vscmg.reference_table import export_reference
+from vscmg.cosim.fmi import FmuError, Slave
+from vscmg.system import workbench
+from vscmg.system.reference_table import export_reference
 
 ORBIT = {k.split(".", 1)[1]: v for k, v in workbench.table_5_2_parameters().items() if k.startswith("Reference.")}
 OUTPUTS = [f"beta_r[{i}]" for i in range(4)] + [f"omega_r[{i}]" for i in (1, 2, 3)] + \

@@ -9,7 +9,7 @@ import pytest
 from fmpy import read_model_description
 
 from vscmg.components import slave_module
-from vscmg.workbench import ALL_COMPONENTS
+from vscmg.system.workbench import ALL_COMPONENTS
 
 
 class InProcess:

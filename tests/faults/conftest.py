@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 from lxml import etree
 
-from vscmg.ssp import NS, SSD_NAME
+from vscmg.cosim.ssp import NS, SSD_NAME
 
 FIXTURES = Path(__file__).parent / "fixtures"
 

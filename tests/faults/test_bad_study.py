@@ -1,5 +1,5 @@
 """Every mistake in a study file is one line on stderr, exit status 2, and nothing written: the file
-is checked against the schema (vscmg/study.py) and its names against the system before any run."""
+is checked against the schema (vscmg/campaigns/study.py) and its names against the system before any run."""
 
 import pytest
 

@@ -3,9 +3,9 @@
 import pytest
 from lxml import etree
 
-import vscmg.ssp
-from vscmg.master import ConfigurationError, Master
-from vscmg.ssp import NS, SspError, read_system
+import vscmg.cosim.ssp
+from vscmg.cosim.master import ConfigurationError, Master
+from vscmg.cosim.ssp import NS, SspError, read_system
 
 from .conftest import connections, find_connection, rewrite_ssp
 
@@ -121,9 +121,9 @@ def test_zip_slip_members_are_never_written(system_ssp, command):
 
 def test_member_sizes_are_limited(system_ssp, monkeypatch):
     """A member that expands past the limit is refused before it is read or extracted."""
-    monkeypatch.setattr(vscmg.ssp, "MAX_MEMBER_BYTES", 50_000)  # the FMUs are larger than this
+    monkeypatch.setattr(vscmg.cosim.ssp, "MAX_MEMBER_BYTES", 50_000)  # the FMUs are larger than this
     with pytest.raises(ConfigurationError, match=r"member 'resources/\w+\.fmu' expands to .* more than"):
         Master(system_ssp)
-    monkeypatch.setattr(vscmg.ssp, "MAX_XML_BYTES", 1_000)
+    monkeypatch.setattr(vscmg.cosim.ssp, "MAX_XML_BYTES", 1_000)
     with pytest.raises(SspError, match=r"member 'SystemStructure.ssd' expands to"):
         read_system(system_ssp)

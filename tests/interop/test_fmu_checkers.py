@@ -2,7 +2,7 @@
 
 import pytest
 
-from vscmg.workbench import ALL_COMPONENTS, PARAMETER_SETS
+from vscmg.system.workbench import ALL_COMPONENTS, PARAMETER_SETS
 
 from .conftest import require_tool, run_tool
 
@@ -60,7 +60,7 @@ def _fmusim(fmusim, fmu, folder, values: dict[str, str], stop: float = 20.0):
 
 def _set_values(system_ssp) -> dict[str, dict[str, dict[str, str]]]:
     """Every shipped set's values, per component, by the component's own variable names."""
-    from vscmg.ssp import read_parameter_set, read_system
+    from vscmg.cosim.ssp import read_parameter_set, read_system
 
     system = read_system(system_ssp)
     out: dict = {}

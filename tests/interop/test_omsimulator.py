@@ -6,9 +6,9 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 import pytest
 
-from vscmg import workbench
-from vscmg.master import run
-from vscmg.ssp_write import export_ssp
+from vscmg.cosim.master import run
+from vscmg.system import workbench
+from vscmg.system.ssp_write import export_ssp
 
 from .conftest import find_tool, read_dsres, run_tool
 

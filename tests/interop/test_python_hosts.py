@@ -27,10 +27,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from vscmg import workbench
-from vscmg.master import run
-from vscmg.ssp import read_parameter_set, read_system
-from vscmg.ssp_write import export_ssp
+from vscmg.cosim.master import run
+from vscmg.cosim.ssp import read_parameter_set, read_system
+from vscmg.system import workbench
+from vscmg.system.ssp_write import export_ssp
 
 from .host_runner import READ_BACK, state
 

@@ -1,6 +1,6 @@
 """How a slave reports a failure to its host, and pythonfmu 0.7.0's double release of a failed
 instance absorbed (the slave-side part of docs/fmu-exit.md; the build- and host-side parts are
-``vscmg/pythonfmu_fixes.py``).
+``vscmg/cosim/pythonfmu_fixes.py``).
 """
 
 from __future__ import annotations

@@ -13,10 +13,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .core.reference import write_reference_table
-from .fmi import FmuError, Slave
-from .master import ConfigurationError, Master, experiment_grid, initialization_message
-from .output import write_atomic
+from vscmg.core.reference import write_reference_table
+from vscmg.cosim.fmi import FmuError, Slave
+from vscmg.cosim.master import ConfigurationError, Master, experiment_grid, initialization_message
+from vscmg.results.output import write_atomic
 
 
 def export_reference(

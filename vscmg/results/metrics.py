@@ -20,7 +20,7 @@ from collections import deque
 
 import numpy as np
 
-from .core.attitude import error_angles
+from vscmg.core.attitude import error_angles
 
 SETTLING_THRESHOLD_DEG = 0.1
 """Attitude error [deg] below which the response counts as settled."""
@@ -339,7 +339,7 @@ class BusMetrics:
     def summary(self, out: dict, stored: float | None) -> list[str]:
         """Add the bus figures to ``out``; returns the warnings.  ``stored``: the flywheels' ΔT_W
         (None without a Plant)."""
-        from .core.power import WH, battery_default
+        from vscmg.core.power import WH, battery_default
 
         out.update({
             "bus_energy_to_storage_J": self.to_storage, "bus_energy_throughput_J": self.throughput,

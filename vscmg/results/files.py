@@ -1,7 +1,7 @@
 """Run results on disk (.npz, MATLAB .mat, CSV, JSON summary) and the summary of a run.
 
 Every file is written to a temporary name and renamed when complete (see
-:mod:`vscmg.output`), so an interrupted write never leaves a file that looks
+:mod:`vscmg.results.output`), so an interrupted write never leaves a file that looks
 complete.  A failed or interrupted run is still written, with ``"completed": false``
 (and the error, or ``"interrupted": true``) in ``summary.json``, which is strict JSON.
 """
@@ -17,12 +17,12 @@ from pathlib import Path
 import numpy as np
 import orjson
 
-from .core.attitude import error_angles, error_rotation_vectors
-from .core.csvfile import header_line
-from .metrics import SETTLING_THRESHOLD_DEG, RunMetrics, finite_or_none, plant_of
-from .metrics import unit_count as count_units
-from .output import OutputFolder, write_atomic
-from .recording import Result
+from vscmg.core.attitude import error_angles, error_rotation_vectors
+from vscmg.core.csvfile import header_line
+from vscmg.results.metrics import SETTLING_THRESHOLD_DEG, RunMetrics, finite_or_none, plant_of
+from vscmg.results.metrics import unit_count as count_units
+from vscmg.results.output import OutputFolder, write_atomic
+from vscmg.results.recording import Result
 
 __all__ = ["BUS_METRICS", "RUN_METRICS", "SETTLING_THRESHOLD_DEG", "SUMMARY_METRICS",
            "attitude_error_deg", "csv_lines", "error_rotation_deg", "expected_sizes", "finite_or_none",
@@ -208,8 +208,8 @@ def write_npz(path: Path, data: np.ndarray, meta: dict) -> None:
 def write_mat(path: Path, data: np.ndarray) -> None:
     """``results.mat`` (MATLAB 5), one column vector per column and ``column_names`` (a cell array
     of the column names), uncompressed: compression saved about a third of the size of these
-    tables at 60 times the writing time (vscmg/matfile.py)."""
-    from .matfile import write_columns
+    tables at 60 times the writing time (vscmg/results/matfile.py)."""
+    from vscmg.results.matfile import write_columns
 
     names = list(data.dtype.names)
     write_columns(path, {mat_name(c): np.asarray(data[c]) for c in names}, {"column_names": names})

@@ -23,9 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .imports import import_frozen
-from .pipes import receive, send
-from .results import TABLE_FILES, run_folder, summarize, write_result
+from vscmg.imports import import_frozen
+from vscmg.pipes import receive, send
+from vscmg.results.files import TABLE_FILES, run_folder, summarize, write_result
 
 POLL_SECONDS = 0.05
 """How often the helper looks for new rows in the spool file while the run goes on."""
@@ -78,8 +78,8 @@ class BackgroundWriter:
 
     def finish(self, result, label: str, figures: bool, summary: dict, stage: Callable[[str], None]) -> None:
         """Write the run's folder with the helper (``result.data`` is the spooled table)."""
-        from .output import current_umask, write_atomic
-        from .results import write_csv, write_csv_rows, write_mat, write_npz, write_summary
+        from vscmg.results.files import write_csv, write_csv_rows, write_mat, write_npz, write_summary
+        from vscmg.results.output import current_umask, write_atomic
 
         data = result.data
         self._tell({"rows": len(data), "meta": result.meta, "label": label, "figures": figures})
@@ -111,7 +111,7 @@ class BackgroundWriter:
                 write_atomic(self.folder / name, writer)
         figure_error = report.get("figures_error")
         if figures and not report.get("figures") and figure_error is None:
-            plots = import_frozen("vscmg.plots")  # matplotlib: only when there are figures to draw
+            plots = import_frozen("vscmg.results.plots")  # matplotlib: only when there are figures to draw
             plots.draw_run_figures(result, self.folder, label, stage)  # the helper died before drawing
         stage("summary.json")
         write_atomic(self.folder / "summary.json", lambda tmp: write_summary(tmp, summary))
@@ -151,16 +151,16 @@ def _helper(inbox: int, outbox: int, part: Path, mat_part: Path, report: dict, f
     """The helper's work: CSV rows as they are spooled; at the end of the run it says how far
     it got (the parent writes the rest), then results.mat and the figures (matplotlib is imported
     during the run only when there will be figures)."""
-    from .core.csvfile import header_line
-    from .recording import Result
-    from .results import write_csv_rows, write_mat
+    from vscmg.core.csvfile import header_line
+    from vscmg.results.files import write_csv_rows, write_mat
+    from vscmg.results.recording import Result
 
     start = receive(inbox)
     if start is None:
         return  # the run never began
     columns, spool = start["columns"], Path(start["spool"])
     if figures:
-        import_frozen("vscmg.plots")  # matplotlib imported while the run goes on
+        import_frozen("vscmg.results.plots")  # matplotlib imported while the run goes on
     dtype = np.dtype([(c, np.float64) for c in columns])
     done = available = 0
     finish = None
@@ -188,7 +188,7 @@ def _helper(inbox: int, outbox: int, part: Path, mat_part: Path, report: dict, f
     report["mat"] = True
     if finish["figures"]:
         try:
-            plots = import_frozen("vscmg.plots")
+            plots = import_frozen("vscmg.results.plots")
             plots.draw_run_figures(Result(data, finish["meta"]), part.parent, finish["label"], lambda name: None,
                                    parallel=True)
         except Exception as exc:  # noqa: BLE001 - reported as the figures' error
@@ -203,7 +203,7 @@ def write_run(result, out, label: str, figures: bool = True, stage: Callable[[st
     files, then response.png and power.png titled with ``label`` (unless ``figures`` is false).
     Returns the summary.
 
-    ``helper``: a :class:`vscmg.writer.BackgroundWriter` started before the run, which has been
+    ``helper``: a :class:`vscmg.results.writer.BackgroundWriter` started before the run, which has been
     formatting the CSV meanwhile and draws the figures while this process writes the binary
     files (the same files)."""
     stage = stage or (lambda name: None)
@@ -214,6 +214,6 @@ def write_run(result, out, label: str, figures: bool = True, stage: Callable[[st
         return summary
     write_result(result, out, summary, stage=stage, tables=tables)
     if draw:
-        plots = import_frozen("vscmg.plots")  # matplotlib: only when there are figures to draw
+        plots = import_frozen("vscmg.results.plots")  # matplotlib: only when there are figures to draw
         plots.draw_run_figures(result, run_folder(out), label, stage)
     return summary

@@ -30,7 +30,7 @@ RUN_FILES = ("results.csv", "results.mat", "results.npz", "summary.json", "respo
 
 LEFTOVERS = (".results.spool", ".results.csv.*.background", ".results.mat.*.background", ".*.part")
 """What a writer killed while writing leaves: the run's spool, the helper's partial CSV and MAT
-files (vscmg.writer) and the temporary names of write_atomic.  The next command that owns the
+files (vscmg.results.writer) and the temporary names of write_atomic.  The next command that owns the
 folder removes them (no one else can be writing them: it holds the lock)."""
 
 

@@ -17,9 +17,8 @@ from pathlib import Path
 
 from fmpy import read_model_description
 
-from .fmi import as_choice
-from .metrics import plant_of, unit_count
-from .ssp import (
+from vscmg.cosim.fmi import as_choice
+from vscmg.cosim.ssp import (
     ArchiveIdentity,
     SspError,
     SystemInfo,
@@ -29,6 +28,7 @@ from .ssp import (
     read_parameter_set,
     read_system,
 )
+from vscmg.results.metrics import plant_of, unit_count
 
 INT32 = (-(2**31), 2**31 - 1)
 """Range of an FMI 2.0 Integer (fmi2Integer is a C int)."""
@@ -51,7 +51,7 @@ def _fmi_version(path: Path) -> str | None:
     """The fmiVersion an FMU's modelDescription.xml declares, or None where it cannot be read."""
     import zipfile
 
-    from .ssp import parse_xml
+    from vscmg.cosim.ssp import parse_xml
 
     try:
         with zipfile.ZipFile(path) as z:
@@ -185,7 +185,7 @@ class SystemSetup:
     def _member_description(self, name: str, path: Path, identity: ArchiveIdentity):
         """``_describe`` of an FMU of the SSP, kept for the process: a campaign worker sets up the
         same system for every run, and reading seven modelDescriptions is most of that (~0.1 s).
-        The key is the SSP file's ``identity`` (vscmg.ssp.ArchiveIdentity: every member's CRC among
+        The key is the SSP file's ``identity`` (vscmg.cosim.ssp.ArchiveIdentity: every member's CRC among
         it) and the member's name; the descriptions are read, never changed."""
         key = ("description", identity, self.system.components[name].source)
         return kept(key, lambda: self._describe(name, path), copied=False)

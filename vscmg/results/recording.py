@@ -39,7 +39,7 @@ class Result:
 
 CHUNK_ROWS = 256
 """Rows the master collects before handing them to the recorder (small enough that a reader
-following a spool file, vscmg.writer, is never far behind; large enough to cost nothing)."""
+following a spool file, vscmg.results.writer, is never far behind; large enough to cost nothing)."""
 
 
 def _dtype(columns: list[str]) -> np.dtype:
@@ -97,7 +97,7 @@ class SpoolRecorder(Recorder):
     """Appends rows to a raw float64 file and returns a read-only memory map of it.
 
     Each recorded row reaches the file (the kernel) as it is recorded, with one unbuffered
-    write: a process that dies after it loses no row (vscmg.supervisor reads them back)."""
+    write: a process that dies after it loses no row (vscmg.cosim.supervisor reads them back)."""
 
     streaming = True
 
@@ -105,14 +105,14 @@ class SpoolRecorder(Recorder):
         self.path = Path(path)
         self._file = None
         self.rows = 0
-        self.on_open = on_open  # told (columns, path) once the file exists (vscmg.writer follows it)
+        self.on_open = on_open  # told (columns, path) once the file exists (vscmg.results.writer follows it)
 
     def open(self, columns: list[str], max_rows: int) -> None:
         super().open(columns, max_rows)
         need = max_rows * len(columns) * 8
         free = shutil.disk_usage(self.path.parent).free
         if need > free:
-            from .output import human_size
+            from vscmg.results.output import human_size
 
             raise OSError(f"the run would spool {human_size(need)} of results to '{self.path.parent}', which has "
                           f"{human_size(free)} free; free some space or record less often (--output-interval)")

@@ -3,7 +3,7 @@ per communication point for the exchange and one for the steps, instead of one p
 (~21 for the default system, ~1 µs of ctypes and Python each) and the Python loop around them.
 
 The compiled loop makes the same FMI calls with the same value references and buffers in the
-same order as vscmg/exchange.py (results are bit-identical) and writes the same activity codes
+same order as vscmg/cosim/exchange.py (results are bit-identical) and writes the same activity codes
 before each call (a supervisor names the call a crash or hang happened in); at the timed points
 (every TIMING_EVERY-th) it times each component's calls.  The first point and Initialization
 Mode stay in Python.  The library is compiled once
@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .user_cache import cache_folder
+from vscmg.user_cache import cache_folder
 
 SOURCE = Path(__file__).with_name("native_exchange.c")
 CALLS = {1: "fmi2SetReal", 2: "fmi2GetReal", 3: "fmi2GetInteger", 4: "fmi2DoStep"}
@@ -56,7 +56,7 @@ def library_path() -> Path:
 
 def build() -> Path | None:
     """Compile the library into the cache (once per source); None where that is not possible."""
-    from .core.native import compilers
+    from vscmg.core.native import compilers
 
     try:
         target = library_path()
@@ -103,7 +103,7 @@ def library() -> ctypes.CDLL | None:
 
 
 class NativeExchange:
-    """The untimed exchange and steps of a run's bound exchanges (vscmg.exchange.Exchange) on
+    """The untimed exchange and steps of a run's bound exchanges (vscmg.cosim.exchange.Exchange) on
     ``row``, writing the activity codes into ``activity`` (float64, contiguous)."""
 
     def __init__(self, lib: ctypes.CDLL, exchanges: Sequence, row: np.ndarray, activity: np.ndarray):

@@ -32,10 +32,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .cluster import CampaignError, check_scheduler_address, connect, worker_count  # noqa: F401 (the CLI's)
-from .metrics import SETTLING_THRESHOLD_DEG
-from .output import write_atomic
-from .study import RunSpec, Study, content_hash, expand, file_digest
+from vscmg.campaigns.cluster import CampaignError, check_scheduler_address, connect, worker_count  # noqa: F401 (the CLI's)
+from vscmg.campaigns.study import RunSpec, Study, content_hash, expand, file_digest
+from vscmg.results.metrics import SETTLING_THRESHOLD_DEG
+from vscmg.results.output import write_atomic
 
 RUNS_DIR = "runs"
 STAT_METRICS_SKIP = ("completed",)
@@ -85,10 +85,10 @@ def execute_run(spec: RunSpec, ssp: tuple[str, bytes], replace: dict[str, tuple[
     if files:
         local = {param: str(_materialise(name, digest, data)) for param, (name, digest, data) in files.items()}
         spec = replaced(spec, overrides={**spec.overrides, **local})
-    from . import supervisor
-    from .master import ConfigurationError, Master, SimulationError
-    from .recording import SpoolRecorder
-    from .writer import write_run
+    from vscmg.cosim import supervisor
+    from vscmg.cosim.master import ConfigurationError, Master, SimulationError
+    from vscmg.results.recording import SpoolRecorder
+    from vscmg.results.writer import write_run
 
     t0 = time.perf_counter()
     ssp_path = _materialise("system.ssp", ssp[0], ssp[1])
@@ -151,9 +151,9 @@ class Campaign:
     """A study's runs in an output folder; ``run()`` executes what is not done yet."""
 
     def __init__(self, study: Study, ssp: str | Path, out: str | Path, ssp_by_units: dict[int, Path] | None = None):
-        from .results import SUMMARY_METRICS
-        from .ssp import read_all_structures, read_parameter_set, string_parameters, system_parameter_values
-        from .study import check_against_system
+        from vscmg.campaigns.study import check_against_system
+        from vscmg.cosim.ssp import read_all_structures, read_parameter_set, string_parameters, system_parameter_values
+        from vscmg.results.files import SUMMARY_METRICS
 
         self.study, self.out = study, Path(out)
         self.ssp = {4: Path(ssp)}
@@ -400,11 +400,11 @@ class Campaign:
 
     def figures(self) -> list[Path]:
         """The study's overlay figures (one colour per variant) and, for Monte Carlo, histograms."""
-        from .imports import import_frozen
-        from .results import load_result
-        from .ssp import connector_units, read_all_structures
+        from vscmg.cosim.ssp import connector_units, read_all_structures
+        from vscmg.imports import import_frozen
+        from vscmg.results.files import load_result
 
-        plots = import_frozen("vscmg.plots")  # matplotlib
+        plots = import_frozen("vscmg.results.plots")  # matplotlib
         paths = []
         units = connector_units(read_all_structures(self.ssp[4]))  # the same names for any number of units
         finished = [r for r in self.records if r.status in ("done", "skipped")]

@@ -1,5 +1,5 @@
 /* The master's exchange of one communication point and the steps after it, compiled
- * (vscmg/native_exchange.py builds and binds it; vscmg/exchange.py is the same in Python).
+ * (vscmg/cosim/native_exchange.py builds and binds it; vscmg/cosim/exchange.py is the same in Python).
  *
  * For each component in the visiting order: its early inputs gathered from the row and set
  * (fmi2SetReal), its Real outputs read straight into their columns (fmi2GetReal), its flags

@@ -33,9 +33,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .core.reference import ATTITUDE_MODES
-from .core.scenarios import COMMUNICATION_STEP, REGULATION_STOP_TIME, Table51, table_5_1_initial_state
-from .core.spacecraft import default_geometry, table_5_1_spacecraft
+from vscmg.core.reference import ATTITUDE_MODES
+from vscmg.core.scenarios import COMMUNICATION_STEP, REGULATION_STOP_TIME, Table51, table_5_1_initial_state
+from vscmg.core.spacecraft import default_geometry, table_5_1_spacecraft
 
 COMPONENTS = ("Reference", "Controller", "WheelMotors", "GimbalMotors", "Plant", "Sensors", "Disturbance")
 """The blocks of the default system (SystemStructure.ssd)."""
@@ -144,7 +144,7 @@ def base_name(variable: str) -> str:
 
 SYSTEM = "spacecraft"
 """Prefix of the system's own parameters: ``spacecraft.I_Ws[1]`` is the wheel inertia of unit 1
-wherever the spacecraft is modelled (SSP annotation; vscmg.configuration expands it)."""
+wherever the spacecraft is modelled (SSP annotation; vscmg.cosim.configuration expands it)."""
 SPACECRAFT_MODELS = ("Plant", "TorquePlant", "Controller")
 """The blocks that model the whole spacecraft (declare_spacecraft's parameters)."""
 SPACECRAFT_USES = {"g_g": ("Disturbance",), "g_s0": ("Disturbance",), "I_Ws": ("WheelMotors", "PowerSystem")}
@@ -212,7 +212,7 @@ def table_5_1_parameters(n: int = 4, law: int = 1) -> dict[str, float | int]:
 def table_5_2_parameters(n: int = 4, law: int = 2) -> dict[str, float | int]:
     """The tracking scenario (Table 5.2, SPEC §12.2/12.4): Table 5.1 with the Iridium 25578
     target-pointing reference and the same power profile."""
-    from .core.orbit import CAPE_CANAVERAL, EARTH_RATE, IRIDIUM_ELEMENTS, IRIDIUM_EPOCH, MU_EARTH, julian_date
+    from vscmg.core.orbit import CAPE_CANAVERAL, EARTH_RATE, IRIDIUM_ELEMENTS, IRIDIUM_EPOCH, MU_EARTH, julian_date
 
     params: dict[str, float | int] = dict(table_5_1_parameters(n, law))
     params["Reference.mode"] = ATTITUDE_MODES.index("orbit") + 1
@@ -230,7 +230,7 @@ def _choice(family, name: str) -> int:
 
 def actuators_gain_parameters(n: int = 4) -> dict[str, float | int]:
     """Regulation with both motor sets at a uniform gain of 0.9 (thesis §6.5)."""
-    from .core.actuators import GIMBAL_MOTORS, WHEEL_MOTORS
+    from vscmg.core.actuators import GIMBAL_MOTORS, WHEEL_MOTORS
 
     params = dict(table_5_1_parameters(n, law=1))
     params.update({"WheelMotors.model": _choice(WHEEL_MOTORS, "gain"), "WheelMotors.gain": 0.9,
@@ -241,7 +241,7 @@ def actuators_gain_parameters(n: int = 4) -> dict[str, float | int]:
 def actuators_dc_parameters(n: int = 4) -> dict[str, float | int]:
     """Regulation with DC wheel motors and geared DC gimbal motors (SPEC §9; defaults in
     vscmg/core/actuators.py, sources in docs/models.md)."""
-    from .core.actuators import GIMBAL_MOTORS, WHEEL_MOTORS
+    from vscmg.core.actuators import GIMBAL_MOTORS, WHEEL_MOTORS
 
     params = dict(table_5_1_parameters(n, law=1))
     params.update({"WheelMotors.model": _choice(WHEEL_MOTORS, "dc_motor"),
@@ -266,7 +266,7 @@ REALISTIC_SENSORS = {
 
 def sensors_realistic_parameters(n: int = 4) -> dict[str, float | int]:
     """Regulation with the realistic sensor model and typical small-satellite values."""
-    from .core.sensors import SENSORS
+    from vscmg.core.sensors import SENSORS
 
     params = dict(table_5_1_parameters(n, law=1))
     params["Sensors.model"] = _choice(SENSORS, "realistic")
@@ -299,7 +299,7 @@ def tracking_torque_parameters(n: int = 4) -> dict[str, float | int]:
     """Tracking (Table 5.2, controller I) on the torque-input plant with ideal servo drives and no
     limits: computed torque (the plant's load torque + inertia x command) with a fast gimbal-rate
     loop, so the gimbal motors' torques show the gyroscopic loads of the manoeuvre."""
-    from .core.drives import DRIVE_MODES
+    from vscmg.core.drives import DRIVE_MODES
 
     params = _for_torque_plant(table_5_2_parameters(n, law=1))
     servo = DRIVE_MODES.index("servo") + 1
@@ -333,8 +333,8 @@ def hardware_realistic_parameters(n: int = 4) -> dict[str, float | int]:
     the realistic sensors with a spacecraft-grade gyro, and the Estimator tuned from them; the
     drives start running (armatures carrying current) and the Controller's power loop makes the
     wheels' electrical power track P_ref."""
-    from .core.actuators import GIMBAL_MOTORS, WHEEL_MOTORS
-    from .core.drives import DRIVE_MODES
+    from vscmg.core.actuators import GIMBAL_MOTORS, WHEEL_MOTORS
+    from vscmg.core.drives import DRIVE_MODES
 
     params = _for_torque_plant(sensors_estimated_parameters(n))
     for name, value in SPACE_GRADE_GYRO.items():
@@ -363,7 +363,7 @@ def ipacs_orbit_parameters(n: int = 4) -> dict[str, float | int]:
     """Tracking (Table 5.2, controller I) over three orbits with the PowerSystem driving P_ref:
     a 4.4 m^2 sun-tracking array (28 %, 1677 W in sunlight) and a 680 W constant load, i.e.
     the +1000 W / -680 W literature levels of SPEC §12.3, now from the orbit and the bus."""
-    from .core.orbit import IRIDIUM_EPOCH, julian_date, sun_direction
+    from vscmg.core.orbit import IRIDIUM_EPOCH, julian_date, sun_direction
 
     params: dict[str, float | int] = dict(table_5_2_parameters(n, law=1))
     params.update(_vector("Reference.sun_direction", sun_direction(julian_date(IRIDIUM_EPOCH) + IPACS_SUN_DAYS)))
@@ -374,7 +374,7 @@ def ipacs_orbit_parameters(n: int = 4) -> dict[str, float | int]:
 
 def ipacs_battery_parameters(n: int = 4) -> dict[str, float | int]:
     """``ipacs-orbit`` with a battery as the bus storage and the cluster doing attitude control only."""
-    from .core.power import STORAGE_KINDS
+    from vscmg.core.power import STORAGE_KINDS
 
     params = ipacs_orbit_parameters(n)
     params["PowerSystem.storage"] = STORAGE_KINDS.index("external") + 1
@@ -436,8 +436,8 @@ TORQUE_STEP_SETS = tuple(name for variant in TORQUE_VARIANTS for name in sets_of
 
 
 def system_variants():
-    """The further system structures of system.ssp (vscmg.ssp_write.SystemVariant), with their sets."""
-    from .ssp_write import SystemVariant
+    """The further system structures of system.ssp (vscmg.system.ssp_write.SystemVariant), with their sets."""
+    from vscmg.system.ssp_write import SystemVariant
 
     power = (*COMPONENTS, POWER_COMPONENTS[0])
     torque = tuple(TORQUE_PLANT if c == "Plant" else c for c in COMPONENTS)

@@ -37,7 +37,7 @@ from pathlib import Path
 
 from fmpy import extract
 
-from .user_cache import cache_folder
+from vscmg.user_cache import cache_folder
 
 try:
     import fcntl
@@ -45,7 +45,7 @@ except ImportError:  # not POSIX: entries are not locked (pruning may then remov
     fcntl = None
 
 WORKBENCH_MARK = "resources/vscmg_fmu/build_config.json"
-"""The member only FMUs built by the workbench carry (vscmg.build)."""
+"""The member only FMUs built by the workbench carry (vscmg.system.build)."""
 CACHE_ENTRIES = 64
 """Unpacked FMUs kept in the cache (nine builds of the seven-FMU system and a few more)."""
 COMPLETE = ".complete"

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .fmi import Slave
+from vscmg.cosim.fmi import Slave
 
 
 @dataclass

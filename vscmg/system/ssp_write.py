@@ -21,8 +21,7 @@ from xml.etree.ElementTree import Element, SubElement, indent, register_namespac
 
 from fmpy import read_model_description
 
-from .output import write_atomic
-from .ssp import (
+from vscmg.cosim.ssp import (
     NS,
     OUTPUT_ANNOTATION,
     SSD_NAME,
@@ -36,6 +35,7 @@ from .ssp import (
     read_member,
     read_system,
 )
+from vscmg.results.output import write_atomic
 
 BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad", "factor", "offset")
 

@@ -3,7 +3,7 @@
 It resolves variable names to value references, applies typed start values,
 captures the FMU's log so that a failing call raises :class:`FmuError` naming the
 component, the FMI call, the simulation time and the FMU's own message, and owns
-the folder the FMU was unpacked to (unless it is a cache entry, vscmg/extraction.py).
+the folder the FMU was unpacked to (unless it is a cache entry, vscmg/cosim/extraction.py).
 """
 
 from __future__ import annotations
@@ -26,8 +26,8 @@ from fmpy.fmi2 import (
     fmi2CallbackLoggerTYPE,
 )
 
-from .extraction import unpacked
-from .pythonfmu_fixes import free_after_failure
+from vscmg.cosim.extraction import unpacked
+from vscmg.cosim.pythonfmu_fixes import free_after_failure
 
 # fmpy's logger proxy (which formats variadic messages) keeps one callback per process, so
 # all instances share one logger that routes each message by its instance name.
@@ -264,7 +264,7 @@ class Slave:
 
     def function_address(self, call: str) -> int:
         """Address of the FMU's function ``call`` (e.g. "fmi2DoStep"), for the bound calls and a
-        compiled caller (vscmg/native_exchange.py); ``handle`` is the instance to pass it."""
+        compiled caller (vscmg/cosim/native_exchange.py); ``handle`` is the instance to pass it."""
         return ctypes.cast(getattr(self._fmu.dll, call), ctypes.c_void_p).value
 
     @property

@@ -25,7 +25,7 @@ from typing import Protocol
 
 import numpy as np
 
-from .configuration import (  # noqa: F401 (the master's errors and parsers, imported from here by callers)
+from vscmg.cosim.configuration import (  # noqa: F401 (the master's errors and parsers, imported from here by callers)
     AlgebraicLoopError,
     ConfigurationError,
     InitializationError,
@@ -33,7 +33,7 @@ from .configuration import (  # noqa: F401 (the master's errors and parsers, imp
     parse_assignments,
     typed_value,
 )
-from .exchange import (  # noqa: F401
+from vscmg.cosim.exchange import (  # noqa: F401
     ACTIVITY_SLOTS,
     TIMING_EVERY,
     Component,
@@ -44,10 +44,10 @@ from .exchange import (  # noqa: F401
     exchange_timed,
     exchange_untimed,
 )
-from .fmi import FmuError, Slave
-from .metrics import RunMetrics
-from .recording import CHUNK_ROWS, MemoryRecorder, Recorder, Result
-from .schedule import MODES, Grid, experiment_grid, feedthrough_order, power_lag, visiting_order  # noqa: F401
+from vscmg.cosim.fmi import FmuError, Slave
+from vscmg.cosim.schedule import MODES, Grid, experiment_grid, feedthrough_order, power_lag, visiting_order  # noqa: F401
+from vscmg.results.metrics import RunMetrics
+from vscmg.results.recording import CHUNK_ROWS, MemoryRecorder, Recorder, Result
 
 
 class Observer(Protocol):
@@ -71,7 +71,7 @@ class SimulationError(RuntimeError):
 
 class Master(SystemSetup):
     """Run a system (``SystemSetup``: the SSP, its FMUs and parameters, checked) with a fixed step:
-    instantiate, schedule (vscmg.schedule), exchange (vscmg.exchange) and record (a Recorder;
+    instantiate, schedule (vscmg.cosim.schedule), exchange (vscmg.cosim.exchange) and record (a Recorder;
     the metrics watch every point)."""
 
     def __init__(
@@ -87,10 +87,10 @@ class Master(SystemSetup):
         self.observer = observer
         """What watches every communication point: ``observer(columns, step, power lag, power command)``
         makes an object with ``update_rows(rows)`` and ``summary() -> (figures, warnings)``, which go
-        into the run's meta (``metrics``, ``warnings``); the workbench's is vscmg.metrics.RunMetrics."""
+        into the run's meta (``metrics``, ``warnings``); the workbench's is vscmg.results.metrics.RunMetrics."""
         self.activity = np.zeros(ACTIVITY_SLOTS)
         """[time of the current point, activity code of the call under way (activity_code)]; a
-        supervisor (vscmg.supervisor) puts it in memory it shares with the process running this."""
+        supervisor (vscmg.cosim.supervisor) puts it in memory it shares with the process running this."""
         self._row: np.ndarray | None = None
         self._visiting: list[str] = []
         self._ran = False
@@ -239,9 +239,9 @@ class Master(SystemSetup):
         return result
 
     def _native(self, exchanges: list, row: np.ndarray):
-        """The compiled exchange of these bound exchanges (vscmg/native_exchange.py), or None
+        """The compiled exchange of these bound exchanges (vscmg/cosim/native_exchange.py), or None
         where it is not built or the activity slots are not a float64 array."""
-        from . import native_exchange
+        from vscmg.cosim import native_exchange
 
         lib = native_exchange.library()
         if lib is None or not isinstance(self.activity, np.ndarray):

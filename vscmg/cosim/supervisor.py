@@ -6,7 +6,7 @@ whole run with it.  :func:`run_supervised` forks the process after the Master ha
 checked the system (before any FMU is loaded) and lets the child run it:
 
 * the child writes every recorded row to the spool file as it is recorded (one unbuffered
-  write, vscmg.recording.SpoolRecorder), so rows survive its death;
+  write, vscmg.results.recording.SpoolRecorder), so rows survive its death;
 * before each FMI call it writes the current time and (component, call) into memory shared
   with this process (``Master.activity``), so this process can say where it died or hangs;
 * this process waits, forwards an interrupt (the child stops at its next communication
@@ -32,9 +32,9 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .master import ConfigurationError, Master, Result, SimulationError, decode_activity
-from .pipes import receive, send
-from .recording import SpoolRecorder
+from vscmg.cosim.master import ConfigurationError, Master, Result, SimulationError, decode_activity
+from vscmg.pipes import receive, send
+from vscmg.results.recording import SpoolRecorder
 
 INTERRUPT_GRACE = 1.0
 """Seconds a child gets to reach its next communication point after an interrupt."""

@@ -19,19 +19,20 @@ import atexit
 import hashlib
 import importlib.util
 import json
-import py_compile
 import shutil
+import subprocess
 import sys
 import tempfile
 import zipfile
 from pathlib import Path
 
-from . import components, workbench
-from .build_options import add_arguments
-from .core import native
-from .pythonfmu_fixes import patch_fmu
+from vscmg import components
+from vscmg.core import native
+from vscmg.cosim.pythonfmu_fixes import patch_fmu
+from vscmg.system import workbench
+from vscmg.system.build_options import add_arguments
 
-PACKAGE = Path(__file__).resolve().parent
+PACKAGE = Path(__file__).resolve().parent.parent
 CORE = PACKAGE / "core"
 FMI_LAYER = PACKAGE / "fmu"
 SLAVES = Path(components.__file__).resolve().parent
@@ -98,7 +99,7 @@ def _stage_bundle(staging: Path, model: str, n: int, bid: str) -> Path:
         f'    raise ImportError("VSCMG Workbench FMUs need Python >= {PYTHON_TEXT}; the host\'s interpreter is "\n'
         "                      + sys.version.split()[0])\n\n"
         f'BUNDLE_ID = "{bid}"\n\n'
-        f"from .core import {modules}  # noqa: E402,F401\n"
+        f"from vscmg.core import {modules}  # noqa: E402,F401\n"
         "from . import fmu  # noqa: E402,F401\n"
     )
     # free_after_failure: the slaves keep what pythonfmu would release twice after a failure
@@ -252,6 +253,30 @@ def make_reproducible(fmu: Path) -> None:
     part.replace(fmu)
 
 
+_COMPILE = """
+import json, py_compile, sys
+for source, cfile, dfile in json.loads(sys.stdin.read()):
+    try:
+        py_compile.compile(source, cfile=cfile, dfile=dfile, doraise=True,
+                           invalidation_mode=py_compile.PycInvalidationMode.CHECKED_HASH)
+    except py_compile.PyCompileError as exc:
+        print(dfile + ": " + exc.msg, file=sys.stderr)
+        sys.exit(1)
+"""
+
+
+def _compile_fresh(fmu: Path, jobs: list[tuple[str, str, str]]) -> None:
+    """Compile (source, pyc, name in the FMU) in a new interpreter: marshal marks an object it
+    meets twice by its reference count, so bytecode compiled in a process that has imported the
+    same modules differs from a fresh one's (the build would not be reproducible)."""
+    if not jobs:
+        return
+    proc = subprocess.run([sys.executable, "-I", "-c", _COMPILE], input=json.dumps(jobs), capture_output=True,
+                          text=True)
+    if proc.returncode:
+        raise BuildError(f"{fmu}: {proc.stderr.strip() or 'the bytecode compiler failed'}")
+
+
 def add_bytecode(fmu: Path) -> None:
     """Put the compiled bytecode of every Python file of the FMU's resources beside it
     (``__pycache__/<name>.<this interpreter's tag>.pyc``, checked against the source's hash, so
@@ -263,20 +288,18 @@ def add_bytecode(fmu: Path) -> None:
     names = {info.filename for info, _ in members}
     added = []
     with tempfile.TemporaryDirectory(prefix="vscmg_pyc_") as tmp:
-        for info, data in members:
+        jobs = []
+        for i, (info, data) in enumerate(members):
             if not (info.filename.startswith("resources/") and info.filename.endswith(".py")):
                 continue
             target = importlib.util.cache_from_source(info.filename)
             if target in names:
                 continue
-            source, compiled = Path(tmp) / "source.py", Path(tmp) / "compiled.pyc"
+            source = Path(tmp) / f"{i}.py"
             source.write_bytes(data)
-            try:
-                py_compile.compile(str(source), cfile=str(compiled), dfile=info.filename, doraise=True,
-                                   invalidation_mode=py_compile.PycInvalidationMode.CHECKED_HASH)
-            except py_compile.PyCompileError as exc:
-                raise BuildError(f"{fmu}: {info.filename} does not compile: {exc.msg}") from None
-            added.append((target, compiled.read_bytes()))
+            jobs.append((target, info.filename, source, source.with_suffix(".pyc")))
+        _compile_fresh(fmu, [(str(s), str(c), d) for _, d, s, c in jobs])
+        added = [(target, compiled.read_bytes()) for target, _, _, compiled in jobs]
     if not added:
         return
     part = fmu.with_name(fmu.name + ".part")
@@ -291,7 +314,7 @@ def add_bytecode(fmu: Path) -> None:
 def stamp(model: str, n: int) -> str:
     import pythonfmu
 
-    sources = shared_sources() + [slave_source(model), Path(__file__), PACKAGE / "pythonfmu_fixes.py"]
+    sources = shared_sources() + [slave_source(model), Path(__file__), PACKAGE / "cosim" / "pythonfmu_fixes.py"]
     return _digest(sources, f"n={n};pythonfmu={pythonfmu.__version__};python={sys.implementation.cache_tag}")
 
 
@@ -321,15 +344,15 @@ def build_all(out: Path, n: int = 4, models: list[str] | None = None, force: boo
             if not quiet:
                 print(f"{model}: built {target}")
         result[model] = target
-    from . import native_exchange
+    from vscmg.cosim import native_exchange
 
     native_exchange.build()  # the master's compiled exchange, so that the first run does not compile it
     return result
 
 
 def build_ssp(fmus: dict[str, Path], target: Path, n: int = 4, quiet: bool = False) -> Path:
-    """Write system.ssp: the block diagram of vscmg.workbench with its parameter sets."""
-    from .ssp_write import ParameterSetSpec, write_ssp
+    """Write system.ssp: the block diagram of vscmg.system.workbench with its parameter sets."""
+    from vscmg.system.ssp_write import ParameterSetSpec, write_ssp
 
     sets = [ParameterSetSpec(name, text, workbench.parameter_set(name, n))
             for name, text in workbench.PARAMETER_SETS.items()]

@@ -8,8 +8,8 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from .configuration import AlgebraicLoopError, ConfigurationError
-from .exchange import Component
+from vscmg.cosim.configuration import AlgebraicLoopError, ConfigurationError
+from vscmg.cosim.exchange import Component
 
 MODES = ("propagate", "jacobi")
 MAX_STEPS = 10**9
@@ -148,7 +148,7 @@ def visiting_order(order: list[str], components: Mapping[str, Component]) -> lis
 
 def power_lag(sources: Sources, components: Mapping[str, Component], plant: str | None,
               power_command: str | None, mode: str) -> int | None:
-    """Steps between the power command and the plant's P_W it commands (see vscmg.metrics), or None."""
+    """Steps between the power command and the plant's P_W it commands (see vscmg.results.metrics), or None."""
     if power_command is None or plant not in components:
         return None
     start = tuple(power_command.split(".", 1))

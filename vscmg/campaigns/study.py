@@ -49,7 +49,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .studies import builtin_studies
+from vscmg.campaigns.studies import builtin_studies
 
 DEFAULT_METRICS = (
     "attitude_error_final_deg", "settling_time_s", "peak_gimbal_rate_deg_s", "min_singularity_measure_Nms",
@@ -77,7 +77,7 @@ class RunSpec:
     output_interval: float | None
     units: int
     sample: int | None = None  # Monte-Carlo run index
-    step_timeout: float | None = None  # [s] one FMI call may take (vscmg.supervisor)
+    step_timeout: float | None = None  # [s] one FMI call may take (vscmg.cosim.supervisor)
 
     def describe(self) -> str:
         """The overrides as one cell of summary.csv."""
@@ -343,7 +343,7 @@ def check_against_system(study: Study, system, metrics_known: tuple[str, ...]) -
         close = difflib.get_close_matches(unknown_metrics[0], metrics_known, n=1)
         raise StudyError(f"{where}: metrics: '{unknown_metrics[0]}' is not a metric of a run"
                          + (f" (did you mean '{close[0]}'?)" if close else f" (known: {', '.join(metrics_known)})"))
-    from .ssp import string_parameters
+    from vscmg.cosim.ssp import string_parameters
 
     parameters = {f"{c}.{name}" for c, info in system.components.items()
                   for name, (kind, _) in info.connectors.items() if kind == "parameter"} | string_parameters(system)

@@ -8,8 +8,8 @@ import json
 import sys
 from pathlib import Path
 
-from . import __version__
-from .console import Interrupts, Progress
+from vscmg import __version__
+from vscmg.cli.console import Interrupts, Progress
 
 INTERRUPTED = 130
 """Exit status of a command stopped by SIGINT or SIGTERM (results up to then are written)."""
@@ -31,11 +31,11 @@ def _replacements(items: list[str]) -> dict[str, str]:
 
 
 def cmd_run(args, interrupts: Interrupts) -> int:
-    from . import supervisor
-    from .master import ConfigurationError, Master, SimulationError, parse_assignments
-    from .output import OutputError, OutputFolder
-    from .recording import SpoolRecorder
-    from .writer import BackgroundWriter
+    from vscmg.cosim import supervisor
+    from vscmg.cosim.master import ConfigurationError, Master, SimulationError, parse_assignments
+    from vscmg.results.output import OutputError, OutputFolder
+    from vscmg.results.recording import SpoolRecorder
+    from vscmg.results.writer import BackgroundWriter
 
     master = folder = recorder = helper = None
     try:
@@ -118,8 +118,8 @@ def _write_failure(folder, result, exc: OSError, figures: bool) -> str:
     they need; the temporaries are removed, and summary.json lists both where it still fits."""
     import shutil
 
-    from .output import human_size, write_atomic
-    from .results import expected_sizes, finite_or_none
+    from vscmg.results.files import expected_sizes, finite_or_none
+    from vscmg.results.output import human_size, write_atomic
 
     folder.remove_leftovers()
     sizes = expected_sizes(result.data, figures)
@@ -145,8 +145,8 @@ def _write_failure(folder, result, exc: OSError, figures: bool) -> str:
 def _write_run(result, folder, args, progress: Progress, interrupts: Interrupts, helper=None) -> None:
     """Every result file of a run (binary first, summary.json last), then the figures.  A signal
     now does not stop the writing (``interrupts`` only sets a flag): what was computed is kept."""
-    from .results import run_label
-    from .writer import write_run
+    from vscmg.results.files import run_label
+    from vscmg.results.writer import write_run
 
     write_run(result, folder, run_label(result.meta), figures=not args.no_plots, helper=helper,
               stage=lambda name: progress.stage(name if name.startswith("drawing") else f"writing {name}"))
@@ -157,7 +157,7 @@ def _system_for_units(ssp: Path, units: int, out: Path) -> Path:
     """The SSP for n units: the given one for 4, else built (once) into DIR/.fmus<n>/system.ssp."""
     if units == 4:
         return ssp
-    from .build import build_all, build_ssp
+    from vscmg.system.build import build_all, build_ssp
 
     target = out / f".fmus{units}"
     fmus = build_all(target, n=units, quiet=True)
@@ -165,18 +165,18 @@ def _system_for_units(ssp: Path, units: int, out: Path) -> Path:
 
 
 def cmd_build_fmus(args, interrupts: Interrupts) -> int:
-    from .build import run
+    from vscmg.system.build import run
 
     return run(args, Path())
 
 
 def cmd_study(args, interrupts: Interrupts) -> int:
-    from .campaign import Campaign, CampaignError, check_scheduler_address, print_progress, worker_count
-    from .master import ConfigurationError
-    from .output import OutputError, OutputFolder
-    from .results import SUMMARY_METRICS
-    from .ssp import SspError, read_all_structures
-    from .study import StudyError, check_against_system, load_study
+    from vscmg.campaigns.campaign import Campaign, CampaignError, check_scheduler_address, print_progress, worker_count
+    from vscmg.campaigns.study import StudyError, check_against_system, load_study
+    from vscmg.cosim.master import ConfigurationError
+    from vscmg.cosim.ssp import SspError, read_all_structures
+    from vscmg.results.files import SUMMARY_METRICS
+    from vscmg.results.output import OutputError, OutputFolder
 
     folder = None
     try:
@@ -227,8 +227,8 @@ def cmd_study(args, interrupts: Interrupts) -> int:
 
 
 def cmd_compare(args, interrupts: Interrupts) -> int:
-    from .output import OutputError, OutputFolder
-    from .results import load_result
+    from vscmg.results.files import load_result
+    from vscmg.results.output import OutputError, OutputFolder
 
     labels = args.labels or [Path(p).name for p in args.runs]
     if len(labels) != len(args.runs):
@@ -240,9 +240,9 @@ def cmd_compare(args, interrupts: Interrupts) -> int:
     except (FileNotFoundError, OutputError, ValueError, OSError) as exc:
         return _fail(str(exc))
     try:
-        from .imports import import_frozen
+        from vscmg.imports import import_frozen
 
-        paths = import_frozen("vscmg.plots").compare_figures(results, labels, folder.path)
+        paths = import_frozen("vscmg.results.plots").compare_figures(results, labels, folder.path)
     finally:
         folder.release()
     print("wrote " + ", ".join(str(p) for p in paths))
@@ -250,9 +250,9 @@ def cmd_compare(args, interrupts: Interrupts) -> int:
 
 
 def cmd_reference_table(args, interrupts: Interrupts) -> int:
-    from .master import ConfigurationError, parse_assignments
-    from .output import OutputError, check_file_target
-    from .reference_table import export_reference
+    from vscmg.cosim.master import ConfigurationError, parse_assignments
+    from vscmg.results.output import OutputError, check_file_target
+    from vscmg.system.reference_table import export_reference
 
     try:
         out = check_file_target(args.out)
@@ -265,9 +265,9 @@ def cmd_reference_table(args, interrupts: Interrupts) -> int:
 
 
 def cmd_export_ssp(args, interrupts: Interrupts) -> int:
-    from .output import OutputError, check_file_target
-    from .ssp import SspError
-    from .ssp_write import export_ssp
+    from vscmg.cosim.ssp import SspError
+    from vscmg.results.output import OutputError, check_file_target
+    from vscmg.system.ssp_write import export_ssp
 
     try:
         if args.stop is not None and not (args.stop > 0 and args.stop < float("inf")):
@@ -283,7 +283,7 @@ def cmd_export_ssp(args, interrupts: Interrupts) -> int:
 
 
 def cmd_info(args, interrupts: Interrupts) -> int:
-    from .ssp import SspError, read_all_structures
+    from vscmg.cosim.ssp import SspError, read_all_structures
 
     ssps = [t for t in args.targets if t.endswith(".ssp")]
     components = [t for t in args.targets if not t.endswith(".ssp")]
@@ -294,7 +294,7 @@ def cmd_info(args, interrupts: Interrupts) -> int:
     except SspError as exc:
         return _fail(str(exc))
     if components:
-        from .master import ConfigurationError
+        from vscmg.cosim.master import ConfigurationError
 
         try:
             print(_component_table(system, components[0]))
@@ -326,8 +326,8 @@ def _component_table(system, name: str) -> str:
 
     from fmpy import read_model_description
 
-    from .master import ConfigurationError
-    from .ssp import extract_member
+    from vscmg.cosim.master import ConfigurationError
+    from vscmg.cosim.ssp import extract_member
 
     if name not in system.components:
         raise ConfigurationError(f"'{system.path}' has no component '{name}' "
@@ -361,7 +361,7 @@ def build_parser() -> argparse.ArgumentParser:
     build = sub.add_parser("build-fmus", help="build the FMUs and system.ssp (from this install or checkout)",
                            description="Build the FMUs (pythonfmu) into --out and write system.ssp; an FMU is "
                            "rebuilt only when its sources, n or pythonfmu changed.")
-    from .build_options import add_arguments
+    from vscmg.system.build_options import add_arguments
 
     add_arguments(build, Path())
     build.set_defaults(func=cmd_build_fmus)
@@ -411,7 +411,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     study = sub.add_parser("study", help="run a study (thesis ch. 6 batteries, Monte-Carlo campaigns) on local or "
                                           "Dask workers")
-    from .studies import builtin_studies
+    from vscmg.campaigns.studies import builtin_studies
 
     study.add_argument("study", metavar="NAME_OR_FILE", help=f"a built-in study ({', '.join(builtin_studies())}) "
                        "or a study TOML file")
@@ -448,7 +448,7 @@ def console_main() -> None:
     someone else's FMU cannot replace the status).  A reader that closes the pipe early
     (``vscmg info | head``) ends the command quietly.
     """
-    from .pythonfmu_fixes import exit_without_teardown
+    from vscmg.cosim.pythonfmu_fixes import exit_without_teardown
 
     try:
         code = main()

@@ -15,17 +15,17 @@ import numpy as np  # noqa: E402
 from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-from .metrics import plant_of  # noqa: E402
-from .output import write_atomic  # noqa: E402
-from .pipes import receive, send  # noqa: E402
-from .recording import Result  # noqa: E402
-from .results import (  # noqa: E402
+from vscmg.pipes import receive, send  # noqa: E402
+from vscmg.results.files import (  # noqa: E402
     SETTLING_THRESHOLD_DEG,
     attitude_error_deg,
     error_rotation_deg,
     power_command,
     unit_count,
 )
+from vscmg.results.metrics import plant_of  # noqa: E402
+from vscmg.results.output import write_atomic  # noqa: E402
+from vscmg.results.recording import Result  # noqa: E402
 
 RPM_PER_RAD_S = 60.0 / (2.0 * np.pi)
 
@@ -211,7 +211,7 @@ def has_estimator(result: Result) -> bool:
 def estimator_figure(result: Result, path: Path, title: str = "") -> Path:
     """Attitude and gyro-bias estimation errors per B axis against the filter's own +-3 sigma
     (SPEC §17): the attitude error is the rotation vector from the estimate to the truth."""
-    from .core.attitude import error_rotation_vectors
+    from vscmg.core.attitude import error_rotation_vectors
 
     d = _thin(result.data)
     t = d["time"]
@@ -319,7 +319,7 @@ def power_figure(result: Result, path: Path, title: str = "") -> Path:
     drives also their electrical power P_elec and its difference to P_ref.
 
     With a row at every communication point the difference is the tracking error
-    P_W(t_k) - P_ref(t_k-lag) (see vscmg.metrics); with thinned rows it is the same-time
+    P_W(t_k) - P_ref(t_k-lag) (see vscmg.results.metrics); with thinned rows it is the same-time
     difference, labelled as such (it includes the zero-order-hold lag).
     """
     meta = result.meta

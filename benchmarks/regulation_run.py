@@ -45,7 +45,7 @@ def main() -> int:
     parser.add_argument("--step", type=float, default=0.1)
     args = parser.parse_args()
 
-    from vscmg.cosim.master import run
+    from vscmg.cosim.service import run
 
     walls = []
     best = None

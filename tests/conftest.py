@@ -31,7 +31,7 @@ def system_ssp(fmus, tmp_path_factory) -> Path:
 @pytest.fixture(scope="session")
 def regulation_runs(system_ssp):
     """The 1000 s regulation scenario at h = 0.1 s with controllers I and II (run once per session)."""
-    from vscmg.cosim.master import run
+    from vscmg.cosim.service import run
 
     return {law: run(system_ssp, parameters=f"regulation-controller{law}") for law in (1, 2)}
 

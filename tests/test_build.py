@@ -8,7 +8,8 @@ from pathlib import Path
 import pytest
 
 from vscmg.cosim import pythonfmu_fixes as fmu_binary
-from vscmg.cosim.pythonfmu_fixes import PatchError, find_unload_destructor, patch_export_library, patch_fmu
+from vscmg.cosim.pythonfmu_fixes import find_unload_destructor, patch_export_library, patch_fmu
+from vscmg.errors import PatchError
 
 
 def shipped_library() -> bytes:
@@ -161,7 +162,7 @@ def test_the_same_sources_build_the_same_bytes_and_a_content_derived_guid(fmus, 
     with zipfile.ZipFile(dated) as z:
         assert {i.date_time for i in z.infolist()} == {(2025, 12, 18, 0, 0, 0)}
     monkeypatch.setenv("SOURCE_DATE_EPOCH", "yesterday")
-    from vscmg.system.build import BuildError
+    from vscmg.errors import BuildError
 
     with pytest.raises(BuildError, match="SOURCE_DATE_EPOCH='yesterday'"):
         build_one("Disturbance", 4, tmp_path / "bad")

@@ -2,7 +2,8 @@
 
 import pytest
 
-from vscmg.campaigns.cluster import LOCAL_CLUSTER_SETTINGS, CampaignError, check_scheduler_address, connect
+from vscmg.campaigns.cluster import LOCAL_CLUSTER_SETTINGS, check_scheduler_address, connect
+from vscmg.errors import CampaignError
 
 
 def _settings_here() -> dict:

@@ -6,9 +6,10 @@ import zipfile
 import numpy as np
 import pytest
 
-from vscmg.cosim.configuration import ConfigurationError, SystemSetup
-from vscmg.cosim.master import run
+from vscmg.cosim.configuration import SystemSetup
+from vscmg.cosim.service import run
 from vscmg.cosim.ssp import read_all_structures, read_system
+from vscmg.errors import ConfigurationError
 from vscmg.system import workbench
 
 

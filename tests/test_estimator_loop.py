@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from vscmg.core.attitude import error_angles, error_rotation_vectors
-from vscmg.cosim.master import run
+from vscmg.cosim.service import run
 
 STOP = 600.0
 

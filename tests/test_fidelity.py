@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from vscmg.cosim.master import run
+from vscmg.cosim.service import run
 
 ROOT = Path(__file__).resolve().parents[1]
 UNITS = range(1, 5)
@@ -115,7 +115,8 @@ def test_native_fmu_swapped_in_matches_the_python_block(system_ssp, native_distu
 
 
 def test_native_fmu_that_lacks_a_connector_is_refused(system_ssp, fmus):
-    from vscmg.cosim.master import ConfigurationError, Master
+    from vscmg.cosim.master import Master
+    from vscmg.errors import ConfigurationError
 
     with pytest.raises(ConfigurationError, match=r"--replace Disturbance=.*incompatible with component Disturbance: "
                                                  r"missing input"):
@@ -129,8 +130,28 @@ def test_disturbance_table_through_the_fmu(system_ssp, tmp_path):
     t = result["time"]
     np.testing.assert_allclose(result["Disturbance.tau_d[1]"], 0.02 * t, rtol=1e-12, atol=1e-15)
     np.testing.assert_allclose(result["Disturbance.tau_d[3]"], -0.005 * t, rtol=1e-12, atol=1e-15)
-    from vscmg.cosim.master import InitializationError
+    from vscmg.errors import InitializationError
 
     covers = r"Disturbance.*'table'.*covers 0 \.\. 10 s, the run needs 0 \.\. 20 s"
     with pytest.raises(InitializationError, match=covers):
         run(system_ssp, stop=20.0, set={"Disturbance.model": "table", "Disturbance.table": str(table)})
+
+
+def test_native_and_python_disturbance_give_each_model_one_code(system_ssp, native_disturbance):
+    """A parameter set written for one Disturbance selects the same model in the other: every model
+    the native FMU offers has the Python FMU's code for the same name (both modelDescriptions)."""
+    from fmpy import read_model_description
+
+    from vscmg.cosim.fmi import choices
+    from vscmg.cosim.ssp import extract_member, read_system
+
+    python_fmu = extract_member(system_ssp, read_system(system_ssp).components["Disturbance"].source,
+                                native_disturbance.parent)
+
+    def model_choices(fmu):
+        variable = next(v for v in read_model_description(str(fmu)).modelVariables if v.name == "model")
+        return choices(variable)
+
+    native, python = model_choices(native_disturbance), model_choices(python_fmu)
+    assert set(native) == {"none", "constant", "gravity_gradient"}
+    assert {name: python[name] for name in native} == native

@@ -8,8 +8,10 @@ from vscmg.core.control import ControlGains
 from vscmg.core.reference import PowerProfile
 from vscmg.core.scenarios import Table51
 from vscmg.core.steering import SteeringGains
-from vscmg.cosim.master import AlgebraicLoopError, ConfigurationError, Master, SimulationError, run
+from vscmg.cosim.master import Master, SimulationError
 from vscmg.cosim.schedule import check_cycles
+from vscmg.cosim.service import run
+from vscmg.errors import AlgebraicLoopError, ConfigurationError
 from vscmg.results.files import attitude_error_deg, summarize
 from vscmg.system import build as build_fmus
 

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from vscmg.core.power import SOLAR_CONSTANT
-from vscmg.cosim.master import run
+from vscmg.cosim.service import run
 from vscmg.results.files import BUS_METRICS, summarize
 from vscmg.results.metrics import RunMetrics
 from vscmg.system.workbench import parameter_set

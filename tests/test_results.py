@@ -121,7 +121,7 @@ def test_recorders_refuse_tables_they_cannot_hold(tmp_path, monkeypatch):
 
 
 def test_metrics_use_every_point_whatever_is_recorded(system_ssp):
-    from vscmg.cosim.master import run
+    from vscmg.cosim.service import run
 
     full = summarize(run(system_ssp, stop=60.0))
     thin = run(system_ssp, stop=60.0, output_interval=5.0)
@@ -137,7 +137,7 @@ def test_metrics_use_every_point_whatever_is_recorded(system_ssp):
 
 
 def test_the_final_point_is_always_recorded(system_ssp):
-    from vscmg.cosim.master import run
+    from vscmg.cosim.service import run
 
     res = run(system_ssp, stop=1.0, output_interval=5.0)
     np.testing.assert_allclose(res["time"], [0.0, 1.0], atol=1e-12)
@@ -148,7 +148,7 @@ def test_the_final_point_is_always_recorded(system_ssp):
 def test_meta_records_what_was_run(system_ssp, fmus):
     from pathlib import Path
 
-    from vscmg.cosim.master import run
+    from vscmg.cosim.service import run
 
     res = run(system_ssp, stop=1.0, set={"Controller.k": "50"}, replace={"Sensors": fmus["Sensors"]})
     meta = res.meta
@@ -161,7 +161,7 @@ def test_meta_records_what_was_run(system_ssp, fmus):
 
 def test_a_singular_configuration_is_warned_about(system_ssp):
     """All gimbal axes parallel and all spin axes parallel: C1 has rank 2 at every point."""
-    from vscmg.cosim.master import run
+    from vscmg.cosim.service import run
 
     parallel = {}
     for comp in ("Plant", "Controller"):

@@ -9,7 +9,8 @@ from fmpy import read_model_description
 from fmpy.ssp.ssd import read_ssd, read_ssv
 from lxml import etree
 
-from vscmg.cosim.ssp import NS, SspError, read_parameter_set, read_system
+from vscmg.cosim.ssp import NS, read_parameter_set, read_system
+from vscmg.errors import SspError
 from vscmg.results.output import current_umask
 from vscmg.system import workbench
 

@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 
 from vscmg.campaigns.campaign import Campaign
-from vscmg.campaigns.study import StudyError, builtin_studies, expand, load_study
+from vscmg.campaigns.study import builtin_studies, expand, load_study
+from vscmg.errors import StudyError
 
 SHORT = """
 name = "short"

@@ -4,7 +4,7 @@ acceleration-input system of the same scenario."""
 import numpy as np
 import pytest
 
-from vscmg.cosim.master import run
+from vscmg.cosim.service import run
 from vscmg.results.files import summarize
 
 STOP = 5.0

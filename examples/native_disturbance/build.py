@@ -23,6 +23,16 @@ HERE = Path(__file__).resolve().parent
 SOURCE = HERE / "disturbance.c"
 # value references: keep in step with the enum in disturbance.c
 VR = {"tau_d": 0, "beta": 10, "r_N": 20, "I_T": 30, "gamma": 100, "Omega": 200, "offset": 300, "mu_earth": 303}
+MODELS = ("none", "constant", "gravity_gradient")
+"""The Python Disturbance's models this FMU implements, under the same Integer codes."""
+
+
+def model_codes() -> dict[str, int]:
+    """Each model's code, from the one list of the workbench (vscmg.core.disturbances: a parameter set
+    written for the Python block selects the same model here)."""
+    from vscmg.core.disturbances import DISTURBANCES
+
+    return {name: DISTURBANCES.get(name).CODE for name in MODELS}
 
 
 def fmi_headers() -> Path:
@@ -83,10 +93,11 @@ def model_description(n: int) -> bytes:
              start=0.0, variability="fixed")
     real("mu_earth", VR["mu_earth"], "parameter", "m3/s2", "Gravitational parameter [m^3/s^2]", start=3.986004418e14,
          variability="fixed")
+    codes = model_codes()
+    choices = ", ".join(f"{code} = {name}" for name, code in codes.items())
     sv = SubElement(variables, "ScalarVariable", name="model", valueReference="0", causality="parameter",
-                    variability="fixed", initial="exact",
-                    description="Disturbance model. Choices: 1 = none, 2 = constant, 3 = gravity_gradient")
-    SubElement(sv, "Integer", start="1")
+                    variability="fixed", initial="exact", description=f"Disturbance model. Choices: {choices}")
+    SubElement(sv, "Integer", start=str(codes["none"]))
     index["model"] = len(variables)
 
     structure = SubElement(root, "ModelStructure")
@@ -114,8 +125,10 @@ def build(out: Path, n: int = 4, compiler: str = "cc", defines: tuple[str, ...] 
     suffix = {"linux64": ".so", "darwin64": ".dylib", "win64": ".dll"}[platform]
     with tempfile.TemporaryDirectory(prefix="native_disturbance_") as tmp:
         library = Path(tmp) / f"Disturbance{suffix}"
+        codes = [f"-DMODEL_{name.upper()}={code}" for name, code in model_codes().items()]
         subprocess.run([cc, "-shared", "-fPIC", "-O2", "-std=c99", "-Wall", "-Wextra", "-Werror", f"-DN_UNITS={n}",
-                        *(f"-D{d}" for d in defines), f"-I{fmi_headers()}", str(SOURCE), "-o", str(library), "-lm"],
+                        *codes, *(f"-D{d}" for d in defines), f"-I{fmi_headers()}", str(SOURCE), "-o", str(library),
+                        "-lm"],
                        check=True)
         out.parent.mkdir(parents=True, exist_ok=True)
         with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as z:

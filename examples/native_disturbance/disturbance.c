@@ -4,9 +4,9 @@
  * It has the Disturbance connectors of the workbench's block diagram (docs/models.md):
  * inputs beta[0..3], r_N[1..3], I_T[1,1]..I_T[3,3], gamma[1..n], Omega[1..n] and the
  * output tau_d[1..3] (N m, body frame B), and computes
- *   model 1 none:             tau_d = 0
- *   model 2 constant:         tau_d = offset
- *   model 3 gravity_gradient: tau_d = 3 mu / |r|^3  r_B x (I_T r_B) + offset,
+ *   model none:             tau_d = 0
+ *   model constant:         tau_d = offset
+ *   model gravity_gradient: tau_d = 3 mu / |r|^3  r_B x (I_T r_B) + offset,
  *                             r_B = L_BN(beta) r_N / |r_N|  (beta scalar first, N -> B)
  *                             (the Python block's model = gravity_gradient, model_2 = constant)
  * from the current inputs (direct feedthrough).  N_UNITS (the number of VSCMGs) is set
@@ -33,6 +33,12 @@
 #if defined(FAULT_AT) && FAULT_KIND == 1
 #include <signal.h>
 static void raise_segfault(void) { raise(SIGSEGV); }
+#endif
+
+/* the models' Integer codes: build.py passes the Python Disturbance's (vscmg/core/disturbances.py), so a
+ * parameter set selects the same model in either FMU */
+#if !defined(MODEL_NONE) || !defined(MODEL_CONSTANT) || !defined(MODEL_GRAVITY_GRADIENT)
+#error "build with build.py, which defines MODEL_NONE, MODEL_CONSTANT and MODEL_GRAVITY_GRADIENT"
 #endif
 
 /* value references (build.py writes the same numbers into modelDescription.xml) */
@@ -85,9 +91,9 @@ static int compute(Instance *c) {
     const fmi2Real *b = x + VR_BETA, *rn = x + VR_R_N, *I = x + VR_I_T, *off = x + VR_OFFSET;
     int i;
     for (i = 0; i < 3; i++) tau[i] = 0.0;
-    if (c->model == 1) return 0;
+    if (c->model == MODEL_NONE) return 0;
     for (i = 0; i < 3; i++) tau[i] = off[i];
-    if (c->model == 2) return 0;
+    if (c->model == MODEL_CONSTANT) return 0;
     {
         double r = sqrt(rn[0] * rn[0] + rn[1] * rn[1] + rn[2] * rn[2]);
         double u[3], rb[3], Ir[3], L[3][3], k;
@@ -134,7 +140,7 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, f
     c->cb = cb;
     c->name = copy_text(name ? name : "Disturbance");
     if (!c->name) { free(c); return NULL; }
-    c->model = 1;
+    c->model = MODEL_NONE;
     c->real[VR_BETA] = 1.0;
     c->real[VR_MU] = 3.986004418e14;
     return c;
@@ -155,9 +161,10 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tol_on, fmi2Real tol
 fmi2Status fmi2EnterInitializationMode(fmi2Component c) { (void)c; return fmi2OK; }
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     Instance *s = (Instance *)c;
-    if (s->model < 1 || s->model > 3) {
-        say(s, fmi2Error, "Disturbance (native): parameter 'model': must be one of 1 = none, 2 = constant, "
-                          "3 = gravity_gradient; got %d", (int)s->model);
+    if (s->model != MODEL_NONE && s->model != MODEL_CONSTANT && s->model != MODEL_GRAVITY_GRADIENT) {
+        say(s, fmi2Error, "Disturbance (native): parameter 'model': must be one of %d = none, %d = constant, "
+                          "%d = gravity_gradient; got %d", MODEL_NONE, MODEL_CONSTANT, MODEL_GRAVITY_GRADIENT,
+            (int)s->model);
         return fmi2Error;
     }
     if (!(s->real[VR_MU] > 0.0)) {
@@ -171,7 +178,7 @@ fmi2Status fmi2Terminate(fmi2Component c) { (void)c; return fmi2OK; }
 fmi2Status fmi2Reset(fmi2Component c) {
     Instance *s = (Instance *)c;
     memset(s->real, 0, sizeof s->real);
-    s->model = 1;
+    s->model = MODEL_NONE;
     s->real[VR_BETA] = 1.0;
     s->real[VR_MU] = 3.986004418e14;
     s->initialized = 0;

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from vscmg.core import native
-from vscmg.cosim.master import run
+from vscmg.cosim.service import run
 
 BETA_GAMMA_RAD = 1e-8
 OMEGA_REL = 1e-10

@@ -4,8 +4,9 @@ import pytest
 from lxml import etree
 
 import vscmg.cosim.ssp
-from vscmg.cosim.master import ConfigurationError, Master
-from vscmg.cosim.ssp import NS, SspError, read_system
+from vscmg.cosim.master import Master
+from vscmg.cosim.ssp import NS, read_system
+from vscmg.errors import ConfigurationError, SspError
 
 from .conftest import connections, find_connection, rewrite_ssp
 

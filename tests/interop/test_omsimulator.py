@@ -6,7 +6,7 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 import pytest
 
-from vscmg.cosim.master import run
+from vscmg.cosim.service import run
 from vscmg.system import workbench
 from vscmg.system.ssp_write import export_ssp
 

@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from vscmg.cosim.master import run
+from vscmg.cosim.service import run
 from vscmg.cosim.ssp import read_parameter_set, read_system
 from vscmg.system import workbench
 from vscmg.system.ssp_write import export_ssp

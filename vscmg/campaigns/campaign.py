@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vscmg.campaigns.cluster import CampaignError, check_scheduler_address, connect, worker_count  # noqa: F401 (the CLI's)
+from vscmg.campaigns.cluster import check_scheduler_address, connect, worker_count  # noqa: F401 (the CLI's)
 from vscmg.campaigns.study import RunSpec, Study, content_hash, expand, file_digest
 from vscmg.results.metrics import SETTLING_THRESHOLD_DEG
 from vscmg.results.output import write_atomic
@@ -85,8 +85,9 @@ def execute_run(spec: RunSpec, ssp: tuple[str, bytes], replace: dict[str, tuple[
     if files:
         local = {param: str(_materialise(name, digest, data)) for param, (name, digest, data) in files.items()}
         spec = replaced(spec, overrides={**spec.overrides, **local})
-    from vscmg.cosim import supervisor
-    from vscmg.cosim.master import ConfigurationError, Master, SimulationError
+    from vscmg.cosim.master import Master
+    from vscmg.cosim.service import simulate
+    from vscmg.errors import ConfigurationError
     from vscmg.results.recording import SpoolRecorder
     from vscmg.results.writer import write_run
 
@@ -103,19 +104,16 @@ def execute_run(spec: RunSpec, ssp: tuple[str, bytes], replace: dict[str, tuple[
             scratch.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryDirectory(prefix=".vscmg-run-", dir=scratch) as tmp:
             recorder = SpoolRecorder(Path(tmp) / ".results.spool")
-            settings = {"stop_time": spec.stop, "step": spec.step, "output_interval": spec.output_interval}
+            settings = {"stop_time": spec.stop, "step": spec.step, "output_interval": spec.output_interval,
+                        "mode": spec.mode}
             try:
                 # the SSP's FMUs extracted once beside this worker's copy of it (named by its digest)
                 master = Master(ssp_path, spec.parameters, dict(spec.overrides), replacements,
                                 extract_to=ssp_path.parent / "members")
-                try:  # the FMUs in a child process where it can fork: a crash or hang fails this run only
-                    if supervisor.available():
-                        result = supervisor.run_supervised(master, recorder, step_timeout=spec.step_timeout,
-                                                           **settings)
-                    else:
-                        result = master.run(**settings)
-                except SimulationError as exc:
-                    out["error"], result = str(exc), exc.result
+                # the FMUs in a child process where it can fork: a crash or hang fails this run only
+                result, failed = simulate(master, recorder, step_timeout=spec.step_timeout, **settings)
+                if failed is not None:
+                    out["error"] = str(failed)
             except (ConfigurationError, ValueError) as exc:
                 out["error"] = str(exc)
                 return out

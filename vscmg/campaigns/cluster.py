@@ -9,10 +9,7 @@ import os
 import signal
 from contextlib import contextmanager
 
-
-class CampaignError(ValueError):
-    """The campaign cannot start: a wrong scheduler address, a bad worker count."""
-
+from vscmg.errors import CampaignError
 
 SCHEDULER_TIMEOUT = 5.0
 """Seconds a scheduler gets to answer (a TCP connection first, then Dask's handshake)."""

@@ -6,7 +6,7 @@ A study file (TOML) has
     description = "..."
     [base]                      # what every run starts from
     parameters = "regulation-controller1"   # a parameter set of the SSP
-    stop = 1000.0               # [s]; step, output_interval, units (n of VSCMGs) optional
+    stop = 1000.0               # [s]; step, output_interval, units (n of VSCMGs), mode optional
     set = { "Controller.mu" = 1e-4 }        # SSP-name overrides
     replace = { "Sensors" = "my/Sensors.fmu" }
     [[variant]]                 # one run each (none: a single 'baseline' run)
@@ -50,6 +50,8 @@ from pathlib import Path
 import numpy as np
 
 from vscmg.campaigns.studies import builtin_studies
+from vscmg.cosim import algorithms
+from vscmg.errors import StudyError
 
 DEFAULT_METRICS = (
     "attitude_error_final_deg", "settling_time_s", "peak_gimbal_rate_deg_s", "min_singularity_measure_Nms",
@@ -57,9 +59,6 @@ DEFAULT_METRICS = (
 )
 DISTRIBUTIONS = ("normal", "uniform", "truncated_normal", "unit_quaternion", "seed")
 
-
-class StudyError(ValueError):
-    """A study file is missing or breaks a rule; the message names the file and the entry."""
 
 
 @dataclass(frozen=True)
@@ -78,6 +77,7 @@ class RunSpec:
     units: int
     sample: int | None = None  # Monte-Carlo run index
     step_timeout: float | None = None  # [s] one FMI call may take (vscmg.cosim.supervisor)
+    mode: str = algorithms.DEFAULT  # the master's algorithm (vscmg.cosim.algorithms)
 
     def describe(self) -> str:
         """The overrides as one cell of summary.csv."""
@@ -199,6 +199,8 @@ def _replace_table(where: str, value):
 RUN_KEYS = {
     "parameters": TEXT, "stop": POSITIVE, "step": POSITIVE, "output_interval": POSITIVE, "units": UNITS,
     "set": _parameter_table(SET_VALUE), "replace": _replace_table, "step_timeout": POSITIVE,
+    "mode": _Check(f"one of {', '.join(algorithms.names())} (the master's algorithm)",
+                   lambda v: v in algorithms.names()),
 }
 """What [base] and each [[variant]] may give (a variant overrides the base)."""
 VARIANT_KEYS = {"name": NAME, "label": TEXT, "scale": _parameter_table(NUMBER), **RUN_KEYS}
@@ -408,7 +410,8 @@ def expand(study: Study, base_values: dict[str, dict[str, str]]) -> list[RunSpec
         replace = {**study.base.get("replace", {}), **v.get("replace", {})}
         common = dict(variant=v["name"], parameters=pset, replace=replace, stop=_merged(study, v, "stop"),
                       step=_merged(study, v, "step"), output_interval=_merged(study, v, "output_interval"),
-                      units=int(_merged(study, v, "units", 4)), step_timeout=_merged(study, v, "step_timeout"))
+                      units=int(_merged(study, v, "units", 4)), step_timeout=_merged(study, v, "step_timeout"),
+                      mode=_merged(study, v, "mode", algorithms.DEFAULT))
         label = str(v.get("label", v["name"]))
         if study.runs is None:
             runs.append(RunSpec(name=v["name"], label=label, overrides=overrides, **common))
@@ -485,6 +488,8 @@ def content_hash(spec: RunSpec, ssp_digest: str, replace_digests: dict[str, str]
     fields = asdict(spec)
     for key in ("name", "label", "variant", "sample"):
         fields.pop(key)
+    if fields["mode"] == algorithms.DEFAULT:  # the hash of a run from before the algorithm could be chosen
+        fields.pop("mode")
     fields["replace"] = dict(sorted(replace_digests.items()))
     fields["ssp"] = ssp_digest
     if file_digests:

@@ -31,9 +31,11 @@ def _replacements(items: list[str]) -> dict[str, str]:
 
 
 def cmd_run(args, interrupts: Interrupts) -> int:
-    from vscmg.cosim import supervisor
-    from vscmg.cosim.master import ConfigurationError, Master, SimulationError, parse_assignments
-    from vscmg.results.output import OutputError, OutputFolder
+    from vscmg.cosim.configuration import parse_assignments
+    from vscmg.cosim.master import Master
+    from vscmg.cosim.service import simulate
+    from vscmg.errors import ConfigurationError, OutputError
+    from vscmg.results.output import OutputFolder
     from vscmg.results.recording import SpoolRecorder
     from vscmg.results.writer import BackgroundWriter
 
@@ -44,27 +46,18 @@ def cmd_run(args, interrupts: Interrupts) -> int:
             replace = _replacements(args.replace)
             master = Master(args.ssp, args.parameters, overrides, replace)
             master.grid(args.stop, args.step, args.start, args.output_interval)  # checked before the folder
-            folder = OutputFolder.claim(args.out, Path("results") / (master.parameter_set_name or "run"),
+            folder = OutputFolder.claim(args.out, Path("results") / (master.setup.parameter_set_name or "run"),
                                         args.overwrite)
             # the second core formats the CSV while the run goes on (forked before the FMUs load)
             helper = BackgroundWriter(folder.path, figures=not args.no_plots) if BackgroundWriter.available() else None
             recorder = SpoolRecorder(folder.path / ".results.spool")
             progress = Progress(sys.stderr.isatty() and not args.quiet)
-            failed = None
             settings = {"stop_time": args.stop, "step": args.step, "start_time": args.start,
                         "output_interval": args.output_interval, "mode": args.mode,
                         "progress": progress if progress.enabled else None,
                         "should_stop": interrupts.is_set}
-            try:
-                if supervisor.available():  # the FMUs in a child process: a crash or a hang costs no row
-                    started = (lambda columns: helper.started(columns, recorder.path)) if helper else None
-                    result = supervisor.run_supervised(master, recorder, step_timeout=args.step_timeout,
-                                                       on_columns=started, **settings)
-                else:
-                    recorder.on_open = helper.started if helper else None
-                    result = master.run(recorder=recorder, **settings)
-            except SimulationError as exc:
-                failed, result = exc, exc.result
+            started = (lambda columns: helper.started(columns, recorder.path)) if helper else None
+            result, failed = simulate(master, recorder, step_timeout=args.step_timeout, on_columns=started, **settings)
         except (ConfigurationError, OutputError, ValueError) as exc:
             if helper is not None:
                 helper.abandon()
@@ -171,12 +164,12 @@ def cmd_build_fmus(args, interrupts: Interrupts) -> int:
 
 
 def cmd_study(args, interrupts: Interrupts) -> int:
-    from vscmg.campaigns.campaign import Campaign, CampaignError, check_scheduler_address, print_progress, worker_count
-    from vscmg.campaigns.study import StudyError, check_against_system, load_study
-    from vscmg.cosim.master import ConfigurationError
-    from vscmg.cosim.ssp import SspError, read_all_structures
+    from vscmg.campaigns.campaign import Campaign, check_scheduler_address, print_progress, worker_count
+    from vscmg.campaigns.study import check_against_system, load_study
+    from vscmg.cosim.ssp import read_all_structures
+    from vscmg.errors import CampaignError, ConfigurationError, OutputError, SspError, StudyError
     from vscmg.results.files import SUMMARY_METRICS
-    from vscmg.results.output import OutputError, OutputFolder
+    from vscmg.results.output import OutputFolder
 
     folder = None
     try:
@@ -227,8 +220,9 @@ def cmd_study(args, interrupts: Interrupts) -> int:
 
 
 def cmd_compare(args, interrupts: Interrupts) -> int:
+    from vscmg.errors import OutputError
     from vscmg.results.files import load_result
-    from vscmg.results.output import OutputError, OutputFolder
+    from vscmg.results.output import OutputFolder
 
     labels = args.labels or [Path(p).name for p in args.runs]
     if len(labels) != len(args.runs):
@@ -250,8 +244,9 @@ def cmd_compare(args, interrupts: Interrupts) -> int:
 
 
 def cmd_reference_table(args, interrupts: Interrupts) -> int:
-    from vscmg.cosim.master import ConfigurationError, parse_assignments
-    from vscmg.results.output import OutputError, check_file_target
+    from vscmg.cosim.master import parse_assignments
+    from vscmg.errors import ConfigurationError, OutputError
+    from vscmg.results.output import check_file_target
     from vscmg.system.reference_table import export_reference
 
     try:
@@ -265,8 +260,8 @@ def cmd_reference_table(args, interrupts: Interrupts) -> int:
 
 
 def cmd_export_ssp(args, interrupts: Interrupts) -> int:
-    from vscmg.cosim.ssp import SspError
-    from vscmg.results.output import OutputError, check_file_target
+    from vscmg.errors import OutputError, SspError
+    from vscmg.results.output import check_file_target
     from vscmg.system.ssp_write import export_ssp
 
     try:
@@ -283,7 +278,8 @@ def cmd_export_ssp(args, interrupts: Interrupts) -> int:
 
 
 def cmd_info(args, interrupts: Interrupts) -> int:
-    from vscmg.cosim.ssp import SspError, read_all_structures
+    from vscmg.cosim.ssp import read_all_structures
+    from vscmg.errors import SspError
 
     ssps = [t for t in args.targets if t.endswith(".ssp")]
     components = [t for t in args.targets if not t.endswith(".ssp")]
@@ -294,7 +290,7 @@ def cmd_info(args, interrupts: Interrupts) -> int:
     except SspError as exc:
         return _fail(str(exc))
     if components:
-        from vscmg.cosim.master import ConfigurationError
+        from vscmg.errors import ConfigurationError
 
         try:
             print(_component_table(system, components[0]))
@@ -326,8 +322,8 @@ def _component_table(system, name: str) -> str:
 
     from fmpy import read_model_description
 
-    from vscmg.cosim.master import ConfigurationError
     from vscmg.cosim.ssp import extract_member
+    from vscmg.errors import ConfigurationError
 
     if name not in system.components:
         raise ConfigurationError(f"'{system.path}' has no component '{name}' "
@@ -374,8 +370,11 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--stop", type=float, metavar="T", help="stop time [s] (default: the SSP's)")
     run.add_argument("--step", type=float, metavar="H", help="communication step [s] (default: the SSP's)")
     run.add_argument("--output-interval", type=float, metavar="DT", help="record every DT seconds (multiple of H)")
-    run.add_argument("--mode", choices=("propagate", "jacobi"), default="propagate",
-                     help="propagate feedthrough at each point (default) or Jacobi exchange")
+    from vscmg.cosim import algorithms
+
+    run.add_argument("--mode", choices=algorithms.names(), default=algorithms.DEFAULT,
+                     help="the master's algorithm: " + "; ".join(f"{name}: {cls.summary}"
+                                                               for name, cls in algorithms.REGISTRY.items()))
     run.add_argument("--replace", "-r", action="append", metavar="COMP=FMU", help="swap a component's FMU")
     run.add_argument("--out", "-o", metavar="DIR", help="output folder (default: results/<parameter set>[-N])")
     run.add_argument("--overwrite", action="store_true", help="allow writing into a folder that holds results")

@@ -3,7 +3,11 @@
 from __future__ import annotations
 
 
-class ParameterError(ValueError):
+class WorkbenchError(Exception):
+    """The root of every error the workbench raises on purpose (the host's are in vscmg.errors)."""
+
+
+class ParameterError(WorkbenchError, ValueError):
     """A parameter breaks a rule; the message names the variable and the rule.
 
     ``component`` is filled in by the FMU adapters (e.g. ``"Plant"``) so that the

@@ -16,6 +16,8 @@ from collections.abc import Callable
 
 import numpy as np
 
+from .errors import WorkbenchError
+
 Derivative = Callable[[np.ndarray], np.ndarray]
 
 DEFAULT_TOLERANCE = 1e-12
@@ -42,7 +44,7 @@ for _i, _row in enumerate(_A):
 _E_ROW = np.array(_E)
 
 
-class IntegrationError(RuntimeError):
+class IntegrationError(WorkbenchError, RuntimeError):
     """The error control could not meet the tolerance (step size collapsed)."""
 
 

@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .errors import WorkbenchError
 from .integrator import MAX_SUBSTEPS, IntegrationError
 from .kernel_interface import read as read_interface
 from .spacecraft import Spacecraft
@@ -47,7 +48,7 @@ STEP_INPUT_NOT_FINITE = _C["STEP_INPUT_NOT_FINITE"]
 MAX_UNITS = _C["MAX_UNITS"]
 
 
-class NonFiniteInput(ValueError):
+class NonFiniteInput(WorkbenchError, ValueError):
     """A held input of the compiled Plant step is NaN or infinite (the step was not taken)."""
 
 

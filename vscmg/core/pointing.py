@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .attitude import quaternion_from_dcm
+from .errors import WorkbenchError
 from .orbit import KeplerOrbit, rotating_target
 
 Vec = tuple[float, float, float]
@@ -25,7 +26,7 @@ SINGULAR_LIMIT = 1e-6
 """Smallest |z_R x l_s| (sine of the target-sun angle) for which the frame is defined."""
 
 
-class PointingSingularity(ValueError):
+class PointingSingularity(WorkbenchError, ValueError):
     """The sun lies along the line of sight: the R frame is undefined."""
 
 

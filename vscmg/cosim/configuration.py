@@ -20,7 +20,6 @@ from fmpy import read_model_description
 from vscmg.cosim.fmi import as_choice
 from vscmg.cosim.ssp import (
     ArchiveIdentity,
-    SspError,
     SystemInfo,
     check_connections,
     extract_member,
@@ -28,6 +27,7 @@ from vscmg.cosim.ssp import (
     read_parameter_set,
     read_system,
 )
+from vscmg.errors import ConfigurationError, SspError
 from vscmg.results.metrics import plant_of, unit_count
 
 INT32 = (-(2**31), 2**31 - 1)
@@ -35,16 +35,7 @@ INT32 = (-(2**31), 2**31 - 1)
 
 
 
-class ConfigurationError(ValueError):
-    """The run cannot start: bad SSP, parameter, replacement or experiment setting."""
 
-
-class AlgebraicLoopError(ConfigurationError):
-    """The direct-feedthrough graph has a cycle."""
-
-
-class InitializationError(ConfigurationError):
-    """An FMU rejected its parameters or start values when it was instantiated or initialised."""
 
 
 def _fmi_version(path: Path) -> str | None:
@@ -303,6 +294,12 @@ class SystemSetup:
         archive = self.system.path.resolve()
         return {name: self.replacements.get(name, f"{archive}!/{self.system.components[name].source}")
                 for name in self.system.components}
+
+    @property
+    def roles(self) -> dict[str, str | None]:
+        """What plays which part in the system: ``plant`` (a component), ``power_command`` (a
+        ``Component.output``)."""
+        return {"plant": self.plant, "power_command": self.power_command}
 
     @property
     def plant(self) -> str | None:

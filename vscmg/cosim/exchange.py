@@ -5,8 +5,7 @@ supervisor reads them when a call hangs)."""
 
 from __future__ import annotations
 
-import time as _time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -64,7 +63,7 @@ class Exchange:
     after it; in Jacobi mode every input)."""
 
     def __init__(self, comp: Component, row: np.ndarray, offset: int, column_of: dict[tuple[str, str], int],
-                 jacobi: bool, index: int):
+                 early: list, late: list, index: int):
         slave = comp.slave
         self.comp = comp
         self.code_set, self.code_get, self.code_step = (activity_code(index, c) for c in
@@ -76,7 +75,6 @@ class Exchange:
         self.read_flags = (slave.integer_reader(slave.value_references(comp.outputs[comp.n_real:]), self.flags)
                            if n_flags else None)
         self.flag_columns = slice(offset + comp.n_real, offset + len(comp.outputs))
-        early, late = ([], comp.early_inputs + comp.late_inputs) if jacobi else (comp.early_inputs, comp.late_inputs)
         self.early = self._writer(early, column_of)
         self.late = self._writer(late, column_of)
         self.step = slave.stepper()
@@ -91,9 +89,10 @@ class Exchange:
 
 
 def bind(components: Mapping[str, Component], order: list[str], visiting: list[str], row: np.ndarray,
-         jacobi: bool, index: Mapping[str, int]) -> list[Exchange]:
+         split, index: Mapping[str, int]) -> list[Exchange]:
     """Each component's exchange on ``row`` (columns: time, then the outputs in ``order``),
-    in the ``visiting`` order; ``index``: each component's number in its activity codes."""
+    in the ``visiting`` order; ``split(component)`` says which inputs are early and late (an
+    algorithm's InputPlan); ``index``: each component's number in its activity codes."""
     column_of, offset, offsets = {}, 1, {}
     for name in order:
         comp = components[name]
@@ -101,58 +100,64 @@ def bind(components: Mapping[str, Component], order: list[str], visiting: list[s
         for i, out in enumerate(comp.outputs):
             column_of[(name, out)] = offset + i
         offset += len(comp.outputs)
-    return [Exchange(components[name], row, offsets[name], column_of, jacobi, index[name]) for name in visiting]
+    exchanges = []
+    for name in visiting:
+        plan = split(components[name])
+        exchanges.append(Exchange(components[name], row, offsets[name], column_of, plan.early, plan.late, index[name]))
+    return exchanges
 
-def read(ex: Exchange, row: np.ndarray, clock=_time.perf_counter) -> None:
-    """The component's outputs into their columns of ``row`` (its time: the FMI calls)."""
-    t0 = clock()
-    ex.read_real()
-    if ex.read_flags is not None:
-        ex.read_flags()
-        ex.comp.seconds += clock() - t0
-        row[ex.flag_columns] = ex.flags
-    else:
-        ex.comp.seconds += clock() - t0
-
-def write(ex: Exchange, writer, row: np.ndarray, clock=_time.perf_counter) -> None:
-    """One of the component's input sets from ``row`` (gathered, then set with one call)."""
-    columns, buffer, write = writer
-    row.take(columns, out=buffer)
-    t0 = clock()
-    write()
-    ex.comp.seconds += clock() - t0
-
-def exchange_timed(exchanges: list[Exchange], row: np.ndarray, activity) -> None:
+def exchange(exchanges: list[Exchange], row: np.ndarray, activity, clock=None) -> None:
     """One communication point: each component's early inputs, then its outputs, in the
-    visiting order; then every late input (see Exchange); each component's FMI calls timed;
-    ``activity[1]`` says which call is under way."""
+    visiting order; then every late input (see Exchange).  ``activity[1]`` says which call is
+    under way; with a ``clock`` (``time.perf_counter``) each component's FMI calls are timed into
+    its ``seconds``."""
     for ex in exchanges:
-        if ex.early is not None:
-            activity[1] = ex.code_set
-            write(ex, ex.early, row)
-        activity[1] = ex.code_get
-        read(ex, row)
-    for ex in exchanges:
-        if ex.late is not None:
-            activity[1] = ex.code_set
-            write(ex, ex.late, row)
-
-def exchange_untimed(exchanges: list[Exchange], row: np.ndarray, activity) -> None:
-    """The same exchange without the clock (the points between two timed ones)."""
-    for ex in exchanges:
+        comp = ex.comp
         early = ex.early
         if early is not None:
             activity[1] = ex.code_set
             row.take(early[0], out=early[1])
-            early[2]()
+            if clock is None:
+                early[2]()
+            else:
+                t0 = clock()
+                early[2]()
+                comp.seconds += clock() - t0
         activity[1] = ex.code_get
-        ex.read_real()
+        if clock is None:
+            ex.read_real()
+            if ex.read_flags is not None:
+                ex.read_flags()
+        else:
+            t0 = clock()
+            ex.read_real()
+            if ex.read_flags is not None:
+                ex.read_flags()
+            comp.seconds += clock() - t0
         if ex.read_flags is not None:
-            ex.read_flags()
             row[ex.flag_columns] = ex.flags
     for ex in exchanges:
         late = ex.late
         if late is not None:
             activity[1] = ex.code_set
             row.take(late[0], out=late[1])
-            late[2]()
+            if clock is None:
+                late[2]()
+            else:
+                t0 = clock()
+                late[2]()
+                ex.comp.seconds += clock() - t0
+
+
+def step(exchanges: list[Exchange], t: float, h: float, activity, clock=None, due: Sequence[int] | None = None) -> None:
+    """fmi2DoStep(t, h) of each exchange's component in the visiting order (``due``: only those
+    indices); timed into ``seconds`` with a ``clock``."""
+    for i in range(len(exchanges)) if due is None else due:
+        ex = exchanges[i]
+        activity[1] = ex.code_step
+        if clock is None:
+            ex.step(t, h)
+        else:
+            t0 = clock()
+            ex.step(t, h)
+            ex.comp.seconds += clock() - t0

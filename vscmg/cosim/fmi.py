@@ -28,6 +28,7 @@ from fmpy.fmi2 import (
 
 from vscmg.cosim.extraction import unpacked
 from vscmg.cosim.pythonfmu_fixes import free_after_failure
+from vscmg.errors import WorkbenchError
 
 # fmpy's logger proxy (which formats variadic messages) keeps one callback per process, so
 # all instances share one logger that routes each message by its instance name.
@@ -88,7 +89,7 @@ def as_choice(variable, value):
     return options[name]
 
 
-class FmuError(RuntimeError):
+class FmuError(WorkbenchError, RuntimeError):
     """An FMU call failed; ``component``, ``call``, ``time`` and the FMU's ``detail``."""
 
     def __init__(self, component: str, call: str, time: float | None, detail: str):

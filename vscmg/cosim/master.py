@@ -1,51 +1,28 @@
 """Fixed-step co-simulation master for the workbench's SSP (fmpy ``FMU2Slave`` instances).
 
-At each communication point t_k = t0 + k h (never accumulated):
-
-* ``propagate`` (default): components are visited in topological order of the
-  declared direct-feedthrough graph (ModelStructure dependencies), so each block's
-  outputs at t_k reflect its inputs at t_k.  Commands computed from the
-  measurement and reference at t_k are therefore applied over [t_k, t_k + h].
-* ``jacobi``: every input is set from the outputs as they were read right after
-  the previous step, i.e. without re-evaluating feedthrough at t_k (one step of
-  delay per feedthrough block).  The inputs at t0 are consistent (feedthrough
-  propagated once), as hosts that step every FMU at once (libcosim, ecos) make them
-  in Initialization Mode; fmpy's ``simulate_ssp`` starts its connections at zero.
-
-Then every FMU steps from t_k to t_k + h.  Each FMU gets one batched setReal and
-one batched getReal per step; value references are resolved once.
+At each communication point t_k = t0 + k h (never accumulated) the run's algorithm
+(vscmg.cosim.algorithms: ``propagate``, the default, or ``jacobi``) decides which inputs come from
+which time and which components step; the master instantiates, binds the exchange (one batched
+setReal per input set and one getReal per component, value references resolved once), loops over
+the points, and hands every point to an observer (the metrics) and the recorded ones to a Recorder.
 """
 
 from __future__ import annotations
 
 import time as _time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Protocol
 
 import numpy as np
 
-from vscmg.cosim.configuration import (  # noqa: F401 (the master's errors and parsers, imported from here by callers)
-    AlgebraicLoopError,
-    ConfigurationError,
-    InitializationError,
-    SystemSetup,
-    parse_assignments,
-    typed_value,
-)
-from vscmg.cosim.exchange import (  # noqa: F401
-    ACTIVITY_SLOTS,
-    TIMING_EVERY,
-    Component,
-    Exchange,
-    activity_code,
-    bind,
-    decode_activity,
-    exchange_timed,
-    exchange_untimed,
-)
+from vscmg.cosim import algorithms
+from vscmg.cosim.algorithms.base import propagating_split
+from vscmg.cosim.configuration import SystemSetup
+from vscmg.cosim.exchange import ACTIVITY_SLOTS, TIMING_EVERY, Component, Exchange, activity_code, bind, exchange, step
 from vscmg.cosim.fmi import FmuError, Slave
-from vscmg.cosim.schedule import MODES, Grid, experiment_grid, feedthrough_order, power_lag, visiting_order  # noqa: F401
+from vscmg.cosim.schedule import Grid, experiment_grid, feedthrough_order, power_lag, visiting_order
+from vscmg.errors import ConfigurationError, InitializationError, WorkbenchError
 from vscmg.results.metrics import RunMetrics
 from vscmg.results.recording import CHUNK_ROWS, MemoryRecorder, Recorder, Result
 
@@ -61,7 +38,7 @@ class Observer(Protocol):
 ObserverFactory = Callable[[list[str], float, "int | None", "str | None"], Observer]
 
 
-class SimulationError(RuntimeError):
+class SimulationError(WorkbenchError, RuntimeError):
     """An FMU failed during the run; ``result`` holds everything recorded until then."""
 
     def __init__(self, message: str, result: Result):
@@ -69,10 +46,11 @@ class SimulationError(RuntimeError):
         self.result = result
 
 
-class Master(SystemSetup):
-    """Run a system (``SystemSetup``: the SSP, its FMUs and parameters, checked) with a fixed step:
-    instantiate, schedule (vscmg.cosim.schedule), exchange (vscmg.cosim.exchange) and record (a Recorder;
-    the metrics watch every point)."""
+class Master:
+    """Run a system with a fixed step: its set-up (``setup``, a SystemSetup: the SSP, its FMUs and
+    parameters, checked), then instantiate, schedule (vscmg.cosim.schedule), exchange as the
+    algorithm says (vscmg.cosim.algorithms) and record (a Recorder; the observer watches every
+    point)."""
 
     def __init__(
         self,
@@ -91,10 +69,9 @@ class Master(SystemSetup):
         self.activity = np.zeros(ACTIVITY_SLOTS)
         """[time of the current point, activity code of the call under way (activity_code)]; a
         supervisor (vscmg.cosim.supervisor) puts it in memory it shares with the process running this."""
-        self._row: np.ndarray | None = None
         self._visiting: list[str] = []
         self._ran = False
-        super().__init__(ssp, parameter_set, overrides, replace, extract_to)
+        self.setup = SystemSetup(ssp, parameter_set, overrides, replace, extract_to)
 
     def run(
         self,
@@ -102,26 +79,26 @@ class Master(SystemSetup):
         step: float | None = None,
         start_time: float = 0.0,
         output_interval: float | None = None,
-        mode: str = "propagate",
+        mode: str = algorithms.DEFAULT,
         progress: Callable[[float, float], None] | None = None,
         recorder: Recorder | None = None,
         should_stop: Callable[[], bool] | None = None,
     ) -> Result:
         """Simulate; returns the Result or raises SimulationError carrying the partial Result.
 
-        ``recorder`` receives the recorded rows (default: in memory); ``should_stop`` is polled
-        at every communication point: when it returns true the run records that point and
-        stops, with ``meta["interrupted"] = True``.  Input problems (settings, parameters an
-        FMU rejects at initialisation) raise ConfigurationError before any step.
+        ``mode``: the algorithm's name (vscmg.cosim.algorithms.REGISTRY); ``recorder`` receives the
+        recorded rows (default: in memory); ``should_stop`` is polled at every communication point:
+        when it returns true the run records that point and stops, with ``meta["interrupted"] =
+        True``.  Input problems (settings, parameters an FMU rejects at initialisation) raise
+        ConfigurationError before any step.
         """
         try:
             grid = self.grid(stop_time, step, start_time, output_interval)
-            if mode not in MODES:
-                raise ConfigurationError(f"mode must be one of {', '.join(MODES)}, got '{mode}'")
+            algorithm = algorithms.algorithm(mode)
             if self._ran:
                 raise ConfigurationError("a Master runs once (its FMUs are freed afterwards); create a new one")
             self._ran = True
-            return self._run(grid, mode, progress, recorder or MemoryRecorder(), should_stop)
+            return self._run(grid, algorithm, progress, recorder or MemoryRecorder(), should_stop)
         finally:
             self.close()
 
@@ -129,36 +106,35 @@ class Master(SystemSetup):
              output_interval: float | None = None) -> Grid:
         """The checked communication grid of a run; stop time, step and (where it is a multiple of
         the step) the output interval default to the SSP's."""
-        step = self.system.step if step is None else step
-        if output_interval is None and self.system.output_interval and step:
-            ratio = self.system.output_interval / float(step)
+        system = self.setup.system
+        step = system.step if step is None else step
+        if output_interval is None and system.output_interval and step:
+            ratio = system.output_interval / float(step)
             if round(ratio) >= 1 and abs(ratio - round(ratio)) < 1e-9 * ratio:
-                output_interval = self.system.output_interval
-        return experiment_grid(start_time, self.system.stop_time if stop_time is None else stop_time, step,
+                output_interval = system.output_interval
+        return experiment_grid(start_time, system.stop_time if stop_time is None else stop_time, step,
                                output_interval)
 
-    def _run(self, grid: Grid, mode: str, progress, recorder: Recorder, should_stop) -> Result:
+    def _run(self, grid: Grid, algorithm: algorithms.Algorithm, progress, recorder: Recorder, should_stop) -> Result:
         wall0 = _time.perf_counter()
+        setup = self.setup
         order = self._instantiate(grid.start, grid.stop)
         columns = ["time"] + [f"{name}.{out}" for name in order for out in self.components[name].outputs]
         row = np.zeros(len(columns))  # time, then every component's outputs: what the FMUs read into
-        exchanges = self._bind(order, row, jacobi=mode == "jacobi")
-        # the same slots as a memoryview: an element store costs half of numpy's, ~45 a point
-        self._activity_slots = self.activity.data if isinstance(self.activity, np.ndarray) else self.activity
-        initial = self._bind(order, row, jacobi=False) if mode == "jacobi" else exchanges  # consistent at t0
-        self._start(initial, grid.start, jacobi=mode == "jacobi")
+        self.activity[0] = grid.start
+        point = PointExchange(self, order, row, algorithm)
+        self._start(point, algorithm, grid.start)
         try:
             recorder.open(columns, grid.rows)
         except (MemoryError, OSError) as exc:
             raise ConfigurationError(str(exc)) from None
-        lag = power_lag(self.sources, self.components, self.plant, self.power_command, mode)
-        metrics = self.observer(columns, grid.step, lag, self.power_command)
+        lag = power_lag(setup.sources, self.components, setup.plant, setup.power_command, algorithm.feedthrough_delay)
+        metrics = self.observer(columns, grid.step, lag, setup.power_command)
         # every communication point goes through ``points`` (the metrics see all of them); the
         # recorded ones (every ``every``-th, the last, an interrupted one) go on to the recorder
         points = np.empty((min(CHUNK_ROWS, grid.steps + 1), len(columns)))
         recorded = np.zeros(len(points), dtype=bool)
         filled = 0
-
         streaming = recorder.streaming  # each recorded row handed over at once (it survives a crash)
 
         def flush():
@@ -169,20 +145,14 @@ class Master(SystemSetup):
 
         error: FmuError | None = None
         interrupted = False
-        t, h, clock, activity = grid.start, grid.step, _time.perf_counter, self._activity_slots
-        native = self._native(exchanges, row)  # the untimed points' calls compiled, or None
-        k, stepped = 0, grid.start  # stepped: the time of the last fmi2DoStep (an FMU's time)
+        t, h, activity = grid.start, grid.step, point.activity
+        k = 0
         try:
             for k in range(grid.steps + 1):
                 t = grid.start + k * h
                 activity[0] = t
                 timed = k % TIMING_EVERY == 0
-                if native is not None and k:
-                    native.exchange(stepped, timed)
-                elif timed:
-                    exchange_timed(exchanges if k else initial, row, self.activity)
-                else:
-                    exchange_untimed(exchanges, row, activity)
+                point.exchange(k == 0, timed)
                 row[0] = t
                 points[filled] = row
                 interrupted = should_stop is not None and should_stop()
@@ -196,28 +166,13 @@ class Master(SystemSetup):
                     filled = 0
                 if last:
                     break
-                if native is not None:
-                    native.step(t, h, timed)
-                elif timed:
-                    for ex in exchanges:
-                        activity[1] = ex.code_step
-                        t0 = clock()
-                        ex.step(t, h)
-                        ex.comp.seconds += clock() - t0
-                else:
-                    for ex in exchanges:
-                        activity[1] = ex.code_step
-                        ex.step(t, h)
-                stepped = t
+                algorithm.advance(point, k, t, h, timed)
                 if progress is not None:
                     progress(t + h - grid.start, grid.stop - grid.start)
         except FmuError as exc:
             error = exc
         finally:
-            if native is not None:
-                native.add_seconds()
-                for ex in exchanges:  # the FMUs' time as the Python calls would have left it
-                    ex.comp.slave.time = stepped
+            point.finish()
             flush()
             wall = _time.perf_counter() - wall0
             timed_points = k // TIMING_EVERY + 1  # the points 0, TIMING_EVERY, ... up to k
@@ -226,11 +181,12 @@ class Master(SystemSetup):
             self.close()
         data = recorder.close()
         figures, warnings = metrics.summary()
-        meta = self.run_meta(grid, mode)
+        meta = self.run_meta(grid, algorithm.name)
         meta.update({
             "steps_done": k, "wall_time_s": wall, "fmu_time_s": timings, "master_time_s": wall - sum(timings.values()),
             "completed": error is None and not interrupted, "interrupted": interrupted,
             "end_time": t if error is None else error.time, "metrics": figures, "warnings": warnings,
+            "power_lag": lag,
         })
         result = Result(data, meta)
         if error is not None:
@@ -238,40 +194,31 @@ class Master(SystemSetup):
             raise SimulationError(str(error), result)
         return result
 
-    def _native(self, exchanges: list, row: np.ndarray):
-        """The compiled exchange of these bound exchanges (vscmg/cosim/native_exchange.py), or None
-        where it is not built or the activity slots are not a float64 array."""
-        from vscmg.cosim import native_exchange
-
-        lib = native_exchange.library()
-        if lib is None or not isinstance(self.activity, np.ndarray):
-            return None
-        try:
-            return native_exchange.NativeExchange(lib, exchanges, row, self.activity)
-        except ValueError:
-            return None
-
     def run_meta(self, grid: Grid, mode: str) -> dict:
         """What a run's metadata says of its set-up (the run adds how it went)."""
+        setup = self.setup
         return {
-            "ssp": str(self.system.path.resolve()), "parameter_set": self.parameter_set_name, "mode": mode,
+            "ssp": str(setup.system.path.resolve()), "parameter_set": setup.parameter_set_name, "mode": mode,
             "start_time": grid.start, "stop_time": grid.stop, "step": grid.step,
-            "output_interval": grid.every * grid.step, "units": self.unit_count, "overrides": self.overrides,
-            "power_command": self.power_command, "structure": self.system.structure,
-            "replacements": self.replacements, "components": self.component_sources(),
-            "parameters": {f"{c}.{k}": v for c, vals in self.parameters.items() for k, v in vals.items()},
+            "output_interval": grid.every * grid.step, "units": setup.unit_count, "overrides": setup.overrides,
+            "power_command": setup.power_command, "structure": setup.system.structure,
+            "replacements": setup.replacements, "components": setup.component_sources(),
+            "parameters": {f"{c}.{k}": v for c, vals in setup.parameters.items() for k, v in vals.items()},
+            "roles": setup.roles,
+            "feedthrough_delay": algorithms.algorithm(mode).feedthrough_delay,
         }
 
     def _instantiate(self, start_time: float, stop_time: float) -> list[str]:
-        """Instantiate and initialise every FMU, resolve the exchange; returns the visiting order.
+        """Instantiate and initialise every FMU, resolve the exchange; returns the feedthrough order.
 
         An FMU that fails here rejected its parameters or start values: InitializationError.
         """
-        sources = self.sources
-        for index, (name, path) in enumerate(self.fmu_paths.items()):
+        setup = self.setup
+        sources = setup.sources
+        for index, (name, path) in enumerate(setup.fmu_paths.items()):
             self.activity[1] = activity_code(index, "fmi2Instantiate")
             try:
-                slave = Slave(path, instance_name=name, model_description=self.descriptions.get(name))
+                slave = Slave(path, instance_name=name, model_description=setup.descriptions.get(name))
             except (FmuError, OSError, ValueError) as exc:
                 raise InitializationError(initialization_message(name, exc)) from None
             md = slave.model_description
@@ -288,8 +235,8 @@ class Master(SystemSetup):
             self.activity[1] = activity_code(index, "initialisation")
             try:  # Initialization Mode until every input is set (_start)
                 slave.enter_initialization_mode(start_time, stop_time)
-                if self.parameters.get(name):
-                    slave.set_values(self.parameters[name])
+                if setup.parameters.get(name):
+                    slave.set_values(setup.parameters[name])
             except FmuError as exc:
                 raise InitializationError(initialization_message(name, exc)) from None
         for (dc, di), (sc_, so) in sources.items():
@@ -307,33 +254,24 @@ class Master(SystemSetup):
                 (comp.early_inputs if position[src[0]] < position[name] else comp.late_inputs).append((inp, src))
         return order
 
-    def _bind(self, order: list[str], row: np.ndarray, jacobi: bool) -> list[Exchange]:
+    def bind(self, order: list[str], row: np.ndarray, split) -> list[Exchange]:
         """Each component's exchange on ``row``, in the visiting order (see exchange.bind)."""
-        self._row = row
-        index = {name: i for i, name in enumerate(self.system.components)}
-        return bind(self.components, order, self._visiting, row, jacobi, index)
+        index = {name: i for i, name in enumerate(self.setup.system.components)}
+        return bind(self.components, order, self._visiting, row, split, index)
 
     def close(self) -> None:
         """Free every FMU instance and delete the extracted archive (safe to call again)."""
         for comp in self.components.values():
             comp.slave.close()
-        super().close()
+        self.setup.close()
 
-    def _start(self, exchanges: list[Exchange], start: float, jacobi: bool) -> None:
-        """The exchange at the start time, in Initialization Mode (FMI 2.0: inputs are set before
-        fmi2ExitInitializationMode), then every FMU leaves it.  Propagation: once, in the visiting
-        order.  Jacobi: to a fixed point, as libcosim and ecos do, so that an output whose initial
-        value follows inputs set after it was read (the Plant's power and torques at t0, fed back
-        through the PowerSystem) is read again (at most one pass per component).  A failure here
-        is an FMU rejecting its parameters or start values: InitializationError."""
+    def _start(self, point: PointExchange, algorithm: algorithms.Algorithm, start: float) -> None:
+        """The exchange at the start time in Initialization Mode (FMI 2.0: inputs are set before
+        fmi2ExitInitializationMode), as the algorithm says, then every FMU leaves it.  A failure
+        here is an FMU rejecting its parameters or start values: InitializationError."""
         self.activity[0] = start
         try:
-            exchange_timed(exchanges, self._row, self.activity)
-            for _ in range(len(exchanges) if jacobi else 0):
-                before = self._row.copy()
-                exchange_timed(exchanges, self._row, self.activity)
-                if np.array_equal(before, self._row):
-                    break
+            algorithm.start(point.exchange_first, point.row.copy, len(self.components))
             for index, name in enumerate(self.components):
                 self.activity[1] = activity_code(index, "fmi2ExitInitializationMode")
                 self.components[name].slave.exit_initialization_mode()
@@ -341,6 +279,64 @@ class Master(SystemSetup):
             if exc.call != "fmi2ExitInitializationMode":  # an exchange call: say when it was made
                 exc = FmuError(exc.component, f"{exc.call} in Initialization Mode", exc.time, exc.detail)
             raise InitializationError(initialization_message(exc.component, exc)) from None
+
+
+class PointExchange:
+    """The exchange and steps of one run's communication points on the master's ``row``: bound
+    once as the algorithm splits the inputs; the first point (and Initialization Mode) with the
+    consistent split where the algorithm asks for one, and in Python; the others through the
+    compiled exchange (vscmg/cosim/native_exchange.py) where it is built, else in Python; every
+    TIMING_EVERY-th point timed."""
+
+    def __init__(self, master: Master, order: list[str], row: np.ndarray, algorithm: algorithms.Algorithm):
+        self.row = row
+        self.activity = master.activity.data if isinstance(master.activity, np.ndarray) else master.activity
+        """The activity slots as a memoryview (an element store costs half of numpy's)."""
+        self._master_activity = master.activity
+        self.exchanges = master.bind(order, row, algorithm.split)
+        own_split = type(algorithm).split is not algorithms.Algorithm.split
+        consistent = algorithm.consistent_start() and own_split
+        self.first = master.bind(order, row, propagating_split) if consistent else self.exchanges
+        self.native = self._native()
+        self.stepped = float(master.activity[0])  # the time of the last fmi2DoStep (an FMU's time)
+
+    def _native(self):
+        from vscmg.cosim import native_exchange
+
+        lib = native_exchange.library()
+        if lib is None or not isinstance(self._master_activity, np.ndarray):
+            return None
+        try:
+            return native_exchange.NativeExchange(lib, self.exchanges, self.row, self._master_activity)
+        except ValueError:
+            return None
+
+    def exchange_first(self) -> None:
+        """The exchange of the start point (timed, in Python)."""
+        exchange(self.first, self.row, self._master_activity, _time.perf_counter)
+
+    def exchange(self, first: bool, timed: bool) -> None:
+        if first:
+            self.exchange_first()
+        elif self.native is not None:
+            self.native.exchange(self.stepped, timed)
+        else:
+            exchange(self.exchanges, self.row, self.activity, _time.perf_counter if timed else None)
+
+    def step(self, t: float, h: float, timed: bool, due: Sequence[int] | None = None) -> None:
+        if self.native is not None and due is None:
+            self.native.step(t, h, timed)
+        else:
+            step(self.exchanges, t, h, self.activity, _time.perf_counter if timed else None, due)
+        self.stepped = t
+
+    def finish(self) -> None:
+        """After the last point: the compiled exchange's timings added, and every FMU's time as
+        the Python calls would have left it."""
+        if self.native is not None:
+            self.native.add_seconds()
+            for ex in self.exchanges:
+                ex.comp.slave.time = self.stepped
 
 
 def initialization_message(component: str, exc: Exception) -> str:
@@ -351,20 +347,3 @@ def initialization_message(component: str, exc: Exception) -> str:
     if detail.startswith(component + ": "):
         detail = detail[len(component) + 2:]
     return f"{component} rejected its set-up{call}: {detail}"
-
-
-def run(
-    ssp: str | Path = "system.ssp",
-    parameters: str | None = None,
-    set: Mapping[str, object] | list[str] | None = None,  # noqa: A002 - mirrors the CLI flag
-    stop: float | None = None,
-    step: float | None = None,
-    replace: Mapping[str, str | Path] | None = None,
-    output_interval: float | None = None,
-    mode: str = "propagate",
-    progress: Callable[[float, float], None] | None = None,
-) -> Result:
-    """Run the system once and return the Result (raises SimulationError with partial results)."""
-    overrides = parse_assignments(set) if isinstance(set, list) else dict(set or {})
-    master = Master(ssp, parameters, overrides, replace)
-    return master.run(stop_time=stop, step=step, output_interval=output_interval, mode=mode, progress=progress)

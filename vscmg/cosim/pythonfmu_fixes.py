@@ -32,13 +32,12 @@ import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
+from vscmg.errors import PatchError
+
 UNLOAD_SYMBOL = "_ZN12_GLOBAL__N_115onLibraryUnloadEv"  # (anonymous namespace)::onLibraryUnload()
 NOOP_SYMBOL = "_fini"
 R_X86_64_RELATIVE = 8
 
-
-class PatchError(ValueError):
-    """The library is not the ELF layout this patch understands."""
 
 
 @dataclass

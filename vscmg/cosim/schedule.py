@@ -8,10 +8,9 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from vscmg.cosim.configuration import AlgebraicLoopError, ConfigurationError
 from vscmg.cosim.exchange import Component
+from vscmg.errors import AlgebraicLoopError, ConfigurationError
 
-MODES = ("propagate", "jacobi")
 MAX_STEPS = 10**9
 """Most communication steps in one run (10^9 steps of the workbench take days)."""
 Sources = Mapping[tuple[str, str], tuple[str, str]]
@@ -147,8 +146,9 @@ def visiting_order(order: list[str], components: Mapping[str, Component]) -> lis
 
 
 def power_lag(sources: Sources, components: Mapping[str, Component], plant: str | None,
-              power_command: str | None, mode: str) -> int | None:
-    """Steps between the power command and the plant's P_W it commands (see vscmg.results.metrics), or None."""
+              power_command: str | None, feedthrough_delay: int = 0) -> int | None:
+    """Steps between the power command and the plant's P_W it commands (see vscmg.results.metrics), or None;
+    ``feedthrough_delay``: the steps the algorithm adds per feedthrough block (its ``feedthrough_delay``)."""
     if power_command is None or plant not in components:
         return None
     start = tuple(power_command.split(".", 1))
@@ -161,7 +161,7 @@ def power_lag(sources: Sources, components: Mapping[str, Component], plant: str 
                 continue
             if dc == plant:
                 return 1 + best[node]
-            extra = 1 if mode == "jacobi" else 0
+            extra = feedthrough_delay
             for out, inputs in components[dc].dependencies.items():
                 nxt = (dc, out)
                 if di in inputs and nxt not in best:

@@ -19,6 +19,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from vscmg.errors import SspError
+
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
     "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
@@ -73,9 +75,6 @@ class SystemInfo:
     derived_parameters: dict[tuple[str, str], list[str]] = field(default_factory=dict)
     """(component, parameter) -> the system parameters whose sum it is (GimbalMotors.J_g = I_Wg + I_Gg)."""
 
-
-class SspError(ValueError):
-    """The SSP file is missing, corrupt or not what the workbench expects."""
 
 
 def _member_path(path: Path, source: str, what: str) -> str:

@@ -32,7 +32,9 @@ from collections.abc import Callable
 
 import numpy as np
 
-from vscmg.cosim.master import ConfigurationError, Master, Result, SimulationError, decode_activity
+from vscmg.cosim.exchange import decode_activity
+from vscmg.cosim.master import Master, Result, SimulationError
+from vscmg.errors import ConfigurationError
 from vscmg.pipes import receive, send
 from vscmg.results.recording import SpoolRecorder
 
@@ -67,7 +69,7 @@ def _child(master: Master, recorder: SpoolRecorder, outbox: int, shared: np.ndar
         _die_with_parent()
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # the supervisor decides what an interrupt stops
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
-        scratch = master.scratch / "fmus"
+        scratch = master.setup.scratch / "fmus"
         scratch.mkdir(exist_ok=True)
         tempfile.tempdir = str(scratch)  # every extracted FMU below the folder the supervisor removes
         master.activity = shared[:STOP_SLOT]
@@ -180,7 +182,7 @@ def _supervise(master, recorder, pid, inbox, shared, grid, mode, should_stop, st
     call = "its own code"
     if code >= 0:
         index, call = decode_activity(code)
-        where = list(master.system.components)[index]
+        where = list(master.setup.system.components)[index]
     if final is not None:  # a Python error of the master itself, or the disk
         message = f"at t = {t:g} s: {final[1]}"
     elif killed == "timeout":

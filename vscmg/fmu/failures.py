@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import functools
 
+from ..core.errors import WorkbenchError
+
 ENTRY_POINTS = ("setup_experiment", "enter_initialization_mode", "exit_initialization_mode", "do_step", "terminate",
                 "get_real", "set_real", "get_integer", "set_integer", "get_boolean", "set_boolean", "get_string",
                 "set_string")
@@ -15,7 +17,7 @@ MESSAGE_LIMIT = 600
 """Longest error message an FMU reports (a parameter value or file content may be huge)."""
 
 
-class FmuFailure(RuntimeError):
+class FmuFailure(WorkbenchError, RuntimeError):
     """What a slave raises to its host: one printable line, safe as a C format string."""
 
 

@@ -135,7 +135,9 @@ def summarize(result: Result) -> dict:
     else:
         step = meta.get("step")
         every_point = meta.get("output_interval", step) == step
-        lag = 1 if meta.get("mode", "propagate") == "propagate" and every_point else None
+        # the run's own lag where it was measured; else propagation's one step (an algorithm that delays
+        # feedthrough: unknown from the rows alone)
+        lag = meta.get("power_lag", 1 if not meta.get("feedthrough_delay", 0) else None) if every_point else None
         figures, _ = RunMetrics.from_rows(data, step if every_point else None, lag,
                                           power_command(meta)).summary()
         out["metrics_from"] = "recorded rows"

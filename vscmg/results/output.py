@@ -23,6 +23,8 @@ import tempfile
 from collections.abc import Callable, Iterable
 from pathlib import Path
 
+from vscmg.errors import OutputError
+
 LOCK_NAME = ".vscmg.lock"
 RUN_FILES = ("results.csv", "results.mat", "results.npz", "summary.json", "response.png", "power.png", "bus.png")
 """What ``vscmg run`` writes into its folder (``--overwrite`` removes these)."""
@@ -33,9 +35,6 @@ LEFTOVERS = (".results.spool", ".results.csv.*.background", ".results.mat.*.back
 files (vscmg.results.writer) and the temporary names of write_atomic.  The next command that owns the
 folder removes them (no one else can be writing them: it holds the lock)."""
 
-
-class OutputError(ValueError):
-    """The output folder cannot be used; the message names it and why."""
 
 
 def human_size(size: float) -> str:

@@ -29,6 +29,7 @@ from pathlib import Path
 from vscmg import components
 from vscmg.core import native
 from vscmg.cosim.pythonfmu_fixes import patch_fmu
+from vscmg.errors import BuildError
 from vscmg.system import workbench
 from vscmg.system.build_options import add_arguments
 
@@ -48,9 +49,6 @@ PYTHON_REQUIRED = (3, 11)
 """The oldest Python the FMUs run in (pythonfmu FMUs run in the host's interpreter)."""
 PYTHON_TEXT = ".".join(map(str, PYTHON_REQUIRED))
 
-
-class BuildError(RuntimeError):
-    """A build that cannot be made as asked (the message names the FMU or the option)."""
 
 
 def _digest(paths: list[Path], extra: str = "") -> str:

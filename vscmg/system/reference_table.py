@@ -15,7 +15,8 @@ import numpy as np
 
 from vscmg.core.reference import write_reference_table
 from vscmg.cosim.fmi import FmuError, Slave
-from vscmg.cosim.master import ConfigurationError, Master, experiment_grid, initialization_message
+from vscmg.cosim.master import Master, experiment_grid, initialization_message
+from vscmg.errors import ConfigurationError
 from vscmg.results.output import write_atomic
 
 
@@ -33,15 +34,15 @@ def export_reference(
     grid = experiment_grid(start, stop, step)
     master = Master(ssp, parameters, overrides)
     try:
-        if component not in master.fmu_paths:
+        if component not in master.setup.fmu_paths:
             raise ConfigurationError(f"the system has no component '{component}'")
         try:
-            ref = Slave(master.fmu_paths[component], component)
+            ref = Slave(master.setup.fmu_paths[component], component)
         except FmuError as exc:
             raise ConfigurationError(initialization_message(component, exc)) from None
         with ref:  # freed (and its extracted folder removed) however the set-up ends
             try:
-                ref.initialize(grid.start, grid.stop, master.parameters.get(component))
+                ref.initialize(grid.start, grid.stop, master.setup.parameters.get(component))
             except FmuError as exc:
                 raise ConfigurationError(initialization_message(component, exc)) from None
             names = ([f"beta_r[{i}]" for i in range(4)] + [f"omega_r[{i}]" for i in (1, 2, 3)]

@@ -28,13 +28,13 @@ from vscmg.cosim.ssp import (
     SYSTEM_PARAMETERS_ANNOTATION,
     VARIANTS_ANNOTATION,
     VSCMG_NS,
-    SspError,
     check_size,
     component_set_member,
     parse_xml,
     read_member,
     read_system,
 )
+from vscmg.errors import SspError
 from vscmg.results.output import write_atomic
 
 BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad", "factor", "offset")

@@ -1,0 +1,85 @@
+"""One run, set up, supervised or not, and recorded: what ``vscmg run``, a campaign's worker and
+the Python API (:func:`run`) all go through.
+
+A supervised run has its FMUs in a forked child process (vscmg.cosim.supervisor): an FMU that
+crashes or hangs costs that run only, never the caller's process (a Jupyter kernel, a worker).
+Where the platform cannot fork, the run is in this process.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from collections.abc import Callable, Mapping
+from pathlib import Path
+
+import numpy as np
+
+from vscmg.cosim import algorithms, supervisor
+from vscmg.cosim.configuration import parse_assignments
+from vscmg.cosim.master import Master, SimulationError
+from vscmg.results.recording import Recorder, Result, SpoolRecorder
+
+
+def simulate(master: Master, recorder: Recorder, *, supervised: bool = True, step_timeout: float | None = None,
+             on_columns: Callable[[list[str]], None] | None = None,
+             **settings) -> tuple[Result, SimulationError | None]:
+    """Run ``master`` once into ``recorder``; returns the Result and the SimulationError it ended
+    with (None when it did not fail; the Result then holds the rows up to the failure).
+
+    ``settings``: Master.run's (stop_time, step, start_time, output_interval, mode, progress,
+    should_stop).  ``supervised`` (where the platform can fork; the recorder must then be a
+    SpoolRecorder, whose rows survive the child): the FMUs in a child process; ``step_timeout``:
+    seconds one FMI call may take there.  ``on_columns(columns)``: once the recording is open.
+    ConfigurationError before any step for bad input."""
+    try:
+        if supervised and supervisor.available():
+            if not isinstance(recorder, SpoolRecorder):
+                raise TypeError("a supervised run records into a SpoolRecorder")
+            return supervisor.run_supervised(master, recorder, step_timeout=step_timeout, on_columns=on_columns,
+                                             **settings), None
+        if on_columns is not None and isinstance(recorder, SpoolRecorder):
+            recorder.on_open = lambda columns, path: on_columns(columns)
+        return master.run(recorder=recorder, **settings), None
+    except SimulationError as exc:
+        return exc.result, exc
+
+
+def run(
+    ssp: str | Path = "system.ssp",
+    parameters: str | None = None,
+    set: Mapping[str, object] | list[str] | None = None,  # noqa: A002 - mirrors the CLI flag
+    stop: float | None = None,
+    step: float | None = None,
+    replace: Mapping[str, str | Path] | None = None,
+    output_interval: float | None = None,
+    mode: str = algorithms.DEFAULT,
+    progress: Callable[[float, float], None] | None = None,
+    supervised: bool = True,
+    step_timeout: float | None = None,
+) -> Result:
+    """Run the system once and return the Result in memory; raises SimulationError carrying the
+    partial Result when an FMU fails, ConfigurationError for bad input.
+
+    ``supervised`` (the default, as ``vscmg run``): the FMUs run in a child process, so one that
+    crashes raises SimulationError here instead of ending this process; False runs them in this
+    one (a debugger sees into the FMUs)."""
+    overrides = parse_assignments(set) if isinstance(set, list) else dict(set or {})
+    master = Master(ssp, parameters, overrides, replace)
+    settings = {"stop_time": stop, "step": step, "output_interval": output_interval, "mode": mode,
+                "progress": progress}
+    if not (supervised and supervisor.available()):
+        try:
+            return master.run(**settings)
+        finally:
+            master.close()
+    with tempfile.TemporaryDirectory(prefix="vscmg_run_") as tmp:
+        recorder = SpoolRecorder(Path(tmp) / "results.spool")
+        try:
+            result, failed = simulate(master, recorder, step_timeout=step_timeout, **settings)
+            result = Result(np.array(result.data), result.meta)  # in memory: the spool goes with the folder
+        finally:
+            master.close()
+            recorder.discard()
+    if failed is not None:
+        raise SimulationError(str(failed), result)
+    return result

@@ -1,4 +1,4 @@
-"""Battery FMU: a storage with the flywheels' bus interface, for comparison (SPEC §18).
+"""Battery FMU: a storage with the flywheels' bus interface, for comparison (docs/model.md §18).
 
 Input ``P_ref`` (the bus regulator's storage command, W, > 0 charging), held over each
 step; the battery takes what its SOC limits allow (vscmg/core/power.py ``Battery``).

@@ -1,4 +1,4 @@
-"""Controller FMU: required torque (controller I or II) and VSCMG steering (SPEC §7-8).
+"""Controller FMU: required torque (controller I or II) and VSCMG steering (docs/model.md §7-8).
 
 Direct feedthrough: every output is computed from the current inputs whenever it
 is read, so a master can propagate the commands at a communication point before

@@ -1,4 +1,4 @@
-"""Disturbance FMU: external torque tau_d in B (SPEC §11), the sum of up to three models.
+"""Disturbance FMU: external torque tau_d in B (docs/model.md §11), the sum of up to three models.
 
 Models (vscmg/core/disturbances.py): none, constant, sinusoidal, table, gravity_gradient,
 wheel_imbalance, selected by ``model``, ``model_2`` and ``model_3``.  Direct feedthrough:

@@ -1,4 +1,4 @@
-"""Estimator FMU: attitude and gyro bias from the star tracker and the gyro (SPEC §17).
+"""Estimator FMU: attitude and gyro bias from the star tracker and the gyro (docs/model.md §17).
 
 A multiplicative EKF (vscmg/core/estimator.py) between the Sensors and the Controller: inputs
 ``beta_m``, ``omega_m`` (the Sensors' outputs), outputs ``beta_e``, ``omega_e = omega_m - b_hat``,

@@ -1,5 +1,5 @@
-"""GimbalMotors FMU: commanded -> delivered gimbal accelerations (SPEC §9), or, with
-``drive = servo``, a gimbal-rate servo giving the TorquePlant its gimbal torques (SPEC §16).
+"""GimbalMotors FMU: commanded -> delivered gimbal accelerations (docs/model.md §9), or, with
+``drive = servo``, a gimbal-rate servo giving the TorquePlant its gimbal torques (docs/model.md §16).
 
 Models: ideal, gain, geared_dc_motor (vscmg/core/actuators.py); the servo is vscmg/core/drives.py.
 Direct feedthrough: the outputs of unit j follow its own inputs whenever they are read.

@@ -1,4 +1,4 @@
-"""Plant FMU: rigid spacecraft with n VSCMGs (SPEC §4-6).
+"""Plant FMU: rigid spacecraft with n VSCMGs (docs/model.md §4-6).
 
 Inputs (gimbal and wheel accelerations, tau_d) are held over each ``do_step`` and the exact
 dynamics are integrated with Dormand-Prince 5(4) sub-steps under error control (compiled

@@ -1,4 +1,4 @@
-"""PowerSystem FMU: solar array, loads and the bus regulator that commands the storage (SPEC §18).
+"""PowerSystem FMU: solar array, loads and the bus regulator that commands the storage (docs/model.md §18).
 
 The array power follows the attitude ``beta``, the orbit position ``r_N`` and the sun
 ``s_N`` (cylindrical shadow); the loads follow time.  The regulator sends the storage the

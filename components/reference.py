@@ -1,12 +1,12 @@
 """Reference FMU: attitude reference (beta_r, omega_r, omega_r_dot) and power profile P_ref.
 
 Attitude ``mode``:
-* 'regulation' (SPEC §12.1): the fixed attitude ``beta_r_fixed``, zero rates;
-* 'orbit' (SPEC §12.4): a two-body orbit points z_R at a rotating ground target with
+* 'regulation' (docs/model.md §12.1): the fixed attitude ``beta_r_fixed``, zero rates;
+* 'orbit' (docs/model.md §12.4): a two-body orbit points z_R at a rotating ground target with
   the sun in the R x-z plane; exact omega_r and omega_r_dot (R components);
 * 'table' (thesis §4.1): a CSV file of time, beta_r, omega_r, omega_r_dot (and P_ref).
 Every mode also gives the orbit position r_N, the sun direction s_N and the cylindrical
-shadow flag ``eclipse`` (SPEC §18).
+shadow flag ``eclipse`` (docs/model.md §18).
 ``power_mode``: 'profile' (piecewise linear power_time/power_level or the CSV
 ``power_table``), 'orbit' (P_sunlight in sunlight, P_eclipse in the cylindrical
 shadow) or 'table' (the P_ref column of the reference table).

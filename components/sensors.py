@@ -1,4 +1,4 @@
-"""Sensors FMU: true plant state -> measured state (SPEC §10; models ideal and realistic).
+"""Sensors FMU: true plant state -> measured state (docs/model.md §10; models ideal and realistic).
 
 Direct feedthrough: each measured element follows the same element of the true state
 whenever it is read; the realistic model's noise samples, biases and hold/backlash/

@@ -1,4 +1,4 @@
-"""TorquePlant FMU: the Plant's spacecraft driven by motor torques (SPEC §16).
+"""TorquePlant FMU: the Plant's spacecraft driven by motor torques (docs/model.md §16).
 
 The same parameters, state, integrator and outputs as the Plant (``vscmg/fmu/plant.py, PlantSlave``),
 but the inputs are the wheel and gimbal motor torques ``u_s``, ``u_g`` [N m], held over each
@@ -18,7 +18,7 @@ MODEL = "TorquePlant"
 class TorquePlant(PlantSlave):
     MODEL = MODEL
     description = ("Rigid spacecraft with n VSCMGs driven by wheel and gimbal motor torques: exact nonlinear "
-                   "dynamics (Richie 2001, ch. 3; SPEC §16)")
+                   "dynamics (Richie 2001, ch. 3; docs/model.md §16)")
     INPUTS = (
         ("u_s", "N.m", "Wheel motor torque of unit {i} about its spin axis [N m], held over each step"),
         ("u_g", "N.m", "Gimbal motor torque of unit {i} about its gimbal axis [N m], held over each step"),

@@ -1,5 +1,5 @@
-"""WheelMotors FMU: commanded -> delivered wheel accelerations (SPEC §9), or, with
-``drive = servo``, a wheel-acceleration servo giving the TorquePlant its wheel torques (SPEC §16).
+"""WheelMotors FMU: commanded -> delivered wheel accelerations (docs/model.md §9), or, with
+``drive = servo``, a wheel-acceleration servo giving the TorquePlant its wheel torques (docs/model.md §16).
 
 Models: ideal, gain, dc_motor (vscmg/core/actuators.py); the servo is vscmg/core/drives.py.
 Direct feedthrough: the outputs of unit j follow its own inputs whenever they are read.

@@ -1,4 +1,4 @@
-"""The estimator in the loop (``sensors-estimated``, SPEC §17): the Estimator between the realistic
+"""The estimator in the loop (``sensors-estimated``, docs/model.md §17): the Estimator between the realistic
 Sensors and the Controller, judged against the Plant's true attitude and the Sensors' true bias."""
 
 import numpy as np

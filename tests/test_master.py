@@ -40,7 +40,7 @@ def test_regulation_acceptance(regulation_runs, law):
 
 
 def test_controllers_agree_in_regulation(regulation_runs):
-    """The laws give the same tau_r in regulation (SPEC §7), so the runs coincide."""
+    """The laws give the same tau_r in regulation (docs/model.md §7), so the runs coincide."""
     a, b = regulation_runs[1], regulation_runs[2]
     np.testing.assert_allclose(a.vector("Controller", "tau_r", (1, 2, 3)),
                                b.vector("Controller", "tau_r", (1, 2, 3)), atol=1e-8)
@@ -192,9 +192,9 @@ def test_a_master_runs_once(system_ssp):
 def test_an_attached_observer_sees_every_point_and_reports_into_the_meta(system_ssp):
     """The metrics are an observer: another one sees the same points (recorded or not)."""
     class Counter:
-        def __init__(self, columns, step, lag, power_command):
+        def __init__(self, columns, step, lag, roles):
             self.columns, self.points = columns, 0
-            assert step == 0.1 and power_command == "Reference.P_ref"
+            assert step == 0.1 and roles.power_command == "Reference.P_ref" and roles.plant == "Plant"
 
         def update_rows(self, rows):
             self.points += len(rows)

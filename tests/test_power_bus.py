@@ -1,4 +1,4 @@
-"""The power-bus systems (SPEC §18): ipacs-orbit (flywheel storage) and ipacs-battery, run through
+"""The power-bus systems (docs/model.md §18): ipacs-orbit (flywheel storage) and ipacs-battery, run through
 the first eclipse of the orbit (entry 2236.9 s, exit 4331.4 s), checked by their energy balances."""
 
 import numpy as np
@@ -40,7 +40,7 @@ def test_power_bus_runs_in_its_own_system_structure(bus_runs):
 
 def test_flywheel_energy_bookkeeping_closes(bus_runs):
     s = summarize(bus_runs["flywheels"])
-    # what the wheels stored against what the bus offered them: within 0.1 % (SPEC §18 target)
+    # what the wheels stored against what the bus offered them: within 0.1 % (docs/model.md §18 target)
     assert s["storage_energy_error_rel"] < 1e-3
     assert abs(s["storage_energy_error_J"]) < 1e-3 * abs(s["bus_energy_to_storage_J"])
     assert s["bus_energy_error_max_J"] < 1.0  # ideal motors: the wheels take what they are told

@@ -1,4 +1,4 @@
-"""The torque-input system (SPEC §16): TorquePlant and servo drives in the loop, against the
+"""The torque-input system (docs/model.md §16): TorquePlant and servo drives in the loop, against the
 acceleration-input system of the same scenario."""
 
 import numpy as np

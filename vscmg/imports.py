@@ -20,8 +20,8 @@ from types import ModuleType
 def import_frozen(name: str) -> ModuleType:
     """``importlib.import_module(name)``; the first time in a process with the cyclic collector
     paused, then every object that exists frozen (never collected again; an import's objects
-    live as long as the process anyway).  Measured for vscmg.results.plots and a default run's two
-    figures: import ~0.48 -> 0.30 s, drawing ~0.76 -> 0.51 s of CPU (medians of 5)."""
+    live as long as the process anyway): neither the import nor later drawing then scans
+    matplotlib's objects again (README, Speed, has the figures)."""
     module = sys.modules.get(name)
     if module is not None:
         return module

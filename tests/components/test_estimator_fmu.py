@@ -1,4 +1,4 @@
-"""The Estimator FMU as a host drives it (SPEC §17): no attitude before the first sample, a new
+"""The Estimator FMU as a host drives it (docs/model.md §17): no attitude before the first sample, a new
 star-tracker sample is used once, the gyro bias is found."""
 
 import numpy as np

@@ -85,7 +85,7 @@ def test_controller_dependencies(fmus):
 @pytest.mark.parametrize("model, speed, dc", [("WheelMotors", "Omega", 3), ("GimbalMotors", "gamma_dot", 3)])
 def test_motor_dependencies_are_per_unit(fmus, model, speed, dc):
     """The DC models use both the command and the speed; P_elec sums every unit.  The servo drive
-    (SPEC §16) also reads the load torque (and the gimbals the desired rate): declared for every
+    (docs/model.md §16) also reads the load torque (and the gimbals the desired rate): declared for every
     drive, as modelDescription dependencies cannot follow a parameter; the acceleration drive
     (observed here) uses only the command and the speed."""
     command = "Omega_dot_c" if model == "WheelMotors" else "gamma_ddot_c"

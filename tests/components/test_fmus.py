@@ -11,7 +11,7 @@ from fmpy.validation import validate_fmu
 
 from vscmg.cosim.fmi import FmuError, Slave
 
-SPEC_NAMES = {  # SPEC §15 (n = 4)
+SPEC_NAMES = {  # docs/model.md §15 (n = 4)
     "Reference": (["beta_r[0]", "beta_r[3]", "omega_r[1]", "omega_r_dot[3]", "P_ref", "r_N[1]", "s_N[3]", "eclipse"],
                   []),
     "Controller": (["gamma_ddot_c[4]", "Omega_dot_c[1]", "tau_r[3]", "delta", "W_s"],

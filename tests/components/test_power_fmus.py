@@ -1,4 +1,4 @@
-"""The PowerSystem and Battery FMUs as a host drives them (SPEC §18): timing of the bus
+"""The PowerSystem and Battery FMUs as a host drives them (docs/model.md §18): timing of the bus
 bookkeeping, the storage limits, parameter errors that name the variable."""
 
 import math

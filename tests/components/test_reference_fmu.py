@@ -1,4 +1,4 @@
-"""The Reference FMU's orbit and table modes (SPEC §12.4, thesis §4.1), as a master sees them."""
+"""The Reference FMU's orbit and table modes (docs/model.md §12.4, thesis §4.1), as a master sees them."""
 
 import numpy as np
 import pytest

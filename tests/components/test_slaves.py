@@ -54,7 +54,7 @@ def test_every_slave_is_the_object_its_fmu_declares(fmus, model):
 
 
 def test_the_plant_conserves_momentum_in_process():
-    """Torque-free and with the motors idle, H_N stays put (SPEC §4) and the quaternion a unit one."""
+    """Torque-free and with the motors idle, H_N stays put (docs/model.md §4) and the quaternion a unit one."""
     plant = InProcess("Plant")
     plant.set("gamma_ddot", 0.01)  # the gimbals move: momentum is exchanged, not created
     h0 = plant.get("H_N")
@@ -71,7 +71,7 @@ def test_a_three_unit_slave_from_the_keyword():
 
 
 def test_the_controller_at_its_reference_asks_for_nothing():
-    """Measured attitude = reference, at rest, no power asked: no torque, no motion (SPEC §7)."""
+    """Measured attitude = reference, at rest, no power asked: no torque, no motion (docs/model.md §7)."""
     controller = InProcess("Controller")
     beta = np.array([0.5, 0.5, 0.5, 0.5])
     controller.set("beta_r", beta)
@@ -129,7 +129,7 @@ def test_a_new_disturbance_model_brings_its_input_and_code_without_an_adapter_ch
 
 def test_the_controller_power_loop_gives_the_steering_law_p_ref_plus_its_correction():
     """P_cmd = P_ref + x; x grows by h lambda (P_ref - P_meas) in the step; the commands' wheel power
-    sum I_Ws Omega Omega_dot_c is P_cmd (the null motion's power row, SPEC §8); P_meas changes no
+    sum I_Ws Omega Omega_dot_c is P_cmd (the null motion's power row, docs/model.md §8); P_meas changes no
     output at the same point."""
     controller = InProcess("Controller", power_gain=50.0, power_correction_max=100.0)
     controller.set("P_ref", 1000.0)

@@ -1,4 +1,4 @@
-"""Motor models (SPEC §9) against closed-form results."""
+"""Motor models (docs/model.md §9) against closed-form results."""
 
 import math
 

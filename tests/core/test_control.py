@@ -1,4 +1,4 @@
-"""Controllers I and II (SPEC §7): Lyapunov decrease, error definitions, equivalence in regulation."""
+"""Controllers I and II (docs/model.md §7): Lyapunov decrease, error definitions, equivalence in regulation."""
 
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""Disturbance models (SPEC §11) against closed forms."""
+"""Disturbance models (docs/model.md §11) against closed forms."""
 
 import math
 

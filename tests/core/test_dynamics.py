@@ -1,4 +1,4 @@
-"""Invariants and independent checks of the plant equations (SPEC §4-6)."""
+"""Invariants and independent checks of the plant equations (docs/model.md §4-6)."""
 
 import numpy as np
 import pytest
@@ -82,7 +82,7 @@ def test_wheel_energy_rate_is_wheel_power():
 
 
 def test_kinetic_energy_rate_equals_shaft_power_plus_external_work():
-    """dT/dt = sum(u_s Omega + u_g gamma_dot) + omega . tau_d (SPEC §6), in joules over a short interval."""
+    """dT/dt = sum(u_s Omega + u_g gamma_dot) + omega . tau_d (docs/model.md §6), in joules over a short interval."""
     sc, lay, x, gdd, Od = _case(14)
     tau = np.array([20.0, -10.0, 15.0])
 
@@ -171,7 +171,7 @@ def test_diagnostics_agree_with_the_separate_definitions():
 
 @pytest.mark.parametrize("n", [3, 4, 6])
 def test_torques_of_known_accelerations_give_back_those_accelerations(n):
-    """The torque-input form (SPEC §16) against the acceleration-input plant: the §5 torques of
+    """The torque-input form (docs/model.md §16) against the acceleration-input plant: the §5 torques of
     random accelerations, fed to torque_accelerations, reproduce them and §4's omega_dot."""
     rng = np.random.default_rng(160 + n)
     for _ in range(20):
@@ -195,7 +195,7 @@ def test_torques_of_known_accelerations_give_back_those_accelerations(n):
 
 def test_zero_torques_leave_a_gimbal_free_and_its_load_is_the_gyroscopic_reaction():
     """With u_g = 0 the gimbal accelerates under the wheel's gyroscopic reaction alone:
-    J_g (gamma_ddot + g_g.omega_dot) = (J_s - J_t) w_s w_t + I_Ws Omega w_t (SPEC §5, u_g = 0)."""
+    J_g (gamma_ddot + g_g.omega_dot) = (J_s - J_t) w_s w_t + I_Ws Omega w_t (docs/model.md §5, u_g = 0)."""
     rng = np.random.default_rng(7)
     sc = random_spacecraft(rng, 4)
     lay = StateLayout(4)

@@ -1,4 +1,4 @@
-"""The MEKF core (vscmg/core/estimator.py, SPEC §17): kinematics, consistency, bias convergence."""
+"""The MEKF core (vscmg/core/estimator.py, docs/model.md §17): kinematics, consistency, bias convergence."""
 
 import numpy as np
 import pytest

@@ -267,7 +267,7 @@ def test_pointing_reports_the_sun_on_the_line_of_sight_as_the_python_reference(l
 
 def test_torque_plant_conserves_momentum_and_its_energy_rate_is_the_shaft_power(lib):
     """With tau_d = 0 the inertial momentum stays (1000 s of held motor torques); with tau_d the
-    total kinetic energy changes at sum u_s Omega + u_g gamma_dot + omega.tau_d (SPEC §6, §16)."""
+    total kinetic energy changes at sum u_s Omega + u_g gamma_dot + omega.tau_d (docs/model.md §6, §16)."""
     from vscmg.core.dynamics import angular_momentum_inertial, kinetic_energy
 
     sc = Table51().spacecraft

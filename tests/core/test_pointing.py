@@ -1,4 +1,4 @@
-"""The Iridium 25578 pointing reference: exact rates against central differences (SPEC §12.4)."""
+"""The Iridium 25578 pointing reference: exact rates against central differences (docs/model.md §12.4)."""
 
 import numpy as np
 import pytest

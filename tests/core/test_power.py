@@ -1,4 +1,4 @@
-"""The power-system core (vscmg/core/power.py, SPEC §18) against closed forms and invariants."""
+"""The power-system core (vscmg/core/power.py, docs/model.md §18) against closed forms and invariants."""
 
 import math
 

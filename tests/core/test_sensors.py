@@ -1,4 +1,4 @@
-"""Sensor models (SPEC §10): statistics and shapes against their definitions."""
+"""Sensor models (docs/model.md §10): statistics and shapes against their definitions."""
 
 import math
 

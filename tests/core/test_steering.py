@@ -1,4 +1,4 @@
-"""Velocity steering with null-motion power tracking (SPEC §8)."""
+"""Velocity steering with null-motion power tracking (docs/model.md §8)."""
 
 import numpy as np
 import pytest

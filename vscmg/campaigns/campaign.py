@@ -402,7 +402,7 @@ class Campaign:
         from vscmg.imports import import_frozen
         from vscmg.results.files import load_result
 
-        plots = import_frozen("vscmg.results.plots")  # matplotlib
+        plots = import_frozen("vscmg.results.overlays")  # matplotlib
         paths = []
         units = connector_units(read_all_structures(self.ssp[4]))  # the same names for any number of units
         finished = [r for r in self.records if r.status in ("done", "skipped")]
@@ -449,8 +449,8 @@ def fraction_interval(successes: int, trials: int, confidence: float = 0.95) -> 
     ``trials``: ``low`` is the fraction at which ``successes`` or more would happen with
     probability (1 - confidence)/2, ``high`` the one at which ``successes`` or fewer would;
     0 and 1 at the ends.  The beta quantiles are the inverse regularised incomplete beta
-    function (scipy.special.betaincinv(a, b, q) = scipy.stats.beta.ppf(q, a, b)): importing
-    scipy.stats costs the campaign's client ~1.3 s of CPU, scipy.special ~0.4 s."""
+    function (scipy.special.betaincinv(a, b, q) = scipy.stats.beta.ppf(q, a, b)): scipy.special
+    imports in a fraction of scipy.stats' time (README, Speed)."""
     from scipy.special import betaincinv
 
     if not 0 <= successes <= trials or trials == 0:

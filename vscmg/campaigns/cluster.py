@@ -52,7 +52,7 @@ LOCAL_CLUSTER_SETTINGS = {
     "distributed.deploy.cluster-repr-interval": "10s",
     "distributed.client.scheduler-info-interval": "10s",
     # each process's system monitor keeps 2 minutes of samples (the dashboard's plots), not an hour's:
-    # the client's memory then stays flat over a long campaign (an hour's samples grew it ~3 MB/min)
+    # the client's memory then stays flat over a long campaign (an hour's samples grew it steadily)
     "distributed.admin.system-monitor.log-length": 24,
 }
 """Dask settings of the local cluster ``vscmg study`` starts (an existing cluster keeps its own)."""

@@ -236,7 +236,7 @@ def cmd_compare(args, interrupts: Interrupts) -> int:
     try:
         from vscmg.imports import import_frozen
 
-        paths = import_frozen("vscmg.results.plots").compare_figures(results, labels, folder.path)
+        paths = import_frozen("vscmg.results.overlays").compare_figures(results, labels, folder.path)
     finally:
         folder.release()
     print("wrote " + ", ".join(str(p) for p in paths))

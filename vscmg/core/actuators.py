@@ -1,4 +1,4 @@
-"""Wheel and gimbal motor models (SPEC §9): commanded -> delivered acceleration.
+"""Wheel and gimbal motor models (docs/model.md §9): commanded -> delivered acceleration.
 
 The plant holds the delivered acceleration a over the step [t, t + h], so a model
 returns the acceleration it achieves *on average over that step* given the axis
@@ -20,7 +20,7 @@ Limits apply to every model: |I_axis a| <= tau_max, and the speed limits hold at
 every instant of the step: a is cut so that speed + a s stays inside
 [speed_min, speed_max] for 0 <= s <= h (a speed already outside may only move back).
 
-In a torque-input system (SPEC §16) a servo (``drives.Servo``) asks the motor for an axis
+In a torque-input system (docs/model.md §16) a servo (``drives.Servo``) asks the motor for an axis
 torque instead: ``deliver_torque`` returns what the motor gives over the step (ideal: the
 demand; gain: g x demand; DC: the same armature driven by i_c = demand / (N eta k_t), less
 friction and the torque that accelerates the reflected rotor), limited to tau_max, and which
@@ -295,7 +295,7 @@ GEARED_DC_PARAMETERS = {
 
 @WHEEL_MOTORS.register
 class DcMotor(Motor):
-    """DC motor with its armature circuit, voltage and current limits and friction (SPEC §9)."""
+    """DC motor with its armature circuit, voltage and current limits and friction (docs/model.md §9)."""
 
     NAME = "dc_motor"
     CODE = 3
@@ -382,7 +382,7 @@ class DcMotor(Motor):
 
 @GIMBAL_MOTORS.register
 class GearedDcMotor(DcMotor):
-    """DC motor driving the gimbal through a gear of ratio N and efficiency eta (SPEC §9)."""
+    """DC motor driving the gimbal through a gear of ratio N and efficiency eta (docs/model.md §9)."""
 
     NAME = "geared_dc_motor"
     CODE = 3

@@ -1,6 +1,6 @@
 """Attitude kinematics with Euler parameters (unit quaternion, scalar first).
 
-Conventions (SPEC §1): ``beta = [b0, b1, b2, b3]`` is the rotation from N to B,
+Conventions (docs/model.md §1): ``beta = [b0, b1, b2, b3]`` is the rotation from N to B,
 ``L_BN(beta)`` maps N components to B components and ``beta_dot = 1/2 Q(beta) omega``
 with ``omega`` the body rate relative to N in B components.
 """
@@ -61,7 +61,7 @@ def quaternion_from_dcm(dcm: np.ndarray) -> np.ndarray:
     i = int(np.argmax(squares))
     b = np.empty(4)
     b[i] = np.sqrt(squares[i])
-    # Off-diagonal combinations of L_BN (transposed sign convention of SPEC §1).
+    # Off-diagonal combinations of L_BN (transposed sign convention of docs/model.md §1).
     p01 = (c[1, 2] - c[2, 1]) / 4.0
     p02 = (c[2, 0] - c[0, 2]) / 4.0
     p03 = (c[0, 1] - c[1, 0]) / 4.0
@@ -82,7 +82,7 @@ def quaternion_from_dcm(dcm: np.ndarray) -> np.ndarray:
 
 
 def relative_quaternion(beta: np.ndarray, beta_r: np.ndarray) -> np.ndarray:
-    """Quaternion of L_BR = L_BN L_RN^T (SPEC §7), sign chosen so that db0 >= 0."""
+    """Quaternion of L_BR = L_BN L_RN^T (docs/model.md §7), sign chosen so that db0 >= 0."""
     bv = np.asarray(beta[1:4])
     rv = np.asarray(beta_r[1:4])
     d = np.empty(4)
@@ -128,7 +128,7 @@ def _error_parts(beta: np.ndarray, beta_r: np.ndarray) -> tuple[np.ndarray, np.n
 
 def error_rotation_vectors(beta: np.ndarray, beta_r: np.ndarray) -> np.ndarray:
     """Rotation vectors [rad] (angle x axis, B components) from R to B of rows of unit quaternions
-    (N->B and N->R, scalar first): the quaternion of L_BR (SPEC §7), the shorter rotation.  The
+    (N->B and N->R, scalar first): the quaternion of L_BR (docs/model.md §7), the shorter rotation.  The
     same whatever control law ran; its norm is the attitude error angle in [0, pi]."""
     d0, dv = _error_parts(beta, beta_r)
     size = np.sqrt(np.sum(dv * dv, axis=1))

@@ -1,4 +1,4 @@
-"""Lyapunov attitude controllers I and II: the required torque tau_r (SPEC §7).
+"""Lyapunov attitude controllers I and II: the required torque tau_r (docs/model.md §7).
 
 The actuators must satisfy ``B gamma_ddot + E Omega_dot + D gamma_dot + F Omega = tau_r``
 (thesis 3.33).  Inputs: measured attitude beta (N->B), body rate omega [rad/s] in B,
@@ -109,10 +109,3 @@ def steering_matrix_R(sc: Spacecraft, G_s, G_t, omega_error) -> np.ndarray:
     """R (3 x n) of thesis 3.28-3.29 (corrected): R gamma_dot = -1/2 I_T_dot delta_omega."""
     dJ = sc.J_s - sc.J_t
     return -0.5 * (G_t * (dJ * (omega_error @ G_s)) + G_s * (dJ * (omega_error @ G_t)))
-
-
-def check_rate_gain(lam: float) -> float:
-    """Gimbal rate loop gain lambda [1/s] of thesis 3.36 must be positive."""
-    if not np.isfinite(lam) or lam <= 0.0:
-        raise ParameterError("lambda", f"must be positive; got {lam:g}")
-    return float(lam)

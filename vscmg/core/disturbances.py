@@ -1,4 +1,4 @@
-"""External disturbance torques tau_d [N m] in B (SPEC §11); models add up.
+"""External disturbance torques tau_d [N m] in B (docs/model.md §11); models add up.
 
 Every model implements one interface, :meth:`DisturbanceModel.torque`: the torque it
 applies over the step [t, t + h] given the spacecraft state at t

@@ -1,4 +1,4 @@
-"""Motor drives of the torque-input system (SPEC §16): a servo turns an acceleration command
+"""Motor drives of the torque-input system (docs/model.md §16): a servo turns an acceleration command
 into an axis torque for a motor model (``actuators``), which then gives what it can.
 
 Per unit, with I the axis inertia (J_g or I_Ws), a_c the commanded acceleration, w the axis
@@ -28,8 +28,8 @@ from .actuators import IdealMotor, Motor, TorqueOutput
 from .errors import ParameterError
 
 DRIVE_MODES = ("acceleration", "servo")
-"""Motor FMU modes: ``acceleration`` (delivered accelerations for the Plant; SPEC §9) or
-``servo`` (torques for the TorquePlant; SPEC §16).  Choice codes 1, 2: never reordered."""
+"""Motor FMU modes: ``acceleration`` (delivered accelerations for the Plant; docs/model.md §9) or
+``servo`` (torques for the TorquePlant; docs/model.md §16).  Choice codes 1, 2: never reordered."""
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,4 @@
-"""Exact nonlinear dynamics of a rigid spacecraft with n VSCMGs (SPEC §4-6).
+"""Exact nonlinear dynamics of a rigid spacecraft with n VSCMGs (docs/model.md §4-6).
 
 State ``x = [beta(4), omega(3), gamma(n), gamma_dot(n), Omega(n)]`` with beta the
 N->B quaternion, omega [rad/s] in B, gimbal angles gamma [rad], gimbal rates
@@ -84,7 +84,7 @@ def angular_momentum_inertial(sc: Spacecraft, x: np.ndarray) -> np.ndarray:
 def body_acceleration(
     sc: Spacecraft, omega, gamma, gamma_dot, Omega, gamma_ddot, Omega_dot, tau_d
 ) -> np.ndarray:
-    """Body angular acceleration omega_dot [rad/s^2] in B (SPEC §4)."""
+    """Body angular acceleration omega_dot [rad/s^2] in B (docs/model.md §4)."""
     w = _omega_dot(sc, np.asarray(omega, float).tolist(), np.asarray(gamma, float).tolist(),
                    np.asarray(gamma_dot, float).tolist(), np.asarray(Omega, float).tolist(),
                    np.asarray(gamma_ddot, float).tolist(), np.asarray(Omega_dot, float).tolist(),
@@ -93,7 +93,7 @@ def body_acceleration(
 
 
 def _omega_dot(sc: Spacecraft, omega, gamma, gamma_dot, Omega, gamma_ddot, Omega_dot, tau_d, axes=None):
-    """Euler's equation of SPEC §4 solved for omega_dot; plain-float kernel (lists in, list out).
+    """Euler's equation of docs/model.md §4 solved for omega_dot; plain-float kernel (lists in, list out).
 
     Unit by unit it accumulates I_T (the constant I_sc + sum J_g g_g g_g^T comes
     precomputed), the relative momentum h = sum (J_g gamma_dot g_g + I_Ws Omega g_s) and
@@ -197,7 +197,7 @@ def kinetic_energy(sc: Spacecraft, x: np.ndarray) -> float:
 def motor_torques(
     sc: Spacecraft, omega, gamma, gamma_dot, Omega, omega_dot, gamma_ddot, Omega_dot
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Wheel and gimbal motor torques (u_s, u_g) [N m] that realise the accelerations (SPEC §5).
+    """Wheel and gimbal motor torques (u_s, u_g) [N m] that realise the accelerations (docs/model.md §5).
 
         u_s = I_Ws (Omega_dot + g_s.omega_dot + gamma_dot omega_t)
         u_g = J_g (g_g.omega_dot + gamma_ddot) - (J_s - J_t) omega_s omega_t - I_Ws Omega omega_t
@@ -213,7 +213,7 @@ def torque_accelerations(
     sc: Spacecraft, x: np.ndarray, u_s: np.ndarray, u_g: np.ndarray, tau_d: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(omega_dot, gamma_ddot, Omega_dot) [rad/s^2] that motor torques u_s, u_g [N m] on the spin
-    and gimbal axes produce with tau_d [N m] in B (SPEC §16: §5 solved for the accelerations).
+    and gimbal axes produce with tau_d [N m] in B (docs/model.md §16: §5 solved for the accelerations).
 
     With w_s = g_s.omega, w_t = g_t.omega of each unit:
 
@@ -272,7 +272,7 @@ def advance(
 
 def torque_state_derivative(sc: Spacecraft, x: np.ndarray, u_s: np.ndarray, u_g: np.ndarray,
                             tau_d: np.ndarray) -> np.ndarray:
-    """dx/dt of the torque-input plant (SPEC §16): the accelerations that the motor torques
+    """dx/dt of the torque-input plant (docs/model.md §16): the accelerations that the motor torques
     u_s, u_g [N m] and tau_d [N m] in B produce (``torque_accelerations``), in ``state_derivative``."""
     _, gamma_ddot, Omega_dot = torque_accelerations(sc, x, u_s, u_g, tau_d)
     return state_derivative(sc, x, gamma_ddot, Omega_dot, tau_d)
@@ -290,7 +290,7 @@ def advance_torque(
 
 
 def torque_diagnostics(sc: Spacecraft, x: np.ndarray, u_s, u_g, tau_d) -> dict[str, np.ndarray | float]:
-    """TorquePlant outputs (SPEC §15-16) at state x for held torques: ``diagnostics`` at the
+    """TorquePlant outputs (docs/model.md §15-16) at state x for held torques: ``diagnostics`` at the
     accelerations the torques produce (its u_s, u_g are the torques again), plus those
     accelerations and the load torques ``u_s_load``, ``u_g_load`` at that omega_dot."""
     omega_dot, gamma_ddot, Omega_dot = torque_accelerations(sc, x, u_s, u_g, tau_d)
@@ -301,10 +301,10 @@ def torque_diagnostics(sc: Spacecraft, x: np.ndarray, u_s, u_g, tau_d) -> dict[s
 
 
 def diagnostics(sc: Spacecraft, x: np.ndarray, gamma_ddot, Omega_dot, tau_d) -> dict[str, np.ndarray | float]:
-    """Plant outputs of SPEC §4-5 at state x for the given inputs (names as in SPEC §15).
+    """Plant outputs of docs/model.md §4-5 at state x for the given inputs (names as in docs/model.md §15).
 
     One pass of the dynamics kernel gives omega_dot, I_T omega, the relative momentum
-    h and every unit's axes; the motor torques follow SPEC §5 and the total kinetic
+    h and every unit's axes; the motor torques follow docs/model.md §5 and the total kinetic
     energy is T = 1/2 w.I_T w + w.h + 1/2 sum(J_g gamma_dot^2 + I_Ws Omega^2) (a test
     checks it against the body-by-body sum of ``kinetic_energy``).
     """

@@ -1,7 +1,7 @@
-"""Multiplicative extended Kalman filter for attitude and gyro bias (SPEC §17; core only so far).
+"""Multiplicative extended Kalman filter for attitude and gyro bias (docs/model.md §17; core only so far).
 
 Lefferts, Markley & Shuster (1982); Markley & Crassidis, *Fundamentals of Spacecraft Attitude
-Determination and Control* (2014), ch. 6.  Conventions of SPEC §1: ``beta`` is the N->B
+Determination and Control* (2014), ch. 6.  Conventions of docs/model.md §1: ``beta`` is the N->B
 quaternion (scalar first), rates in B.  Gyro model: ``omega_m = omega + b + eta_v`` with the
 angle random walk ``sigma_v`` [rad/sqrt(s)] and a bias random walk ``db/dt = eta_u``,
 ``sigma_u`` [rad/s^(3/2)].  The attitude error is the small rotation ``dtheta`` [rad, B] from

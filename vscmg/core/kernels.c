@@ -9,7 +9,7 @@
  *   vscmg_plant_outputs  dynamics.diagnostics, written in the Plant FMU's output order.
  *   vscmg_torque_plant_step / _outputs
  *                        the same for the torque-input plant (dynamics.advance_torque,
- *                        torque_diagnostics; SPEC §16), in the TorquePlant FMU's output order.
+ *                        torque_diagnostics; docs/model.md §16), in the TorquePlant FMU's output order.
  *   vscmg_controller     controller.controller_block (controller_commands):
  *                        required torque (law I or II), weighted steering, singularity measure
  *                        and null-motion power tracking, in the Controller FMU's output order.
@@ -109,7 +109,7 @@ static void derivative(int n, const double *k, const double *x, const double *gd
     memcpy(dx + 7 + 2 * n, Od, n * sizeof(double));
 }
 
-/* The accelerations that motor torques u_s, u_g produce (dynamics.torque_accelerations, SPEC §16):
+/* The accelerations that motor torques u_s, u_g produce (dynamics.torque_accelerations, docs/model.md §16):
  * gamma_ddot* and Omega_dot* of every unit, omega_dot from M omega_dot = I_T omega_dot(§4; *),
  * M = I_T - sum (J_g g_g g_g^T + I_Ws g_s g_s^T), then gamma_ddot = * - g_g.omega_dot,
  * Omega_dot = * - g_s.omega_dot.  n <= VSCMG_MAX_UNITS. */

@@ -143,7 +143,8 @@ class PlantKernel:
 
     ``x`` (7 + 3n) is advanced in place; ``held`` = [gamma_ddot(n), Omega_dot(n), tau_d(3)] are
     the inputs held over the step, read at each call; ``outputs`` receives ``dynamics.diagnostics`` in the Plant
-    FMU's order (kernels.h, VSCMG_PLANT_OUTPUTS_LAYOUT).  With ``torque=True`` the torque-input plant (SPEC §16):
+    FMU's order (kernels.h, VSCMG_PLANT_OUTPUTS_LAYOUT).  With ``torque=True`` the torque-input plant
+    (docs/model.md §16):
     ``held`` = [u_s(n), u_g(n), tau_d(3)] and ``outputs`` = ``dynamics.torque_diagnostics`` in the TorquePlant
     FMU's order (VSCMG_TORQUE_PLANT_OUTPUTS_LAYOUT).
     """

@@ -1,4 +1,4 @@
-"""Two-body Kepler orbit, rotating ground target and a low-precision sun direction (SPEC §12.4).
+"""Two-body Kepler orbit, rotating ground target and a low-precision sun direction (docs/model.md §12.4).
 
 Positions in N (an Earth-centred inertial frame, equator and equinox axes) in metres.
 Kepler's equation is solved by Newton's method to machine precision; velocity and
@@ -25,7 +25,7 @@ EARTH_RADIUS = 6378137.0
 REV_PER_DAY = 2.0 * math.pi / 86400.0
 """One revolution per day in rad/s."""
 
-# Iridium 25578 at 1999-05-23 00:16:12.24 UTC (SPEC §12.4)
+# Iridium 25578 at 1999-05-23 00:16:12.24 UTC (docs/model.md §12.4)
 IRIDIUM_EPOCH = "1999-05-23T00:16:12.24Z"
 IRIDIUM_ELEMENTS = dict(
     mean_motion=14.57788549 * REV_PER_DAY,

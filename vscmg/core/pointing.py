@@ -1,4 +1,4 @@
-"""Target-pointing reference frame R with exact rates (SPEC §12.4).
+"""Target-pointing reference frame R with exact rates (docs/model.md §12.4).
 
     l_t = r_T - r_sc,  z_R = l_t/|l_t|,  y_R = z_R x l_s / |z_R x l_s|,  x_R = y_R x z_R
     L_RN = [x_R^T; y_R^T; z_R^T],  dL_RN/dt = -omega_r~ L_RN  (omega_r in R components)

@@ -1,4 +1,4 @@
-"""The power system (SPEC §18): solar array, loads, the bus regulator and a battery.
+"""The power system (docs/model.md §18): solar array, loads, the bus regulator and a battery.
 
 Sign convention: a storage power is positive when the storage is charged (power taken
 from the bus), negative when it returns power to the bus.  Energies in J, powers in W.
@@ -32,7 +32,7 @@ import numpy as np
 from .errors import ParameterError
 
 SOLAR_CONSTANT = 1361.0
-"""Solar irradiance at 1 AU [W/m^2] (SPEC §18)."""
+"""Solar irradiance at 1 AU [W/m^2] (docs/model.md §18)."""
 ARRAY_MODES = ("body_fixed", "sun_tracking")
 """Solar array orientations, in the order of their FMI codes."""
 LOAD_MODES = ("constant", "profile", "table")
@@ -49,7 +49,7 @@ WH = 3600.0
 
 def sun_in_body(beta, s_N) -> tuple[float, float, float]:
     """The sun direction in B, ``s_B = L_BN(beta) s_N`` with ``L_BN = (b0^2 - bv.bv) 1 + 2 bv bv^T
-    - 2 b0 bv~`` (SPEC §1; beta N->B, normalised here); plain floats, as a tuple."""
+    - 2 b0 bv~`` (docs/model.md §1; beta N->B, normalised here); plain floats, as a tuple."""
     b0, b1, b2, b3 = (float(x) for x in beta)
     s1, s2, s3 = float(s_N[0]), float(s_N[1]), float(s_N[2])
     q = b0 * b0 + b1 * b1 + b2 * b2 + b3 * b3
@@ -158,7 +158,7 @@ class BusFlows:
 
 
 class BusRegulator:
-    """Commands the storage power from the bus surplus and the bus energy error (SPEC §18).
+    """Commands the storage power from the bus surplus and the bus energy error (docs/model.md §18).
 
     Timing on a communication grid t_k = t_0 + k h: the surplus of point t_k is held over
     [t_k, t_k+1] (what the storage is commanded then); ``P_taken`` read at t_k+1 is what the
@@ -221,7 +221,7 @@ pack with its structure, harness and electronics ~150 Wh/kg)."""
 
 @dataclass
 class Battery:
-    """An energy store with charge and discharge efficiencies and SOC limits (SPEC §18).
+    """An energy store with charge and discharge efficiencies and SOC limits (docs/model.md §18).
 
     ``capacity`` [J]; ``soc_*`` as fractions of it.  :meth:`take` returns the bus power the
     battery takes over a step for a command, after its limits."""

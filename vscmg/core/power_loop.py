@@ -1,7 +1,7 @@
 """Electrical power loop of the Controller: the wheels' drawn power tracks P_ref.
 
 The steering law's null motion makes the wheels' *mechanical* power equal the power it is
-given (SPEC §8).  Real drives draw more while charging and return less while discharging:
+given (docs/model.md §8).  Real drives draw more while charging and return less while discharging:
 copper loss, friction and the work against the body's reaction.  The loop gives the steering
 law the reference plus an integral correction on the measured electrical power P_meas [W]
 (WheelMotors.P_elec; > 0 drawn from the bus)::

@@ -1,4 +1,4 @@
-"""Reference signals: attitude reference and the power profile (SPEC §12.1, §12.3).
+"""Reference signals: attitude reference and the power profile (docs/model.md §12.1, §12.3).
 
 The attitude reference gives beta_r (N->R quaternion), omega_r [rad/s] and
 omega_r_dot [rad/s^2] in R components; the power profile gives P_ref [W]
@@ -55,7 +55,7 @@ class PowerProfile:
 
     @classmethod
     def default(cls) -> PowerProfile:
-        """The SPEC §12.3 profile: +1000 W sunlight, -680 W eclipse, -1500 W peak."""
+        """The docs/model.md §12.3 profile: +1000 W sunlight, -680 W eclipse, -1500 W peak."""
         return cls(np.array(DEFAULT_POWER_TIMES), np.array(DEFAULT_POWER_LEVELS))
 
     @classmethod
@@ -119,7 +119,7 @@ class ConstantAttitudeReference:
 
 TABLE_COLUMNS = ("time", "beta_r[0]", "beta_r[1]", "beta_r[2]", "beta_r[3]", "omega_r[1]", "omega_r[2]",
                  "omega_r[3]", "omega_r_dot[1]", "omega_r_dot[2]", "omega_r_dot[3]")
-"""Columns of a reference table (SPEC §15 names); an optional ``P_ref`` column may follow."""
+"""Columns of a reference table (docs/model.md §15 names); an optional ``P_ref`` column may follow."""
 
 TABLE_UNIT_TOLERANCE = 1e-6
 

@@ -1,4 +1,4 @@
-"""Scenario parameters of the thesis (Table 5.1, SPEC §12.1)."""
+"""Scenario parameters of the thesis (Table 5.1, docs/model.md §12.1)."""
 
 from __future__ import annotations
 

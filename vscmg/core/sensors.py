@@ -1,4 +1,4 @@
-"""Sensor models (SPEC §10): true state -> measured (beta, omega, gamma, gamma_dot, Omega).
+"""Sensor models (docs/model.md §10): true state -> measured (beta, omega, gamma, gamma_dot, Omega).
 
 ``SENSORS`` holds two models:
 
@@ -326,12 +326,6 @@ class RealisticSensors(SensorModel):
         self.bias_gm = phi * self.bias_gm + self.gm_sigma * math.sqrt(1.0 - phi * phi) * gyro.standard_normal(3)
         self.h = h
         self._draw()
-
-
-def check_model(model: str) -> str:
-    """Validate a sensor model name."""
-    SENSORS.get(model)
-    return model
 
 
 __all__ = ["SENSORS", "CHANNELS", "Measurement", "SensorModel", "ParameterError"]

@@ -1,6 +1,6 @@
 """Actuator geometry and mass properties of a rigid spacecraft with n VSCMGs.
 
-SPEC §2-3.  Unit j has a body-fixed gimbal axis ``g_g,j`` and a reference spin
+docs/model.md §2-3.  Unit j has a body-fixed gimbal axis ``g_g,j`` and a reference spin
 axis ``g_s0,j`` (unit vectors in B, perpendicular); ``g_t0,j = g_g,j x g_s0,j``.
 The gimbal angle is absolute:
 
@@ -32,7 +32,7 @@ PYRAMID_ANGLE_DEG = 54.75
 
 
 def pyramid_geometry(theta_deg: float = PYRAMID_ANGLE_DEG) -> tuple[np.ndarray, np.ndarray]:
-    """Four-unit pyramid (SPEC §2). Returns ``(g_g, g_s0)``, each of shape (4, 3)."""
+    """Four-unit pyramid (docs/model.md §2). Returns ``(g_g, g_s0)``, each of shape (4, 3)."""
     c, s = np.cos(np.radians(theta_deg)), np.sin(np.radians(theta_deg))
     g_g = np.array([[c, 0, s], [-c, 0, s], [0, c, s], [0, -c, s]], dtype=float)
     g_s0 = np.array([[0, 1, 0], [0, -1, 0], [1, 0, 0], [-1, 0, 0]], dtype=float)
@@ -187,7 +187,7 @@ def ring_pyramid_geometry(n: int, theta_deg: float = PYRAMID_ANGLE_DEG) -> tuple
 
 
 def default_geometry(n: int) -> tuple[np.ndarray, np.ndarray]:
-    """Default mounting for n units: SPEC pyramid (4), three-axis (3), else an even ring pyramid."""
+    """Default mounting for n units: the docs/model.md §2 pyramid (4), three-axis (3), else an even ring pyramid."""
     if n == 4:
         return pyramid_geometry()
     if n == 3:
@@ -198,7 +198,7 @@ def default_geometry(n: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def table_5_1_spacecraft(g_g: np.ndarray | None = None, g_s0: np.ndarray | None = None) -> Spacecraft:
-    """The Table 5.1 spacecraft (SPEC §12.1); the SPEC pyramid unless axes are given."""
+    """The Table 5.1 spacecraft (docs/model.md §12.1); the the docs/model.md §2 pyramid unless axes are given."""
     if g_g is None or g_s0 is None:
         g_g, g_s0 = pyramid_geometry()
     n = len(g_g)

@@ -1,4 +1,4 @@
-"""Weighted velocity steering with null-motion power tracking (SPEC §8, thesis 3.34-3.52).
+"""Weighted velocity steering with null-motion power tracking (docs/model.md §8, thesis 3.34-3.52).
 
 Unknowns u = [Omega_dot; gamma_dot_d] (2n).  Attitude row block and power row:
 

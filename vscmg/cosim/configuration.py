@@ -28,7 +28,7 @@ from vscmg.cosim.ssp import (
     read_system,
 )
 from vscmg.errors import ConfigurationError, SspError
-from vscmg.results.metrics import plant_of, unit_count
+from vscmg.roles import Roles
 
 INT32 = (-(2**31), 2**31 - 1)
 """Range of an FMI 2.0 Integer (fmi2Integer is a C int)."""
@@ -175,7 +175,7 @@ class SystemSetup:
 
     def _member_description(self, name: str, path: Path, identity: ArchiveIdentity):
         """``_describe`` of an FMU of the SSP, kept for the process: a campaign worker sets up the
-        same system for every run, and reading seven modelDescriptions is most of that (~0.1 s).
+        same system for every run, and reading the modelDescriptions is most of that.
         The key is the SSP file's ``identity`` (vscmg.cosim.ssp.ArchiveIdentity: every member's CRC among
         it) and the member's name; the descriptions are read, never changed."""
         key = ("description", identity, self.system.components[name].source)
@@ -286,8 +286,8 @@ class SystemSetup:
         """Number of VSCMG units of the plant (from its gamma outputs), if there is a plant."""
         if self.plant is None:
             return None
-        return unit_count(f"{self.plant}.{v.name}" for v in self.descriptions[self.plant].modelVariables
-                          if v.causality == "output")
+        return self.roles.unit_count(f"{self.plant}.{v.name}" for v in self.descriptions[self.plant].modelVariables
+                                     if v.causality == "output")
 
     def component_sources(self) -> dict[str, str]:
         """Where each component's FMU comes from, as paths that still exist after the run."""
@@ -296,23 +296,30 @@ class SystemSetup:
                 for name in self.system.components}
 
     @property
-    def roles(self) -> dict[str, str | None]:
-        """What plays which part in the system: ``plant`` (a component), ``power_command`` (a
-        ``Component.output``)."""
-        return {"plant": self.plant, "power_command": self.power_command}
+    def roles(self) -> Roles:
+        """What plays which part (vscmg.roles): as the SSD declares them (its roles annotation), else
+        guessed from the FMUs' outputs (an SSP another tool wrote)."""
+        if self.system.roles:
+            return Roles.from_dict(self.system.roles)
+        outputs = [f"{name}.{v.name}" for name, md in self.descriptions.items() for v in md.modelVariables
+                   if v.causality == "output"]
+        guessed = Roles.from_columns(outputs, self._guessed_power_command())
+        return guessed if guessed.plant in self.descriptions else Roles(None, power_command=guessed.power_command)
 
     @property
     def plant(self) -> str | None:
-        """The component playing the plant (``metrics.plant_of`` over the components' outputs), or None."""
-        return plant_of((f"{name}.{v.name}" for name, md in self.descriptions.items() for v in md.modelVariables
-                         if v.causality == "output"), default=None)
+        """The component playing the plant, or None."""
+        return self.roles.plant
 
     @property
     def power_command(self) -> str | None:
         """``Component.output`` that drives the steering law's P_ref (the power the wheels are to
-        track: Reference.P_ref, or PowerSystem.P_ref in the power-bus system), or None.  The
-        steering law is the component with input ``P_ref`` and output ``Omega_dot_c`` (SPEC §15
-        names), whatever the system calls it."""
+        track), or None."""
+        return self.roles.power_command
+
+    def _guessed_power_command(self) -> str | None:
+        """Without declared roles: the source of P_ref of the component with input ``P_ref`` and output
+        ``Omega_dot_c`` (docs/model.md §15 names), whatever the system calls it."""
         for name, md in self.descriptions.items():
             names = {(v.causality, v.name) for v in md.modelVariables}
             if {("input", "P_ref"), ("output", "Omega_dot_c[1]")} <= names and (name, "P_ref") in self.sources:

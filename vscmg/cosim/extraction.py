@@ -1,8 +1,8 @@
 """Where an FMU instance finds its unpacked files: the workbench's own FMUs once per content.
 
 An FMI host unpacks an FMU before it loads it.  Unpacking the workbench's seven FMUs (about a
-hundred files each: the slave's Python package with its bytecode and the binary) took ~0.15 s
-of CPU at every run, a tenth of a campaign run.  The FMUs the workbench builds never write into
+hundred files each: the slave's Python package with its bytecode and the binary) at every run
+is a good part of a short campaign run (README, Speed).  The FMUs the workbench builds never write into
 their folder (their sources and bytecode are read-only resources, as FMI 2.0 wants them), so
 :func:`unpacked` keeps each one unpacked in the user's cache (``$VSCMG_CACHE``, else
 ``$XDG_CACHE_HOME/vscmg``, else ``~/.cache/vscmg``) under ``fmus/<model>-<SHA-256 of the

@@ -25,6 +25,7 @@ from vscmg.cosim.schedule import Grid, experiment_grid, feedthrough_order, power
 from vscmg.errors import ConfigurationError, InitializationError, WorkbenchError
 from vscmg.results.metrics import RunMetrics
 from vscmg.results.recording import CHUNK_ROWS, MemoryRecorder, Recorder, Result
+from vscmg.roles import Roles
 
 
 class Observer(Protocol):
@@ -35,7 +36,7 @@ class Observer(Protocol):
     def summary(self) -> tuple[dict, list[str]]: ...
 
 
-ObserverFactory = Callable[[list[str], float, "int | None", "str | None"], Observer]
+ObserverFactory = Callable[[list[str], float, "int | None", Roles], Observer]
 
 
 class SimulationError(WorkbenchError, RuntimeError):
@@ -63,7 +64,7 @@ class Master:
     ):
         self.components: dict[str, Component] = {}
         self.observer = observer
-        """What watches every communication point: ``observer(columns, step, power lag, power command)``
+        """What watches every communication point: ``observer(columns, step, power lag, roles)``
         makes an object with ``update_rows(rows)`` and ``summary() -> (figures, warnings)``, which go
         into the run's meta (``metrics``, ``warnings``); the workbench's is vscmg.results.metrics.RunMetrics."""
         self.activity = np.zeros(ACTIVITY_SLOTS)
@@ -129,7 +130,7 @@ class Master:
         except (MemoryError, OSError) as exc:
             raise ConfigurationError(str(exc)) from None
         lag = power_lag(setup.sources, self.components, setup.plant, setup.power_command, algorithm.feedthrough_delay)
-        metrics = self.observer(columns, grid.step, lag, setup.power_command)
+        metrics = self.observer(columns, grid.step, lag, setup.roles)
         # every communication point goes through ``points`` (the metrics see all of them); the
         # recorded ones (every ``every``-th, the last, an interrupted one) go on to the recorder
         points = np.empty((min(CHUNK_ROWS, grid.steps + 1), len(columns)))
@@ -204,7 +205,7 @@ class Master:
             "power_command": setup.power_command, "structure": setup.system.structure,
             "replacements": setup.replacements, "components": setup.component_sources(),
             "parameters": {f"{c}.{k}": v for c, vals in setup.parameters.items() for k, v in vals.items()},
-            "roles": setup.roles,
+            "roles": setup.roles.to_dict(),
             "feedthrough_delay": algorithms.algorithm(mode).feedthrough_delay,
         }
 

@@ -1,6 +1,7 @@
 """The master's per-point exchange and steps, compiled (native_exchange.c): one foreign call
 per communication point for the exchange and one for the steps, instead of one per FMI call
-(~21 for the default system, ~1 µs of ctypes and Python each) and the Python loop around them.
+(about 21 for the default system, each through ctypes and Python) and the Python loop around
+them (README, Speed, has the figures).
 
 The compiled loop makes the same FMI calls with the same value references and buffers in the
 same order as vscmg/cosim/exchange.py (results are bit-identical) and writes the same activity codes

@@ -32,6 +32,10 @@ SSD_NAME = "SystemStructure.ssd"
 VARIANTS_ANNOTATION = "org.vscmg-workbench.variants"
 OUTPUT_ANNOTATION = "org.vscmg-workbench.output"
 SYSTEM_PARAMETERS_ANNOTATION = "org.vscmg-workbench.system-parameters"
+ROLES_ANNOTATION = "org.vscmg-workbench.roles"
+ROLE_ATTRIBUTES = {"plant": "plant", "reference": "reference", "controller": "controller",
+                   "powerCommand": "power_command"}
+"""The roles annotation's attributes -> vscmg.roles.Roles' fields."""
 VSCMG_NS = "https://github.com/vscmg-workbench/ssp"
 
 
@@ -74,6 +78,8 @@ class SystemInfo:
     sets, among this structure's components."""
     derived_parameters: dict[tuple[str, str], list[str]] = field(default_factory=dict)
     """(component, parameter) -> the system parameters whose sum it is (GimbalMotors.J_g = I_Wg + I_Gg)."""
+    roles: dict[str, str | None] = field(default_factory=dict)
+    """What plays which part, as the SSD declares it (vscmg.roles.Roles' fields; empty: not declared)."""
 
 
 
@@ -277,7 +283,24 @@ def _read_system(path: Path, parameter_set: str | None) -> SystemInfo:
               if (present := [(c, v) for c, v in targets if c in components])}
     derived = {target: sources for target, sources in derived.items() if target[0] in components}
     return SystemInfo(path, components, connections, sets, default, stop, step, structure, variants, interval,
-                      shared, derived)
+                      shared, derived, _roles(path, root, components))
+
+
+def _roles(path: Path, root, components) -> dict[str, str | None]:
+    """The roles the SSD declares (its own annotation), each naming one of its components."""
+    item = next((a.find(f"{{{VSCMG_NS}}}Roles") for a in root.iterfind(".//ssc:Annotation", namespaces=NS)
+                 if a.get("type") == ROLES_ANNOTATION), None)
+    if item is None:
+        return {}
+    roles: dict[str, str | None] = {}
+    for attribute, role in ROLE_ATTRIBUTES.items():
+        value = item.get(attribute) or None
+        component = value.split(".", 1)[0] if value else None
+        if component is not None and component not in components:
+            raise SspError(f"'{path}': the roles annotation names {attribute}='{value}', but the system has no "
+                           f"component '{component}'")
+        roles[role] = value
+    return roles
 
 
 def _system_parameters(root) -> tuple[dict[str, list[tuple[str, str]]], dict[tuple[str, str], list[str]]]:

@@ -56,7 +56,7 @@ def _die_with_parent() -> None:
     import ctypes
 
     try:
-        # the process' own symbols, libc's among them (find_library would run ldconfig: ~10 ms)
+        # the process' own symbols, libc's among them (find_library would run ldconfig)
         libc = ctypes.CDLL(None, use_errno=True)
         libc.prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG
     except (OSError, AttributeError):

@@ -11,7 +11,7 @@ from .variables import VariableTable, unit_labels
 
 
 class MotorSlave(WorkbenchSlave):
-    """A motor set (SPEC §9, §16): the n units' drives.
+    """A motor set (docs/model.md §9, §16): the n units' drives.
 
     ``drive = acceleration`` (for the Plant): commanded -> delivered accelerations; the DC
     models keep their armature currents as state, advanced in ``do_step``.  The plant holds
@@ -34,8 +34,9 @@ class MotorSlave(WorkbenchSlave):
 
         units, what, family = unit_labels(self.n), self.WHAT, self.FAMILY
         io.choice("model", f"{what.capitalize()} motor model", family.choices(), start="ideal")
-        io.choice("drive", f"Drive of the {what} motors: 'acceleration' delivers accelerations to the Plant (SPEC "
-                  "§9), 'servo' torques to the TorquePlant (SPEC §16)", DRIVE_MODES, start="acceleration")
+        io.choice("drive", f"Drive of the {what} motors: 'acceleration' delivers accelerations to the Plant "
+                  "(docs/model.md §9), 'servo' torques to the TorquePlant (docs/model.md §16)", DRIVE_MODES,
+                  start="acceleration")
         declare_family_parameters(io, family)
         io.real("torque_max", "parameter", [""], "N.m", f"Largest {what} motor torque [N m]; 0 = no limit",
                 start=0.0)

@@ -13,7 +13,7 @@ from .variables import VariableTable, matrix_labels, unit_labels
 
 
 def declare_spacecraft(io: VariableTable, n: int) -> None:
-    """Geometry and mass-property parameters (SPEC §15 names), Table 5.1 defaults."""
+    """Geometry and mass-property parameters (docs/model.md §15 names), Table 5.1 defaults."""
     from ..core.spacecraft import default_geometry, table_5_1_spacecraft
 
     g_g, g_s0 = default_geometry(n)

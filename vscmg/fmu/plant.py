@@ -18,8 +18,8 @@ from .variables import BODY_AXES, QUATERNION, labels, matrix_labels, unit_labels
 
 
 class PlantSlave(WorkbenchSlave):
-    """The spacecraft with n VSCMGs (SPEC §4-6): parameters, state, integration and outputs shared
-    by the Plant (acceleration inputs) and the TorquePlant (motor-torque inputs, SPEC §16)."""
+    """The spacecraft with n VSCMGs (docs/model.md §4-6): parameters, state, integration and outputs shared
+    by the Plant (acceleration inputs) and the TorquePlant (motor-torque inputs, docs/model.md §16)."""
 
     MODEL = "Plant"
     INPUTS = (  # per unit, held over each step: (name, unit, description)
@@ -35,7 +35,7 @@ class PlantSlave(WorkbenchSlave):
     )
     ACCELERATION_OUTPUTS = ()
     TORQUE_INPUT = False
-    """True: the inputs are motor torques u_s, u_g (SPEC §16), the kernels the torque-input ones."""
+    """True: the inputs are motor torques u_s, u_g (docs/model.md §16), the kernels the torque-input ones."""
     step_function = staticmethod(advance)
     diagnostics_function = staticmethod(diagnostics)
 

@@ -19,14 +19,14 @@ import orjson
 
 from vscmg.core.attitude import error_angles, error_rotation_vectors
 from vscmg.core.csvfile import header_line
-from vscmg.results.metrics import SETTLING_THRESHOLD_DEG, RunMetrics, finite_or_none, plant_of
-from vscmg.results.metrics import unit_count as count_units
+from vscmg.results.metrics import SETTLING_THRESHOLD_DEG, RunMetrics, finite_or_none
 from vscmg.results.output import OutputFolder, write_atomic
 from vscmg.results.recording import Result
+from vscmg.roles import Roles
 
 __all__ = ["BUS_METRICS", "RUN_METRICS", "SETTLING_THRESHOLD_DEG", "SUMMARY_METRICS",
            "attitude_error_deg", "csv_lines", "error_rotation_deg", "expected_sizes", "finite_or_none",
-           "load_result", "mat_name", "run_label", "summarize", "unit_count", "write_csv", "write_csv_rows",
+           "load_result", "mat_name", "run_label", "summarize", "write_csv", "write_csv_rows",
            "write_mat", "write_npz", "write_result", "write_summary"]
 
 
@@ -58,39 +58,29 @@ def _stack(data: np.ndarray, prefix: str, indices) -> np.ndarray | None:
     return np.column_stack([data[c] for c in cols])
 
 
-def unit_count(data: np.ndarray) -> int:
-    """Number of VSCMG units in a result (``metrics.unit_count`` of its columns)."""
-    return count_units(data.dtype.names)
-
-
-def _attitudes(data: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-    beta = _stack(data, f"{plant_of(data.dtype.names)}.beta", range(4))
-    beta_r = _stack(data, "Reference.beta_r", range(4))
+def _attitudes(data: np.ndarray, roles: Roles | None) -> tuple[np.ndarray, np.ndarray] | None:
+    roles = Roles.from_columns(data.dtype.names) if roles is None else roles
+    beta = _stack(data, roles.column("plant", "beta"), range(4))
+    beta_r = _stack(data, roles.column("reference", "beta_r"), range(4))
     if beta is None or beta_r is None:
         return None
     return (beta / np.linalg.norm(beta, axis=1, keepdims=True),
             beta_r / np.linalg.norm(beta_r, axis=1, keepdims=True))
 
 
-def attitude_error_deg(data: np.ndarray) -> np.ndarray | None:
-    """Angle [deg] of the rotation between the body and the reference frame (any law)."""
-    pair = _attitudes(data)
+def attitude_error_deg(data: np.ndarray, roles: Roles | None = None) -> np.ndarray | None:
+    """Angle [deg] of the rotation between the body and the reference frame (any law); ``roles``: the
+    run's (default: from the columns)."""
+    pair = _attitudes(data, roles)
     return None if pair is None else np.degrees(error_angles(*pair))
 
 
-def error_rotation_deg(data: np.ndarray) -> np.ndarray | None:
+def error_rotation_deg(data: np.ndarray, roles: Roles | None = None) -> np.ndarray | None:
     """The rotation from the reference frame R to the body frame B as a rotation vector [deg]
     (angle x axis, B components), the same whatever control law ran; (rows, 3), or None without
     the attitude columns."""
-    pair = _attitudes(data)
+    pair = _attitudes(data, roles)
     return None if pair is None else np.degrees(error_rotation_vectors(*pair))
-
-
-def power_command(meta: dict) -> str | None:
-    """The column of the power the wheels were commanded to track, from a run's metadata (what
-    drove the Controller's P_ref; None where nothing did); runs recorded before the metadata
-    said so tracked the Reference's profile."""
-    return meta.get("power_command", "Reference.P_ref")
 
 
 def summarize(result: Result) -> dict:
@@ -107,7 +97,7 @@ def summarize(result: Result) -> dict:
         "error": meta.get("error"),
         "parameter_set": meta.get("parameter_set"),
         "mode": meta.get("mode"),
-        "units": meta.get("units", unit_count(data) or None),
+        "units": meta.get("units", result.roles.unit_count(data.dtype.names) or None),
         "overrides": meta.get("overrides", {}),
         "replacements": meta.get("replacements", {}),
         "step_s": meta.get("step"),
@@ -139,7 +129,7 @@ def summarize(result: Result) -> dict:
         # feedthrough: unknown from the rows alone)
         lag = meta.get("power_lag", 1 if not meta.get("feedthrough_delay", 0) else None) if every_point else None
         figures, _ = RunMetrics.from_rows(data, step if every_point else None, lag,
-                                          power_command(meta)).summary()
+                                          result.roles).summary()
         out["metrics_from"] = "recorded rows"
     out.update(figures)
     out["warnings"] = list(meta.get("warnings", figures.get("warnings", [])))
@@ -259,7 +249,7 @@ def write_csv_rows(f, data: np.ndarray, first: int, stop: int) -> None:
 def _float_block(rows: np.ndarray) -> np.ndarray:
     """Rows of a structured table as a 2-D float64 array: a view where the columns are native
     float64 packed in order (a spooled or recorded table), else a copy.  (numpy's
-    structured_to_unstructured does the same, but importing it imports numpy.ma: ~25 ms.)"""
+    structured_to_unstructured does the same, but importing it imports numpy.ma.)"""
     names, fields = rows.dtype.names, rows.dtype.fields
     packed = rows.dtype.itemsize == 8 * len(names) and all(
         fields[c][0] == np.dtype(np.float64) and fields[c][1] == 8 * k for k, c in enumerate(names))

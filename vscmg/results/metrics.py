@@ -21,6 +21,7 @@ from collections import deque
 import numpy as np
 
 from vscmg.core.attitude import error_angles
+from vscmg.roles import Roles
 
 SETTLING_THRESHOLD_DEG = 0.1
 """Attitude error [deg] below which the response counts as settled."""
@@ -39,16 +40,6 @@ def _indices(columns: list[str], prefix: str, indices) -> list[int] | None:
     return [columns.index(n) for n in names]
 
 
-def plant_of(columns, default: str | None = "Plant") -> str | None:
-    """The component that plays the plant in a run: the one recording the inertial momentum
-    ``H_N`` (``Plant``, or ``TorquePlant`` in a torque-input system) among ``Component.variable``
-    names; ``default`` when none does."""
-    for c in columns:
-        if c.endswith(".H_N[1]"):
-            return c[: -len(".H_N[1]")]
-    return default
-
-
 def unit_indices(columns: list[str], prefix: str) -> list[int]:
     """Positions of ``prefix[1]``, ``prefix[2]``, ... (the actuator units present)."""
     pattern = re.compile(re.escape(prefix) + r"\[(\d+)\]")
@@ -56,29 +47,23 @@ def unit_indices(columns: list[str], prefix: str) -> list[int]:
     return [i for _, i in found]
 
 
-def unit_count(columns) -> int:
-    """Number of VSCMG units: the plant's ``gamma[j]`` among ``columns`` (``Component.variable`` names)."""
-    names = list(columns)
-    return len(unit_indices(names, f"{plant_of(names)}.gamma"))
-
-
 class RunMetrics:
     """Accumulates the summary figures of a run, block of communication points by block (``update_rows``)."""
 
-    def __init__(self, columns: list[str], step: float | None, lag: int | None = 1,
-                 power_command: str | None = "Reference.P_ref"):
+    def __init__(self, columns: list[str], step: float | None, lag: int | None = 1, roles: Roles | None = None):
         self.step = step
         self.lag = lag
+        roles = Roles.from_columns(columns) if roles is None else roles
         col = {c: i for i, c in enumerate(columns)}
-        plant = plant_of(columns)
+        plant, power_command = roles.plant, roles.power_command
         self._beta = _indices(columns, f"{plant}.beta", range(4))
-        self._beta_r = _indices(columns, "Reference.beta_r", range(4))
-        self._w_err = _indices(columns, "Controller.omega_err", range(1, 4))
+        self._beta_r = _indices(columns, roles.column("reference", "beta_r"), range(4))
+        self._w_err = _indices(columns, roles.column("controller", "omega_err"), range(1, 4))
         self._gdot = unit_indices(columns, f"{plant}.gamma_dot")
         self._Omega = unit_indices(columns, f"{plant}.Omega")
         self._H = _indices(columns, f"{plant}.H_N", range(1, 4))
-        self._delta = col.get("Controller.delta")
-        self._robust = col.get("Controller.robust_inverse")
+        self._delta = col.get(roles.column("controller", "delta"))
+        self._robust = col.get(roles.column("controller", "robust_inverse"))
         self._Hnorm = col.get(f"{plant}.H_norm")
         self._P_W, self._P_ref = col.get(f"{plant}.P_W"), col.get(power_command or "")
         self._T_W = col.get(f"{plant}.T_W")
@@ -110,10 +95,10 @@ class RunMetrics:
 
     @classmethod
     def from_rows(cls, data: np.ndarray, step: float | None, lag: int | None = 1,
-                  power_command: str | None = "Reference.P_ref") -> RunMetrics:
+                  roles: Roles | None = None) -> RunMetrics:
         """Metrics of a recorded table (every row is taken as a communication point)."""
         columns = list(data.dtype.names)
-        metrics = cls(columns, step, lag, power_command)
+        metrics = cls(columns, step, lag, roles)
         table = np.column_stack([data[c] for c in columns]) if len(data) else np.zeros((0, len(columns)))
         for first in range(0, len(table), 4096):
             metrics.update_rows(table[first:first + 4096])
@@ -262,7 +247,7 @@ class RunMetrics:
 
 
 class BusMetrics:
-    """The power bus of a run (PowerSystem outputs, SPEC §18), point by point: the energy the
+    """The power bus of a run (PowerSystem outputs, docs/model.md §18), point by point: the energy the
     storage was to absorb, the bus energy error, shed and unserved energy, the eclipses and the
     state of charge (with the depth of discharge of each eclipse)."""
 
@@ -373,7 +358,7 @@ class BusMetrics:
 
 
 class DriveMetrics:
-    """The motor drives of a torque-input run (SPEC §16), point by point: per motor set and unit
+    """The motor drives of a torque-input run (docs/model.md §16), point by point: per motor set and unit
     the time at a limit (``X.saturated[j]``, held over the step after each point), the worst
     shortfall (``X.torque_shortfall[j]``) and the peak torque, and the plant's peak load torques."""
 

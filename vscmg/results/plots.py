@@ -16,14 +16,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from vscmg.pipes import receive, send  # noqa: E402
-from vscmg.results.files import (  # noqa: E402
-    SETTLING_THRESHOLD_DEG,
-    attitude_error_deg,
-    error_rotation_deg,
-    power_command,
-    unit_count,
-)
-from vscmg.results.metrics import plant_of  # noqa: E402
+from vscmg.results.files import SETTLING_THRESHOLD_DEG, attitude_error_deg  # noqa: E402
 from vscmg.results.output import write_atomic  # noqa: E402
 from vscmg.results.recording import Result  # noqa: E402
 
@@ -118,20 +111,22 @@ def response_figure(result: Result, path: Path, title: str = "") -> Path:
     """Fig. 6.1/6.2: beta, beta error, omega, omega error, Omega, gamma, gamma_dot, delta."""
     d = _thin(result.data)
     t = d["time"]
-    n = unit_count(d)
+    roles = result.roles
+    n = roles.unit_count(d.dtype.names)
     units = range(1, n + 1)
-    plant = plant_of(d.dtype.names)
+    plant = roles.plant
     fig, axes = _figure(4, 2, figsize=(11, 10), sharex=True)
     _panel(axes[0, 0], t, _columns(d, f"{plant}.beta", range(4)), "attitude β (N→B)", "[-]", label_fmt="β{}")
-    _error_angle_panel(axes[0, 1], [(t, attitude_error_deg(d), None)])
+    _error_angle_panel(axes[0, 1], [(t, attitude_error_deg(d, roles), None)])
     _panel(axes[1, 0], t, _columns(d, f"{plant}.omega", range(1, 4)), "body rate ω", "[rad/s]", label_fmt="ω{}")
-    _panel(axes[1, 1], t, _columns(d, "Controller.omega_err", range(1, 4)), "rate error δω", "[rad/s]",
-           label_fmt="δω{}")
+    _panel(axes[1, 1], t, _columns(d, roles.column("controller", "omega_err"), range(1, 4)), "rate error δω",
+           "[rad/s]", label_fmt="δω{}")
     _panel(axes[2, 0], t, _columns(d, f"{plant}.Omega", units), "wheel speed Ω", "[rpm]", RPM_PER_RAD_S, "Ω{}")
     _panel(axes[2, 1], t, _columns(d, f"{plant}.gamma", units), "gimbal angle γ", "[deg]", np.degrees(1.0), "γ{}")
     _panel(axes[3, 0], t, _columns(d, f"{plant}.gamma_dot", units), "gimbal rate γ̇", "[rad/s]", label_fmt="γ̇{}")
-    if "Controller.delta" in d.dtype.names:
-        _panel(axes[3, 1], t, [("", d["Controller.delta"])], "singularity measure δ = σ_min(C1)", "[N m s]")
+    delta = roles.column("controller", "delta")
+    if delta in d.dtype.names:
+        _panel(axes[3, 1], t, [("", d[delta])], "singularity measure δ = σ_min(C1)", "[N m s]")
     for ax in axes[-1]:
         ax.set_xlabel("time [s]", fontsize=8)
     fig.suptitle(title or "VSCMG Workbench response", fontsize=11)
@@ -165,17 +160,17 @@ def _error_angle_panel(ax, lines: list[tuple[np.ndarray, np.ndarray | None, str 
 def has_power_tracking(result: Result) -> bool:
     """Whether a run has the wheel power and the power command it tracked (for power.png)."""
     names = result.data.dtype.names
-    command = power_command(result.meta)
-    return f"{plant_of(names)}.P_W" in names and command is not None and command in names
+    roles = result.roles
+    return roles.column("plant", "P_W") in names and roles.power_command is not None and roles.power_command in names
 
 
 def bus_figure(result: Result, path: Path, title: str = "") -> Path:
     """The power balance over the orbits: array, load and storage power with the eclipses
-    shaded, the state of charge, and the bus energy error (PowerSystem outputs, SPEC §18)."""
+    shaded, the state of charge, and the bus energy error (PowerSystem outputs, docs/model.md §18)."""
     d = _thin(result.data)
     t = d["time"]
     names = d.dtype.names
-    wheels = f"{plant_of(names)}.P_W"
+    wheels = result.roles.column("plant", "P_W")
     fig, (top, middle, bottom) = _figure(3, 1, figsize=(10, 8), sharex=True, height_ratios=(3, 2, 1))
     dark = np.asarray(d["PowerSystem.eclipse"]) > 0.5
     for ax in (top, middle, bottom):
@@ -210,12 +205,12 @@ def has_estimator(result: Result) -> bool:
 
 def estimator_figure(result: Result, path: Path, title: str = "") -> Path:
     """Attitude and gyro-bias estimation errors per B axis against the filter's own +-3 sigma
-    (SPEC §17): the attitude error is the rotation vector from the estimate to the truth."""
+    (docs/model.md §17): the attitude error is the rotation vector from the estimate to the truth."""
     from vscmg.core.attitude import error_rotation_vectors
 
     d = _thin(result.data)
     t = d["time"]
-    plant = plant_of(d.dtype.names)
+    plant = result.roles.plant
     truth = np.column_stack([d[f"{plant}.beta[{i}]"] for i in range(4)])
     estimate = np.column_stack([d[f"Estimator.beta_e[{i}]"] for i in range(4)])
     started = np.linalg.norm(estimate, axis=1) > 0.5  # zeros until the first star-tracker sample
@@ -253,16 +248,16 @@ def estimator_figure(result: Result, path: Path, title: str = "") -> Path:
 def has_drives(result: Result) -> bool:
     """Whether a run has servo drives on a torque-input plant (drives.png)."""
     names = result.data.dtype.names
-    return "GimbalMotors.torque_demand[1]" in names and f"{plant_of(names)}.u_g_load[1]" in names
+    return "GimbalMotors.torque_demand[1]" in names and result.roles.column("plant", "u_g_load[1]") in names
 
 
 def drives_figure(result: Result, path: Path, title: str = "") -> Path:
     """Each gimbal and wheel motor's torque against its load, its demand and its limits (where it
-    has any), with the times at a limit shaded (SPEC §16)."""
+    has any), with the times at a limit shaded (docs/model.md §16)."""
     d = _thin(result.data)
     t = d["time"]
-    n = unit_count(d)
-    plant = plant_of(d.dtype.names)
+    n = result.roles.unit_count(d.dtype.names)
+    plant = result.roles.plant
     fig, axes = _figure(n, 2, figsize=(11, 2.2 * n + 1), sharex=True, squeeze=False)
     for j in range(1, n + 1):
         for col, (motors, torque, load) in enumerate((("GimbalMotors", "u_g_motor", "u_g_load"),
@@ -323,14 +318,14 @@ def power_figure(result: Result, path: Path, title: str = "") -> Path:
     difference, labelled as such (it includes the zero-order-hold lag).
     """
     meta = result.meta
-    command = power_command(meta)
+    command = result.roles.power_command
     lag = (meta.get("metrics") or {}).get("power_tracking_lag_steps")
     every_point = meta.get("output_interval") == meta.get("step") and len(result.data) <= MAX_POINTS
     d = result.data if every_point else _thin(result.data)
     t = d["time"]
-    wheels = f"{plant_of(d.dtype.names)}.P_W"
+    wheels = result.roles.column("plant", "P_W")
     fig, (top, bottom) = _figure(2, 1, figsize=(9, 6), sharex=True, height_ratios=(3, 1))
-    source = "profile" if command.startswith("Reference.") else command.split(".", 1)[0]
+    source = "profile" if command.startswith(f"{result.roles.reference}.") else command.split(".", 1)[0]
     top.plot(*_envelope(t, np.asarray(d[command])), "k--", lw=1.2, label=f"P_ref ({source})")
     top.plot(*_envelope(t, np.asarray(d[wheels])), lw=1.0, label="P_W (wheels)")
     P_W, P_ref = np.asarray(d[wheels]), np.asarray(d[command])
@@ -355,140 +350,6 @@ def power_figure(result: Result, path: Path, title: str = "") -> Path:
     bottom.grid(True, alpha=0.3)
     fig.suptitle(title or "Power tracking", fontsize=11)
     fig.subplots_adjust(left=0.11, right=0.98, bottom=0.09, top=0.92, hspace=0.12)
-    return _save(fig, path)
-
-
-def _overlay(ax, results: list[Result], labels: list[str], column: str, ylabel: str, values=None) -> None:
-    """One channel of several runs on one axis (``values(data)``: what to draw instead of the
-    column itself)."""
-    for res, name in zip(results, labels, strict=True):
-        if values is not None or column in res.data.dtype.names:
-            d = _thin(res.data)
-            y = d[column] if values is None else values(d)
-            if y is not None:
-                ax.plot(*_envelope(d["time"], np.asarray(y)), lw=1.0, label=name)
-    ax.set_ylabel(ylabel, fontsize=8)
-    ax.grid(True, alpha=0.3)
-    ax.tick_params(labelsize=7)
-
-
-def compare_figures(results: list[Result], labels: list[str], out_dir: Path) -> list[Path]:
-    """Figs. 6.3/6.4: channel-by-channel overlays of several runs."""
-    out_dir.mkdir(parents=True, exist_ok=True)
-    paths = []
-    fig, axes = _figure(4, 2, figsize=(11, 10), sharex=True)
-    for i in range(1, 4):
-        _overlay(axes[i - 1, 0], results, labels, f"Controller.omega_err[{i}]", f"δω{i} [rad/s]")
-    # the attitude error in one convention for every law: the rotation from R to B (controller I's
-    # beta - beta_r and controller II's quaternion differ in form even where the motion is the same)
-    _error_angle_panel(axes[0, 1], [(_thin(r.data)["time"], attitude_error_deg(_thin(r.data)), name)
-                                    for r, name in zip(results, labels, strict=True)])
-    for i in range(3):
-        _overlay(axes[i + 1, 1], results, labels, "", f"rotation B from R, axis {i + 1} [deg]",
-                 values=lambda d, i=i: None if error_rotation_deg(d) is None else error_rotation_deg(d)[:, i])
-    axes[0, 0].legend(fontsize=7)
-    axes[3, 0].set_visible(False)
-    axes[2, 0].xaxis.set_tick_params(labelbottom=True)
-    for ax in (axes[2, 0], axes[3, 1]):
-        ax.set_xlabel("time [s]", fontsize=8)
-    fig.suptitle("Vehicle response: rate error (left) and attitude error, the same form for every law (right)",
-                 fontsize=11)
-    fig.tight_layout()
-    paths.append(_save(fig, out_dir / "compare_response.png"))
-
-    n = max(unit_count(r.data) for r in results)
-    fig, axes = _figure(n, 2, figsize=(11, 2.2 * n + 1), sharex=True, squeeze=False)
-    for j in range(1, n + 1):
-        for col_i, (prefix, label) in enumerate((("Controller.Omega_dot_c", "Ω̇_c{} [rad/s²]"),
-                                                 ("Controller.gamma_dot_d", "γ̇_d{} [rad/s]"))):
-            _overlay(axes[j - 1, col_i], results, labels, f"{prefix}[{j}]", label.format(j))
-    axes[0, 0].legend(fontsize=7)
-    for ax in axes[-1]:
-        ax.set_xlabel("time [s]", fontsize=8)
-    fig.suptitle("Control inputs: wheel accelerations (left) and gimbal rates (right)", fontsize=11)
-    fig.tight_layout()
-    paths.append(_save(fig, out_dir / "compare_inputs.png"))
-    return paths
-
-
-def overlay_figure(results: list[Result], labels: list[str], columns: list[str], title: str, path: Path,
-                   units: dict[str, str] | None = None) -> Path:
-    """The thesis' channel-by-channel overlay (Figs. 6.3-6.16): one panel per signal, one colour per
-    run, a legend on the figure; ``units`` (column -> unit) label the axes."""
-    units = units or {}
-    groups: dict[str, list[str]] = {}
-    for column in columns:  # one column of panels per signal when there are two (thesis layout)
-        groups.setdefault(column.split("[", 1)[0], []).append(column)
-    if len(groups) == 2:
-        slots = list(groups.values())
-    else:
-        half = int(np.ceil(len(columns) / 2)) if len(columns) > 3 else len(columns)
-        slots = [columns[:half], columns[half:]] if len(columns) > 3 else [columns]
-    cols, rows = len(slots), max(len(s) for s in slots)
-    fig, axes = _figure(rows, cols, figsize=(11 if cols == 2 else 7, 2.0 * rows + 1.2), sharex=True,
-                             squeeze=False)
-    for c, slot in enumerate(slots):
-        for r in range(rows):
-            if r < len(slot):
-                unit = units.get(slot[r])
-                _overlay(axes[r, c], results, labels, slot[r],
-                         slot[r].split(".", 1)[-1] + (f" [{unit}]" if unit else ""))
-            else:
-                axes[r, c].set_visible(False)
-        axes[len(slot) - 1, c].xaxis.set_tick_params(labelbottom=True)
-    for c, slot in enumerate(slots):
-        axes[len(slot) - 1, c].set_xlabel("time [s]", fontsize=8)
-    handles, names = axes[0, 0].get_legend_handles_labels()
-    fig.legend(handles, names, loc="upper right", fontsize=8)
-    fig.suptitle(title, fontsize=11)
-    fig.tight_layout(rect=(0, 0, 0.85, 0.96))
-    return _save(fig, path)
-
-
-ROUND_OFF_SPREAD = 1e-9
-"""A metric whose runs differ by less than this, relative to its size, has one value (the rest
-is round-off): said in words, not drawn as a histogram on an offset axis."""
-
-
-def histogram_figure(values: dict[str, list[float]], title: str, path: Path) -> Path:
-    """One histogram per metric of a Monte-Carlo campaign."""
-    names = [m for m, v in values.items() if len(v)]
-    cols = 2
-    rows = max(1, int(np.ceil(len(names) / cols)))
-    fig, axes = _figure(rows, cols, figsize=(10, 2.6 * rows + 0.8), squeeze=False)
-    for k, name in enumerate(names):
-        ax = axes[k // cols, k % cols]
-        v = np.asarray(values[name], dtype=float)
-        spread, scale = float(np.ptp(v)), float(np.max(np.abs(v)))
-        if spread <= ROUND_OFF_SPREAD * max(scale, np.finfo(float).tiny):  # one value up to round-off
-            ax.text(0.5, 0.5, f"all {len(v)} runs: {np.mean(v):.6g}\n(spread {spread:.1e}: round-off)",
-                    ha="center", va="center", transform=ax.transAxes, fontsize=9)
-            ax.set_xticks([])
-            ax.set_yticks([])
-        else:
-            ax.hist(v, bins=min(30, max(5, len(v) // 4)), color="tab:blue", alpha=0.8)
-            ax.ticklabel_format(axis="x", useOffset=False)
-        ax.set_title(name, fontsize=9)
-        ax.tick_params(labelsize=7)
-    for k in range(len(names), rows * cols):
-        axes[k // cols, k % cols].set_visible(False)
-    fig.suptitle(title, fontsize=11)
-    fig.tight_layout()
-    return _save(fig, path)
-
-
-def work_precision_figure(labels: list[str], wall: list, error: list, path: Path, title: str = "") -> Path:
-    """Momentum error against wall time (a work-precision diagram), one point per run."""
-    fig, ax = _figure(figsize=(7, 5))
-    for label, w, e in zip(labels, wall, error, strict=True):
-        if w is not None and e is not None and e > 0:
-            ax.loglog([w], [e], "o")
-            ax.annotate(label, (w, e), fontsize=7, xytext=(4, 4), textcoords="offset points")
-    ax.set_xlabel("wall time [s]")
-    ax.set_ylabel("relative inertial momentum drift |H_N - H_N(0)| / |H_N(0)|")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.set_title(title or "Work-precision: momentum error against wall time")
-    fig.tight_layout()
     return _save(fig, path)
 
 

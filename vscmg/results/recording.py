@@ -17,6 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from vscmg.roles import Roles
+
 
 @dataclass
 class Result:
@@ -31,6 +33,11 @@ class Result:
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.data[name]
+
+    @property
+    def roles(self) -> Roles:
+        """What played which part in the run (vscmg.roles): as its meta says, else from its columns."""
+        return Roles.of_run(self.meta, self.data.dtype.names or ())
 
     def vector(self, component: str, base: str, indices) -> np.ndarray:
         """Columns ``component.base[i]`` for i in indices, stacked (rows x len(indices))."""

@@ -279,8 +279,8 @@ def add_bytecode(fmu: Path) -> None:
     """Put the compiled bytecode of every Python file of the FMU's resources beside it
     (``__pycache__/<name>.<this interpreter's tag>.pyc``, checked against the source's hash, so
     valid in any folder a host extracts to, whatever the files' times).  A host extracts an FMU
-    afresh for each instance, so without them every run compiles the bundle again (~0.1 s of CPU
-    for the default system); an interpreter of another version ignores them."""
+    afresh for each instance, so without them every run compiles the bundle again; an
+    interpreter of another version ignores them."""
     with zipfile.ZipFile(fmu) as z:
         members = [(info, z.read(info)) for info in z.infolist()]
     names = {info.filename for info, _ in members}
@@ -359,7 +359,8 @@ def build_ssp(fmus: dict[str, Path], target: Path, n: int = 4, quiet: bool = Fal
                      description="VSCMG Workbench (Richie 2001, Fig. 4.2) as FMI 2.0 co-simulation components",
                      variants=workbench.system_variants(), components=workbench.COMPONENTS,
                      system_parameters=workbench.system_parameters(n),
-                     derived_parameters=workbench.derived_parameters(n))
+                     derived_parameters=workbench.derived_parameters(n),
+                     roles=workbench.roles(workbench.COMPONENTS, workbench.CONNECTIONS))
     if not quiet:
         print(f"system: wrote {path}")
     return path

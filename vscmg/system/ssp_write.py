@@ -24,6 +24,8 @@ from fmpy import read_model_description
 from vscmg.cosim.ssp import (
     NS,
     OUTPUT_ANNOTATION,
+    ROLE_ATTRIBUTES,
+    ROLES_ANNOTATION,
     SSD_NAME,
     SYSTEM_PARAMETERS_ANNOTATION,
     VARIANTS_ANNOTATION,
@@ -79,6 +81,8 @@ class SystemVariant:
     description: str = ""
     step: float | None = None
     """Its communication step [s] (None: the archive's)."""
+    roles: dict[str, str | None] | None = None
+    """What plays which part in it (vscmg.roles.Roles' fields), declared in its SSD."""
 
     @property
     def member(self) -> str:
@@ -105,6 +109,7 @@ def write_ssp(
     components: tuple[str, ...] | None = None,
     system_parameters: dict[str, tuple[str, ...]] | None = None,
     derived_parameters: dict[str, tuple[str, ...]] | None = None,
+    roles: dict[str, str | None] | None = None,
 ) -> Path:
     """Write an SSP archive of the given FMUs, connections and parameter sets.
 
@@ -127,7 +132,7 @@ def write_ssp(
             raise ValueError(f"system variant '{variant_sets[set_name].name}': no parameter set '{set_name}'")
     default_components = tuple(components or fmus)
     root = _ssd_root(descriptions, default_components, connections, by_name[default_set], stop_time, step, name,
-                     description, None)
+                     description, None, roles)
     annotations = root.find(_q("ssd", "System")).find(_q("ssd", "Annotations"))
     if variants:
         annotation = SubElement(annotations, _q("ssc", "Annotation"), type=VARIANTS_ANNOTATION)
@@ -147,7 +152,7 @@ def write_ssp(
         # the same model name (OMSimulator takes it as an identifier; results keep their prefix)
         roots[v.member] = _ssd_root(descriptions, v.components, v.connections, by_name[v.parameter_sets[0]],
                                     v.stop_time, v.step or step, name, v.description or description,
-                                    v.output_interval)
+                                    v.output_interval, v.roles)
     sets = sorted(parameter_sets, key=lambda s: s.name == default_set)  # default last
 
     def write(tmp: Path) -> None:
@@ -169,9 +174,10 @@ def write_ssp(
 
 
 def _ssd_root(descriptions, components, connections, bound: ParameterSetSpec, stop_time: float, step: float,
-              name: str, description: str, output_interval: float | None) -> Element:
+              name: str, description: str, output_interval: float | None,
+              roles: dict[str, str | None] | None = None) -> Element:
     """One SystemStructureDescription: the components, their connectors and bindings to the
-    ``bound`` set, the connections, the units, the default experiment."""
+    ``bound`` set, the connections, the units, the default experiment, the roles."""
     root = Element(_q("ssd", "SystemStructureDescription"), version="1.0", name=name)
     if description:
         root.set("description", description)
@@ -215,6 +221,10 @@ def _ssd_root(descriptions, components, connections, bound: ParameterSetSpec, st
                 SubElement(conns, _q("ssd", "Connection"), startElement=src, startConnector=out,
                            endElement=dst, endConnector=target)
     _oms_annotation(system, step)
+    if roles:
+        annotation = SubElement(system.find(_q("ssd", "Annotations")), _q("ssc", "Annotation"), type=ROLES_ANNOTATION)
+        SubElement(annotation, f"{{{VSCMG_NS}}}Roles",
+                   {attribute: roles[role] for attribute, role in ROLE_ATTRIBUTES.items() if roles.get(role)})
     if units:
         unit_root = SubElement(root, _q("ssd", "Units"))
         for uname in sorted(units):

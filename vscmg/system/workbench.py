@@ -1,6 +1,6 @@
 """The VSCMG Workbench block diagram (thesis Fig. 4.2) and its scenario parameter sets.
 
-Blocks are FMUs (SPEC §15 names); each connection joins an output and an input
+Blocks are FMUs (docs/model.md §15 names); each connection joins an output and an input
 of the same name (every element of a vector signal) unless an arrow renames it:
 
     Reference --beta_r, omega_r, omega_r_dot, P_ref--> Controller
@@ -44,7 +44,7 @@ POWER_COMPONENTS = ("PowerSystem", "Battery")
 ESTIMATOR = "Estimator"
 """The attitude estimator of the ``estimator`` variant."""
 TORQUE_PLANT = "TorquePlant"
-"""The torque-input plant of the ``torque`` variant (SPEC §16)."""
+"""The torque-input plant of the ``torque`` variant (docs/model.md §16)."""
 ALL_COMPONENTS = COMPONENTS + POWER_COMPONENTS + (ESTIMATOR, TORQUE_PLANT)
 """Every FMU the workbench builds (FMU `WheelMotors` is the slave `components/wheel_motors.py`)."""
 
@@ -89,12 +89,12 @@ ESTIMATOR_CONNECTIONS = (
     ("Sensors", "Estimator", ("beta_m", "omega_m")),
     ("Estimator", "Controller", (("beta_e", "beta_m"), ("omega_e", "omega_m"))),
 )
-"""The ``estimator`` variant: the Estimator between the Sensors and the Controller (SPEC §17)."""
+"""The ``estimator`` variant: the Estimator between the Sensors and the Controller (docs/model.md §17)."""
 
 
 def _torque_input(connections):
     """``connections`` with the TorquePlant for the Plant: the motors give it torques and get its
-    load torques, the gimbal servo the steering law's desired rate (SPEC §16)."""
+    load torques, the gimbal servo the steering law's desired rate (docs/model.md §16)."""
     motors = {("WheelMotors", "Plant"): (("u_s_motor", "u_s"),), ("GimbalMotors", "Plant"): (("u_g_motor", "u_g"),)}
     out = []
     for source, destination, signals in connections:
@@ -106,16 +106,16 @@ def _torque_input(connections):
 
 
 SERVO_INPUTS = {"WheelMotors": ("u_s_load",), "GimbalMotors": ("u_g_load", "gamma_dot_d")}
-"""Motor inputs only the servo drive reads (SPEC §16): unconnected (0) in the acceleration-input systems."""
+"""Motor inputs only the servo drive reads (docs/model.md §16): unconnected (0) in the acceleration-input systems."""
 TORQUE_CONNECTIONS = _torque_input(CONNECTIONS)
 """The ``torque`` variant: the TorquePlant driven by the motors' torques (servo drives)."""
 HARDWARE_CONNECTIONS = _torque_input(ESTIMATOR_CONNECTIONS)
-"""The ``hardware`` variant: the torque-input system with the Estimator (SPEC §16-17)."""
+"""The ``hardware`` variant: the torque-input system with the Estimator (docs/model.md §16-17)."""
 TORQUE_STEP = 1e-3
 """Communication step [s] of the torque-input system.  The spinning wheels (I_Ws Omega ~ 4000 N m s)
 and the light gimbals (J_g = 0.3 kg m^2) couple the gimbals to the body in nutation modes of
 35, 90 and 126 rad/s (Table 5.1 state), and the gyroscopic load changes by up to ~70 N m/s: a
-torque held over 0.1 s can be neither right nor corrected (SPEC §16; docs/model.md §16), so
+torque held over 0.1 s can be neither right nor corrected (docs/model.md §16; docs/model.md §16), so
 the drives' servo loops run at 1 kHz, as real gimbal drives do."""
 TORQUE_VARIANTS = ("torque", "hardware")
 """The torque-input system variants (their own step, TORQUE_STEP)."""
@@ -135,11 +135,6 @@ IPACS_OUTPUT_INTERVAL = 1.0
 DEFAULT_STOP_TIME = REGULATION_STOP_TIME
 DEFAULT_STEP = COMMUNICATION_STEP
 DEFAULT_PARAMETER_SET = "regulation-controller1"
-
-
-def base_name(variable: str) -> str:
-    """``'omega[2]' -> 'omega'``."""
-    return variable.split("[", 1)[0]
 
 
 SYSTEM = "spacecraft"
@@ -164,7 +159,7 @@ def system_parameters(n: int = 4) -> dict[str, tuple[str, ...]]:
 
 def derived_parameters(n: int = 4) -> dict[str, tuple[str, ...]]:
     """``Component.<parameter>`` -> the system parameters whose sum it is: the gimbal motors' axis
-    inertia J_g = I_Wg + I_Gg (wheel and gimbal structure about the gimbal axis, SPEC §9)."""
+    inertia J_g = I_Wg + I_Gg (wheel and gimbal structure about the gimbal axis, docs/model.md §9)."""
     return {f"GimbalMotors.J_g[{j}]": (f"{SYSTEM}.I_Wg[{j}]", f"{SYSTEM}.I_Gg[{j}]") for j in range(1, n + 1)}
 
 
@@ -189,7 +184,7 @@ def spacecraft_parameters(n: int = 4) -> dict[str, float]:
 
 
 def table_5_1_parameters(n: int = 4, law: int = 1) -> dict[str, float | int]:
-    """The regulation scenario (Table 5.1, SPEC §12.1) as SSP parameters ``Component.variable``."""
+    """The regulation scenario (Table 5.1, docs/model.md §12.1) as SSP parameters ``Component.variable``."""
     t51 = Table51()
     g_g, g_s0 = default_geometry(n)
     sc = table_5_1_spacecraft(g_g, g_s0)
@@ -210,7 +205,7 @@ def table_5_1_parameters(n: int = 4, law: int = 1) -> dict[str, float | int]:
 
 
 def table_5_2_parameters(n: int = 4, law: int = 2) -> dict[str, float | int]:
-    """The tracking scenario (Table 5.2, SPEC §12.2/12.4): Table 5.1 with the Iridium 25578
+    """The tracking scenario (Table 5.2, docs/model.md §12.2/12.4): Table 5.1 with the Iridium 25578
     target-pointing reference and the same power profile."""
     from vscmg.core.orbit import CAPE_CANAVERAL, EARTH_RATE, IRIDIUM_ELEMENTS, IRIDIUM_EPOCH, MU_EARTH, julian_date
 
@@ -239,7 +234,7 @@ def actuators_gain_parameters(n: int = 4) -> dict[str, float | int]:
 
 
 def actuators_dc_parameters(n: int = 4) -> dict[str, float | int]:
-    """Regulation with DC wheel motors and geared DC gimbal motors (SPEC §9; defaults in
+    """Regulation with DC wheel motors and geared DC gimbal motors (docs/model.md §9; defaults in
     vscmg/core/actuators.py, sources in docs/models.md)."""
     from vscmg.core.actuators import GIMBAL_MOTORS, WHEEL_MOTORS
 
@@ -362,7 +357,7 @@ has a 35-minute eclipse."""
 def ipacs_orbit_parameters(n: int = 4) -> dict[str, float | int]:
     """Tracking (Table 5.2, controller I) over three orbits with the PowerSystem driving P_ref:
     a 4.4 m^2 sun-tracking array (28 %, 1677 W in sunlight) and a 680 W constant load, i.e.
-    the +1000 W / -680 W literature levels of SPEC §12.3, now from the orbit and the bus."""
+    the +1000 W / -680 W literature levels of docs/model.md §12.3, now from the orbit and the bus."""
     from vscmg.core.orbit import IRIDIUM_EPOCH, julian_date, sun_direction
 
     params: dict[str, float | int] = dict(table_5_2_parameters(n, law=1))
@@ -404,7 +399,8 @@ SETS = (
                  "controller II", lambda n: table_5_2_parameters(n, law=2)),
     ParameterSet("actuators-gain", "Regulation, controller I, wheel and gimbal motors at a uniform gain of 0.9 "
                  "(thesis §6.5)", actuators_gain_parameters),
-    ParameterSet("actuators-dc", "Regulation, controller I, DC wheel motors and geared DC gimbal motors (SPEC §9)",
+    ParameterSet("actuators-dc", "Regulation, controller I, DC wheel motors and geared DC gimbal motors "
+                 "(docs/model.md §9)",
                  actuators_dc_parameters),
     ParameterSet("sensors-realistic", "Regulation, controller I, gyro, star tracker, encoders and tachometers with "
                  "typical errors", sensors_realistic_parameters),
@@ -435,6 +431,18 @@ TORQUE_STEP_SETS = tuple(name for variant in TORQUE_VARIANTS for name in sets_of
 """The sets of the torque-input systems (their own step, TORQUE_STEP)."""
 
 
+def roles(components: tuple[str, ...], connections: tuple) -> dict[str, str | None]:
+    """What plays which part in a structure (vscmg.roles.Roles' fields), as the build declares it: the
+    plant (the TorquePlant where it replaces the Plant), the Reference, the Controller, and what drives
+    the Controller's P_ref (None where nothing does)."""
+    from vscmg.system.ssp_write import connection_pairs
+
+    command = next((f"{src}.{out}" for src, dst, bases in connections if dst == "Controller"
+                    for out, inp in connection_pairs(bases) if inp == "P_ref"), None)
+    return {"plant": TORQUE_PLANT if TORQUE_PLANT in components else "Plant", "reference": "Reference",
+            "controller": "Controller", "power_command": command}
+
+
 def system_variants():
     """The further system structures of system.ssp (vscmg.system.ssp_write.SystemVariant), with their sets."""
     from vscmg.system.ssp_write import SystemVariant
@@ -443,20 +451,22 @@ def system_variants():
     torque = tuple(TORQUE_PLANT if c == "Plant" else c for c in COMPONENTS)
     return (
         SystemVariant("power", power, POWER_CONNECTIONS, sets_of("power"), IPACS_STOP_TIME, IPACS_OUTPUT_INTERVAL,
-                      "VSCMG Workbench with the power bus: the PowerSystem commands the flywheels' power"),
+                      "VSCMG Workbench with the power bus: the PowerSystem commands the flywheels' power",
+                      roles=roles(power, POWER_CONNECTIONS)),
         SystemVariant("estimator", (*COMPONENTS, ESTIMATOR), ESTIMATOR_CONNECTIONS, sets_of("estimator"),
                       DEFAULT_STOP_TIME, None, "VSCMG Workbench with the attitude estimator (MEKF) between the "
-                      "Sensors and the Controller"),
+                      "Sensors and the Controller", roles=roles((*COMPONENTS, ESTIMATOR), ESTIMATOR_CONNECTIONS)),
         SystemVariant("torque", torque, TORQUE_CONNECTIONS, sets_of("torque"), TORQUE_STOP_TIME,
                       TORQUE_OUTPUT_INTERVAL, "VSCMG Workbench on the torque-input plant: servo drives give the "
-                      "TorquePlant the motor torques", step=TORQUE_STEP),
+                      "TorquePlant the motor torques", step=TORQUE_STEP, roles=roles(torque, TORQUE_CONNECTIONS)),
         SystemVariant("hardware", (*torque, ESTIMATOR), HARDWARE_CONNECTIONS, sets_of("hardware"),
                       HARDWARE_STOP_TIME, TORQUE_OUTPUT_INTERVAL, "VSCMG Workbench with real hardware: the "
                       "torque-input plant, DC servo drives, realistic sensors and the attitude estimator",
-                      step=TORQUE_STEP),
+                      step=TORQUE_STEP, roles=roles((*torque, ESTIMATOR), HARDWARE_CONNECTIONS)),
         SystemVariant("battery", (*power, POWER_COMPONENTS[1]), BATTERY_CONNECTIONS, sets_of("battery"),
                       IPACS_STOP_TIME, IPACS_OUTPUT_INTERVAL,
-                      "VSCMG Workbench with the power bus on a battery; the cluster controls attitude only"),
+                      "VSCMG Workbench with the power bus on a battery; the cluster controls attitude only",
+                      roles=roles((*power, POWER_COMPONENTS[1]), BATTERY_CONNECTIONS)),
     )
 TRACKING_STOP_TIME = 5927.0
 """One orbit of Iridium 25578 [s] (period 5926.8 s), on the 0.1 s grid."""

@@ -34,7 +34,7 @@ MODEL = "Controller"
 REFERENCE = ("beta_r", "omega_r", "omega_r_dot", "P_ref")
 MEASURED = ("beta_m", "omega_m", "gamma_m", "gamma_dot_m", "Omega_m")
 ALL_INPUTS = REFERENCE + MEASURED
-# Which inputs each output depends on (union over both laws; see tests/test_fmu_dependencies.py).
+# Which inputs each output depends on (union over both laws; see tests/components/test_fmu_dependencies.py).
 TORQUE_INPUTS = ("beta_r", "omega_r", "omega_r_dot", "beta_m", "omega_m", "gamma_m")
 SINGULARITY_INPUTS = ("beta_r", "omega_r", "beta_m", "omega_m", "gamma_m", "Omega_m")
 OUTPUTS = ("gamma_ddot_c", "Omega_dot_c", "gamma_dot_d", "tau_r", "delta", "W_s", "beta_err", "omega_err")

@@ -13,7 +13,6 @@ from ..core.disturbances import (
     DisturbanceInputs,
     DisturbanceSum,
     model_files,
-    model_inputs,
     torque_dependencies,
     vector_parameters,
 )
@@ -21,10 +20,10 @@ from ..core.errors import ParameterError
 from ..core.spacecraft import default_geometry, table_5_1_spacecraft
 from ..fmu import (
     BODY_AXES,
-    QUATERNION,
     WorkbenchSlave,
     check_finite,
     declare_family_parameters,
+    declare_model_inputs,
     family_parameters,
     labels,
     matrix_labels,
@@ -61,11 +60,7 @@ class Disturbance(WorkbenchSlave):
             io.string(key, "parameter", text, start="")
         self.declare_hold("tau_d (wheel_imbalance averages over it)")
         # the inputs are those the models declare: a new model's input needs no line here
-        self.shapes = {key: info.shape for key, info in model_inputs().items()}
-        input_labels = {"quaternion": labels(QUATERNION), "axes": axes, "units": units, "matrix3": matrix_labels(3, 3)}
-        for key, info in model_inputs().items():
-            io.real(key, "input", input_labels[info.shape], info.unit, info.description, start=info.start,
-                    display_unit=info.display_unit)
+        self.shapes = declare_model_inputs(io, DISTURBANCES, n)
 
         self.tau_d = io.real("tau_d", "output", axes, "N.m", "Disturbance torque, B component {i} [N m]",
                              element_deps=torque_dependencies)

@@ -15,6 +15,7 @@ from ..fmu import (
     QUATERNION,
     WorkbenchSlave,
     declare_family_parameters,
+    declare_model_inputs,
     family_parameters,
     labels,
     unit_labels,
@@ -52,6 +53,8 @@ class Sensors(WorkbenchSlave):
             deps = ["beta"] if name == "beta" else None  # the star tracker rotates the whole quaternion
             io.real(name + "_m", "output", lab, unit, "Measured " + text, display_unit=disp,
                     element_deps=(lambda i, d=deps: d) if deps else (lambda i, name=name: [(name, i)]))
+        # inputs its models read beyond the true state: a new model's input needs no line here
+        self.model_inputs = declare_model_inputs(io, sensors.SENSORS, n)
         self.inputs = io.block(list(sensors.CHANNELS))
         self.outputs = io.block([c + "_m" for c in sensors.CHANNELS])
         self.gyro_bias = io.real("gyro_bias", "output", axes, "rad/s", "The gyro's true bias now, B component {i} "
@@ -67,6 +70,7 @@ class Sensors(WorkbenchSlave):
         params = family_parameters(self.io, sensors.SENSORS)
         self.model = sensors.SENSORS.create(self.io.chosen("model"), self.n, params, seed=int(v("seed")[0]),
                                             stream=stream, h=h)
+        self.model.inputs = {key: v(key) for key in self.model_inputs}
 
     def _state(self):
         v = self.io.value

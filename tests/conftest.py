@@ -88,6 +88,17 @@ def omsimulator_runs(background_runs):
     return background_runs["omsimulator"]
 
 
+SLOW_FIXTURES = {"regulation_runs", "tracking_runs", "bus_runs", "omsimulator_runs", "oms_runs", "installed",
+                 "torque_run", "acceleration_run", "jacobi_runs", "host_runs"}
+"""Session or module fixtures that run whole scenarios: a test that uses one is ``slow``."""
+
+
 def pytest_collection_modifyitems(config, items):
-    """The OMSimulator comparisons wait for the background runs: put them last."""
+    """Everything under tests/interop is ``interop``; a test on a scenario fixture is ``slow``; the
+    OMSimulator comparisons wait for the background runs: put them last."""
+    for item in items:
+        if "tests/interop/" in item.nodeid or item.nodeid.startswith("interop/"):
+            item.add_marker(pytest.mark.interop)
+        if SLOW_FIXTURES & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.slow)
     items.sort(key=lambda item: "interop/test_omsimulator" in item.nodeid)

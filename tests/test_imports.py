@@ -5,6 +5,8 @@ import subprocess
 import sys
 import textwrap
 
+import pytest
+
 
 def run_python(code: str, tmp_path) -> str:
     done = subprocess.run([sys.executable, "-c", textwrap.dedent(code)], cwd=tmp_path, capture_output=True,
@@ -39,6 +41,7 @@ def test_import_frozen_pauses_the_collector_and_freezes_what_the_import_made(tmp
     assert out.splitlines() == ["False True True", "True True", "raised: broken on purpose False"]
 
 
+@pytest.mark.slow
 def test_plots_imported_frozen_draw_the_same_figure(tmp_path):
     """A frozen import changes no pixel: the same PNG bytes as after a plain import."""
     draw = """

@@ -46,6 +46,7 @@ def vscmg(site: Path, cwd: Path, *args: str) -> subprocess.CompletedProcess:
                           timeout=600)
 
 
+@pytest.mark.slow
 def test_a_wheel_install_builds_and_runs_from_another_folder(installed, tmp_path):
     probe = vscmg(installed, tmp_path, "info", "--help")
     assert probe.returncode == 0, probe.stderr

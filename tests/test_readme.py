@@ -82,6 +82,7 @@ def test_the_readme_lists_commands_of_every_kind():
     assert shortened("python build_fmus.py --only Sensors") == '"$PY" build_fmus.py --only Sensors'
 
 
+@pytest.mark.slow
 def test_every_readme_command_runs_in_order(workspace):
     env = {**os.environ, "PY": sys.executable, "MPLBACKEND": "Agg"}
     env.pop("VIRTUAL_ENV", None)

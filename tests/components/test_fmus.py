@@ -32,6 +32,7 @@ SPEC_NAMES = {  # docs/model.md §15 (n = 4)
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("model", list(SPEC_NAMES))
 def test_fmu_validates_and_declares_the_public_interface(fmus, model):
     path = str(fmus[model])

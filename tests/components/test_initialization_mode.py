@@ -23,6 +23,7 @@ def parameters_of(system_ssp, fmus, name: str) -> dict[str, dict]:
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("when", ["before", "inside"])
 @pytest.mark.parametrize("name", workbench.PARAMETER_SETS)
 def test_outputs_are_valid_in_initialization_mode(system_ssp, fmus, name, when):

@@ -30,6 +30,7 @@ def _worst(a, b):
     return beta, gamma, omega
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("parameters, stop", [("regulation-controller1", 1000.0), ("tracking-controller2", 400.0)])
 def test_compiled_and_python_kernels_give_the_same_run(system_ssp, monkeypatch, parameters, stop):
     compiled = run(system_ssp, parameters=parameters, stop=stop)

@@ -63,6 +63,7 @@ def test_one_orbit_typical_values_and_continuous_sign(orbit_reference):
     assert peak == pytest.approx(0.044, abs=0.001)
 
 
+@pytest.mark.slow
 def test_table_mode_reproduces_orbit_mode_within_the_interpolation_bound(system_ssp, fmus, tmp_path):
     spacing, stop = 0.5, 1200.0  # covers the fast pass over the target near t = 600 s
     table = export_reference(system_ssp, tmp_path / "ref.csv", stop, spacing, "tracking-controller2")

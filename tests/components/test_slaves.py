@@ -127,6 +127,32 @@ def test_a_new_disturbance_model_brings_its_input_and_code_without_an_adapter_ch
         DISTURBANCES._models.pop("test_drag", None)
 
 
+def test_a_new_sensor_model_brings_its_input_and_code_without_an_adapter_change():
+    """As for the disturbances: one class in vscmg/core/sensors.py with an INPUTS entry; the Sensors
+    slave declares the input, lists the model's code and hands the model the input's value."""
+    from vscmg.core.registry import ModelInput
+    from vscmg.core.sensors import SENSORS, IdealSensors
+
+    class Thermal(IdealSensors):  # the gyro's scale factor set from outside (a thermal model's output)
+        NAME, CODE = "test_thermal", 98
+        INPUTS = {"k_gyro": ModelInput("axes", "1", "Gyro scale-factor error, B axis {i} (test_thermal)")}
+
+        def measure_into(self, state, t, out):
+            out[:] = state
+            out[4:7] *= 1.0 + self.inputs["k_gyro"]
+
+    SENSORS.register(Thermal)
+    try:
+        sensors = InProcess("Sensors", model=98)
+        assert sensors.names("k_gyro") == ["k_gyro[1]", "k_gyro[2]", "k_gyro[3]"]
+        assert "98 = test_thermal" in sensors.slave.vars[sensors.vr["model"]].description
+        sensors.set("omega", [0.1, 0.2, 0.3])
+        sensors.set("k_gyro", [0.0, 1e-3, -1e-3])
+        assert sensors.get("omega_m") == pytest.approx([0.1, 0.2 * 1.001, 0.3 * 0.999], rel=1e-14)
+    finally:
+        SENSORS._models.pop("test_thermal", None)
+
+
 def test_the_controller_power_loop_gives_the_steering_law_p_ref_plus_its_correction():
     """P_cmd = P_ref + x; x grows by h lambda (P_ref - P_meas) in the step; the commands' wheel power
     sum I_Ws Omega Omega_dot_c is P_cmd (the null motion's power row, docs/model.md §8); P_meas changes no

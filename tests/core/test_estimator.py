@@ -68,6 +68,7 @@ def _campaign(runs: int, steps: int, h: float, seed: int, checkpoints):
     return nees / runs, final
 
 
+@pytest.mark.slow
 def test_mekf_is_consistent_and_finds_the_gyro_bias():
     """NEES averaged over 12 runs at 8 times inside its 99.9 % chi-square bounds (6 x 12 dof);
     after 600 s every bias error within 3 sigma of its own estimate."""

@@ -52,6 +52,7 @@ def test_a_collapsing_step_size_is_reported():
         dormand_prince(lambda x: -1e9 * x, np.array([1.0]), 1.0, tol=1e-12, max_substeps=2000)
 
 
+@pytest.mark.slow
 def test_free_nutation_keeps_inertial_momentum_within_budget():
     """Open loop, a 0.01 rad/s body rate across the 7600 N m s of wheel momentum nutates at ~1 rad/s:
     the error control refines the 0.1 s steps so that H_N still drifts < 1e-10 over 1000 s."""

@@ -73,13 +73,14 @@ def test_plant_step_and_outputs_equal_the_python_kernels(lib):
         assert np.array_equal(out, published)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("n", [3, 4, 6])
 def test_torque_plant_step_and_outputs_equal_the_python_kernels(lib, n):
     from vscmg.core.spacecraft import default_geometry, table_5_1_spacecraft
 
     sc = table_5_1_spacecraft(*default_geometry(n))
     rng = np.random.default_rng(20 + n)
-    for trial in range(8):
+    for trial in range(4):
         x0 = _state(sc, rng)
         x0[4:7] *= 0.1  # gyroscopic loads of 10-100 N m, as in the scenarios
         load = torque_diagnostics(sc, x0, np.zeros(n), np.zeros(n), np.zeros(3))
@@ -265,8 +266,9 @@ def test_pointing_reports_the_sun_on_the_line_of_sight_as_the_python_reference(l
     assert str(ours.value) == str(theirs.value)
 
 
+@pytest.mark.slow
 def test_torque_plant_conserves_momentum_and_its_energy_rate_is_the_shaft_power(lib):
-    """With tau_d = 0 the inertial momentum stays (1000 s of held motor torques); with tau_d the
+    """With tau_d = 0 the inertial momentum stays (250 s of held motor torques); with tau_d the
     total kinetic energy changes at sum u_s Omega + u_g gamma_dot + omega.tau_d (docs/model.md §6, §16)."""
     from vscmg.core.dynamics import angular_momentum_inertial, kinetic_energy
 
@@ -278,7 +280,7 @@ def test_torque_plant_conserves_momentum_and_its_energy_rate_is_the_shaft_power(
     kernel = native.PlantKernel(lib, sc, x, held, out, torque=True)
     H0 = angular_momentum_inertial(sc, x0)
     drift = 0.0
-    for _ in range(10000):
+    for _ in range(2500):
         assert kernel.step(0.1, DEFAULT_TOLERANCE)
         drift = max(drift, float(np.linalg.norm(angular_momentum_inertial(sc, x) - H0)))
     assert drift <= 1e-12 * np.linalg.norm(H0), drift

@@ -57,6 +57,7 @@ def test_realistic_with_every_effect_off_is_ideal():
         np.testing.assert_array_equal(got, want)
 
 
+@pytest.mark.slow
 def test_gyro_allan_deviation_shows_its_datasheet_figures():
     """ARW at tau = 1 s and the bias-instability floor 0.664 B, each within 10 %."""
     arw, bias_instability, T, h = 0.03, 3.0, 50.0, 1.0  # deg/sqrt(h), deg/h, s, s

@@ -71,6 +71,7 @@ def _assert_one_line_and_nothing_left(done, command, message, before):
     assert command.leftovers() == [], "a temporary folder survived"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("args, message", BAD_VALUES, ids=[" ".join(a) for a, _ in BAD_VALUES])
 def test_bad_run_input(system_ssp, command, args, message):
     _prepare(command)

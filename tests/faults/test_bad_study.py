@@ -3,7 +3,7 @@ is checked against the schema (vscmg/campaigns/study.py) and its names against t
 
 import pytest
 
-from tests.test_study import BAD_STUDY_FILES
+from tests.campaigns.test_study import BAD_STUDY_FILES
 
 AGAINST_THE_SYSTEM = [
     ('metrics = ["attitude_error_final_deg", "wall_time"]\n', "metrics: 'wall_time' is not a metric of a run "
@@ -20,6 +20,7 @@ AGAINST_THE_SYSTEM = [
 ]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("text, words", BAD_STUDY_FILES[:-1] + AGAINST_THE_SYSTEM)
 def test_a_bad_study_file_is_one_line_and_writes_nothing(command, system_ssp, text, words):
     study = command.cwd / "study.toml"

@@ -72,6 +72,7 @@ def probe(command, system_ssp, *args, out="out", stop=1.0):
     (["--workers", "-1"], "--workers must be at least 1, got -1", 30),
     (["--workers", "0"], "--workers must be at least 1, got 0", 30),
 ])
+@pytest.mark.slow
 def test_a_wrong_cluster_is_one_line_and_writes_nothing(command, system_ssp, impostor, silent, args, words, seconds):
     ports = {"closed": closed_port(), "impostor": impostor, "silent": silent}
     args = [a.format(**ports) for a in args]
@@ -88,6 +89,7 @@ def test_a_wrong_cluster_is_one_line_and_writes_nothing(command, system_ssp, imp
     ("a-file/sub", "cannot create '{cwd}/a-file/sub': '{cwd}/a-file' is a file, not a folder"),
     ("/proc/vscmg-cannot-be-here", "cannot use '/proc/vscmg-cannot-be-here'"),
 ])
+@pytest.mark.slow
 def test_an_unusable_out_is_one_line(command, system_ssp, target, words):
     (command.cwd / "a-file").write_text("not a folder")
     done, _ = probe(command, system_ssp, out=target)
@@ -97,6 +99,7 @@ def test_an_unusable_out_is_one_line(command, system_ssp, target, words):
     assert (command.cwd / "a-file").read_text() == "not a folder"
 
 
+@pytest.mark.slow
 def test_more_workers_than_cores_are_reduced_and_said(command, system_ssp):
     import os
 
@@ -106,6 +109,7 @@ def test_more_workers_than_cores_are_reduced_and_said(command, system_ssp):
     assert f"vscmg: warning: --workers 1000 reduced to {cores}, the cores of this machine" in done.stderr
 
 
+@pytest.mark.slow
 def test_a_second_study_into_the_same_folder_stops_at_once(command, system_ssp):
     study = command.cwd / "long.toml"
     study.write_text(STUDY.format(stop=300.0))

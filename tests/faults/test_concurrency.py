@@ -3,6 +3,8 @@
 import json
 import time
 
+import pytest
+
 
 def _wait(procs):
     return [(p.wait(timeout=300), p.stdout.read(), p.stderr.read()) for p in procs]
@@ -43,6 +45,7 @@ def test_a_lock_left_by_a_dead_process_is_taken_over(system_ssp, command):
     assert not (out / ".vscmg.lock").exists()
 
 
+@pytest.mark.slow
 def test_overwrite_removes_the_earlier_runs_files(system_ssp, command):
     assert command.run("run", system_ssp, "--stop", "2", "--out", "o").returncode == 0
     assert (command.cwd / "o" / "response.png").exists()

@@ -58,6 +58,7 @@ def assert_partial_run(out: Path, reason: str) -> None:
     assert sorted(p.name for p in out.iterdir()) == ["results.csv", "results.mat", "results.npz", "summary.json"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", KINDS)
 def test_vscmg_run_survives_the_fmu(command, system_ssp, faulty, kind):
     out = command.cwd / f"out-{kind}"
@@ -72,6 +73,7 @@ def test_vscmg_run_survives_the_fmu(command, system_ssp, faulty, kind):
     assert processes_mentioning(str(out)) == []
 
 
+@pytest.mark.slow
 def test_ctrl_c_ends_a_hung_fmu_and_keeps_the_rows(command, system_ssp, faulty):
     out = command.cwd / "out-interrupted"
     proc = subprocess.Popen([sys.executable, "-m", "vscmg", "run", str(system_ssp), "--stop", "20", "--replace",
@@ -99,6 +101,7 @@ def test_ctrl_c_ends_a_hung_fmu_and_keeps_the_rows(command, system_ssp, faulty):
     assert command.leftovers() == [] and processes_mentioning(str(out)) == []
 
 
+@pytest.mark.slow
 def test_a_study_records_the_broken_runs_and_completes_the_others(command, system_ssp, faulty):
     study = command.cwd / "faults.toml"
     variants = "".join(f'[[variant]]\nname = "{kind}"\nreplace = {{ "Disturbance" = "{path}" }}\n'

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("fault, who, what", [(1, "Disturbance: fmi2DoStep failed at t = 4.9 s",
                                                "injected fault at t = 5 s"),
                                               (2, "Plant: fmi2DoStep failed at t = 5 s", "tau_d[1] is not finite")])

@@ -54,6 +54,7 @@ def test_a_disk_that_fills_while_writing_is_one_line_and_a_folder_that_says_so(c
     assert command.leftovers() == []
 
 
+@pytest.mark.slow
 def test_leftovers_of_a_killed_run_are_removed_by_the_next_run(command, system_ssp):
     out = command.cwd / "run"
     proc = command.start("run", system_ssp, "--stop", "1000", "--out", out)

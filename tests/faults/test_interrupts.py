@@ -7,6 +7,7 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
+import pytest
 
 REPETITIONS = 12
 STOP = 1000.0
@@ -48,6 +49,7 @@ def _interrupt_once(system_ssp, command, index: int, delay: float, sig: int) -> 
     return partial
 
 
+@pytest.mark.slow
 def test_interrupts_at_random_times_always_leave_a_complete_partial_result(system_ssp, command):
     rng = random.Random(20261213)
     plan = [(i, rng.uniform(0.0, 2.0), signal.SIGTERM if i % 4 == 3 else signal.SIGINT) for i in range(REPETITIONS)]

@@ -59,6 +59,7 @@ CASES = [
 ]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name, edit, extra, message", CASES, ids=[c[0] for c in CASES])
 def test_malformed_system_is_refused(system_ssp, command, name, edit, extra, message):
     ssp = rewrite_ssp(system_ssp, command.cwd / f"{name}.ssp", edit=edit, extra=extra)

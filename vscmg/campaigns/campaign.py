@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vscmg.campaigns.cluster import check_scheduler_address, connect, worker_count  # noqa: F401 (the CLI's)
+from vscmg.campaigns.cluster import connect
 from vscmg.campaigns.study import RunSpec, Study, content_hash, expand, file_digest
 from vscmg.results.metrics import SETTLING_THRESHOLD_DEG
 from vscmg.results.output import write_atomic
@@ -148,7 +148,10 @@ client cost grow with the square of its runs."""
 class Campaign:
     """A study's runs in an output folder; ``run()`` executes what is not done yet."""
 
-    def __init__(self, study: Study, ssp: str | Path, out: str | Path, ssp_by_units: dict[int, Path] | None = None):
+    def __init__(self, study: Study, ssp: str | Path, out: str | Path, ssp_by_units: dict[int, Path] | None = None,
+                 checked_system=None):
+        """``checked_system``: the SSP's structures (vscmg.cosim.ssp.read_all_structures) the caller
+        has already checked the study against (check_against_system); else read and checked here."""
         from vscmg.campaigns.study import check_against_system
         from vscmg.cosim.ssp import read_all_structures, read_parameter_set, string_parameters, system_parameter_values
         from vscmg.results.files import SUMMARY_METRICS
@@ -156,8 +159,10 @@ class Campaign:
         self.study, self.out = study, Path(out)
         self.ssp = {4: Path(ssp)}
         self.ssp.update(ssp_by_units or {})
-        system = read_all_structures(self.ssp[4])
-        check_against_system(study, system, SUMMARY_METRICS)
+        system = checked_system
+        if system is None:
+            system = read_all_structures(self.ssp[4])
+            check_against_system(study, system, SUMMARY_METRICS)
         self.file_parameters = string_parameters(system)
         base_values: dict[str, dict[str, str]] = {}
         for pset in {v.get("parameters", study.base.get("parameters")) for v in study.variants}:

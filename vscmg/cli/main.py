@@ -164,7 +164,8 @@ def cmd_build_fmus(args, interrupts: Interrupts) -> int:
 
 
 def cmd_study(args, interrupts: Interrupts) -> int:
-    from vscmg.campaigns.campaign import Campaign, check_scheduler_address, print_progress, worker_count
+    from vscmg.campaigns.campaign import Campaign, print_progress
+    from vscmg.campaigns.cluster import check_scheduler_address, worker_count
     from vscmg.campaigns.study import check_against_system, load_study
     from vscmg.cosim.ssp import read_all_structures
     from vscmg.errors import CampaignError, ConfigurationError, OutputError, SspError, StudyError
@@ -178,7 +179,8 @@ def cmd_study(args, interrupts: Interrupts) -> int:
         ssp = Path(args.ssp)
         if not ssp.is_file():
             return _fail(f"'{ssp}': no such SSP file (build it with: vscmg build-fmus)")
-        check_against_system(study, read_all_structures(ssp), SUMMARY_METRICS)  # before anything is built or written
+        system = read_all_structures(ssp)
+        check_against_system(study, system, SUMMARY_METRICS)  # before anything is built or written
         workers, note = worker_count(args.workers) if not args.scheduler else (None, None)
         if args.scheduler:
             check_scheduler_address(args.scheduler)
@@ -187,7 +189,7 @@ def cmd_study(args, interrupts: Interrupts) -> int:
         folder = OutputFolder.claim(out, out, files=(), marker=None)
         units = {int(v.get("units", study.base.get("units", 4))) for v in study.variants}
         others = {n: _system_for_units(ssp, n, out) for n in units if n != 4}
-        campaign = Campaign(study, ssp, out, others)
+        campaign = Campaign(study, ssp, out, others, checked_system=system)
         if note:
             print(f"vscmg: warning: {note}", file=sys.stderr)
         where = args.scheduler or f"{workers} local workers"
@@ -244,7 +246,7 @@ def cmd_compare(args, interrupts: Interrupts) -> int:
 
 
 def cmd_reference_table(args, interrupts: Interrupts) -> int:
-    from vscmg.cosim.master import parse_assignments
+    from vscmg.cosim.configuration import parse_assignments
     from vscmg.errors import ConfigurationError, OutputError
     from vscmg.results.output import check_file_target
     from vscmg.system.reference_table import export_reference

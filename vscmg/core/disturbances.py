@@ -33,7 +33,7 @@ from .attitude import dcm_from_quaternion
 from .csvfile import check_covers, read_columns, table_time
 from .errors import ParameterError
 from .orbit import MU_EARTH
-from .registry import ModelRegistry, ParameterInfo
+from .registry import ModelInput, ModelRegistry, ParameterInfo
 
 DISTURBANCES = ModelRegistry("disturbance")
 
@@ -42,19 +42,6 @@ class DisturbanceInputs(SimpleNamespace):
     """The state the disturbance models read, one keyword per input they declare (``INPUTS``;
     SI, B components unless named _N): beta (4,), r_N [m] (3,), I_T [kg m^2] (3, 3), gamma [rad]
     (n,), Omega [rad/s] (n,), and whatever input a new model declares."""
-
-
-@dataclass(frozen=True)
-class ModelInput:
-    """An input a disturbance model reads: its shape ("quaternion" (4,), "axes" (3,), "matrix3"
-    (3, 3), "units" (n,)), unit, description and start value; the Disturbance FMU declares the
-    union of its models' inputs."""
-
-    shape: str
-    unit: str | None
-    description: str
-    start: tuple[float, ...] | float = 0.0
-    display_unit: str | None = None
 
 
 @dataclass(frozen=True)
@@ -331,7 +318,7 @@ def _union(attribute: str) -> dict:
 
 def model_inputs() -> dict[str, ModelInput]:
     """Union of every model's inputs (first declaration wins): the Disturbance FMU's inputs."""
-    return _union("INPUTS")
+    return DISTURBANCES.inputs()
 
 
 def model_files() -> dict[str, str]:

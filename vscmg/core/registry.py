@@ -28,6 +28,20 @@ class ParameterInfo:
     description: str
 
 
+@dataclass(frozen=True)
+class ModelInput:
+    """An input a model reads beyond its block's own: its shape ("quaternion" (4,), "axes" (3,),
+    "matrix3" (3, 3), "units" (n,)), unit, description and start value; the block's FMU declares
+    the union of its models' inputs (``ModelRegistry.inputs``), so a new model's input needs no
+    line in the slave."""
+
+    shape: str
+    unit: str | None
+    description: str
+    start: tuple[float, ...] | float = 0.0
+    display_unit: str | None = None
+
+
 class ModelRegistry:
     """Model classes of one block, by name, in registration order."""
 
@@ -68,6 +82,14 @@ class ModelRegistry:
     def create(self, name: str, *args: Any, **kwargs: Any):
         """An instance of the model called ``name``."""
         return self.get(name)(*args, **kwargs)
+
+    def inputs(self) -> dict[str, ModelInput]:
+        """The union of the models' INPUTS (first declaration wins), in order: the block's model inputs."""
+        merged: dict[str, ModelInput] = {}
+        for cls in self._models.values():
+            for key, info in getattr(cls, "INPUTS", {}).items():
+                merged.setdefault(key, info)
+        return merged
 
     def parameters(self) -> dict[str, ParameterInfo]:
         """The union of the models' PARAMETERS (first declaration wins), in order."""

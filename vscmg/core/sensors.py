@@ -38,7 +38,7 @@ import numpy as np
 
 from .attitude import NO_ATTITUDE_NORM
 from .errors import ParameterError
-from .registry import ModelRegistry, ParameterInfo, positive
+from .registry import ModelInput, ModelRegistry, ParameterInfo, positive
 
 SENSORS = ModelRegistry("sensor")
 
@@ -91,6 +91,10 @@ class SensorModel:
 
     NAME = ""
     PARAMETERS: dict[str, ParameterInfo] = {}
+    INPUTS: dict[str, ModelInput] = {}
+    """Inputs the model reads beyond the true state (the Sensors FMU declares the union of every
+    model's; their values are in ``self.inputs`` by name, as of the last communication point: they
+    are not direct feedthrough)."""
     STATEFUL = True
     """False for a model whose ``advance`` has nothing to do (the caller may skip it)."""
 
@@ -100,6 +104,7 @@ class SensorModel:
         params = dict(params or {})
         self.params = {key: float(params.get(key, info.default)) for key, info in self.PARAMETERS.items()}
         self.seed, self.stream, self.h = int(seed), int(stream), float(h)
+        self.inputs: Mapping[str, np.ndarray] = {}
         self.check()
 
     def check(self) -> None:

@@ -34,7 +34,7 @@ import numpy as np
 
 from vscmg.cosim.exchange import decode_activity
 from vscmg.cosim.master import Master, Result, SimulationError
-from vscmg.errors import ConfigurationError
+from vscmg.errors import AlgebraicLoopError, ConfigurationError, InitializationError
 from vscmg.pipes import receive, send
 from vscmg.results.recording import SpoolRecorder
 
@@ -80,7 +80,7 @@ def _child(master: Master, recorder: SpoolRecorder, outbox: int, shared: np.ndar
         except SimulationError as exc:
             send(outbox, ("failed", str(exc), exc.result.meta))
         except ConfigurationError as exc:
-            send(outbox, ("configuration", str(exc)))
+            send(outbox, ("configuration", str(exc), type(exc).__name__))
         except OSError as exc:  # recording the rows: a full disk
             send(outbox, ("broken", f"cannot record the rows in '{exc.filename or recorder.path}': "
                                     f"{exc.strerror or exc}"))
@@ -169,8 +169,10 @@ def _supervise(master, recorder, pid, inbox, shared, grid, mode, should_stop, st
     while open_pipe:  # what the child said before it ended
         open_pipe = take(receive(inbox))
     wall = time.perf_counter() - wall0
-    if final is not None and final[0] == "configuration":
-        raise ConfigurationError(final[1])
+    if final is not None and final[0] == "configuration":  # the child's error class, as it raised it
+        kinds = {cls.__name__: cls for cls in (InitializationError, AlgebraicLoopError)}
+        kind = kinds.get(final[2], ConfigurationError)
+        raise kind(final[1])
     data = recorder.table(columns) if columns is not None else None
     if final is not None and final[0] == "done":
         return Result(data, final[1])

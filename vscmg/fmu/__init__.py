@@ -19,6 +19,7 @@ from .motor import MotorSlave
 from .parameters import (
     check_finite,
     declare_family_parameters,
+    declare_model_inputs,
     declare_spacecraft,
     family_parameters,
     resolve_file,
@@ -29,5 +30,5 @@ from .slave import WorkbenchSlave
 from .variables import BODY_AXES, QUATERNION, VariableTable, labels, matrix_labels, unit_labels
 
 __all__ = ["BODY_AXES", "QUATERNION", "MotorSlave", "PlantSlave", "VariableTable", "WorkbenchSlave", "check_finite",
-           "declare_family_parameters", "declare_spacecraft", "family_parameters", "labels", "matrix_labels",
-           "resolve_file", "spacecraft_from", "unit_labels"]
+           "declare_family_parameters", "declare_model_inputs", "declare_spacecraft", "family_parameters", "labels",
+           "matrix_labels", "resolve_file", "spacecraft_from", "unit_labels"]

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from ..core.errors import ParameterError
-from .variables import VariableTable, matrix_labels, unit_labels
+from .variables import BODY_AXES, QUATERNION, VariableTable, labels, matrix_labels, unit_labels
 
 
 def declare_spacecraft(io: VariableTable, n: int) -> None:
@@ -83,3 +83,16 @@ def declare_family_parameters(io: VariableTable, family, names: Sequence[str] | 
 def family_parameters(io: VariableTable, family) -> dict[str, float]:
     """Current values of a family's parameters, by name."""
     return {key: float(io.value(key)[0]) for key in family.parameters()}
+
+
+def declare_model_inputs(io: VariableTable, family, n: int) -> dict[str, str]:
+    """The inputs a model family's models read (``ModelRegistry.inputs``) as Real inputs of the
+    slave; returns input name -> shape ("quaternion", "axes", "units", "matrix3")."""
+    shapes = {"quaternion": labels(QUATERNION), "axes": labels(BODY_AXES), "units": unit_labels(n),
+              "matrix3": matrix_labels(3, 3)}
+    declared = {}
+    for key, info in family.inputs().items():
+        io.real(key, "input", shapes[info.shape], info.unit, info.description, start=info.start,
+                display_unit=info.display_unit)
+        declared[key] = info.shape
+    return declared

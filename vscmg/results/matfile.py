@@ -8,7 +8,7 @@ is supported: real float64 column vectors (``mxDOUBLE_CLASS``) and one column ce
 strings (``mxCELL_CLASS`` of ``mxCHAR_CLASS``, UTF-8 encoded), uncompressed.
 
 scipy.io.savemat writes the same content, but importing scipy.io costs a run about 0.3 s of
-CPU (it brings scipy.sparse), more than writing the file; tests/test_matfile.py reads these
+CPU (it brings scipy.sparse), more than writing the file; tests/results/test_matfile.py reads these
 files back with scipy.io.loadmat.
 """
 

@@ -97,7 +97,7 @@ def _stage_bundle(staging: Path, model: str, n: int, bid: str) -> Path:
         f'    raise ImportError("VSCMG Workbench FMUs need Python >= {PYTHON_TEXT}; the host\'s interpreter is "\n'
         "                      + sys.version.split()[0])\n\n"
         f'BUNDLE_ID = "{bid}"\n\n'
-        f"from vscmg.core import {modules}  # noqa: E402,F401\n"
+        f"from .core import {modules}  # noqa: E402,F401\n"
         "from . import fmu  # noqa: E402,F401\n"
     )
     # free_after_failure: the slaves keep what pythonfmu would release twice after a failure

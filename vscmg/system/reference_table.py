@@ -15,7 +15,8 @@ import numpy as np
 
 from vscmg.core.reference import write_reference_table
 from vscmg.cosim.fmi import FmuError, Slave
-from vscmg.cosim.master import Master, experiment_grid, initialization_message
+from vscmg.cosim.master import Master, initialization_message
+from vscmg.cosim.schedule import experiment_grid
 from vscmg.errors import ConfigurationError
 from vscmg.results.output import write_atomic
 

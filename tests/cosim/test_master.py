@@ -18,6 +18,7 @@ from vscmg.system import build as build_fmus
 KINKS = PowerProfile.default().times
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("law", [1, 2])
 def test_regulation_acceptance(regulation_runs, law):
     result = regulation_runs[law]
@@ -46,6 +47,7 @@ def test_controllers_agree_in_regulation(regulation_runs):
                                b.vector("Controller", "tau_r", (1, 2, 3)), atol=1e-8)
 
 
+@pytest.mark.slow
 def test_master_equals_the_core_loop_in_one_process(regulation_runs):
     t51 = Table51()
     ref = __import__("vscmg.core.reference", fromlist=["x"]).ConstantAttitudeReference(t51.beta_r, np.zeros(3))
@@ -70,6 +72,7 @@ def test_time_grid_is_exact_and_the_output_interval_thins_it(system_ssp):
     np.testing.assert_array_equal(thin["Plant.omega[2]"], result["Plant.omega[2]"][::5])
 
 
+@pytest.mark.slow
 def test_jacobi_mode_against_fmpy_simulate_ssp(system_ssp):
     """fmpy's simulate_ssp is a Jacobi master too; its differences from ours are explained here.
 

@@ -87,6 +87,7 @@ def test_results_csv_reads_back_in_every_reader(system_ssp, tmp_path):
         np.testing.assert_array_equal(frame[name].to_numpy(), data[name], err_msg=name)
 
 
+@pytest.mark.slow
 def test_study_tables_read_back_in_every_reader(system_ssp, tmp_path):
     from vscmg.campaigns.campaign import Campaign
     from vscmg.campaigns.study import load_study

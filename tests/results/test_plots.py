@@ -101,6 +101,7 @@ def _run_with_power():
     return Result(data, base.meta)
 
 
+@pytest.mark.slow
 def test_figures_drawn_in_two_processes_are_those_drawn_in_one(tmp_path):
     import matplotlib.image
 

@@ -12,6 +12,7 @@ def _settings_here() -> dict:
     return {key: dask.config.get(key) for key in LOCAL_CLUSTER_SETTINGS}
 
 
+@pytest.mark.slow
 def test_the_local_cluster_runs_with_its_housekeeping_settings():
     """Every part reads the settings as it starts: the worker processes (spawned, so they get them
     only if the cluster passes them on), the scheduler and the client in this process."""

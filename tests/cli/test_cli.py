@@ -16,6 +16,7 @@ def vscmg(*args, cwd):
                           text=True, timeout=300)
 
 
+@pytest.mark.slow
 def test_run_writes_every_output(system_ssp, tmp_path):
     done = vscmg("run", system_ssp, "--stop", "30", "--set", "Controller.k=50", cwd=tmp_path)
     assert done.returncode == 0, done.stderr
@@ -43,6 +44,7 @@ def test_run_writes_every_output(system_ssp, tmp_path):
     assert json.loads((out / "summary.json").read_text())["rows"] == 301
 
 
+@pytest.mark.slow
 def test_compare_overlays_runs(system_ssp, tmp_path):
     for law in (1, 2):
         done = vscmg("run", system_ssp, "-p", f"regulation-controller{law}", "--stop", "20", "--no-plots",
@@ -68,6 +70,7 @@ def test_compare_overlays_runs(system_ssp, tmp_path):
         (["compare", "nowhere"], "no results at 'nowhere'"),
     ],
 )
+@pytest.mark.slow
 def test_bad_input_is_one_line_and_leaves_nothing(system_ssp, tmp_path, args, message):
     (tmp_path / "corrupt.ssp").write_text("garbage")
     done = vscmg(*[a.format(ssp=system_ssp) for a in args], cwd=tmp_path)
@@ -83,6 +86,7 @@ def test_corrupt_ssp_is_reported(tmp_path):
     assert done.returncode == 2 and "not an SSP archive" in done.stderr
 
 
+@pytest.mark.slow
 def test_failed_run_keeps_partial_results_marked_incomplete(system_ssp, tmp_path):
     done = vscmg("run", system_ssp, "--stop", "5", "--out", "boom", "--set", "Disturbance.model=sinusoidal",
                  "--set", "Disturbance.amplitude[2]=1e300", "--set", "Disturbance.frequency[2]=1", cwd=tmp_path)
@@ -92,6 +96,7 @@ def test_failed_run_keeps_partial_results_marked_incomplete(system_ssp, tmp_path
     assert summary["completed"] is False and "non-finite" in summary["error"] and summary["rows"] == 2
 
 
+@pytest.mark.slow
 def test_explicit_output_folder_is_not_overwritten_silently(system_ssp, tmp_path):
     assert vscmg("run", system_ssp, "--stop", "1", "--no-plots", "--out", "o", cwd=tmp_path).returncode == 0
     done = vscmg("run", system_ssp, "--stop", "1", "--no-plots", "--out", "o", cwd=tmp_path)
@@ -111,6 +116,7 @@ def test_info_lists_the_system(system_ssp, tmp_path):
     assert table.returncode == 0 and "PowerSystem.array_area" in table.stdout
 
 
+@pytest.mark.slow
 def test_tracking_run_and_reference_table_round_trip(system_ssp, tmp_path):
     done = vscmg("run", system_ssp, "-p", "tracking-controller2", "--stop", "10", "--no-plots", "--out", "track",
                  cwd=tmp_path)

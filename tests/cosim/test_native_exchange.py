@@ -9,7 +9,7 @@ import pytest
 
 from vscmg.core.native import compilers
 from vscmg.cosim import native_exchange
-from vscmg.cosim.master import Master
+from vscmg.cosim.master import Master, PointExchange
 
 needs_compiler = pytest.mark.skipif(not compilers(), reason="no C compiler on this machine: the Python exchange runs")
 
@@ -19,8 +19,8 @@ def _run(system_ssp, monkeypatch, native: bool, **kwargs):
     monkeypatch.setattr(native_exchange, "_LOADED", {})
     master = Master(system_ssp)
     used = []
-    original = master._native
-    monkeypatch.setattr(master, "_native", lambda *a: used.append(original(*a)) or used[-1])
+    original = PointExchange._native
+    monkeypatch.setattr(PointExchange, "_native", lambda self: used.append(original(self)) or used[-1])
     result = master.run(**kwargs)
     return result, used[0]
 

@@ -19,6 +19,7 @@ def _quaternions(d, prefix):
     return np.column_stack([d[f"{prefix}[{i}]"] for i in range(4)])
 
 
+@pytest.mark.slow
 def test_the_estimate_is_within_its_bounds_and_finds_the_bias(loops):
     d = loops["sensors-estimated"].data
     later = d["time"] >= 100.0

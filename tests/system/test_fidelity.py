@@ -11,7 +11,7 @@ import pytest
 
 from vscmg.cosim.service import run
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 UNITS = range(1, 5)
 
 
@@ -71,6 +71,7 @@ def test_realistic_sensors_same_seed_same_run(system_ssp):
     np.testing.assert_allclose(np.linalg.norm(beta_m, axis=1), 1.0, atol=1e-14)
 
 
+@pytest.mark.slow
 def test_sensors_realistic_run_stays_near_the_target(system_ssp):
     result = run(system_ssp, "sensors-realistic", stop=400.0)
     assert result.meta["completed"]
@@ -99,6 +100,7 @@ def native_disturbance(tmp_path_factory) -> Path:
     return out
 
 
+@pytest.mark.slow
 def test_native_fmu_swapped_in_matches_the_python_block(system_ssp, native_disturbance):
     # the native model 3 is gravity gradient + offset: the Python block's gravity_gradient + constant
     settings = {"Disturbance.model": "gravity_gradient", "Disturbance.offset[2]": 0.01}

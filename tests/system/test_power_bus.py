@@ -29,6 +29,7 @@ def bus_runs(system_ssp):
     }
 
 
+@pytest.mark.slow
 def test_power_bus_runs_in_its_own_system_structure(bus_runs):
     meta = bus_runs["flywheels"].meta
     assert meta["structure"] == "power.ssd" and meta["power_command"] == "PowerSystem.P_ref"
@@ -98,7 +99,8 @@ def test_bus_metrics_from_the_recorded_rows_match_the_running_ones(bus_runs):
     result = bus_runs["flywheels"]
     running = result.meta["metrics"]
     columns = list(result.data.dtype.names)
-    metrics = RunMetrics(columns, 1.0, None, "PowerSystem.P_ref")
+    metrics = RunMetrics(columns, 1.0, None, result.roles)
+    assert result.roles.power_command == "PowerSystem.P_ref"
     metrics.update_rows(np.column_stack([result.data[c] for c in columns]))
     recorded, _ = metrics.summary()
     assert recorded["bus_energy_to_storage_J"] == pytest.approx(running["bus_energy_to_storage_J"], rel=1e-2)

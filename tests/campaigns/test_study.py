@@ -72,6 +72,7 @@ def study_file(tmp_path, text, name="study.toml"):
     return path
 
 
+@pytest.mark.slow
 def test_every_builtin_study_loads_and_expands(system_ssp, tmp_path):
     names = set(builtin_studies())  # every file of vscmg/studies; among them the thesis' batteries
     assert {"controller-comparison", "control-parameters", "system-parameters", "integration", "actuators",
@@ -163,6 +164,7 @@ def test_monte_carlo_is_reproducible_and_run_i_does_not_depend_on_n(tmp_path):
     assert len({r.overrides["Sensors.seed"] for r in many}) == 200
 
 
+@pytest.mark.slow
 def test_campaign_runs_resumes_and_reruns_what_changed(system_ssp, tmp_path):
     out = tmp_path / "out"
     study = load_study(study_file(tmp_path, SHORT.format(stop=3.0, extra="")))
@@ -185,6 +187,7 @@ def test_campaign_runs_resumes_and_reruns_what_changed(system_ssp, tmp_path):
     assert [r.status for r in third] == ["skipped", "done"]
 
 
+@pytest.mark.slow
 def test_a_failing_run_is_recorded_and_the_campaign_goes_on(system_ssp, tmp_path):
     extra = '[[variant]]\nname = "broken"\nset = { "Controller.k" = -1.0 }\n'
     study = load_study(study_file(tmp_path, SHORT.format(stop=2.0, extra=extra)))
@@ -198,6 +201,7 @@ def test_a_failing_run_is_recorded_and_the_campaign_goes_on(system_ssp, tmp_path
     assert "broken,broken,failed" in (tmp_path / "out" / "summary.csv").read_text()
 
 
+@pytest.mark.slow
 def test_worst_run_rerun_command_reproduces_it(system_ssp, tmp_path):
     text = MC.format(runs=4, seed=5).replace('[[montecarlo.disperse]]\nparameter = "Sensors.seed"\n'
                                              'distribution = "seed"\n', "")
@@ -265,6 +269,7 @@ def dask_cluster(tmp_path):
                 p.kill()
 
 
+@pytest.mark.slow
 def test_campaign_on_a_dask_cluster_with_two_workers(system_ssp, tmp_path, dask_cluster):
     address, homes = dask_cluster
     study = load_study(study_file(tmp_path, MC.format(runs=4, seed=9)))
@@ -277,6 +282,7 @@ def test_campaign_on_a_dask_cluster_with_two_workers(system_ssp, tmp_path, dask_
     assert copies and all(p.stat().st_size == Path(system_ssp).stat().st_size for p in copies)
 
 
+@pytest.mark.slow
 def test_ctrl_c_stops_cleanly_and_a_rerun_continues(system_ssp, tmp_path):
     text = SHORT.format(stop=40.0, extra="".join(f'[[variant]]\nname = "v{k}"\nset = {{ "Controller.k" = {30 + k}.0 }}'
                                                  f"\n" for k in range(4)))
@@ -346,6 +352,7 @@ def test_a_table_a_run_reads_is_part_of_its_hash_and_travels_with_it(system_ssp,
     assert again["plain"] == hashes["plain"] and again["table"] != hashes["table"]
 
 
+@pytest.mark.slow
 def test_each_run_keeps_what_the_study_asks_for(system_ssp, tmp_path):
     """outputs: every file by default, the summary alone for a Monte-Carlo campaign, or a choice."""
     chosen = load_study(study_file(tmp_path, 'name = "pick"\noutputs = ["npz"]\n[base]\nstop = 1.0\n', "pick.toml"))

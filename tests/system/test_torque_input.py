@@ -21,6 +21,7 @@ def acceleration_run(system_ssp):
     return run(system_ssp, parameters="tracking-controller1", stop=STOP, step=1e-3, output_interval=0.1)
 
 
+@pytest.mark.slow
 def test_servo_drives_on_the_torque_plant_follow_the_acceleration_input_run(torque_run, acceleration_run):
     """The 300 1/s rate servo at 1 kHz on the integrated commands: the gimbal rates follow the
     acceleration-input run at the same step (where the commanded acceleration is delivered
@@ -83,6 +84,7 @@ def test_the_power_loop_holds_the_electrical_draw_on_p_ref_in_the_loop(system_ss
     assert P_cmd_open == P_ref and P_elec_open - P_ref > 10.0
 
 
+@pytest.mark.slow
 def test_a_hardware_run_writes_the_estimator_and_drive_figures(system_ssp, tmp_path):
     """hardware-realistic from the command line: its own 1 ms step from the SSP, the estimator's
     errors against +-3 sigma and the drives' torques against their loads drawn, nothing at a limit."""

@@ -122,7 +122,7 @@ def test_the_pinned_pythonfmu_is_the_one_installed():
 
     import pythonfmu
 
-    deps = tomllib.loads((Path(__file__).resolve().parents[1] / "pyproject.toml").read_text())["project"]
+    deps = tomllib.loads((Path(__file__).resolve().parents[2] / "pyproject.toml").read_text())["project"]
     pin = next(d for d in deps["dependencies"] if d.startswith("pythonfmu"))
     assert pin == f"pythonfmu=={pythonfmu.__version__}"
 
@@ -134,6 +134,7 @@ def _description(fmu: Path):
         return etree.fromstring(z.read("modelDescription.xml"))
 
 
+@pytest.mark.slow
 def test_the_same_sources_build_the_same_bytes_and_a_content_derived_guid(fmus, fmus3, tmp_path, monkeypatch):
     """A rebuild (another folder, another time) gives the session's FMU byte for byte, so the
     same sources give the same system.ssp, whose digest names a study's runs (a campaign resumed

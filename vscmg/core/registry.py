@@ -83,21 +83,20 @@ class ModelRegistry:
         """An instance of the model called ``name``."""
         return self.get(name)(*args, **kwargs)
 
-    def inputs(self) -> dict[str, ModelInput]:
-        """The union of the models' INPUTS (first declaration wins), in order: the block's model inputs."""
-        merged: dict[str, ModelInput] = {}
+    def _union(self, attribute: str) -> dict:
+        merged: dict = {}
         for cls in self._models.values():
-            for key, info in getattr(cls, "INPUTS", {}).items():
+            for key, info in getattr(cls, attribute, {}).items():
                 merged.setdefault(key, info)
         return merged
 
+    def inputs(self) -> dict[str, ModelInput]:
+        """The union of the models' INPUTS (first declaration wins), in order: the block's model inputs."""
+        return self._union("INPUTS")
+
     def parameters(self) -> dict[str, ParameterInfo]:
         """The union of the models' PARAMETERS (first declaration wins), in order."""
-        merged: dict[str, ParameterInfo] = {}
-        for cls in self._models.values():
-            for key, info in getattr(cls, "PARAMETERS", {}).items():
-                merged.setdefault(key, info)
-        return merged
+        return self._union("PARAMETERS")
 
 
 def positive(name: str, value: float, allow_zero: bool = False) -> float:

@@ -106,47 +106,40 @@ def bind(components: Mapping[str, Component], order: list[str], visiting: list[s
         exchanges.append(Exchange(components[name], row, offsets[name], column_of, plan.early, plan.late, index[name]))
     return exchanges
 
+def _set_inputs(ex: Exchange, writer, row: np.ndarray, clock) -> None:
+    """One of the component's input sets from ``row``: gathered, then set with one call."""
+    columns, buffer, write = writer
+    row.take(columns, out=buffer)
+    if clock is None:
+        write()
+    else:
+        t0 = clock()
+        write()
+        ex.comp.seconds += clock() - t0
+
+
 def exchange(exchanges: list[Exchange], row: np.ndarray, activity, clock=None) -> None:
     """One communication point: each component's early inputs, then its outputs, in the
     visiting order; then every late input (see Exchange).  ``activity[1]`` says which call is
     under way; with a ``clock`` (``time.perf_counter``) each component's FMI calls are timed into
     its ``seconds``."""
     for ex in exchanges:
-        comp = ex.comp
-        early = ex.early
-        if early is not None:
+        if ex.early is not None:
             activity[1] = ex.code_set
-            row.take(early[0], out=early[1])
-            if clock is None:
-                early[2]()
-            else:
-                t0 = clock()
-                early[2]()
-                comp.seconds += clock() - t0
+            _set_inputs(ex, ex.early, row, clock)
         activity[1] = ex.code_get
-        if clock is None:
-            ex.read_real()
-            if ex.read_flags is not None:
-                ex.read_flags()
-        else:
-            t0 = clock()
-            ex.read_real()
-            if ex.read_flags is not None:
-                ex.read_flags()
-            comp.seconds += clock() - t0
+        t0 = None if clock is None else clock()
+        ex.read_real()
+        if ex.read_flags is not None:
+            ex.read_flags()
+        if t0 is not None:
+            ex.comp.seconds += clock() - t0
         if ex.read_flags is not None:
             row[ex.flag_columns] = ex.flags
     for ex in exchanges:
-        late = ex.late
-        if late is not None:
+        if ex.late is not None:
             activity[1] = ex.code_set
-            row.take(late[0], out=late[1])
-            if clock is None:
-                late[2]()
-            else:
-                t0 = clock()
-                late[2]()
-                ex.comp.seconds += clock() - t0
+            _set_inputs(ex, ex.late, row, clock)
 
 
 def step(exchanges: list[Exchange], t: float, h: float, activity, clock=None, due: Sequence[int] | None = None) -> None:

@@ -117,8 +117,8 @@ def test_the_algorithm_registry_is_the_one_list_of_choices():
 
     run = next(a for a in build_parser()._subparsers._group_actions[0].choices["run"]._actions
                if a.dest == "mode")
-    assert tuple(run.choices) == algorithms.names() == ("propagate", "jacobi")
-    assert run.default == algorithms.DEFAULT
+    assert tuple(run.choices) == algorithms.names() == ("propagate", "jacobi", "multirate")
+    assert run.default is None and algorithms.DEFAULT == "propagate"  # None: chosen from the rates
     assert all(RUN_KEYS["mode"].test(name) for name in algorithms.names()) and not RUN_KEYS["mode"].test("gauss-seidel")
 
 

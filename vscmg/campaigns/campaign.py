@@ -105,7 +105,7 @@ def execute_run(spec: RunSpec, ssp: tuple[str, bytes], replace: dict[str, tuple[
         with tempfile.TemporaryDirectory(prefix=".vscmg-run-", dir=scratch) as tmp:
             recorder = SpoolRecorder(Path(tmp) / ".results.spool")
             settings = {"stop_time": spec.stop, "step": spec.step, "output_interval": spec.output_interval,
-                        "mode": spec.mode}
+                        "mode": spec.mode, "rates": spec.rates}
             try:
                 # the SSP's FMUs extracted once beside this worker's copy of it (named by its digest)
                 master = Master(ssp_path, spec.parameters, dict(spec.overrides), replacements,
@@ -481,6 +481,10 @@ def rerun_command(campaign: Campaign, rec: RunRecord) -> str:
     for flag, value in (("--stop", spec.stop), ("--step", spec.step), ("--output-interval", spec.output_interval)):
         if value is not None:
             parts += [flag, repr(float(value))]
+    for comp, step in spec.rates.items():
+        parts += ["--rate", f"{comp}={float(step)!r}"]
+    if spec.mode:
+        parts += ["--mode", spec.mode]
     parts += ["--out", str(campaign.out / "rerun" / spec.name)]
     return " ".join(shlex.quote(p) for p in parts)
 

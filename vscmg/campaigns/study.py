@@ -6,7 +6,7 @@ A study file (TOML) has
     description = "..."
     [base]                      # what every run starts from
     parameters = "regulation-controller1"   # a parameter set of the SSP
-    stop = 1000.0               # [s]; step, output_interval, units (n of VSCMGs), mode optional
+    stop = 1000.0               # [s]; step, output_interval, units (n of VSCMGs), mode, rates optional
     set = { "Controller.mu" = 1e-4 }        # SSP-name overrides
     replace = { "Sensors" = "my/Sensors.fmu" }
     [[variant]]                 # one run each (none: a single 'baseline' run)
@@ -77,7 +77,8 @@ class RunSpec:
     units: int
     sample: int | None = None  # Monte-Carlo run index
     step_timeout: float | None = None  # [s] one FMI call may take (vscmg.cosim.supervisor)
-    mode: str = algorithms.DEFAULT  # the master's algorithm (vscmg.cosim.algorithms)
+    mode: str | None = None  # the master's algorithm (vscmg.cosim.algorithms; None: from the rates)
+    rates: dict[str, float] = field(default_factory=dict)  # component -> communication step [s]
 
     def describe(self) -> str:
         """The overrides as one cell of summary.csv."""
@@ -201,6 +202,9 @@ RUN_KEYS = {
     "set": _parameter_table(SET_VALUE), "replace": _replace_table, "step_timeout": POSITIVE,
     "mode": _Check(f"one of {', '.join(algorithms.names())} (the master's algorithm)",
                    lambda v: v in algorithms.names()),
+    "rates": _Check("a table of Component = communication step in seconds (a multiple of the step)",
+                    lambda v: isinstance(v, dict) and all(isinstance(k, str) and _is_number(x) and x > 0
+                                                          for k, x in v.items())),
 }
 """What [base] and each [[variant]] may give (a variant overrides the base)."""
 VARIANT_KEYS = {"name": NAME, "label": TEXT, "scale": _parameter_table(NUMBER), **RUN_KEYS}
@@ -411,7 +415,8 @@ def expand(study: Study, base_values: dict[str, dict[str, str]]) -> list[RunSpec
         common = dict(variant=v["name"], parameters=pset, replace=replace, stop=_merged(study, v, "stop"),
                       step=_merged(study, v, "step"), output_interval=_merged(study, v, "output_interval"),
                       units=int(_merged(study, v, "units", 4)), step_timeout=_merged(study, v, "step_timeout"),
-                      mode=_merged(study, v, "mode", algorithms.DEFAULT))
+                      mode=_merged(study, v, "mode"),
+                      rates={**study.base.get("rates", {}), **v.get("rates", {})})
         label = str(v.get("label", v["name"]))
         if study.runs is None:
             runs.append(RunSpec(name=v["name"], label=label, overrides=overrides, **common))
@@ -488,8 +493,9 @@ def content_hash(spec: RunSpec, ssp_digest: str, replace_digests: dict[str, str]
     fields = asdict(spec)
     for key in ("name", "label", "variant", "sample"):
         fields.pop(key)
-    if fields["mode"] == algorithms.DEFAULT:  # the hash of a run from before the algorithm could be chosen
-        fields.pop("mode")
+    for key in ("mode", "rates"):  # unset: the hash of a run from before they could be chosen
+        if not fields[key]:
+            fields.pop(key)
     fields["replace"] = dict(sorted(replace_digests.items()))
     fields["ssp"] = ssp_digest
     if file_digests:

@@ -30,6 +30,24 @@ def _replacements(items: list[str]) -> dict[str, str]:
     return out
 
 
+def _rates(items: list[str] | None) -> dict[str, float]:
+    """``--rate COMP=STEP`` items; ValueError naming the item that is not one (or repeats a component)."""
+    out: dict[str, float] = {}
+    for item in items or []:
+        name, sep, text = item.partition("=")
+        name = name.strip()
+        try:
+            value = float(text.strip()) if sep and name else None
+        except ValueError:
+            value = None
+        if value is None:
+            raise ValueError(f"--rate '{item}': expected Component=seconds, e.g. Controller=0.1")
+        if name in out:
+            raise ValueError(f"--rate '{item}': {name}'s rate is given twice")
+        out[name] = value
+    return out
+
+
 def cmd_run(args, interrupts: Interrupts) -> int:
     from vscmg.cosim.configuration import parse_assignments
     from vscmg.cosim.master import Master
@@ -53,7 +71,7 @@ def cmd_run(args, interrupts: Interrupts) -> int:
             recorder = SpoolRecorder(folder.path / ".results.spool")
             progress = Progress(sys.stderr.isatty() and not args.quiet)
             settings = {"stop_time": args.stop, "step": args.step, "start_time": args.start,
-                        "output_interval": args.output_interval, "mode": args.mode,
+                        "output_interval": args.output_interval, "mode": args.mode, "rates": _rates(args.rate),
                         "progress": progress if progress.enabled else None,
                         "should_stop": interrupts.is_set}
             started = (lambda columns: helper.started(columns, recorder.path)) if helper else None
@@ -374,9 +392,12 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--output-interval", type=float, metavar="DT", help="record every DT seconds (multiple of H)")
     from vscmg.cosim import algorithms
 
-    run.add_argument("--mode", choices=algorithms.names(), default=algorithms.DEFAULT,
-                     help="the master's algorithm: " + "; ".join(f"{name}: {cls.summary}"
-                                                               for name, cls in algorithms.REGISTRY.items()))
+    modes = "; ".join(f"{name}: {cls.summary}" for name, cls in algorithms.REGISTRY.items())
+    run.add_argument("--mode", choices=algorithms.names(), default=None,
+                     help=f"the master's algorithm (default: multirate where a block steps slower than the step, "
+                     f"else propagate): {modes}")
+    run.add_argument("--rate", action="append", metavar="COMP=STEP", help="a component's communication step [s], a "
+                     "multiple of --step (over the parameter set's rates; repeatable)")
     run.add_argument("--replace", "-r", action="append", metavar="COMP=FMU", help="swap a component's FMU")
     run.add_argument("--out", "-o", metavar="DIR", help="output folder (default: results/<parameter set>[-N])")
     run.add_argument("--overwrite", action="store_true", help="allow writing into a folder that holds results")

@@ -25,6 +25,7 @@ from vscmg.cosim.ssp import (
     extract_member,
     kept,
     read_parameter_set,
+    read_rates,
     read_system,
 )
 from vscmg.errors import ConfigurationError, SspError
@@ -294,6 +295,16 @@ class SystemSetup:
         archive = self.system.path.resolve()
         return {name: self.replacements.get(name, f"{archive}!/{self.system.components[name].source}")
                 for name in self.system.components}
+
+    @property
+    def rates(self) -> dict[str, float]:
+        """Component -> communication step [s] the parameter set gives (vscmg.cosim.ssp.read_rates)."""
+        if self.parameter_set_name is None:
+            return {}
+        try:
+            return read_rates(self.system, self.parameter_set_name)
+        except SspError as exc:
+            raise ConfigurationError(str(exc)) from None
 
     @property
     def roles(self) -> Roles:

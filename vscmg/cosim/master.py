@@ -9,8 +9,9 @@ the points, and hands every point to an observer (the metrics) and the recorded 
 
 from __future__ import annotations
 
+import math
 import time as _time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Protocol
 
@@ -72,6 +73,7 @@ class Master:
         supervisor (vscmg.cosim.supervisor) puts it in memory it shares with the process running this."""
         self._visiting: list[str] = []
         self._ran = False
+        self._multiples: dict[str, int] = {}
         self.setup = SystemSetup(ssp, parameter_set, overrides, replace, extract_to)
 
     def run(
@@ -80,14 +82,18 @@ class Master:
         step: float | None = None,
         start_time: float = 0.0,
         output_interval: float | None = None,
-        mode: str = algorithms.DEFAULT,
+        mode: str | None = None,
         progress: Callable[[float, float], None] | None = None,
         recorder: Recorder | None = None,
         should_stop: Callable[[], bool] | None = None,
+        rates: Mapping[str, float] | None = None,
     ) -> Result:
         """Simulate; returns the Result or raises SimulationError carrying the partial Result.
 
-        ``mode``: the algorithm's name (vscmg.cosim.algorithms.REGISTRY); ``recorder`` receives the
+        ``rates``: component -> communication step [s], over the parameter set's (a multiple of
+        the step; the others step at the step).  ``mode``: the algorithm's name
+        (vscmg.cosim.algorithms.REGISTRY; None: ``multirate`` where a component steps slower than
+        the step, else ``propagate``); ``recorder`` receives the
         recorded rows (default: in memory); ``should_stop`` is polled at every communication point:
         when it returns true the run records that point and stops, with ``meta["interrupted"] =
         True``.  Input problems (settings, parameters an FMU rejects at initialisation) raise
@@ -95,6 +101,7 @@ class Master:
         """
         try:
             grid = self.grid(stop_time, step, start_time, output_interval)
+            mode = self.resolve(grid.step, mode, rates)
             algorithm = algorithms.algorithm(mode)
             if self._ran:
                 raise ConfigurationError("a Master runs once (its FMUs are freed afterwards); create a new one")
@@ -102,6 +109,37 @@ class Master:
             return self._run(grid, algorithm, progress, recorder or MemoryRecorder(), should_stop)
         finally:
             self.close()
+
+    def resolve(self, step: float, mode: str | None, rates: Mapping[str, float] | None) -> str:
+        """The run's algorithm name (None: ``multirate`` where a component steps slower than the
+        step, else ``propagate``), with each component's multiple of the step kept for the run."""
+        self._multiples = self.multiples(step, rates)
+        if mode is None:
+            slower = any(m != 1 for m in self._multiples.values())
+            mode = algorithms.MultiRate.name if slower else algorithms.DEFAULT
+        algorithms.algorithm(mode)  # a known name
+        return mode
+
+    def multiples(self, step: float, rates: Mapping[str, float] | None = None) -> dict[str, int]:
+        """Each component's communication step as a whole multiple of ``step``: the parameter set's
+        rates with ``rates`` over them; ConfigurationError naming the component otherwise."""
+        given = {**self.setup.rates, **dict(rates or {})}
+        out = {name: 1 for name in self.setup.system.components}
+        for name, value in given.items():
+            if name not in out:
+                raise ConfigurationError(f"rate of '{name}': the system has no component '{name}' (components: "
+                                         f"{', '.join(out)})")
+            try:
+                value = float(value)
+            except (TypeError, ValueError):
+                raise ConfigurationError(f"rate of {name}: {value!r} is not a number of seconds") from None
+            ratio = value / step if math.isfinite(value) and value > 0.0 else 0.0
+            m = round(ratio)
+            if m < 1 or abs(ratio - m) > 1e-9 * ratio:
+                raise ConfigurationError(f"rate of {name}: a communication step of {value:g} s is not a whole multiple "
+                                         f"of the run's step {step:g} s")
+            out[name] = m
+        return out
 
     def grid(self, stop_time: float | None = None, step: float | None = None, start_time: float = 0.0,
              output_interval: float | None = None) -> Grid:
@@ -124,6 +162,7 @@ class Master:
         row = np.zeros(len(columns))  # time, then every component's outputs: what the FMUs read into
         self.activity[0] = grid.start
         point = PointExchange(self, order, row, algorithm)
+        algorithm.prepare([ex.comp.name for ex in point.exchanges], self._multiples, grid.steps)
         self._start(point, algorithm, grid.start)
         try:
             recorder.open(columns, grid.rows)
@@ -153,7 +192,7 @@ class Master:
                 t = grid.start + k * h
                 activity[0] = t
                 timed = k % TIMING_EVERY == 0
-                point.exchange(k == 0, timed)
+                algorithm.exchange(point, k, timed)
                 row[0] = t
                 points[filled] = row
                 interrupted = should_stop is not None and should_stop()
@@ -176,9 +215,8 @@ class Master:
             point.finish()
             flush()
             wall = _time.perf_counter() - wall0
-            timed_points = k // TIMING_EVERY + 1  # the points 0, TIMING_EVERY, ... up to k
-            scale = (k + 1) / timed_points
-            timings = {name: c.seconds * scale for name, c in self.components.items()}
+            shares = dict(zip((ex.comp.name for ex in point.exchanges), point.shares(), strict=True))
+            timings = {name: c.seconds * shares.get(name, 0.0) for name, c in self.components.items()}
             self.close()
         data = recorder.close()
         figures, warnings = metrics.summary()
@@ -207,6 +245,7 @@ class Master:
             "parameters": {f"{c}.{k}": v for c, vals in setup.parameters.items() for k, v in vals.items()},
             "roles": setup.roles.to_dict(),
             "feedthrough_delay": algorithms.algorithm(mode).feedthrough_delay,
+            "rates": {name: m * grid.step for name, m in self._multiples.items() if m != 1},
         }
 
     def _instantiate(self, start_time: float, stop_time: float) -> list[str]:
@@ -287,7 +326,8 @@ class PointExchange:
     once as the algorithm splits the inputs; the first point (and Initialization Mode) with the
     consistent split where the algorithm asks for one, and in Python; the others through the
     compiled exchange (vscmg/cosim/native_exchange.py) where it is built, else in Python; every
-    TIMING_EVERY-th point timed."""
+    TIMING_EVERY-th point timed.  A subset of the components (``due``: indices in the visiting
+    order) exchanges or steps where the algorithm says so; each subset is bound once."""
 
     def __init__(self, master: Master, order: list[str], row: np.ndarray, algorithm: algorithms.Algorithm):
         self.row = row
@@ -298,46 +338,96 @@ class PointExchange:
         own_split = type(algorithm).split is not algorithms.Algorithm.split
         consistent = algorithm.consistent_start() and own_split
         self.first = master.bind(order, row, propagating_split) if consistent else self.exchanges
-        self.native = self._native()
+        self._lib = self._library()
+        self.native = self._native(self.exchanges)
+        self._subsets: dict[tuple[int, ...], tuple[list[Exchange], object]] = {}
         self.stepped = float(master.activity[0])  # the time of the last fmi2DoStep (an FMU's time)
+        self._stepped_at = [self.stepped] * len(self.exchanges)  # each component's, where subsets step
+        self.points: dict[tuple[int, ...] | None, list[int]] = {}
+        """Subset (None: all) -> [points it exchanged at, timed ones]: each component's share of the
+        timed points, to scale its measured seconds to the run."""
 
-    def _native(self):
+    def _library(self):
         from vscmg.cosim import native_exchange
 
-        lib = native_exchange.library()
-        if lib is None or not isinstance(self._master_activity, np.ndarray):
+        if not isinstance(self._master_activity, np.ndarray):
+            return None
+        return native_exchange.library()
+
+    def _native(self, exchanges):
+        from vscmg.cosim import native_exchange
+
+        if self._lib is None:
             return None
         try:
-            return native_exchange.NativeExchange(lib, self.exchanges, self.row, self._master_activity)
+            return native_exchange.NativeExchange(self._lib, exchanges, self.row, self._master_activity)
         except ValueError:
             return None
+
+    def _subset(self, due: tuple[int, ...]):
+        found = self._subsets.get(due)
+        if found is None:
+            exchanges = [self.exchanges[i] for i in due]
+            found = self._subsets[due] = (exchanges, self._native(exchanges) if self.native is not None else None)
+        return found
 
     def exchange_first(self) -> None:
         """The exchange of the start point (timed, in Python)."""
         exchange(self.first, self.row, self._master_activity, _time.perf_counter)
 
-    def exchange(self, first: bool, timed: bool) -> None:
+    def exchange(self, first: bool, timed: bool, due: tuple[int, ...] | None = None) -> None:
+        counts = self.points.get(due)
+        if counts is None:
+            counts = self.points[due] = [0, 0]
+        counts[0] += 1
+        counts[1] += timed
         if first:
             self.exchange_first()
-        elif self.native is not None:
-            self.native.exchange(self.stepped, timed)
+            return
+        if due is None:
+            exchanges, native = self.exchanges, self.native
         else:
-            exchange(self.exchanges, self.row, self.activity, _time.perf_counter if timed else None)
+            exchanges, native = self._subset(due)
+        if native is not None:
+            native.exchange(self.stepped, timed)
+        else:
+            exchange(exchanges, self.row, self.activity, _time.perf_counter if timed else None)
 
-    def step(self, t: float, h: float, timed: bool, due: Sequence[int] | None = None) -> None:
-        if self.native is not None and due is None:
-            self.native.step(t, h, timed)
+    def step(self, t: float, h: float, timed: bool, due: tuple[int, ...] | None = None) -> None:
+        if due is None:
+            if self.native is not None:
+                self.native.step(t, h, timed)
+            else:
+                step(self.exchanges, t, h, self.activity, _time.perf_counter if timed else None)
         else:
-            step(self.exchanges, t, h, self.activity, _time.perf_counter if timed else None, due)
+            exchanges, native = self._subset(due)
+            if native is not None:
+                native.step(t, h, timed)
+            else:
+                step(exchanges, t, h, self.activity, _time.perf_counter if timed else None)
+            for i in due:
+                self._stepped_at[i] = t
         self.stepped = t
 
+    def shares(self) -> list[float]:
+        """Per component (visiting order): the points it exchanged at over the timed ones among them."""
+        calls = [0] * len(self.exchanges)
+        timed = [0] * len(self.exchanges)
+        for due, (n, n_timed) in self.points.items():
+            for i in range(len(self.exchanges)) if due is None else due:
+                calls[i] += n
+                timed[i] += n_timed
+        return [c / t if t else 0.0 for c, t in zip(calls, timed, strict=True)]
+
     def finish(self) -> None:
-        """After the last point: the compiled exchange's timings added, and every FMU's time as
+        """After the last point: the compiled exchanges' timings added, and every FMU's time as
         the Python calls would have left it."""
-        if self.native is not None:
-            self.native.add_seconds()
-            for ex in self.exchanges:
-                ex.comp.slave.time = self.stepped
+        if self.native is None:
+            return
+        for native in [self.native] + [n for _, n in self._subsets.values() if n is not None]:
+            native.add_seconds()
+        for i, ex in enumerate(self.exchanges):  # where subsets stepped, each its own last step
+            ex.comp.slave.time = self._stepped_at[i] if self._subsets else self.stepped
 
 
 def initialization_message(component: str, exc: Exception) -> str:

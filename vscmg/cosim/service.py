@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vscmg.cosim import algorithms, supervisor
+from vscmg.cosim import supervisor
 from vscmg.cosim.configuration import parse_assignments
 from vscmg.cosim.master import Master, SimulationError
 from vscmg.results.recording import Recorder, Result, SpoolRecorder
@@ -26,7 +26,7 @@ def simulate(master: Master, recorder: Recorder, *, supervised: bool = True, ste
     """Run ``master`` once into ``recorder``; returns the Result and the SimulationError it ended
     with (None when it did not fail; the Result then holds the rows up to the failure).
 
-    ``settings``: Master.run's (stop_time, step, start_time, output_interval, mode, progress,
+    ``settings``: Master.run's (stop_time, step, start_time, output_interval, mode, rates, progress,
     should_stop).  ``supervised`` (where the platform can fork; the recorder must then be a
     SpoolRecorder, whose rows survive the child): the FMUs in a child process; ``step_timeout``:
     seconds one FMI call may take there.  ``on_columns(columns)``: once the recording is open.
@@ -52,21 +52,24 @@ def run(
     step: float | None = None,
     replace: Mapping[str, str | Path] | None = None,
     output_interval: float | None = None,
-    mode: str = algorithms.DEFAULT,
+    mode: str | None = None,
     progress: Callable[[float, float], None] | None = None,
     supervised: bool = True,
     step_timeout: float | None = None,
+    rates: Mapping[str, float] | None = None,
 ) -> Result:
     """Run the system once and return the Result in memory; raises SimulationError carrying the
     partial Result when an FMU fails, ConfigurationError for bad input.
 
     ``supervised`` (the default, as ``vscmg run``): the FMUs run in a child process, so one that
     crashes raises SimulationError here instead of ending this process; False runs them in this
-    one (a debugger sees into the FMUs)."""
+    one (a debugger sees into the FMUs).  ``rates``: component -> communication step [s] over the
+    parameter set's; ``mode``: the master's algorithm (vscmg.ALGORITHMS; None: ``multirate``
+    where a component steps slower than ``step``, else ``propagate``)."""
     overrides = parse_assignments(set) if isinstance(set, list) else dict(set or {})
     master = Master(ssp, parameters, overrides, replace)
     settings = {"stop_time": stop, "step": step, "output_interval": output_interval, "mode": mode,
-                "progress": progress}
+                "progress": progress, "rates": rates}
     if not (supervised and supervisor.available()):
         try:
             return master.run(**settings)

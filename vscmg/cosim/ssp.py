@@ -33,6 +33,7 @@ VARIANTS_ANNOTATION = "org.vscmg-workbench.variants"
 OUTPUT_ANNOTATION = "org.vscmg-workbench.output"
 SYSTEM_PARAMETERS_ANNOTATION = "org.vscmg-workbench.system-parameters"
 ROLES_ANNOTATION = "org.vscmg-workbench.roles"
+RATES_ANNOTATION = "org.vscmg-workbench.rates"
 ROLE_ATTRIBUTES = {"plant": "plant", "reference": "reference", "controller": "controller",
                    "powerCommand": "power_command"}
 """The roles annotation's attributes -> vscmg.roles.Roles' fields."""
@@ -475,3 +476,24 @@ def read_parameter_set(ssp: SystemInfo, name: str) -> list[tuple[str, str, str]]
     except (OSError, zipfile.BadZipFile, ValueError):
         return read()
     return kept(("parameter set", identity, resource), read)
+
+
+def read_rates(ssp: SystemInfo, name: str) -> dict[str, float]:
+    """Component -> communication step [s] the parameter set ``name`` gives (its rates annotation;
+    empty where it has none: every component at the system's step)."""
+    if name not in ssp.parameter_sets:
+        return {}
+    resource = ssp.parameter_sets[name]
+    where = f"'{ssp.path}': {resource}"
+    root = parse_xml(read_member(ssp.path, resource), where)
+    rates: dict[str, float] = {}
+    for annotation in root.iterfind(".//ssc:Annotation", namespaces=NS):
+        if annotation.get("type") != RATES_ANNOTATION:
+            continue
+        for item in annotation.iterfind(f".//{{{VSCMG_NS}}}Rate"):
+            component, text = item.get("component") or "", item.get("step") or ""
+            try:
+                rates[component] = float(text)
+            except ValueError:
+                raise SspError(f"{where}: the rate of '{component}' is '{text}', not a number of seconds") from None
+    return rates

@@ -28,7 +28,7 @@ import select
 import signal
 import tempfile
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 
 import numpy as np
 
@@ -92,9 +92,10 @@ def _child(master: Master, recorder: SpoolRecorder, outbox: int, shared: np.ndar
 
 def run_supervised(master: Master, recorder: SpoolRecorder, *, stop_time: float | None = None,
                    step: float | None = None, start_time: float = 0.0, output_interval: float | None = None,
-                   mode: str = "propagate", progress: Callable[[float, float], None] | None = None,
+                   mode: str | None = None, progress: Callable[[float, float], None] | None = None,
                    should_stop: Callable[[], bool] | None = None, step_timeout: float | None = None,
-                   on_columns: Callable[[list[str]], None] | None = None) -> Result:
+                   on_columns: Callable[[list[str]], None] | None = None,
+                   rates: Mapping[str, float] | None = None) -> Result:
     """``master.run`` in a supervised child process (see the module docstring); the same outcomes.
 
     ``on_columns(columns)`` is called here once the child has opened the recording (a reader
@@ -102,8 +103,9 @@ def run_supervised(master: Master, recorder: SpoolRecorder, *, stop_time: float 
     if step_timeout is not None and not step_timeout > 0.0:
         raise ConfigurationError(f"--step-timeout must be a positive number of seconds, got {step_timeout:g}")
     grid = master.grid(stop_time, step, start_time, output_interval)
+    mode = master.resolve(grid.step, mode, rates)  # here too: the meta of a child that dies says it
     run_kwargs = {"stop_time": stop_time, "step": step, "start_time": start_time, "output_interval": output_interval,
-                  "mode": mode, "progress": progress}
+                  "mode": mode, "progress": progress, "rates": rates}
     memory = mmap.mmap(-1, 8 * (STOP_SLOT + 1))  # shared with the child (MAP_SHARED)
     shared = np.frombuffer(memory, dtype=np.float64)
     shared[:] = [grid.start, -1.0, 0.0]

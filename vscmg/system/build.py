@@ -352,7 +352,7 @@ def build_ssp(fmus: dict[str, Path], target: Path, n: int = 4, quiet: bool = Fal
     """Write system.ssp: the block diagram of vscmg.system.workbench with its parameter sets."""
     from vscmg.system.ssp_write import ParameterSetSpec, write_ssp
 
-    sets = [ParameterSetSpec(name, text, workbench.parameter_set(name, n))
+    sets = [ParameterSetSpec(name, text, workbench.parameter_set(name, n), dict(workbench.rates_of(name)))
             for name, text in workbench.PARAMETER_SETS.items()]
     path = write_ssp(target, fmus, workbench.CONNECTIONS, sets, workbench.DEFAULT_PARAMETER_SET,
                      workbench.DEFAULT_STOP_TIME, workbench.DEFAULT_STEP,

@@ -15,7 +15,7 @@ binds another set.
 from __future__ import annotations
 
 import zipfile
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from xml.etree.ElementTree import Element, SubElement, indent, register_namespace, tostring
 
@@ -24,6 +24,7 @@ from fmpy import read_model_description
 from vscmg.cosim.ssp import (
     NS,
     OUTPUT_ANNOTATION,
+    RATES_ANNOTATION,
     ROLE_ATTRIBUTES,
     ROLES_ANNOTATION,
     SSD_NAME,
@@ -52,11 +53,14 @@ def _fmt(value) -> str:
 
 @dataclass
 class ParameterSetSpec:
-    """A named parameter set: ``values`` maps ``Component.variable`` to a value."""
+    """A named parameter set: ``values`` maps ``Component.variable`` to a value; ``rates`` a
+    component to its communication step [s] (a multiple of the system's step; the others step at
+    the system's step), written as the set's annotation ``org.vscmg-workbench.rates``."""
 
     name: str
     description: str
     values: dict[str, float | int | str]
+    rates: dict[str, float] = field(default_factory=dict)
 
 
 def _connector_type(variable) -> str:
@@ -348,6 +352,12 @@ def _parameter_set_xml(ps: ParameterSetSpec, descriptions, component: str | None
         if kind == "Real" and v.unit:
             attrs["unit"] = v.unit
         SubElement(p, _q("ssv", kind), attrs)
+    if ps.rates and component is None:
+        annotation = SubElement(SubElement(root, _q("ssv", "Annotations")), _q("ssc", "Annotation"),
+                                type=RATES_ANNOTATION)
+        listing = SubElement(annotation, f"{{{VSCMG_NS}}}Rates")
+        for comp, step in ps.rates.items():
+            SubElement(listing, f"{{{VSCMG_NS}}}Rate", component=comp, step=_fmt(float(step)))
     return root
 
 

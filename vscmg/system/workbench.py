@@ -316,6 +316,23 @@ SPACE_GRADE_GYRO = {"gyro_arw": 0.005, "gyro_bias_instability": 0.003, "gyro_rrw
 of spacecraft that fly control moment gyroscopes (docs/models.md)."""
 
 
+CONTROL_STEP = 0.1
+"""The attitude loop's sampling interval [s] on the multi-rate sets: the thesis' 10 Hz controller."""
+SENSING_STEP = 0.02
+"""The gyro's output interval and the Estimator's propagation step [s] on ``hardware-realistic``:
+50 Hz, an inertial reference unit's output rate, five samples per control step (holding the rate
+over 20 ms adds ~1e-4 of the 0.1 s step's attitude error, which the filter would read as bias)."""
+TORQUE_RATES = (("Reference", CONTROL_STEP), ("Controller", CONTROL_STEP), ("Sensors", CONTROL_STEP),
+                ("Disturbance", CONTROL_STEP))
+"""``tracking-torque``: the TorquePlant and the servo drives at 1 kHz (TORQUE_STEP), the rest as
+the thesis' 10 Hz loop: ideal sensors sampled when the Controller samples, the Reference's
+pointing and the gravity-gradient torque changing on the orbit's time scale."""
+HARDWARE_RATES = (("Reference", CONTROL_STEP), ("Controller", CONTROL_STEP), ("Disturbance", CONTROL_STEP),
+                  ("Sensors", SENSING_STEP), ("Estimator", SENSING_STEP))
+"""``hardware-realistic``: the plant and drives at 1 kHz, the gyro, star tracker and Estimator at
+50 Hz, the Controller, Reference and Disturbance at 10 Hz."""
+
+
 HARDWARE_POWER_GAIN = 100.0
 """Power loop gain [1/s] of ``hardware-realistic``: the drawn power follows a change of the
 losses with a 10 ms time constant."""
@@ -342,7 +359,7 @@ def hardware_realistic_parameters(n: int = 4) -> dict[str, float | int]:
                    "WheelMotors.speed_gain": 10.0, "GimbalMotors.rate_reference": 2,  # 2: desired (gamma_dot_d)
                    # drives already running at the start; the wheels' drawn power tracks P_ref
                    "WheelMotors.armature_start": 1, "GimbalMotors.armature_start": 1,
-                   "Controller.power_gain": HARDWARE_POWER_GAIN})
+                   "Controller.power_gain": HARDWARE_POWER_GAIN, "Sensors.h_sample": SENSING_STEP})
     params.update({f"GimbalMotors.{k}": v for k, v in HARDWARE_GIMBAL_MOTOR.items()})
     return params
 
@@ -386,6 +403,9 @@ class ParameterSet:
     description: str
     values: Callable[[int], dict]
     variant: str | None = None
+    rates: tuple[tuple[str, float], ...] = ()
+    """(component, communication step [s]) of the blocks that step slower than the system's step
+    (the multi-rate master: docs/model.md §19)."""
 
 
 SETS = (
@@ -412,10 +432,11 @@ SETS = (
     ParameterSet("sensors-estimated", "sensors-realistic with the attitude estimator (MEKF, gyro bias) between the "
                  "Sensors and the Controller", sensors_estimated_parameters, "estimator"),
     ParameterSet("hardware-realistic", "Regulation, controller I, with real hardware: torque-input plant, DC servo "
-                 "drives (1 kHz), realistic sensors with a spacecraft-grade gyro, and the Estimator",
-                 hardware_realistic_parameters, "hardware"),
-    ParameterSet("tracking-torque", "Tracking, controller I, on the torque-input plant with ideal servo drives and "
-                 "no limits: the motors' torques show the gyroscopic loads", tracking_torque_parameters, "torque"),
+                 "drives (1 kHz), realistic sensors with a spacecraft-grade gyro (50 Hz), the Estimator (50 Hz) and "
+                 "the Controller (10 Hz)", hardware_realistic_parameters, "hardware", HARDWARE_RATES),
+    ParameterSet("tracking-torque", "Tracking, controller I (10 Hz), on the torque-input plant with ideal servo drives "
+                 "(1 kHz) and no limits: the motors' torques show the gyroscopic loads", tracking_torque_parameters,
+                 "torque", TORQUE_RATES),
 )
 """Every shipped parameter set, in the order the SSP lists them."""
 PARAMETER_SETS = {s.name: s.description for s in SETS}
@@ -477,4 +498,12 @@ def parameter_set(name: str, n: int = 4) -> dict[str, float | int | str]:
     for s in SETS:
         if s.name == name:
             return s.values(n)
+    raise KeyError(f"unknown parameter set '{name}'; known: {', '.join(PARAMETER_SETS)}")
+
+
+def rates_of(name: str) -> tuple[tuple[str, float], ...]:
+    """(component, communication step [s]) of a named set's slower blocks (empty: one rate)."""
+    for s in SETS:
+        if s.name == name:
+            return s.rates
     raise KeyError(f"unknown parameter set '{name}'; known: {', '.join(PARAMETER_SETS)}")

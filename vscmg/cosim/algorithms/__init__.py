@@ -6,8 +6,8 @@ An algorithm owns (vscmg.cosim.master calls these, nothing else of it):
   outputs are read at t_k (their sources were read earlier at t_k: feedthrough propagated) and
   those set once every output is read (from outputs of the previous step, or read later at t_k);
 * **the start** (``start``): the exchange in Initialization Mode, before every FMU leaves it;
-* **the order of exchanges and steps** (``advance``): which components step over [t_k, t_k + h]
-  after the exchange at t_k, in the visiting order;
+* **the order of exchanges and steps** (``prepare``, ``exchange``, ``advance``): which components
+  exchange at t_k and which step after it, over which interval, in the visiting order;
 * **its lag for the power bookkeeping** (``feedthrough_delay``): the steps each feedthrough block
   adds between a power command and the plant's power (vscmg.cosim.schedule.power_lag).
 
@@ -20,12 +20,14 @@ from __future__ import annotations
 
 from vscmg.cosim.algorithms.base import Algorithm, InputPlan, Point
 from vscmg.cosim.algorithms.jacobi import Jacobi
+from vscmg.cosim.algorithms.multirate import MultiRate
 from vscmg.cosim.algorithms.propagate import Propagate
 from vscmg.errors import ConfigurationError
 
 REGISTRY: dict[str, type[Algorithm]] = {
     Propagate.name: Propagate,
     Jacobi.name: Jacobi,
+    MultiRate.name: MultiRate,
 }
 """Every algorithm by its name, the default first."""
 

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import ClassVar, Protocol
 
 from vscmg.cosim.exchange import Component
+from vscmg.errors import ConfigurationError
 
 
 @dataclass(frozen=True)
@@ -27,11 +28,13 @@ def propagating_split(component: Component) -> InputPlan:
 class Point(Protocol):
     """What an algorithm drives at a communication point (vscmg.cosim.master's exchanger)."""
 
-    def exchange(self, first: bool, timed: bool) -> None:
-        """Every component's early inputs and outputs in the visiting order, then the late inputs."""
+    def exchange(self, first: bool, timed: bool, due: tuple[int, ...] | None = None) -> None:
+        """The early inputs and outputs of the components ``due`` (indices in the visiting order;
+        None: all) in the visiting order, then their late inputs; the others' outputs stay in the
+        row as they were last read (held)."""
 
-    def step(self, t: float, h: float, timed: bool, due: Sequence[int] | None = None) -> None:
-        """fmi2DoStep(t, h) of the components ``due`` (indices in the visiting order; None: all)."""
+    def step(self, t: float, h: float, timed: bool, due: tuple[int, ...] | None = None) -> None:
+        """fmi2DoStep(t, h) of the components ``due`` (None: all)."""
 
 
 class Algorithm:
@@ -61,6 +64,20 @@ class Algorithm:
         where this algorithm's own split differs (hosts that step all FMUs at once still make the
         inputs at t0 consistent in Initialization Mode)."""
         return True
+
+    def prepare(self, components: Sequence[str], multiples: Mapping[str, int], steps: int) -> None:
+        """Before the start: the components in the visiting order, each one's communication step as
+        a multiple of the base step (1 for all unless rates were given) and the run's steps.  A
+        single-rate algorithm refuses other multiples."""
+        slower = {name: m for name, m in multiples.items() if m != 1}
+        if slower:
+            listing = ", ".join(f"{name} every {m} steps" for name, m in slower.items())
+            raise ConfigurationError(f"mode '{self.name}' steps every component at the base step; rates were given "
+                                     f"({listing}): use mode 'multirate'")
+
+    def exchange(self, point: Point, k: int, timed: bool) -> None:
+        """The exchange at t_k: every component (the first point in Initialization Mode's split)."""
+        point.exchange(k == 0, timed)
 
     def advance(self, point: Point, k: int, t: float, h: float, timed: bool) -> None:
         """The steps after the exchange at t_k = t: every component from t to t + h."""

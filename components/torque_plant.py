@@ -10,6 +10,7 @@ torques held over the step that just ended; none depends on the current inputs.
 """
 
 from ..core.dynamics import advance_torque, torque_diagnostics
+from ..core.scenarios import SERVO_STEP, SERVO_STOP_TIME
 from ..fmu import PlantSlave
 
 MODEL = "TorquePlant"
@@ -17,6 +18,9 @@ MODEL = "TorquePlant"
 
 class TorquePlant(PlantSlave):
     MODEL = MODEL
+    DEFAULT_EXPERIMENT = (SERVO_STOP_TIME, SERVO_STEP)
+    """(stop time, step) [s] a host runs when told nothing else: the servo drives' 1 kHz (its
+    nutation modes up to ~126 rad/s under torques held over a step; docs/model.md §16)."""
     description = ("Rigid spacecraft with n VSCMGs driven by wheel and gimbal motor torques: exact nonlinear "
                    "dynamics (Richie 2001, ch. 3; docs/model.md §16)")
     INPUTS = (

@@ -20,7 +20,7 @@ def _run(system_ssp, monkeypatch, native: bool, **kwargs):
     master = Master(system_ssp)
     used = []
     original = PointExchange._native
-    monkeypatch.setattr(PointExchange, "_native", lambda self: used.append(original(self)) or used[-1])
+    monkeypatch.setattr(PointExchange, "_native", lambda self, ex: used.append(original(self, ex)) or used[-1])
     result = master.run(**kwargs)
     return result, used[0]
 

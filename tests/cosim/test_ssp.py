@@ -191,9 +191,13 @@ def test_a_system_level_binding_of_another_tool_still_names_the_default(system_s
 
 
 def test_every_fmu_has_a_default_experiment(fmus):
+    """What a host runs when told nothing else: the thesis' 1000 s at 0.1 s, and for the torque-input
+    plant and the servo drives their 1 ms (the tracking manoeuvre's first minute): every host reads it."""
     for name, fmu in fmus.items():
         de = read_model_description(str(fmu)).defaultExperiment
-        assert de is not None and float(de.stopTime) == 1000.0 and float(de.stepSize) == 0.1, name
+        servo = name in ("TorquePlant", "WheelMotors", "GimbalMotors")
+        expected = (60.0, 1e-3) if servo else (1000.0, 0.1)
+        assert de is not None and (float(de.stopTime), float(de.stepSize)) == expected, name
 
 
 def test_default_experiment_and_omsimulator_step(system_ssp):

@@ -65,7 +65,8 @@ def test_omsimulator_reproduces_the_workbench(oms_runs, regulation_runs, trackin
     elif name.startswith("tracking-controller"):
         ours = tracking_runs[int(name[-1])]
     else:  # every row (ipacs: 1 s by default; the torque-input sets: 0.1 s)
-        ours = run(system_ssp, parameters=name, stop=stop, output_interval=step)
+        # OMSimulator steps every FMU at the SSP's step: so do we here (the set's slower blocks too)
+        ours = run(system_ssp, parameters=name, stop=stop, output_interval=step, rates=workbench.single_rate(name))
     t = ours["time"]
     ours_rows = np.rint(theirs["time"] / step).astype(int)  # OMSimulator accumulates time: t += h
     # its accumulated time may pass the stop time by round-off, and a last, tiny step then follows:

@@ -103,7 +103,9 @@ def jacobi_runs(system_ssp):
     def get(name):
         if name not in cache:
             stop, step, _ = grid(name)
-            cache[name] = run(system_ssp, parameters=name, stop=stop, step=step, output_interval=step, mode="jacobi")
+            # these hosts step every FMU at one step: so do we here (the set's slower blocks too)
+            cache[name] = run(system_ssp, parameters=name, stop=stop, step=step, output_interval=step, mode="jacobi",
+                              rates=workbench.single_rate(name, step))
         return cache[name]
 
     return get

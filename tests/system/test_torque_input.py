@@ -6,6 +6,7 @@ import pytest
 
 from vscmg.cosim.service import run
 from vscmg.results.files import summarize
+from vscmg.system.workbench import single_rate
 
 STOP = 5.0
 
@@ -65,12 +66,13 @@ def test_an_undersized_gimbal_motor_saturates_and_says_so(system_ssp):
 
 
 def test_the_power_loop_holds_the_electrical_draw_on_p_ref_in_the_loop(system_ssp):
-    """hardware-realistic's first 0.3 s: the drives' P_elec within 5 % of P_ref at every step and
-    within 1 W once the loop (100 1/s) has converged, the wheels' P_W below P_ref by the losses,
-    and P_cmd = P_ref + the correction; without the loop (power_gain = 0) P_elec stays above."""
+    """hardware-realistic's first 0.3 s with every block at the drives' 1 ms (the loop sampled at
+    1 kHz): the drives' P_elec within 5 % of P_ref at every step and within 1 W once the loop
+    (100 1/s) has converged, the wheels' P_W below P_ref by the losses, and P_cmd = P_ref + the
+    correction; without the loop (power_gain = 0) P_elec stays above."""
     def ends(gain):
         result = run(system_ssp, parameters="hardware-realistic", stop=0.3, output_interval=0.1,
-                     set={"Controller.power_gain": gain})
+                     set={"Controller.power_gain": gain}, rates=single_rate("hardware-realistic"))
         d = result.data
         return summarize(result), d["WheelMotors.P_elec"][-1], d["TorquePlant.P_W"][-1], d["Controller.P_cmd"][-1], \
             d["Reference.P_ref"][-1]
@@ -86,8 +88,9 @@ def test_the_power_loop_holds_the_electrical_draw_on_p_ref_in_the_loop(system_ss
 
 @pytest.mark.slow
 def test_a_hardware_run_writes_the_estimator_and_drive_figures(system_ssp, tmp_path):
-    """hardware-realistic from the command line: its own 1 ms step from the SSP, the estimator's
-    errors against +-3 sigma and the drives' torques against their loads drawn, nothing at a limit."""
+    """hardware-realistic from the command line: its own 1 ms step and rates from the SSP, the
+    estimator's errors against +-3 sigma and the drives' torques against their loads drawn, nothing
+    at a limit."""
     import json
     import subprocess
     import sys
@@ -101,8 +104,27 @@ def test_a_hardware_run_writes_the_estimator_and_drive_figures(system_ssp, tmp_p
     assert summary["step_s"] == pytest.approx(1e-3) and summary["rows"] == 11  # recorded every 0.1 s
     assert summary["metrics_points"] == 1001  # the metrics see every step
     assert summary["warnings"] == []
-    # the power loop holds the drives' electrical draw on P_ref (1 kW) from the first step: the
-    # worst is the loop's start from no correction (the ~40 W losses, 4 %); issue 19's 5 %
-    assert summary["wheel_electrical_power_error_rel"] < 0.05
+    assert summary["rates"] == {"Reference": 0.1, "Controller": 0.1, "Disturbance": 0.1, "Sensors": 0.02,
+                                "Estimator": 0.02}
+    # the 10 Hz power loop holds the drives' electrical draw on P_ref (1 kW) from its first sample:
+    # the worst is the first control interval, uncorrected while the slew's losses grow from 41 to
+    # 63 W (6.3 %; at 1 kHz the loop's first correction comes after 1 ms: 4.2 %)
+    assert summary["wheel_electrical_power_error_rel"] < 0.07
     for name in ("estimator.png", "drives.png", "response.png"):
         assert (out / name).stat().st_size > 10_000, name
+
+
+def test_the_thesis_step_on_a_torque_set_is_refused_with_the_bound(system_ssp, tmp_path):
+    """At 0.1 s the servo loop (300 1/s) would diverge (gamma_dot reached 1e4 rad/s before): the
+    drive refuses the first step, naming its bound and the step it was given."""
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-m", "vscmg", "run", str(system_ssp), "-p", "tracking-torque", "--step",
+                           "0.1", "--stop", "1", "--no-plots", "--out", str(tmp_path / "out")], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 1
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("vscmg: error: GimbalMotors: fmi2DoStep failed at t = 0 s: a "
+                                                   "communication step of 0.1 s is above the servo's stability bound: "
+                                                   "rate_gain = 300 1/s needs steps below"), lines

@@ -22,7 +22,6 @@ import io
 import json
 import math
 import os
-import sys
 import tempfile
 import time
 import traceback
@@ -487,16 +486,3 @@ def rerun_command(campaign: Campaign, rec: RunRecord) -> str:
         parts += ["--mode", spec.mode]
     parts += ["--out", str(campaign.out / "rerun" / spec.name)]
     return " ".join(shlex.quote(p) for p in parts)
-
-
-def print_progress(done: int, total: int, elapsed: float, stream=sys.stderr) -> None:
-    """A one-line progress bar over runs with the ETA."""
-    width = 30
-    filled = int(width * done / total)
-    eta = elapsed / done * (total - done) if done else float("nan")
-    text = f"[{'#' * filled}{'.' * (width - filled)}] {done}/{total} runs, {elapsed:.0f} s, ETA {eta:.0f} s"
-    if stream.isatty():
-        stream.write("\r" + text + ("\n" if done == total else ""))
-    else:
-        stream.write(text + "\n")
-    stream.flush()

@@ -49,6 +49,7 @@ from pathlib import Path
 
 import numpy as np
 
+from vscmg.campaigns.dispersions import DISTRIBUTIONS, Dispersion, draw
 from vscmg.campaigns.studies import builtin_studies
 from vscmg.cosim import algorithms
 from vscmg.errors import StudyError
@@ -57,7 +58,6 @@ DEFAULT_METRICS = (
     "attitude_error_final_deg", "settling_time_s", "peak_gimbal_rate_deg_s", "min_singularity_measure_Nms",
     "power_tracking_error_max_W", "momentum_drift_rel", "completed", "wall_time_s",
 )
-DISTRIBUTIONS = ("normal", "uniform", "truncated_normal", "unit_quaternion", "seed")
 
 
 
@@ -83,17 +83,6 @@ class RunSpec:
     def describe(self) -> str:
         """The overrides as one cell of summary.csv."""
         return "; ".join(f"{k}={v}" for k, v in self.overrides.items())
-
-
-@dataclass(frozen=True)
-class Dispersion:
-    parameter: str
-    distribution: str
-    relative: float | None = None
-    std: float | None = None
-    low: float | None = None
-    high: float | None = None
-    per_element: bool = True
 
 
 FIGURE_KINDS = ("overlay", "work-precision")
@@ -426,56 +415,10 @@ def expand(study: Study, base_values: dict[str, dict[str, str]]) -> list[RunSpec
             rng = np.random.default_rng(np.random.SeedSequence([study.seed, i]))
             drawn = dict(overrides)
             for d in study.dispersions:
-                drawn.update(_draw(d, {**values, **overrides}, rng, f"study '{study.name}'"))
+                drawn.update(draw(d, {**values, **overrides}, rng, f"study '{study.name}'"))
             name = f"{v['name']}-{i:0{width}d}" if len(study.variants) > 1 else f"run-{i:0{width}d}"
             runs.append(RunSpec(name=name, label=f"{label} #{i}", overrides=drawn, sample=i, **common))
     return runs
-
-
-def _elements(parameter: str, values: dict[str, str]) -> list[str]:
-    if parameter in values:
-        return [parameter]
-    found = [k for k in values if k.startswith(parameter + "[")]
-    return sorted(found, key=lambda k: [int(x) for x in re.findall(r"\d+", k[len(parameter):])])
-
-
-def _draw(d: Dispersion, values: dict[str, str], rng: np.random.Generator, where: str) -> dict[str, str]:
-    if d.distribution == "seed":
-        return {d.parameter: str(int(rng.integers(1, 2**31 - 1)))}
-    keys = _elements(d.parameter, values)
-    if d.distribution == "unit_quaternion":  # uniform on the 3-sphere (attitude uniform on SO(3))
-        q = rng.standard_normal(4)
-        q /= np.linalg.norm(q)
-        keys = keys or [f"{d.parameter}[{i}]" for i in range(4)]
-        if len(keys) != 4:
-            raise StudyError(f"{where}: unit_quaternion needs a 4-element parameter; '{d.parameter}' has {len(keys)}")
-        return {k: repr(float(x)) for k, x in zip(keys, q, strict=True)}
-    if not keys:
-        raise StudyError(f"{where}: cannot disperse '{d.parameter}': the parameter set does not set it (give its "
-                         "value in [base] set)")
-    nominal = np.array([float(values[k]) for k in keys])
-    count = len(keys) if d.per_element else 1
-    if d.distribution == "uniform":
-        unit = rng.uniform(-1.0, 1.0, count)
-        sample = nominal * (1.0 + d.relative * unit) if d.relative is not None else \
-            d.low + (d.high - d.low) * (unit + 1.0) / 2.0
-    else:
-        z = rng.standard_normal(count)
-        if d.distribution == "truncated_normal":  # redraw outside the bounds (relative to nominal if relative)
-            lo = -np.inf if d.low is None else d.low
-            hi = np.inf if d.high is None else d.high
-            for k in range(count):
-                for _ in range(10000):
-                    value = (nominal[k % len(nominal)] * (1 + d.relative * z[k]) if d.relative is not None
-                             else nominal[k % len(nominal)] + d.std * z[k])
-                    if lo <= value <= hi:
-                        break
-                    z[k] = rng.standard_normal()
-                else:
-                    raise StudyError(f"{where}: truncated_normal of '{d.parameter}': the bounds hold almost no mass")
-        sample = nominal * (1.0 + d.relative * z) if d.relative is not None else nominal + d.std * z
-    sample = np.broadcast_to(sample, nominal.shape)
-    return {k: repr(float(x)) for k, x in zip(keys, sample, strict=True)}
 
 
 def file_digest(path: str | Path) -> str:

@@ -62,3 +62,16 @@ class Progress:
         if self.enabled and self.last >= 0:
             sys.stderr.write("\r\033[K")
             sys.stderr.flush()
+
+
+def print_progress(done: int, total: int, elapsed: float, stream=sys.stderr) -> None:
+    """A one-line progress bar over runs with the ETA."""
+    width = 30
+    filled = int(width * done / total)
+    eta = elapsed / done * (total - done) if done else float("nan")
+    text = f"[{'#' * filled}{'.' * (width - filled)}] {done}/{total} runs, {elapsed:.0f} s, ETA {eta:.0f} s"
+    if stream.isatty():
+        stream.write("\r" + text + ("\n" if done == total else ""))
+    else:
+        stream.write(text + "\n")
+    stream.flush()

@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 
 from vscmg import __version__
-from vscmg.cli.console import Interrupts, Progress
+from vscmg.cli.console import Interrupts, Progress, print_progress
 
 INTERRUPTED = 130
 """Exit status of a command stopped by SIGINT or SIGTERM (results up to then are written)."""
@@ -48,6 +48,11 @@ def _rates(items: list[str] | None) -> dict[str, float]:
     return out
 
 
+def _overrun(t: float, late: float) -> None:
+    print(f"vscmg: warning: --real-time: the run fell behind the wall clock at t = {t:g} s (by {late * 1e3:.3g} ms); "
+          "it goes on, the overruns are counted in summary.json", file=sys.stderr)
+
+
 def cmd_run(args, interrupts: Interrupts) -> int:
     from vscmg.cosim.configuration import parse_assignments
     from vscmg.cosim.master import Master
@@ -72,6 +77,7 @@ def cmd_run(args, interrupts: Interrupts) -> int:
             progress = Progress(sys.stderr.isatty() and not args.quiet)
             settings = {"stop_time": args.stop, "step": args.step, "start_time": args.start,
                         "output_interval": args.output_interval, "mode": args.mode, "rates": _rates(args.rate),
+                        "real_time": args.real_time, "on_overrun": _overrun if args.real_time else None,
                         "progress": progress if progress.enabled else None,
                         "should_stop": interrupts.is_set}
             started = (lambda columns: helper.started(columns, recorder.path)) if helper else None
@@ -182,7 +188,7 @@ def cmd_build_fmus(args, interrupts: Interrupts) -> int:
 
 
 def cmd_study(args, interrupts: Interrupts) -> int:
-    from vscmg.campaigns.campaign import Campaign, print_progress
+    from vscmg.campaigns.campaign import Campaign
     from vscmg.campaigns.cluster import check_scheduler_address, worker_count
     from vscmg.campaigns.study import check_against_system, load_study
     from vscmg.cosim.ssp import read_all_structures
@@ -396,6 +402,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--mode", choices=algorithms.names(), default=None,
                      help=f"the master's algorithm (default: multirate where a block steps slower than the step, "
                      f"else propagate): {modes}")
+    run.add_argument("--real-time", nargs="?", type=float, const=1.0, metavar="FACTOR",
+                     help="pace the communication points to the wall clock at FACTOR x real time (default 1; for "
+                     "hardware in the loop): overruns and jitter go into summary.json")
     run.add_argument("--rate", action="append", metavar="COMP=STEP", help="a component's communication step [s], a "
                      "multiple of --step (over the parameter set's rates; repeatable)")
     run.add_argument("--replace", "-r", action="append", metavar="COMP=FMU", help="swap a component's FMU")

@@ -15,6 +15,12 @@ REGULATION_STOP_TIME = 1000.0
 """Length [s] of the regulation scenario (thesis Figs. 6.1-6.5): the default experiment."""
 COMMUNICATION_STEP = 0.1
 """Communication step [s] of the thesis' runs: the default experiment's step."""
+SERVO_STEP = 1e-3
+"""Communication step [s] of the torque-input plant and the servo drives (1 kHz; docs/model.md §16):
+their FMUs' default experiment, with SERVO_STOP_TIME."""
+SERVO_STOP_TIME = 60.0
+"""Length [s] of the servo FMUs' default experiment: the first minute of the tracking manoeuvre
+(``tracking-torque``), 60 000 steps."""
 
 
 @dataclass(frozen=True)

@@ -22,6 +22,7 @@ from vscmg.cosim.algorithms.base import propagating_split
 from vscmg.cosim.configuration import SystemSetup
 from vscmg.cosim.exchange import ACTIVITY_SLOTS, TIMING_EVERY, Component, Exchange, activity_code, bind, exchange, step
 from vscmg.cosim.fmi import FmuError, Slave
+from vscmg.cosim.pacing import Pacer
 from vscmg.cosim.schedule import Grid, experiment_grid, feedthrough_order, power_lag, visiting_order
 from vscmg.errors import ConfigurationError, InitializationError, WorkbenchError
 from vscmg.results.metrics import RunMetrics
@@ -87,11 +88,15 @@ class Master:
         recorder: Recorder | None = None,
         should_stop: Callable[[], bool] | None = None,
         rates: Mapping[str, float] | None = None,
+        real_time: float | None = None,
+        on_overrun: Callable[[float, float], None] | None = None,
     ) -> Result:
         """Simulate; returns the Result or raises SimulationError carrying the partial Result.
 
         ``rates``: component -> communication step [s], over the parameter set's (a multiple of
-        the step; the others step at the step).  ``mode``: the algorithm's name
+        the step; the others step at the step).  ``real_time``: pace the points to the wall clock
+        at that factor of real time (vscmg.cosim.pacing; ``meta["real_time"]`` says how it kept
+        up), ``on_overrun(t, lateness)`` called at the first point that is late.  ``mode``: the algorithm's name
         (vscmg.cosim.algorithms.REGISTRY; None: ``multirate`` where a component steps slower than
         the step, else ``propagate``); ``recorder`` receives the
         recorded rows (default: in memory); ``should_stop`` is polled at every communication point:
@@ -106,7 +111,8 @@ class Master:
             if self._ran:
                 raise ConfigurationError("a Master runs once (its FMUs are freed afterwards); create a new one")
             self._ran = True
-            return self._run(grid, algorithm, progress, recorder or MemoryRecorder(), should_stop)
+            pacer = None if real_time is None else Pacer(real_time, grid.steps + 1, on_overrun)
+            return self._run(grid, algorithm, progress, recorder or MemoryRecorder(), should_stop, pacer)
         finally:
             self.close()
 
@@ -154,7 +160,8 @@ class Master:
         return experiment_grid(start_time, system.stop_time if stop_time is None else stop_time, step,
                                output_interval)
 
-    def _run(self, grid: Grid, algorithm: algorithms.Algorithm, progress, recorder: Recorder, should_stop) -> Result:
+    def _run(self, grid: Grid, algorithm: algorithms.Algorithm, progress, recorder: Recorder, should_stop,
+             pacer: Pacer | None = None) -> Result:
         wall0 = _time.perf_counter()
         setup = self.setup
         order = self._instantiate(grid.start, grid.stop)
@@ -190,6 +197,8 @@ class Master:
         try:
             for k in range(grid.steps + 1):
                 t = grid.start + k * h
+                if pacer is not None:
+                    pacer.wait(t)
                 activity[0] = t
                 timed = k % TIMING_EVERY == 0
                 algorithm.exchange(point, k, timed)
@@ -227,6 +236,8 @@ class Master:
             "end_time": t if error is None else error.time, "metrics": figures, "warnings": warnings,
             "power_lag": lag,
         })
+        if pacer is not None:
+            meta["real_time"] = pacer.summary()
         result = Result(data, meta)
         if error is not None:
             meta["error"] = str(error)

@@ -57,6 +57,7 @@ def run(
     supervised: bool = True,
     step_timeout: float | None = None,
     rates: Mapping[str, float] | None = None,
+    real_time: float | None = None,
 ) -> Result:
     """Run the system once and return the Result in memory; raises SimulationError carrying the
     partial Result when an FMU fails, ConfigurationError for bad input.
@@ -65,11 +66,12 @@ def run(
     crashes raises SimulationError here instead of ending this process; False runs them in this
     one (a debugger sees into the FMUs).  ``rates``: component -> communication step [s] over the
     parameter set's; ``mode``: the master's algorithm (vscmg.ALGORITHMS; None: ``multirate``
-    where a component steps slower than ``step``, else ``propagate``)."""
+    where a component steps slower than ``step``, else ``propagate``); ``real_time``: the points
+    paced to the wall clock at that factor (``meta["real_time"]``: overruns and jitter)."""
     overrides = parse_assignments(set) if isinstance(set, list) else dict(set or {})
     master = Master(ssp, parameters, overrides, replace)
     settings = {"stop_time": stop, "step": step, "output_interval": output_interval, "mode": mode,
-                "progress": progress, "rates": rates}
+                "progress": progress, "rates": rates, "real_time": real_time}
     if not (supervised and supervisor.available()):
         try:
             return master.run(**settings)

@@ -95,7 +95,8 @@ def run_supervised(master: Master, recorder: SpoolRecorder, *, stop_time: float 
                    mode: str | None = None, progress: Callable[[float, float], None] | None = None,
                    should_stop: Callable[[], bool] | None = None, step_timeout: float | None = None,
                    on_columns: Callable[[list[str]], None] | None = None,
-                   rates: Mapping[str, float] | None = None) -> Result:
+                   rates: Mapping[str, float] | None = None, real_time: float | None = None,
+                   on_overrun: Callable[[float, float], None] | None = None) -> Result:
     """``master.run`` in a supervised child process (see the module docstring); the same outcomes.
 
     ``on_columns(columns)`` is called here once the child has opened the recording (a reader
@@ -105,7 +106,8 @@ def run_supervised(master: Master, recorder: SpoolRecorder, *, stop_time: float 
     grid = master.grid(stop_time, step, start_time, output_interval)
     mode = master.resolve(grid.step, mode, rates)  # here too: the meta of a child that dies says it
     run_kwargs = {"stop_time": stop_time, "step": step, "start_time": start_time, "output_interval": output_interval,
-                  "mode": mode, "progress": progress, "rates": rates}
+                  "mode": mode, "progress": progress, "rates": rates, "real_time": real_time,
+                  "on_overrun": on_overrun}
     memory = mmap.mmap(-1, 8 * (STOP_SLOT + 1))  # shared with the child (MAP_SHARED)
     shared = np.frombuffer(memory, dtype=np.float64)
     shared[:] = [grid.start, -1.0, 0.0]

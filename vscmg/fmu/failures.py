@@ -6,6 +6,7 @@ instance absorbed (the slave-side part of docs/fmu-exit.md; the build- and host-
 from __future__ import annotations
 
 import functools
+import sys
 
 from ..core.errors import WorkbenchError
 
@@ -37,15 +38,25 @@ def safe_message(exc: BaseException) -> str:
     return text.replace("%", "%%")
 
 
+HOST_MODULE = "vscmg.cosim.fmi"
+"""Loaded where the workbench's master hosts the FMU: it reads the FMU's log and says the error."""
 FAILED_INSTANCES: list[tuple] = []
 """One extra reference to each failed slave, its class and its log queue (see guard_entry_points)."""
 
 
 def failure(slave, exc: Exception) -> FmuFailure:
     """What an entry point of ``slave`` raises for ``exc`` (see guard_entry_points): the
-    FmuFailure with a safe message, the failed instance kept referenced."""
+    FmuFailure with a safe message, the failed instance kept referenced.  pythonfmu reports it as
+    fmi2Fatal through the host's logger; a host that shows neither (ecos runs on past a failed
+    step, fmpy's simulate_ssp has no logger) would leave its user with no word, so outside the
+    workbench's own master the instance's first failure is also one line on standard error."""
     FAILED_INSTANCES.append((slave, type(slave), slave.log_queue))
-    return exc if isinstance(exc, FmuFailure) else FmuFailure(safe_message(exc))
+    error = exc if isinstance(exc, FmuFailure) else FmuFailure(safe_message(exc))
+    if HOST_MODULE not in sys.modules and not getattr(slave, "_failure_said", False):
+        slave._failure_said = True
+        name = getattr(slave, "MODEL", None) or type(slave).__name__  # (some hosts name instances by path)
+        print(f"{name}: error: {str(error).replace('%%', '%')}", file=sys.stderr, flush=True)
+    return error
 
 
 def guard_entry_points(slave) -> None:

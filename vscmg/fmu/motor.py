@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..core.errors import ParameterError
+from ..core.scenarios import SERVO_STEP, SERVO_STOP_TIME
 from .parameters import check_finite, declare_family_parameters, family_parameters
 from .slave import WorkbenchSlave
 from .variables import VariableTable, unit_labels
@@ -26,6 +27,8 @@ class MotorSlave(WorkbenchSlave):
     COMMAND = SPEED = DELIVERED = TORQUE = INERTIA = WHAT = LOAD = ""
     RATE_INPUT: tuple[str, str] | None = None  # (name, description) of the servo's desired-rate input
     RATE_GAIN = ("rate_gain", "")  # (name, description) of the servo's loop gain
+    DEFAULT_EXPERIMENT = (SERVO_STOP_TIME, SERVO_STEP)
+    """(stop time, step) [s] a host runs when told nothing else: the servo drives' 1 kHz."""
     INERTIA_DEFAULT = 1.0
     SPEED_LIMITS: tuple[tuple[str, str], ...] = ()
 
@@ -132,6 +135,15 @@ class MotorSlave(WorkbenchSlave):
             self.kernel = DriveKernel.for_servo(lib, self.servo, v(self.COMMAND), v(self.SPEED), v(self.LOAD), rate,
                                                 self.servo_outputs)
 
+    def _check_step(self, h: float) -> None:
+        """The servo's rate loop shrinks its error by (1 - K h) a step (vscmg/core/drives.py): a step
+        at or above 2/K diverges.  Refused with the bound, so that no host integrates garbage."""
+        gain = self.servo.gains.rate_gain
+        if gain * h >= 2.0:
+            raise ValueError(f"a communication step of {h:g} s is above the servo's stability bound: "
+                             f"{self.RATE_GAIN[0]} = {gain:g} 1/s needs steps below 2/{self.RATE_GAIN[0]} = "
+                             f"{2.0 / gain:.3g} s (the torque-input sets run the drives at {SERVO_STEP:g} s)")
+
     def initialize(self) -> None:
         (self.servo or self.motor).reset()
         if self.kernel is not None:
@@ -165,6 +177,8 @@ class MotorSlave(WorkbenchSlave):
 
     def advance(self, current_time: float, step_size: float) -> None:
         v = self.io.value
+        if self.servo is not None:
+            self._check_step(step_size)
         if self.servo is None:
             self.motor.advance(v(self.COMMAND), v(self.SPEED), step_size)
             return

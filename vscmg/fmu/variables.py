@@ -78,10 +78,11 @@ class VariableTable:
         self._integers: dict[int, tuple[np.ndarray, int, bool]] = {}  # value reference -> (values, index, output)
         guard_entry_points(slave)
         # what a tool runs when told nothing else: the workbench's default scenario
+        # (a block that needs a smaller step declares it: DEFAULT_EXPERIMENT, every host reads this one)
         from ..core.scenarios import COMMUNICATION_STEP, REGULATION_STOP_TIME
 
-        slave.default_experiment = DefaultExperiment(start_time=0.0, stop_time=REGULATION_STOP_TIME,
-                                                     step_size=COMMUNICATION_STEP)
+        stop, step = getattr(slave, "DEFAULT_EXPERIMENT", (REGULATION_STOP_TIME, COMMUNICATION_STEP))
+        slave.default_experiment = DefaultExperiment(start_time=0.0, stop_time=stop, step_size=step)
 
     def refresh(self) -> None:
         """Re-validate parameters and recompute feedthrough outputs if anything changed."""

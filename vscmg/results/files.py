@@ -133,6 +133,9 @@ def summarize(result: Result) -> dict:
         out["metrics_from"] = "recorded rows"
     out.update(figures)
     out["warnings"] = list(meta.get("warnings", figures.get("warnings", [])))
+    for key in ("rates", "real_time"):  # how the run was stepped and paced, where it said so
+        if meta.get(key):
+            out[key] = meta[key]
     return finite_or_none(out)
 
 

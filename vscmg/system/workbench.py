@@ -34,8 +34,24 @@ from dataclasses import dataclass
 import numpy as np
 
 from vscmg.core.reference import ATTITUDE_MODES
-from vscmg.core.scenarios import COMMUNICATION_STEP, REGULATION_STOP_TIME, Table51, table_5_1_initial_state
+from vscmg.core.scenarios import (
+    COMMUNICATION_STEP,
+    REGULATION_STOP_TIME,
+    SERVO_STEP,
+    Table51,
+    table_5_1_initial_state,
+)
 from vscmg.core.spacecraft import default_geometry, table_5_1_spacecraft
+from vscmg.system.hardware import (
+    HARDWARE_GIMBAL_MOTOR,
+    HARDWARE_POWER_GAIN,
+    HARDWARE_RATES,
+    REALISTIC_SENSORS,
+    SENSING_STEP,
+    SPACE_GRADE_GYRO,
+    TORQUE_RATES,
+    TORQUE_SERVOS,
+)
 
 COMPONENTS = ("Reference", "Controller", "WheelMotors", "GimbalMotors", "Plant", "Sensors", "Disturbance")
 """The blocks of the default system (SystemStructure.ssd)."""
@@ -111,7 +127,7 @@ TORQUE_CONNECTIONS = _torque_input(CONNECTIONS)
 """The ``torque`` variant: the TorquePlant driven by the motors' torques (servo drives)."""
 HARDWARE_CONNECTIONS = _torque_input(ESTIMATOR_CONNECTIONS)
 """The ``hardware`` variant: the torque-input system with the Estimator (docs/model.md §16-17)."""
-TORQUE_STEP = 1e-3
+TORQUE_STEP = SERVO_STEP
 """Communication step [s] of the torque-input system.  The spinning wheels (I_Ws Omega ~ 4000 N m s)
 and the light gimbals (J_g = 0.3 kg m^2) couple the gimbals to the body in nutation modes of
 35, 90 and 126 rad/s (Table 5.1 state), and the gyroscopic load changes by up to ~70 N m/s: a
@@ -244,21 +260,6 @@ def actuators_dc_parameters(n: int = 4) -> dict[str, float | int]:
     return params
 
 
-REALISTIC_SENSORS = {
-    # tactical-grade fibre-optic gyro (LN-200S class)
-    "gyro_arw": 0.07, "gyro_bias_instability": 1.0, "gyro_rrw": 0.01, "gyro_bias_time": 300.0,
-    "gyro_bias_turn_on": 1.0,
-    # small-satellite star tracker (ST-16 / NST class): 7" cross-boresight, 50" about the boresight, 5 Hz
-    "star_tracker_noise_xy": 7.0, "star_tracker_noise_z": 50.0, "star_tracker_rate": 5.0,
-    # 16-bit absolute gimbal encoders, 0.01 deg backlash of the encoder drive, resolver-grade gimbal rate
-    "gamma_quantum": 2.0 * np.pi / 65536.0, "gamma_backlash": np.radians(0.01),
-    "gamma_dot_noise": 1e-5,
-    # wheel tachometers: 0.05 rad/s noise, 0.01 rad/s resolution
-    "Omega_noise": 0.05, "Omega_quantum": 0.01,
-}
-"""The ``sensors-realistic`` values (docs/models.md says which parts they are typical of)."""
-
-
 def sensors_realistic_parameters(n: int = 4) -> dict[str, float | int]:
     """Regulation with the realistic sensor model and typical small-satellite values."""
     from vscmg.core.sensors import SENSORS
@@ -285,11 +286,6 @@ def _for_torque_plant(params: dict) -> dict:
     return {(f"{TORQUE_PLANT}.{k[6:]}" if k.startswith("Plant.") else k): v for k, v in params.items()}
 
 
-TORQUE_SERVOS = {"GimbalMotors.rate_gain": 300.0, "WheelMotors.h_hold": TORQUE_STEP, "GimbalMotors.h_hold": TORQUE_STEP}
-"""The torque-input system's servos: a 300 1/s gimbal-rate loop (K h = 0.3 at 1 kHz, above the
-nutation frequencies, so it damps them) and the motors told the step before the first one."""
-
-
 def tracking_torque_parameters(n: int = 4) -> dict[str, float | int]:
     """Tracking (Table 5.2, controller I) on the torque-input plant with ideal servo drives and no
     limits: computed torque (the plant's load torque + inertia x command) with a fast gimbal-rate
@@ -300,42 +296,6 @@ def tracking_torque_parameters(n: int = 4) -> dict[str, float | int]:
     servo = DRIVE_MODES.index("servo") + 1
     params.update({"WheelMotors.drive": servo, "GimbalMotors.drive": servo, **TORQUE_SERVOS})
     return params
-
-
-HARDWARE_GIMBAL_MOTOR = {
-    # a brushless torque motor through a 160:1 harmonic drive, sized for the regulation slew's
-    # ~170 N m gyroscopic load with 20 % margin: 15 A x 0.1 N m/A x 160 x 0.85 = 204 N m; L/R =
-    # 0.4 ms, inside the 300 1/s rate loop (with 4 ms the loop is unstable: measured)
-    "k_t": 0.1, "k_e": 0.1, "R": 0.5, "L": 2e-4, "V_max": 28.0, "i_max": 15.0, "gear_ratio": 160.0,
-    "gear_efficiency": 0.85, "J_m": 1e-5, "friction_coulomb": 0.5, "friction_viscous": 1.0,
-}
-"""The ``hardware-realistic`` gimbal drive (docs/models.md)."""
-SPACE_GRADE_GYRO = {"gyro_arw": 0.005, "gyro_bias_instability": 0.003, "gyro_rrw": 0.0003, "gyro_bias_time": 3600.0,
-                    "gyro_bias_turn_on": 0.05}
-"""A navigation-grade spacecraft inertial reference unit (Honeywell MIMU / SIRU class), the gyro
-of spacecraft that fly control moment gyroscopes (docs/models.md)."""
-
-
-CONTROL_STEP = 0.1
-"""The attitude loop's sampling interval [s] on the multi-rate sets: the thesis' 10 Hz controller."""
-SENSING_STEP = 0.02
-"""The gyro's output interval and the Estimator's propagation step [s] on ``hardware-realistic``:
-50 Hz, an inertial reference unit's output rate, five samples per control step (holding the rate
-over 20 ms adds ~1e-4 of the 0.1 s step's attitude error, which the filter would read as bias)."""
-TORQUE_RATES = (("Reference", CONTROL_STEP), ("Controller", CONTROL_STEP), ("Sensors", CONTROL_STEP),
-                ("Disturbance", CONTROL_STEP))
-"""``tracking-torque``: the TorquePlant and the servo drives at 1 kHz (TORQUE_STEP), the rest as
-the thesis' 10 Hz loop: ideal sensors sampled when the Controller samples, the Reference's
-pointing and the gravity-gradient torque changing on the orbit's time scale."""
-HARDWARE_RATES = (("Reference", CONTROL_STEP), ("Controller", CONTROL_STEP), ("Disturbance", CONTROL_STEP),
-                  ("Sensors", SENSING_STEP), ("Estimator", SENSING_STEP))
-"""``hardware-realistic``: the plant and drives at 1 kHz, the gyro, star tracker and Estimator at
-50 Hz, the Controller, Reference and Disturbance at 10 Hz."""
-
-
-HARDWARE_POWER_GAIN = 100.0
-"""Power loop gain [1/s] of ``hardware-realistic``: the drawn power follows a change of the
-losses with a 10 ms time constant."""
 
 
 def hardware_realistic_parameters(n: int = 4) -> dict[str, float | int]:
@@ -507,3 +467,11 @@ def rates_of(name: str) -> tuple[tuple[str, float], ...]:
         if s.name == name:
             return s.rates
     raise KeyError(f"unknown parameter set '{name}'; known: {', '.join(PARAMETER_SETS)}")
+
+
+def single_rate(name: str, step: float | None = None) -> dict[str, float]:
+    """Rates that run every block of set ``name`` at ``step`` (default: its system's step): what
+    hosts that step every FMU alike do, to compare with them."""
+    step = (TORQUE_STEP if any(s.name == name and s.variant in TORQUE_VARIANTS for s in SETS) else DEFAULT_STEP) \
+        if step is None else step
+    return {component: step for component, _ in rates_of(name)}

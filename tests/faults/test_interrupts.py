@@ -102,3 +102,34 @@ def test_a_run_killed_outright_leaves_no_simulation_running(system_ssp, command)
     while any(_alive(c) for c in children) and time.monotonic() < deadline:
         time.sleep(0.05)
     assert not [c for c in children if _alive(c)], "processes of the killed run still running"
+
+
+def test_sigterm_to_the_process_group_is_an_interruption_not_a_crash(system_ssp, command):
+    """What timeout, systemd, docker stop, scancel and Kubernetes send: SIGTERM to every process of
+    the group, the supervised child included.  The child dies of it, and because this command was
+    told to stop too, that is an interruption: exit 130, the rows kept, no 'crashed'; the time as
+    the user would write it."""
+    import os
+    import subprocess
+    import sys
+
+    out = command.cwd / "grouped"
+    # paced at 20 x real time: the 1000 s run takes 50 s, so the signal lands inside it
+    proc = subprocess.Popen([sys.executable, "-m", "vscmg", "run", str(system_ssp), "--stop", "1000", "--real-time",
+                             "20", "--no-plots", "--out", out.name], cwd=command.cwd, text=True, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, env=command.env(), start_new_session=True)
+    deadline = time.monotonic() + 120
+    while not (out / ".results.spool").exists() or (out / ".results.spool").stat().st_size < 10_000:
+        assert proc.poll() is None, proc.communicate()
+        assert time.monotonic() < deadline, "the run never started recording"
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGTERM)
+    _, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130, stderr
+    assert "crashed" not in stderr and "Traceback" not in stderr, stderr
+    assert "vscmg: interrupted (SIGTERM) at t = " in stderr, stderr
+    end = stderr.split("at t = ", 1)[1].split(" s", 1)[0]
+    assert len(end) <= 8, end  # 274.4, not 274.40000000000003
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["interrupted"] is True and summary["completed"] is False
+    assert 0.0 < summary["end_time_s"] < STOP and summary["rows"] >= 2

@@ -107,7 +107,7 @@ def cmd_run(args, interrupts: Interrupts) -> int:
     meta = result.meta
     for warning in meta.get("warnings", []):
         print(f"vscmg: warning: {warning}", file=sys.stderr)
-    end = result.data["time"][-1] if len(result.data) else "-"
+    end = f"{float(result.data['time'][-1]):.10g}" if len(result.data) else "-"
     if failed is not None:
         print(f"vscmg: error: {failed} (results up to t = {end} s written to {folder.path}, marked incomplete)",
               file=sys.stderr)

@@ -44,6 +44,20 @@ POLL = 0.05
 """How often the supervisor looks at the child [s]."""
 STOP_SLOT = 2
 """Slot of the shared activity array that asks the child to stop (1.0)."""
+STOP_SIGNALS = (signal.SIGTERM, signal.SIGINT, signal.SIGHUP)
+"""Signals that end a child as an interruption when this process was told to stop too."""
+
+
+def _stopped(should_stop, wait: float = 0.5) -> bool:
+    """Whether ``should_stop`` says so within ``wait`` seconds (a signal to the process group reaches
+    the child and this process at once; this one's handler may run a moment later)."""
+    deadline = time.monotonic() + wait
+    while True:
+        if should_stop():
+            return True
+        if time.monotonic() >= deadline:
+            return False
+        time.sleep(0.01)
 
 
 def available() -> bool:
@@ -172,6 +186,11 @@ def _supervise(master, recorder, pid, inbox, shared, grid, mode, should_stop, st
             _, status = os.waitpid(pid, 0)
     while open_pipe:  # what the child said before it ended
         open_pipe = take(receive(inbox))
+    if (killed is None and final is None and os.WIFSIGNALED(status) and os.WTERMSIG(status) in STOP_SIGNALS
+            and should_stop is not None and _stopped(should_stop)):
+        # the signal came to the whole process group (timeout, systemd, docker stop, scancel, the
+        # terminal): this process was told to stop as well, so it is an interruption, not a crash
+        killed = "interrupt"
     wall = time.perf_counter() - wall0
     if final is not None and final[0] == "configuration":  # the child's error class, as it raised it
         kinds = {cls.__name__: cls for cls in (InitializationError, AlgebraicLoopError)}
@@ -193,6 +212,9 @@ def _supervise(master, recorder, pid, inbox, shared, grid, mode, should_stop, st
         message = f"at t = {t:g} s: {final[1]}"
     elif killed == "timeout":
         message = f"{where} did not return from {call} within {step_timeout:g} s (--step-timeout) at t = {t:g} s"
+    elif killed == "interrupt" and os.WIFSIGNALED(status) and os.WTERMSIG(status) in STOP_SIGNALS:
+        message = (f"stopped by {signal.Signals(os.WTERMSIG(status)).name} at t = {t:g} s, {where} in {call}; "
+                   "the rows up to then are kept")
     elif killed == "interrupt":
         message = f"{where} did not return from {call} at t = {t:g} s; the run was stopped there"
     elif os.WIFSIGNALED(status):

@@ -155,3 +155,36 @@ def test_a_closed_pipe_ends_the_command_quietly(system_ssp, tmp_path):
     proc.wait(timeout=60)
     assert "Traceback" not in stderr and "BrokenPipeError" not in stderr, stderr
     assert proc.returncode == 141
+
+
+def test_no_command_replaces_a_file_it_did_not_write_and_input_is_parsed_strictly(system_ssp, tmp_path):
+    """export-ssp and reference-table refuse an existing --out without --overwrite (the user's
+    edited table stays), an empty --out, a --set or --replace given twice, and '3_5' (Python's
+    float() reads 35) — each one line, exit 2, nothing written."""
+    import subprocess
+    import sys
+
+    def vscmg(*args):
+        return subprocess.run([sys.executable, "-m", "vscmg", *map(str, args)], cwd=tmp_path, capture_output=True,
+                              text=True, timeout=120)
+
+    mine = tmp_path / "mine.ssp"
+    mine.write_text("the user's own file")
+    edited = tmp_path / "edited.csv"
+    edited.write_text("time,beta_r[0]\n0,1\n")
+    for args, words in (
+        (("export-ssp", system_ssp, "-p", "tracking-controller2", "--out", mine), "exists; choose another file or "
+                                                                                   "pass --overwrite"),
+        (("reference-table", system_ssp, "--stop", "2", "--out", edited), "exists; choose another file"),
+        (("export-ssp", system_ssp, "-p", "tracking-controller2", "--out", ""), "--out '': give a file name"),
+        (("run", system_ssp, "--set", "Controller.k=35", "--set", "Controller.k=40"), "Controller.k is set twice"),
+        (("run", system_ssp, "--replace", "Sensors=a.fmu", "--replace", "Sensors=b.fmu"), "Sensors is replaced twice"),
+        (("run", system_ssp, "--set", "Controller.k=3_5"), "'3_5' is not a valid Real value"),
+    ):
+        done = vscmg(*args)
+        lines = done.stderr.strip().splitlines()
+        assert done.returncode == 2 and len(lines) == 1 and words in lines[0], (args, done.stderr)
+    assert mine.read_text() == "the user's own file" and edited.read_text() == "time,beta_r[0]\n0,1\n"
+    assert not (tmp_path / "results").exists()
+    done = vscmg("export-ssp", system_ssp, "-p", "tracking-controller2", "--out", mine, "--overwrite")
+    assert done.returncode == 0 and mine.read_bytes()[:2] == b"PK", done.stderr

@@ -26,6 +26,8 @@ def _replacements(items: list[str]) -> dict[str, str]:
         if "=" not in item:
             raise ValueError(f"--replace '{item}': expected Component=path/to/file.fmu")
         name, path = item.split("=", 1)
+        if name.strip() in out:
+            raise ValueError(f"--replace '{item}': {name.strip()} is replaced twice; give it once")
         out[name.strip()] = path.strip()
     return out
 
@@ -276,7 +278,7 @@ def cmd_reference_table(args, interrupts: Interrupts) -> int:
     from vscmg.system.reference_table import export_reference
 
     try:
-        out = check_file_target(args.out)
+        out = check_file_target(args.out, overwrite=args.overwrite)
         path = export_reference(args.ssp, out, args.stop, args.step, args.parameters,
                                 parse_assignments(args.set), args.start)
     except (ConfigurationError, OutputError, ValueError) as exc:
@@ -293,7 +295,7 @@ def cmd_export_ssp(args, interrupts: Interrupts) -> int:
     try:
         if args.stop is not None and not (args.stop > 0 and args.stop < float("inf")):
             raise SspError(f"--stop must be a positive number of seconds, got {args.stop:g}")
-        out = check_file_target(args.out)
+        out = check_file_target(args.out, overwrite=args.overwrite)
         if out.resolve() == Path(args.ssp).resolve():
             raise SspError(f"--out '{out}' is the source archive; choose another file")
         path = export_ssp(args.ssp, out, args.parameters, args.stop)
@@ -430,6 +432,7 @@ def build_parser() -> argparse.ArgumentParser:
     table.add_argument("--stop", type=float, required=True, metavar="T")
     table.add_argument("--step", type=float, default=1.0, metavar="H", help="table spacing [s] (default 1)")
     table.add_argument("--out", "-o", required=True, metavar="CSV")
+    table.add_argument("--overwrite", action="store_true", help="replace --out if it exists")
     table.set_defaults(func=cmd_reference_table)
 
     export = sub.add_parser("export-ssp", help="write a copy of the SSP that binds one parameter set (for other "
@@ -437,6 +440,7 @@ def build_parser() -> argparse.ArgumentParser:
     export.add_argument("ssp", nargs="?", default="system.ssp", help="SSP archive (default: system.ssp)")
     export.add_argument("--parameters", "-p", required=True, metavar="NAME", help="the parameter set to bind")
     export.add_argument("--out", "-o", required=True, metavar="FILE.ssp")
+    export.add_argument("--overwrite", action="store_true", help="replace --out if it exists")
     export.add_argument("--stop", type=float, metavar="T", help="DefaultExperiment stop time [s] (default: kept)")
     export.set_defaults(func=cmd_export_ssp)
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import shutil
 import tempfile
 from collections.abc import Mapping
@@ -67,8 +68,15 @@ def parse_assignments(items: list[str] | None) -> dict[str, str]:
         name = name.strip()
         if "." not in name:
             raise ConfigurationError(f"--set '{item}': expected Component.variable=value")
+        if name in result:
+            raise ConfigurationError(f"--set '{item}': {name} is set twice ('{result[name]}' and '{value.strip()}'); "
+                                     "give it once")
         result[name] = value.strip()
     return result
+
+
+_NUMBER = r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|[+-]?(?:inf|infinity|nan)"
+"""A decimal number as a user writes one (Python's float() also takes '3_5' as 35: refused)."""
 
 
 def typed_value(variable, text, where: str):
@@ -77,6 +85,8 @@ def typed_value(variable, text, where: str):
     kind = variable.type
     invalid = ConfigurationError(f"{where}: '{text}' is not a valid {kind} value")
     if kind == "Real":
+        if isinstance(text, str) and not re.fullmatch(_NUMBER, text.strip(), re.IGNORECASE):
+            raise invalid
         try:
             value = float(text)
         except (TypeError, ValueError):
@@ -89,6 +99,8 @@ def typed_value(variable, text, where: str):
             text = as_choice(variable, text)
         except ValueError as exc:
             raise ConfigurationError(f"{where}: {exc}") from None
+        if isinstance(text, str) and not re.fullmatch(_NUMBER, text.strip(), re.IGNORECASE):
+            raise invalid
         try:
             f = float(text)
             value = int(f)

@@ -91,11 +91,16 @@ def write_atomic(target: Path, writer: Callable[[Path], None]) -> Path:
     return target
 
 
-def check_file_target(path: str | Path, flag: str = "--out") -> Path:
-    """A file to be written: not a folder, its folder creatable and writable (checked now)."""
+def check_file_target(path: str | Path, flag: str = "--out", overwrite: bool = False) -> Path:
+    """A file to be written: named, not a folder, not an existing file unless ``overwrite``, its
+    folder creatable and writable (checked now, before anything is computed or written)."""
+    if str(path).strip() == "":
+        raise OutputError(f"{flag} '': give a file name")
     path = Path(path)
     if path.is_dir():
         raise OutputError(f"{flag} '{path}' is a folder; give a file name")
+    if not overwrite and (path.exists() or path.is_symlink()):
+        raise OutputError(f"{flag} '{path}' exists; choose another file or pass --overwrite to replace it")
     parent = path.parent
     try:
         parent.mkdir(parents=True, exist_ok=True)

@@ -159,8 +159,8 @@ def test_a_closed_pipe_ends_the_command_quietly(system_ssp, tmp_path):
 
 def test_no_command_replaces_a_file_it_did_not_write_and_input_is_parsed_strictly(system_ssp, tmp_path):
     """export-ssp and reference-table refuse an existing --out without --overwrite (the user's
-    edited table stays), an empty --out, a --set or --replace given twice, and '3_5' (Python's
-    float() reads 35) — each one line, exit 2, nothing written."""
+    edited table stays), an empty --out (run: the current folder) or -p, a --set or --replace given
+    twice, and '3_5' (Python's float() reads 35) — each one line, exit 2, nothing written."""
     import subprocess
     import sys
 
@@ -180,6 +180,8 @@ def test_no_command_replaces_a_file_it_did_not_write_and_input_is_parsed_strictl
         (("run", system_ssp, "--set", "Controller.k=35", "--set", "Controller.k=40"), "Controller.k is set twice"),
         (("run", system_ssp, "--replace", "Sensors=a.fmu", "--replace", "Sensors=b.fmu"), "Sensors is replaced twice"),
         (("run", system_ssp, "--set", "Controller.k=3_5"), "'3_5' is not a valid Real value"),
+        (("run", system_ssp, "--out", ""), "--out '': give a folder name"),
+        (("run", system_ssp, "-p", ""), "--parameters '': give a parameter set's name"),
     ):
         done = vscmg(*args)
         lines = done.stderr.strip().splitlines()

@@ -137,6 +137,8 @@ class SystemSetup:
         extracts them into a temporary folder that ``close`` removes."""
         self._workdir: Path | None = None
         self._tmp: Path | None = None  # this set-up's own folder, removed by close
+        if parameter_set is not None and not str(parameter_set).strip():
+            raise ConfigurationError("--parameters '': give a parameter set's name (vscmg info lists them)")
         try:
             self.system: SystemInfo = read_system(ssp, parameter_set)
         except SspError as exc:

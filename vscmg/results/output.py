@@ -131,6 +131,8 @@ class OutputFolder:
         """
         if requested is None:
             return cls._claim_fresh(Path(default), files)
+        if str(requested).strip() == "":  # Path('') is the current folder: the project root, say
+            raise OutputError("--out '': give a folder name")
         path = Path(requested)
         if path.exists() and not path.is_dir():
             raise OutputError(f"'{path}' is a file, not a folder; choose another --out")

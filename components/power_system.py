@@ -139,7 +139,8 @@ class PowerSystem(WorkbenchSlave):
             text = str(v("load_table")[0])
             if not text:
                 raise ParameterError("load_table", "load_mode 'table' needs the path of a CSV file (time, power)")
-            profile = PowerProfile.from_csv(str(resolve_file(self.resources, "load_table", text)), "load")
+            profile = PowerProfile.from_csv(str(resolve_file(self.resources, "load_table", text)), "load").covers(
+                self.start_time, self.stop_time, "load_table", f"load table '{text}'")
         else:
             profile = PowerProfile(np.array(v("load_time")), np.array(v("load_level")), "load")
         if np.any(profile.power < 0.0):

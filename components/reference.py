@@ -186,7 +186,8 @@ class Reference(WorkbenchSlave):
                                 float(v("P_eclipse")[0]), float(v("earth_radius")[0]))
         text = str(v("power_table")[0])
         if text:
-            return PowerProfile.from_csv(str(resolve_file(self.resources, "power_table", text)))
+            return PowerProfile.from_csv(str(resolve_file(self.resources, "power_table", text))).covers(
+                self.start_time, self.stop_time, "power_table", f"power table '{text}'")
         return PowerProfile(np.array(v("power_time")), np.array(v("power_level")))
 
     def _publish(self, t):

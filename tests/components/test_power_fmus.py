@@ -63,6 +63,20 @@ def test_power_system_reads_a_load_table(fmus, tmp_path):
         assert ps.get_values(["P_load"])["P_load"] == pytest.approx(200.0)
 
 
+@pytest.mark.parametrize("block, parameters, what", [
+    ("PowerSystem", {"load_mode": 3}, "load_table"),
+    ("Reference", {}, "power_table"),
+])
+def test_a_table_that_ends_before_the_run_is_refused(fmus, tmp_path, block, parameters, what):
+    """A CSV table covering 0-5 s was held to the end of a 20 s run without a word; now the run is
+    refused at its set-up, naming the parameter and both spans."""
+    table = tmp_path / "short.csv"
+    table.write_text("time,power\n0,100\n5,300\n")
+    with Slave(fmus[block]) as slave, pytest.raises(FmuError, match=rf"'{what}': .*'{table}' covers 0 \.\. 5 s, the "
+                                                                     r"run needs 0 \.\. 20 s"):
+        slave.initialize(0.0, 20.0, parameters={**parameters, what: str(table)})
+
+
 def test_battery_fmu_integrates_its_command_with_the_charge_efficiency(fmus):
     with Slave(fmus["Battery"]) as battery:
         battery.initialize(0.0, parameters={"capacity": 100.0, "SOC_init": 0.8})

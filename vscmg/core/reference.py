@@ -77,6 +77,12 @@ class PowerProfile:
             raise ParameterError(table, f"'{path}' has a missing or non-numeric value")
         return cls(data[:, 0], data[:, 1], prefix)
 
+    def covers(self, start: float, stop: float | None, parameter: str, what: str) -> PowerProfile:
+        """This profile, or ParameterError naming ``parameter`` where a table read from a file does
+        not cover the run [start, stop] (it would be held past its end without a word)."""
+        check_covers(np.asarray(self.times, dtype=float), start, start if stop is None else stop, parameter, what)
+        return self
+
     def __call__(self, t: float) -> float:
         """np.interp's formula in plain floats (the same result; a run calls it every step)."""
         times, power = self.__dict__.get("_floats") or self._plain()

@@ -190,3 +190,35 @@ def test_no_command_replaces_a_file_it_did_not_write_and_input_is_parsed_strictl
     assert not (tmp_path / "results").exists()
     done = vscmg("export-ssp", system_ssp, "-p", "tracking-controller2", "--out", mine, "--overwrite")
     assert done.returncode == 0 and mine.read_bytes()[:2] == b"PK", done.stderr
+
+
+def test_unreadable_results_and_odd_replacements_are_one_line(system_ssp, tmp_path):
+    """A truncated or foreign results.npz in compare, and a --replace that is a symlink loop, a
+    device or a folder: one line naming the file, exit 2, no traceback."""
+    import os
+    import subprocess
+    import sys
+
+    def vscmg(*args):
+        return subprocess.run([sys.executable, "-m", "vscmg", *map(str, args)], cwd=tmp_path, capture_output=True,
+                              text=True, timeout=120)
+
+    good = tmp_path / "good"
+    assert vscmg("run", system_ssp, "--stop", "1", "--no-plots", "-q", "--out", good).returncode == 0
+    truncated, foreign = tmp_path / "truncated.npz", tmp_path / "foreign.npz"
+    truncated.write_bytes((good / "results.npz").read_bytes()[:2000])
+    foreign.write_text("not a table\n")
+    os.symlink(tmp_path / "loop-b.fmu", tmp_path / "loop-a.fmu")
+    os.symlink(tmp_path / "loop-a.fmu", tmp_path / "loop-b.fmu")
+    (tmp_path / "folder.fmu").mkdir()
+    for args, words in (
+        (("compare", good, truncated), f"'{truncated}' is not a results.npz that vscmg run wrote"),
+        (("compare", good, foreign), f"'{foreign}' is not a results.npz that vscmg run wrote"),
+        (("run", system_ssp, "--replace", "Sensors=loop-a.fmu"), "--replace Sensors=loop-a.fmu: cannot follow its "
+                                                                 "links"),
+        (("run", system_ssp, "--replace", "Sensors=/dev/null"), "not a regular file"),
+        (("run", system_ssp, "--replace", "Sensors=folder.fmu"), "a folder, not an FMU file"),
+    ):
+        done = vscmg(*args)
+        lines = done.stderr.strip().splitlines()
+        assert done.returncode == 2 and len(lines) == 1 and words in lines[0], (args, done.stderr)

@@ -120,6 +120,14 @@ def typed_value(variable, text, where: str):
     return str(text)
 
 
+def _resolved(name: str, path) -> Path:
+    """The replacement's absolute path; ConfigurationError where its links loop."""
+    try:
+        return Path(path).resolve()
+    except (RuntimeError, OSError) as exc:  # Python 3.11: RuntimeError('Symlink loop from ...')
+        raise ConfigurationError(f"--replace {name}={path}: cannot follow its links ({exc})") from None
+
+
 class SystemSetup:
     """An SSP's system with its FMUs extracted and described, replacements and parameters checked."""
 
@@ -145,7 +153,7 @@ class SystemSetup:
             raise ConfigurationError(str(exc)) from None
         self.parameter_set_name = parameter_set or self.system.default_parameter_set
         self.overrides = {str(k): v for k, v in (overrides or {}).items()}
-        self.replacements = {name: str(Path(p).resolve()) for name, p in (replace or {}).items()}
+        self.replacements = {name: str(_resolved(name, p)) for name, p in (replace or {}).items()}
         # (destination component, input) -> (source component, output), one entry per connection
         self.sources = {(dc, di): (sc_, so) for sc_, so, dc, di in self.system.connections}
         self._tmp = Path(tempfile.mkdtemp(prefix="vscmg_ssp_"))
@@ -217,8 +225,11 @@ class SystemSetup:
             raise ConfigurationError(
                 f"--replace {name}=...: the system has no component '{name}' "
                 f"(components: {', '.join(self.system.components)})")
-        if not path.is_file():
+        if not path.exists():
             raise ConfigurationError(f"--replace {name}={path}: file not found")
+        if not path.is_file():
+            kind = "a folder" if path.is_dir() else "not a regular file (a device, a pipe or a socket)"
+            raise ConfigurationError(f"--replace {name}={path}: {kind}, not an FMU file")
         md = self._describe(name, path, f"--replace {name}={path}")
         variables = {v.name: v for v in md.modelVariables}
         expected_types = {c: connector_kind(t) for c, (_, t) in self.system.components[name].connectors.items()}

@@ -315,7 +315,13 @@ def load_result(path: str | Path) -> Result:
     file = path / "results.npz" if path.is_dir() else path
     if not file.is_file():
         raise FileNotFoundError(f"no results at '{path}' (expected a run folder with results.npz)")
-    with np.load(file, allow_pickle=False) as z:
-        data = z["data"]
-        meta = json.loads(str(z["meta"])) if "meta" in z else {}
+    try:
+        with np.load(file, allow_pickle=False) as z:
+            data = z["data"]
+            meta = json.loads(str(z["meta"])) if "meta" in z else {}
+    except (ValueError, OSError, KeyError, EOFError, zipfile.BadZipFile, json.JSONDecodeError) as exc:
+        raise ValueError(f"'{file}' is not a results.npz that vscmg run wrote (truncated or another file: "
+                         f"{type(exc).__name__})") from None
+    if data.dtype.names is None or "time" not in data.dtype.names:
+        raise ValueError(f"'{file}' is not a results.npz that vscmg run wrote (its table has no time column)")
     return Result(data, meta)

@@ -27,6 +27,12 @@ from ..core.sensors import (
 )
 from ..fmu import BODY_AXES, QUATERNION, WorkbenchSlave, check_finite, labels
 
+USER_UNITS = {"gyro_arw": "deg/sqrt(h)", "gyro_rrw": "deg/h/sqrt(h)", "gyro_bias_instability": "deg/h",
+              "gyro_bias_turn_on": "deg/h", "star_tracker_noise_xy": "arcsec", "star_tracker_noise_z": "arcsec"}
+"""The noise parameters a user gives, with the units they are given in."""
+POSITIVE = ("star_tracker_noise_xy", "star_tracker_noise_z")
+"""Those a filter cannot do without (a zero would make its measurement covariance singular)."""
+
 
 class Estimator(WorkbenchSlave):
     MODEL = "Estimator"
@@ -69,6 +75,11 @@ class Estimator(WorkbenchSlave):
         T = float(v("gyro_bias_time")[0])
         if not T > 0.0:
             raise ParameterError("gyro_bias_time", f"must be positive; got {T:g}")
+        for name, unit in USER_UNITS.items():  # in the user's names and units, before they are converted
+            value = float(v(name)[0])
+            if value < 0.0 or (name in POSITIVE and value == 0.0):
+                rule = "must be positive" if name in POSITIVE else "must not be negative"
+                raise ParameterError(name, f"{rule}; got {value:g} {unit}")
         rrw = float(v("gyro_rrw")[0]) * DEG_PER_HOUR_ROOT_HOUR
         gm = bias_instability_sigma(float(v("gyro_bias_instability")[0]))  # the Sensors' Gauss-Markov bias
         turn_on = float(v("gyro_bias_turn_on")[0]) * DEG_PER_HOUR

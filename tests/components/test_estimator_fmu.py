@@ -1,6 +1,8 @@
 """The Estimator FMU as a host drives it (docs/model.md §17): no attitude before the first sample, a new
 star-tracker sample is used once, the gyro bias is found."""
 
+import re
+
 import numpy as np
 import pytest
 
@@ -61,3 +63,15 @@ def test_estimator_rejects_a_bad_correlation_time(fmus):
 
     with Slave(fmus["Estimator"]) as est, pytest.raises(FmuError, match="gyro_bias_time"):
         est.initialize(0.0, parameters={"gyro_bias_time": 0.0})
+
+
+@pytest.mark.parametrize("name, value, unit", [("gyro_arw", -0.07, "deg/sqrt(h)"),
+                                               ("star_tracker_noise_z", 0.0, "arcsec"),
+                                               ("gyro_rrw", -1.0, "deg/h/sqrt(h)")])
+def test_a_bad_noise_value_is_named_as_the_user_gave_it(fmus, name, value, unit):
+    """Not as the filter's internal sigma_v (rad/sqrt(s)) it becomes: the user's name, value and unit."""
+    from vscmg.cosim.fmi import FmuError
+
+    with Slave(fmus["Estimator"]) as estimator, pytest.raises(FmuError, match=rf"parameter '{name}': must .*; got "
+                                                                               rf"{value:g} {re.escape(unit)}"):
+        estimator.initialize(0.0, parameters={name: value})

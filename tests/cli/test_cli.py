@@ -182,6 +182,8 @@ def test_no_command_replaces_a_file_it_did_not_write_and_input_is_parsed_strictl
         (("run", system_ssp, "--set", "Controller.k=3_5"), "'3_5' is not a valid Real value"),
         (("run", system_ssp, "--out", ""), "--out '': give a folder name"),
         (("run", system_ssp, "-p", ""), "--parameters '': give a parameter set's name"),
+        (("reference-table", system_ssp, "--stop", "10", "--step", "1e-7", "--out", "huge.csv"),
+         "is a table of 1e+08 rows; at most 2e+06 are written"),
     ):
         done = vscmg(*args)
         lines = done.stderr.strip().splitlines()

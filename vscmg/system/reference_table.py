@@ -20,6 +20,10 @@ from vscmg.cosim.schedule import experiment_grid
 from vscmg.errors import ConfigurationError
 from vscmg.results.output import write_atomic
 
+MAX_ROWS = 2_000_000
+"""Most rows a reference table may have (~2 million rows of 12 columns: ~0.4 GB of CSV); the
+table's points are counted and refused before anything is computed."""
+
 
 def export_reference(
     ssp: str | Path,
@@ -33,6 +37,9 @@ def export_reference(
 ) -> Path:
     """Step the system's Reference component alone on [start, stop] and write its table."""
     grid = experiment_grid(start, stop, step)
+    if grid.steps + 1 > MAX_ROWS:
+        raise ConfigurationError(f"--stop {grid.stop:g} --step {grid.step:g} is a table of {grid.steps + 1:.3g} rows; "
+                                 f"at most {MAX_ROWS:.0e} are written (a larger --step, or a shorter span)")
     master = Master(ssp, parameters, overrides)
     try:
         if component not in master.setup.fmu_paths:

@@ -392,3 +392,21 @@ def test_the_settled_fraction_interval_is_the_exact_binomial_one(successes, tria
         assert high == 1.0
     with pytest.raises(ValueError, match="fraction_interval"):
         fraction_interval(trials + 1, trials)
+
+
+def test_a_campaign_run_has_a_step_timeout_unless_the_study_sets_one(system_ssp, tmp_path, monkeypatch):
+    """A hung FMU in a study without step_timeout held its worker for ever; every run now gets the
+    default (DEFAULT_STEP_TIMEOUT), and a study's own value wins."""
+    from vscmg.campaigns import campaign
+    from vscmg.cosim import service
+
+    seen = []
+    real = service.simulate
+    monkeypatch.setattr(service, "simulate", lambda *a, step_timeout=None, **k: seen.append(step_timeout) or
+                        real(*a, step_timeout=step_timeout, **k))
+    for extra, expected in (("", campaign.DEFAULT_STEP_TIMEOUT), ("step_timeout = 7.5\n", 7.5)):
+        text = f'name = "timeouts"\nper_run_figures = false\n[base]\nstop = 0.2\n{extra}'
+        spec = campaign.Campaign(load_study(study_file(tmp_path, text)), system_ssp, tmp_path / "out").records[0].spec
+        outcome = campaign.execute_run(spec, (campaign.file_digest(system_ssp), system_ssp.read_bytes()), {}, ("npz",))
+        assert outcome["error"] is None and seen[-1] == expected
+    assert campaign.DEFAULT_STEP_TIMEOUT == 300.0

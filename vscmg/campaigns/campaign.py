@@ -110,7 +110,8 @@ def execute_run(spec: RunSpec, ssp: tuple[str, bytes], replace: dict[str, tuple[
                 master = Master(ssp_path, spec.parameters, dict(spec.overrides), replacements,
                                 extract_to=ssp_path.parent / "members")
                 # the FMUs in a child process where it can fork: a crash or hang fails this run only
-                result, failed = simulate(master, recorder, step_timeout=spec.step_timeout, **settings)
+                timeout = DEFAULT_STEP_TIMEOUT if spec.step_timeout is None else spec.step_timeout
+                result, failed = simulate(master, recorder, step_timeout=timeout, **settings)
                 if failed is not None:
                     out["error"] = str(failed)
             except (ConfigurationError, ValueError) as exc:
@@ -137,6 +138,9 @@ def execute_run(spec: RunSpec, ssp: tuple[str, bytes], replace: dict[str, tuple[
     return out
 
 
+DEFAULT_STEP_TIMEOUT = 300.0
+"""Seconds one FMI call of a campaign's run may take unless the study sets ``step_timeout``: a hung
+FMU fails its run instead of holding a worker for ever (the workbench's calls take milliseconds)."""
 TABLES_EVERY_S = 2.0
 """summary.csv/.md (and statistics.csv) are rewritten at most this often while runs finish, and
 once at the end: each rewrite reads every record, so writing them per run made a campaign's

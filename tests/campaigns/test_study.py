@@ -410,3 +410,17 @@ def test_a_campaign_run_has_a_step_timeout_unless_the_study_sets_one(system_ssp,
         outcome = campaign.execute_run(spec, (campaign.file_digest(system_ssp), system_ssp.read_bytes()), {}, ("npz",))
         assert outcome["error"] is None and seen[-1] == expected
     assert campaign.DEFAULT_STEP_TIMEOUT == 300.0
+
+
+def test_an_empty_replace_in_a_variant_means_no_replacement(tmp_path):
+    """replace = {} in a variant kept the base's replacement; it now runs the system's own FMU,
+    and a variant's non-empty table still adds to the base's."""
+    fmu = tmp_path / "Sensors.fmu"
+    fmu.write_bytes(b"PK")
+    text = (f'name = "swaps"\n[base]\nstop = 1.0\nreplace = {{ "Sensors" = "{fmu}" }}\n'
+            '[[variant]]\nname = "own"\nreplace = {}\n'
+            f'[[variant]]\nname = "both"\nreplace = {{ "Disturbance" = "{fmu}" }}\n'
+            '[[variant]]\nname = "base"\n')
+    specs = {s.variant: s for s in expand(load_study(study_file(tmp_path, text)), {None: {}})}
+    assert specs["own"].replace == {}
+    assert set(specs["both"].replace) == {"Sensors", "Disturbance"} and set(specs["base"].replace) == {"Sensors"}

@@ -400,7 +400,8 @@ def expand(study: Study, base_values: dict[str, dict[str, str]]) -> list[RunSpec
                 raise StudyError(f"study '{study.name}', variant '{v['name']}': scale of '{key}', which the "
                                  f"parameter set '{pset}' does not set")
             overrides[key] = _text(float(values[key]) * float(factor))  # (a finite number: load_study)
-        replace = {**study.base.get("replace", {}), **v.get("replace", {})}
+        # a variant's replace table adds to the base's; an empty one (replace = {}) means none
+        replace = {} if v.get("replace") == {} else {**study.base.get("replace", {}), **v.get("replace", {})}
         common = dict(variant=v["name"], parameters=pset, replace=replace, stop=_merged(study, v, "stop"),
                       step=_merged(study, v, "step"), output_interval=_merged(study, v, "output_interval"),
                       units=int(_merged(study, v, "units", 4)), step_timeout=_merged(study, v, "step_timeout"),

@@ -50,6 +50,8 @@ GOOD = [0, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0]
     (TABLE_COLUMNS, [GOOD, [1, "x", 0, 0, 0, 0, 0, 0, 0, 0, 0]], r"line 3: a value is not a number"),
     (TABLE_COLUMNS, [GOOD, [1, 1, 0]], r"line 3: 3 values for 11 columns"),
     (TABLE_COLUMNS, [GOOD], r"at least two rows"),
+    ((*TABLE_COLUMNS, "P_ref", "P_ref"), [GOOD + [1, 2], GOOD[:1] + [1] + GOOD[2:] + [1, 2]],
+     r"names the column\(s\) P_ref more than once \(line 1\)"),
 ])
 def test_malformed_tables_are_reported(tmp_path, header, rows, pattern):
     with pytest.raises(ParameterError, match=pattern):

@@ -39,6 +39,10 @@ def read_columns(path: str, parameter: str, what: str, required: tuple[str, ...]
     if len(numbered) < 3:
         raise ParameterError(parameter, f"{where} needs a header line and at least two rows")
     header = [h.strip() for h in numbered[0][1]]
+    twice = sorted({h for h in header if header.count(h) > 1 and h})
+    if twice:
+        raise ParameterError(parameter, f"{where} names the column(s) {', '.join(twice)} more than once (line "
+                                        f"{numbered[0][0]}); which one is meant?")
     missing = [c for c in required if c not in header]
     if missing:
         raise ParameterError(parameter, f"{where} lacks the column(s) {', '.join(missing)} "

@@ -208,3 +208,17 @@ def test_an_attached_observer_sees_every_point_and_reports_into_the_meta(system_
     result = Master(system_ssp, observer=Counter).run(stop_time=2.0, output_interval=1.0)
     assert len(result.data) == 3 and result.meta["metrics"]["points"] == 21
     assert result.meta["metrics"]["columns"] == len(result.columns) and result.meta["warnings"] == ["counted"]
+
+
+def test_the_python_api_says_what_it_takes(system_ssp):
+    """A tuple of assignments works like the list; other types, and summarize of something that is
+    not a Result, are one clear error naming what was given."""
+    from vscmg.errors import ConfigurationError
+    from vscmg.results.files import summarize
+
+    result = run(system_ssp, stop=0.2, set=("Controller.k=350",), supervised=False)
+    assert result.meta["parameters"]["Controller.k"] == 350.0
+    with pytest.raises(ConfigurationError, match=r"set= takes a mapping .* got int 5"):
+        run(system_ssp, stop=0.2, set=5)
+    with pytest.raises(TypeError, match="summarize takes the Result of a run .* got dict"):
+        summarize({"time": [0.0]})

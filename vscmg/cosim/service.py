@@ -17,6 +17,7 @@ import numpy as np
 from vscmg.cosim import supervisor
 from vscmg.cosim.configuration import parse_assignments
 from vscmg.cosim.master import Master, SimulationError
+from vscmg.errors import ConfigurationError
 from vscmg.results.recording import Recorder, Result, SpoolRecorder
 
 
@@ -68,7 +69,13 @@ def run(
     parameter set's; ``mode``: the master's algorithm (vscmg.ALGORITHMS; None: ``multirate``
     where a component steps slower than ``step``, else ``propagate``); ``real_time``: the points
     paced to the wall clock at that factor (``meta["real_time"]``: overruns and jitter)."""
-    overrides = parse_assignments(set) if isinstance(set, list) else dict(set or {})
+    if isinstance(set, (list, tuple)) and all(isinstance(item, str) for item in set):
+        overrides = parse_assignments(list(set))
+    elif set is None or isinstance(set, Mapping):
+        overrides = dict(set or {})
+    else:
+        raise ConfigurationError(f"set= takes a mapping {{'Controller.k': 350}} or strings ['Controller.k=350'], "
+                                 f"got {type(set).__name__} {set!r:.80}")
     master = Master(ssp, parameters, overrides, replace)
     settings = {"stop_time": stop, "step": step, "output_interval": output_interval, "mode": mode,
                 "progress": progress, "rates": rates, "real_time": real_time}

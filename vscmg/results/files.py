@@ -89,6 +89,9 @@ def summarize(result: Result) -> dict:
     The metrics come from every communication point when the master computed them during
     the run (``meta["metrics"]``); for a table made otherwise they are computed from its rows.
     """
+    if not isinstance(result, Result):
+        raise TypeError(f"summarize takes the Result of a run (vscmg.run, vscmg.load_result), got "
+                        f"{type(result).__name__}")
     data, meta = result.data, result.meta
     t = data["time"]
     out: dict = {

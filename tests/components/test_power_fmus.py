@@ -116,3 +116,12 @@ def test_power_system_books_the_wheel_motors_electrical_power_with_the_command(f
             ps.set_values({"P_elec": drawn, "P_W": 1e6})  # P_W is not what this mode books
             ps.do_step(k * h, h)
             expected_E += h * (out["P_storage"] - drawn)
+
+
+def test_an_empty_table_is_one_clear_line(fmus, tmp_path, recwarn):
+    """numpy's 'Empty input file' warning (its own source path first) came before the error."""
+    table = tmp_path / "empty.csv"
+    table.write_text("")
+    with Slave(fmus["PowerSystem"]) as ps, pytest.raises(FmuError, match=rf"'load_table': '{table}' is empty"):
+        ps.initialize(0.0, parameters={"load_mode": 3, "load_table": str(table)})
+    assert not [w for w in recwarn if "Empty input" in str(w.message)]

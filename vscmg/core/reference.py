@@ -9,6 +9,7 @@ last point.
 from __future__ import annotations
 
 import bisect
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -63,12 +64,16 @@ class PowerProfile:
         """Read a two-column CSV (time [s], power [W]); a header line is allowed."""
         table = f"{prefix}_table"
         try:
-            data = np.genfromtxt(path, delimiter=",", comments="#", dtype=float, encoding="utf-8-sig")
+            with warnings.catch_warnings():  # numpy warns of an empty file (with its own path first)
+                warnings.simplefilter("ignore")
+                data = np.genfromtxt(path, delimiter=",", comments="#", dtype=float, encoding="utf-8-sig")
         except OSError as exc:
             raise ParameterError(table, f"cannot read '{path}': {exc}") from None
         except UnicodeDecodeError as exc:
             raise ParameterError(table, f"'{path}' is not a text CSV file (byte {exc.start} is not "
                                  "UTF-8)") from None
+        if data.size == 0:
+            raise ParameterError(table, f"'{path}' is empty: it needs rows of time, power")
         data = np.atleast_2d(data)
         data = data[~np.all(np.isnan(data), axis=1)]
         if data.ndim != 2 or data.shape[1] < 2 or data.shape[0] == 0:

@@ -120,6 +120,8 @@ def test_a_study_records_the_broken_runs_and_completes_the_others(command, syste
         assert status[kind] == ("failed", REASONS[kind]), status[kind]
         assert json.loads((out / "runs" / kind / "summary.json").read_text())["rows"] == 51
     assert "2 of 5 runs finished" in done.stderr
+    for kind in KINDS:  # the terminal says why, grouped by reason, naming the runs
+        assert f"vscmg: 1 run(s) failed: {REASONS[kind]} ({kind})" in done.stderr, done.stderr
     # what stays on purpose: the workers' cache of shipped files and Dask's scratch space
     assert set(command.leftovers()) <= {f"vscmg-worker-{os.getuid()}", "dask-scratch-space"}
     assert processes_mentioning(str(out)) == []

@@ -241,10 +241,23 @@ def cmd_study(args, interrupts: Interrupts) -> int:
     skipped = sum(r.status == "skipped" for r in records)
     print(f"study {study.name}: {done} of {len(records)} runs finished ({skipped} from an earlier run), {failed} "
           f"failed; {out / 'summary.csv'}, {out / 'summary.md'}", file=sys.stderr)
+    for reason, names in _failure_reasons(records).items():
+        shown = ", ".join(names[:3]) + (f" and {len(names) - 3} more" if len(names) > 3 else "")
+        print(f"vscmg: {len(names)} run(s) failed: {reason} ({shown})", file=sys.stderr)
     if interrupts.is_set():
         print(f"vscmg: interrupted ({interrupts.received}); rerun the same command to continue", file=sys.stderr)
         return INTERRUPTED
     return 1 if failed else 0
+
+
+def _failure_reasons(records) -> dict[str, list[str]]:
+    """The failed runs grouped by the first line of their error, most frequent first."""
+    groups: dict[str, list[str]] = {}
+    for rec in records:
+        if rec.status == "failed":
+            reason = (rec.error or "no reason recorded").strip().splitlines()[0][:300]
+            groups.setdefault(reason, []).append(rec.spec.name)
+    return dict(sorted(groups.items(), key=lambda item: -len(item[1])))
 
 
 def cmd_compare(args, interrupts: Interrupts) -> int:

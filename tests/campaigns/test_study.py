@@ -424,3 +424,22 @@ def test_an_empty_replace_in_a_variant_means_no_replacement(tmp_path):
     specs = {s.variant: s for s in expand(load_study(study_file(tmp_path, text)), {None: {}})}
     assert specs["own"].replace == {}
     assert set(specs["both"].replace) == {"Sensors", "Disturbance"} and set(specs["base"].replace) == {"Sensors"}
+
+
+def test_a_study_gives_its_runs_rates_and_a_mode(system_ssp, tmp_path):
+    """rates and mode in [base] or a variant reach the run (and its hash only when given: runs made
+    before they existed keep theirs)."""
+    from vscmg.campaigns import campaign
+
+    text = ('name = "rated"\nper_run_figures = false\n[base]\nstop = 1.0\n[[variant]]\nname = "plain"\n'
+            '[[variant]]\nname = "slow"\nrates = { Controller = 0.5 }\n'
+            '[[variant]]\nname = "jacobi"\nmode = "jacobi"\n')
+    records = {r.spec.name: r for r in campaign.Campaign(load_study(study_file(tmp_path, text)), system_ssp,
+                                                         tmp_path / "out").records}
+    assert records["slow"].spec.rates == {"Controller": 0.5} and records["jacobi"].spec.mode == "jacobi"
+    assert records["plain"].spec.rates == {} and records["plain"].spec.mode is None
+    ssp = (campaign.file_digest(system_ssp), system_ssp.read_bytes())
+    summaries = {name: campaign.execute_run(records[name].spec, ssp, {}, ())["summary"] for name in records}
+    assert summaries["slow"]["mode"] == "multirate" and summaries["slow"]["rates"] == {"Controller": 0.5}
+    assert summaries["jacobi"]["mode"] == "jacobi" and summaries["plain"]["mode"] == "propagate"
+    assert len({r.hash for r in records.values()}) == 3

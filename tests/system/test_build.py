@@ -167,3 +167,20 @@ def test_the_same_sources_build_the_same_bytes_and_a_content_derived_guid(fmus, 
 
     with pytest.raises(BuildError, match="SOURCE_DATE_EPOCH='yesterday'"):
         build_one("Disturbance", 4, tmp_path / "bad")
+
+
+def test_the_build_leaves_nothing_in_tmpdir(tmp_path):
+    """The compiled kernels' folder (vscmg_kernels_*) outlived every build-fmus: the command ends
+    without atexit handlers.  It is removed at the end of the command now."""
+    import os
+    import subprocess
+    import sys
+
+    scratch = tmp_path / "tmp"
+    scratch.mkdir()
+    done = subprocess.run([sys.executable, "-m", "vscmg", "build-fmus", "--only", "Disturbance", "--force", "--out",
+                           str(tmp_path / "fmus")], capture_output=True, text=True, timeout=300,
+                          env={**os.environ, "TMPDIR": str(scratch)})
+    assert done.returncode == 0, done.stderr
+    assert (tmp_path / "fmus" / "Disturbance.fmu").is_file()
+    assert sorted(p.name for p in scratch.iterdir()) == []

@@ -369,14 +369,26 @@ def build_ssp(fmus: dict[str, Path], target: Path, n: int = 4, quiet: bool = Fal
 def run(args: argparse.Namespace, root: Path) -> int:
     """Build what ``args`` (see add_arguments) asks for; 2 and the reason on stderr for bad options."""
     try:
-        fmus = build_all(args.out, args.vscmgs, args.only, args.force)
-    except BuildError as exc:
-        print(f"vscmg build-fmus: {exc}", file=sys.stderr)
-        return 2
-    if args.only is None:
-        default = root / "system.ssp" if args.out == root / "fmus" and args.vscmgs == 4 else args.out / "system.ssp"
-        build_ssp(fmus, args.ssp or default, args.vscmgs)
-    return 0
+        try:
+            fmus = build_all(args.out, args.vscmgs, args.only, args.force)
+        except BuildError as exc:
+            print(f"vscmg build-fmus: {exc}", file=sys.stderr)
+            return 2
+        if args.only is None:
+            default = root / "system.ssp" if args.out == root / "fmus" and args.vscmgs == 4 else args.out / "system.ssp"
+            build_ssp(fmus, args.ssp or default, args.vscmgs)
+        return 0
+    finally:
+        remove_compiled()
+
+
+def remove_compiled() -> None:
+    """Delete the build's compiled kernels (the command ends without running atexit handlers:
+    vscmg.cosim.pythonfmu_fixes.exit_without_teardown)."""
+    global _COMPILED
+    if _COMPILED is not None:
+        shutil.rmtree(_COMPILED, ignore_errors=True)
+        _COMPILED = None
 
 
 def main(argv: list[str] | None = None, root: Path | None = None) -> int:

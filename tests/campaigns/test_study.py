@@ -375,7 +375,7 @@ def test_the_settled_fraction_interval_is_the_exact_binomial_one(successes, tria
     `successes` or fewer (summed binomial terms, independent of the beta quantiles used)."""
     from math import comb
 
-    from vscmg.campaigns.campaign import fraction_interval
+    from vscmg.results.metrics import fraction_interval
 
     def at_least(k, p):
         return sum(comb(trials, i) * p**i * (1 - p) ** (trials - i) for i in range(k, trials + 1))

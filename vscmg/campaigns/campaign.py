@@ -33,7 +33,7 @@ import numpy as np
 
 from vscmg.campaigns.cluster import connect
 from vscmg.campaigns.study import RunSpec, Study, content_hash, expand, file_digest
-from vscmg.results.metrics import SETTLING_THRESHOLD_DEG
+from vscmg.results.metrics import SETTLING_THRESHOLD_DEG, fraction_interval
 from vscmg.results.output import write_atomic
 
 RUNS_DIR = "runs"
@@ -200,6 +200,16 @@ class Campaign:
     def run_dir(self, record: RunRecord) -> Path:
         return self.out / RUNS_DIR / record.spec.name
 
+    def _remove_stale_scratch(self) -> None:
+        """The run folders' scratch (``.vscmg-run-*``, where a worker writes a run before it moves
+        the files in) left by a campaign that was killed: this one owns the output folder (its
+        lock), so none of them belongs to a run under way."""
+        import shutil
+
+        for scratch in (self.out / RUNS_DIR).glob(".vscmg-run-*"):
+            if scratch.is_dir() and not scratch.is_symlink():
+                shutil.rmtree(scratch, ignore_errors=True)
+
     def _load_previous(self) -> None:
         for rec in self.records:
             path = self.run_dir(rec) / "run.json"
@@ -231,6 +241,7 @@ class Campaign:
         try:
             self.out.mkdir(parents=True, exist_ok=True)
             (self.out / RUNS_DIR).mkdir(exist_ok=True)
+            self._remove_stale_scratch()
             self.write_tables()
             if not todo:
                 self.figures()
@@ -450,23 +461,6 @@ def _fmt(value) -> str:
     if isinstance(value, float):
         return "—" if not math.isfinite(value) else f"{value:.4g}"
     return str(value)
-
-
-def fraction_interval(successes: int, trials: int, confidence: float = 0.95) -> tuple[float, float]:
-    """Clopper-Pearson (exact binomial) interval [low, high] of a fraction from ``successes`` of
-    ``trials``: ``low`` is the fraction at which ``successes`` or more would happen with
-    probability (1 - confidence)/2, ``high`` the one at which ``successes`` or fewer would;
-    0 and 1 at the ends.  The beta quantiles are the inverse regularised incomplete beta
-    function (scipy.special.betaincinv(a, b, q) = scipy.stats.beta.ppf(q, a, b)): scipy.special
-    imports in a fraction of scipy.stats' time (README, Speed)."""
-    from scipy.special import betaincinv
-
-    if not 0 <= successes <= trials or trials == 0:
-        raise ValueError(f"fraction_interval: {successes} successes of {trials} trials")
-    tail = (1.0 - confidence) / 2.0
-    low = 0.0 if successes == 0 else float(betaincinv(successes, trials - successes + 1, tail))
-    high = 1.0 if successes == trials else float(betaincinv(successes + 1, trials - successes, 1.0 - tail))
-    return low, high
 
 
 def rerun_command(campaign: Campaign, rec: RunRecord) -> str:

@@ -10,6 +10,7 @@ from pathlib import Path
 
 from vscmg import __version__
 from vscmg.cli.console import Interrupts, Progress, print_progress
+from vscmg.cli.tables import component_table
 
 INTERRUPTED = 130
 """Exit status of a command stopped by SIGINT or SIGTERM (results up to then are written)."""
@@ -334,7 +335,7 @@ def cmd_info(args, interrupts: Interrupts) -> int:
         from vscmg.errors import ConfigurationError
 
         try:
-            print(_component_table(system, components[0]))
+            print(component_table(system, components[0]))
         except (ConfigurationError, SspError) as exc:
             return _fail(str(exc))
         return 0
@@ -354,40 +355,6 @@ def cmd_info(args, interrupts: Interrupts) -> int:
     }
     print(json.dumps(info, indent=2))
     return 0
-
-
-def _component_table(system, name: str) -> str:
-    """Every variable of one component's FMU: causality, type, unit, start value and description."""
-    import shutil
-    import tempfile
-
-    from fmpy import read_model_description
-
-    from vscmg.cosim.ssp import extract_member
-    from vscmg.errors import ConfigurationError
-
-    if name not in system.components:
-        raise ConfigurationError(f"'{system.path}' has no component '{name}' "
-                                 f"(components: {', '.join(system.components)})")
-    tmp = Path(tempfile.mkdtemp(prefix="vscmg_info_"))
-    try:
-        fmu = extract_member(system.path, system.components[name].source, tmp)
-        md = read_model_description(str(fmu), validate=False)
-    except Exception as exc:
-        raise ConfigurationError(f"component {name}: not a readable FMU ({exc})") from None
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-    rows = [(f"{name}.{v.name}", v.causality, v.type, v.unit or "", "" if v.start is None else str(v.start),
-             " ".join((v.description or "").split()))
-            for v in md.modelVariables if v.causality in ("parameter", "input", "output")]
-    order = {"parameter": 0, "input": 1, "output": 2}
-    rows.sort(key=lambda r: order[r[1]])
-    head = ("name", "causality", "type", "unit", "start", "description")
-    widths = [max(len(r[i]) for r in [head, *rows]) for i in range(5)]
-    lines = [f"{md.modelName}: {md.description or ''}".rstrip(": ")]
-    for r in [head, *rows]:
-        lines.append("  ".join(r[i].ljust(widths[i]) for i in range(5)) + "  " + r[5])
-    return "\n".join(lines)
 
 
 def build_parser() -> argparse.ArgumentParser:

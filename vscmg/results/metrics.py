@@ -432,3 +432,20 @@ def finite_or_none(value):
     if isinstance(value, float) and not math.isfinite(value):
         return None
     return value
+
+
+def fraction_interval(successes: int, trials: int, confidence: float = 0.95) -> tuple[float, float]:
+    """Clopper-Pearson (exact binomial) interval [low, high] of a fraction from ``successes`` of
+    ``trials``: ``low`` is the fraction at which ``successes`` or more would happen with
+    probability (1 - confidence)/2, ``high`` the one at which ``successes`` or fewer would;
+    0 and 1 at the ends.  The beta quantiles are the inverse regularised incomplete beta
+    function (scipy.special.betaincinv(a, b, q) = scipy.stats.beta.ppf(q, a, b)): scipy.special
+    imports in a fraction of scipy.stats' time (README, Speed)."""
+    from scipy.special import betaincinv
+
+    if not 0 <= successes <= trials or trials == 0:
+        raise ValueError(f"fraction_interval: {successes} successes of {trials} trials")
+    tail = (1.0 - confidence) / 2.0
+    low = 0.0 if successes == 0 else float(betaincinv(successes, trials - successes + 1, tail))
+    high = 1.0 if successes == trials else float(betaincinv(successes + 1, trials - successes, 1.0 - tail))
+    return low, high

@@ -443,3 +443,16 @@ def test_a_study_gives_its_runs_rates_and_a_mode(system_ssp, tmp_path):
     assert summaries["slow"]["mode"] == "multirate" and summaries["slow"]["rates"] == {"Controller": 0.5}
     assert summaries["jacobi"]["mode"] == "jacobi" and summaries["plain"]["mode"] == "propagate"
     assert len({r.hash for r in records.values()}) == 3
+
+
+def test_a_killed_campaigns_scratch_is_removed_by_the_next(system_ssp, tmp_path):
+    from vscmg.campaigns import campaign
+
+    text = 'name = "scratch"\nper_run_figures = false\n[base]\nstop = 1.0\n'
+    c = campaign.Campaign(load_study(study_file(tmp_path, text)), system_ssp, tmp_path / "out")
+    stale = tmp_path / "out" / campaign.RUNS_DIR / ".vscmg-run-abc123"
+    (stale / "part").mkdir(parents=True)
+    kept = tmp_path / "out" / campaign.RUNS_DIR / "baseline"
+    kept.mkdir()
+    c._remove_stale_scratch()
+    assert not stale.exists() and kept.is_dir()

@@ -55,6 +55,19 @@ def test_compare_overlays_runs(system_ssp, tmp_path):
     assert done.returncode == 0, done.stderr
     assert (tmp_path / "cmp" / "compare_response.png").stat().st_size > 10000
     assert (tmp_path / "cmp" / "compare_inputs.png").stat().st_size > 10000
+    # a run without the Controller's channels (another controller swapped in) is said, not drawn silently
+    from numpy.lib import recfunctions
+
+    from vscmg.results.files import load_result, write_result
+    from vscmg.results.recording import Result
+
+    law1 = load_result(tmp_path / "law1")
+    dropped = [c for c in law1.columns if c.startswith("Controller.")]
+    write_result(Result(recfunctions.drop_fields(law1.data, dropped, usemask=False), law1.meta), tmp_path / "bare")
+    done = vscmg("compare", "law1", "bare", "--out", "cmp2", cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert "vscmg: warning: bare has no Controller.omega_err[1], Controller.Omega_dot_c[1], Controller.gamma_dot_d[1]" \
+        in done.stderr, done.stderr
 
 
 @pytest.mark.parametrize(

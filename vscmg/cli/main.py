@@ -275,6 +275,13 @@ def cmd_compare(args, interrupts: Interrupts) -> int:
                                     files=("compare_response.png", "compare_inputs.png"), marker="")
     except (FileNotFoundError, OutputError, ValueError, OSError) as exc:
         return _fail(str(exc))
+    for label, result in zip(labels, results, strict=True):  # a channel one run lacks is drawn without it
+        roles = result.roles
+        wanted = [roles.column("controller", f"{base}[1]") for base in ("omega_err", "Omega_dot_c", "gamma_dot_d")]
+        missing = [c for c in wanted if c not in result.columns]
+        if missing:
+            print(f"vscmg: warning: {label} has no {', '.join(missing)}: the comparison draws it without them",
+                  file=sys.stderr)
     try:
         from vscmg.imports import import_frozen
 

@@ -13,14 +13,14 @@ def test_a_paced_run_spans_its_simulated_time_on_the_wall_clock(system_ssp):
     result = run(system_ssp, stop=2.0, real_time=1.0, supervised=False)
     paced = result.meta["real_time"]
     assert paced["points"] == 21 and paced["factor"] == 1.0
-    assert paced["wall_span_s"] >= 2.0  # never ahead of the clock
+    assert paced["wall_span_s"] >= 2.0 - 1e-9  # never ahead of the clock (to the clock's round-off)
     assert paced["wall_span_s"] < 2.0 + 1.0 + paced["worst_lateness_s"]  # behind only by what it reports
     assert 0.0 <= paced["jitter_p50_s"] <= paced["jitter_p99_s"] <= paced["worst_lateness_s"]
 
 
 def test_a_faster_factor_and_a_run_that_falls_behind(system_ssp):
     fast = run(system_ssp, stop=2.0, real_time=10.0, supervised=False).meta["real_time"]
-    assert 0.2 <= fast["wall_span_s"] < 0.2 + 1.0 + fast["worst_lateness_s"]
+    assert 0.2 - 1e-9 <= fast["wall_span_s"] < 0.2 + 1.0 + fast["worst_lateness_s"]
     seen = []
     # 1e5 x real time: 2 s of simulation in 20 us, which no machine steps: every point after the first is late
     behind = run(system_ssp, stop=2.0, real_time=1e5, supervised=False)

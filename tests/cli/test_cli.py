@@ -11,6 +11,21 @@ from scipy.io import loadmat
 from vscmg.system import workbench
 
 
+def in_process(capsys, monkeypatch, cwd, *args) -> subprocess.CompletedProcess:
+    """``vscmg ARGS`` in this process (for commands refused before any FMU loads): what a subprocess
+    would give, without an interpreter's start-up per call."""
+    from vscmg.cli.main import main
+
+    monkeypatch.chdir(cwd)
+    capsys.readouterr()
+    try:
+        code = main([str(a) for a in args])
+    except SystemExit as exc:  # argparse
+        code = exc.code
+    out, err = capsys.readouterr()
+    return subprocess.CompletedProcess(args, code, out, err)
+
+
 def vscmg(*args, cwd):
     return subprocess.run([sys.executable, "-m", "vscmg", *map(str, args)], cwd=cwd, capture_output=True,
                           text=True, timeout=300)
@@ -170,16 +185,14 @@ def test_a_closed_pipe_ends_the_command_quietly(system_ssp, tmp_path):
     assert proc.returncode == 141
 
 
-def test_no_command_replaces_a_file_it_did_not_write_and_input_is_parsed_strictly(system_ssp, tmp_path):
+def test_no_command_replaces_a_file_it_did_not_write_and_input_is_parsed_strictly(system_ssp, tmp_path, capsys,
+                                                                                   monkeypatch):
     """export-ssp and reference-table refuse an existing --out without --overwrite (the user's
     edited table stays), an empty --out (run: the current folder) or -p, a --set or --replace given
     twice, and '3_5' (Python's float() reads 35) — each one line, exit 2, nothing written."""
-    import subprocess
-    import sys
 
     def vscmg(*args):
-        return subprocess.run([sys.executable, "-m", "vscmg", *map(str, args)], cwd=tmp_path, capture_output=True,
-                              text=True, timeout=120)
+        return in_process(capsys, monkeypatch, tmp_path, *args)
 
     mine = tmp_path / "mine.ssp"
     mine.write_text("the user's own file")
@@ -207,7 +220,7 @@ def test_no_command_replaces_a_file_it_did_not_write_and_input_is_parsed_strictl
     assert done.returncode == 0 and mine.read_bytes()[:2] == b"PK", done.stderr
 
 
-def test_unreadable_results_and_odd_replacements_are_one_line(system_ssp, tmp_path):
+def test_unreadable_results_and_odd_replacements_are_one_line(system_ssp, tmp_path, capsys, monkeypatch):
     """A truncated or foreign results.npz in compare, and a --replace that is a symlink loop, a
     device or a folder: one line naming the file, exit 2, no traceback."""
     import os
@@ -226,7 +239,7 @@ def test_unreadable_results_and_odd_replacements_are_one_line(system_ssp, tmp_pa
     os.symlink(tmp_path / "loop-b.fmu", tmp_path / "loop-a.fmu")
     os.symlink(tmp_path / "loop-a.fmu", tmp_path / "loop-b.fmu")
     (tmp_path / "folder.fmu").mkdir()
-    for args, words in (
+    for args, words in (  # (refused before any FMU loads: in this process)
         (("compare", good, truncated), f"'{truncated}' is not a results.npz that vscmg run wrote"),
         (("compare", good, foreign), f"'{foreign}' is not a results.npz that vscmg run wrote"),
         (("run", system_ssp, "--replace", "Sensors=loop-a.fmu"), "--replace Sensors=loop-a.fmu: cannot follow its "
@@ -234,6 +247,6 @@ def test_unreadable_results_and_odd_replacements_are_one_line(system_ssp, tmp_pa
         (("run", system_ssp, "--replace", "Sensors=/dev/null"), "not a regular file"),
         (("run", system_ssp, "--replace", "Sensors=folder.fmu"), "a folder, not an FMU file"),
     ):
-        done = vscmg(*args)
+        done = in_process(capsys, monkeypatch, tmp_path, *args)
         lines = done.stderr.strip().splitlines()
         assert done.returncode == 2 and len(lines) == 1 and words in lines[0], (args, done.stderr)

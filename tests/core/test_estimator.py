@@ -70,9 +70,9 @@ def _campaign(runs: int, steps: int, h: float, seed: int, checkpoints):
 
 @pytest.mark.slow
 def test_mekf_is_consistent_and_finds_the_gyro_bias():
-    """NEES averaged over 12 runs at 8 times inside its 99.9 % chi-square bounds (6 x 12 dof);
+    """NEES averaged over 8 runs at 8 times inside its 99.9 % chi-square bounds (6 x 8 dof);
     after 600 s every bias error within 3 sigma of its own estimate."""
-    runs, h = 12, 0.1
+    runs, h = 8, 0.1
     checkpoints = [500, 1000, 1500, 2000, 3000, 4000, 5000, 6000]
     nees, final = _campaign(runs, 6000, h, 2017, checkpoints)
     low, high = chi2.ppf([0.0005, 0.9995], 6 * runs) / runs

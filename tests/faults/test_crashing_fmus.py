@@ -66,7 +66,7 @@ def test_vscmg_run_survives_the_fmu(command, system_ssp, faulty, kind):
     done = command.run("run", system_ssp, "--stop", "20", "--replace", f"Disturbance={faulty[kind]}", "--out", out,
                        "--no-plots", *extra, timeout=120)
     assert done.returncode == 1, done.stderr
-    assert done.stderr.splitlines() == [f"vscmg: error: {REASONS[kind]} (results up to t = 5.0 s written to {out}, "
+    assert done.stderr.splitlines() == [f"vscmg: error: {REASONS[kind]} (results up to t = 5 s written to {out}, "
                                         "marked incomplete)"]
     assert_partial_run(out, REASONS[kind])
     assert command.leftovers() == []

@@ -2,7 +2,7 @@
 
 import pytest
 
-from vscmg.system.workbench import ALL_COMPONENTS, PARAMETER_SETS
+from vscmg.system.workbench import ALL_COMPONENTS, PARAMETER_SETS, TORQUE_STEP, TORQUE_STEP_SETS
 
 from .conftest import require_tool, run_tool
 
@@ -48,9 +48,9 @@ def test_native_disturbance_passes_fmucheck(tmp_path):
     assert done.returncode == 0 and "0 Error(s)" in log and "0 Warning(s)" in log, log[-2000:]
 
 
-def _fmusim(fmusim, fmu, folder, values: dict[str, str], stop: float = 20.0):
+def _fmusim(fmusim, fmu, folder, values: dict[str, str], stop: float = 20.0, step: float = 0.1):
     folder.mkdir(parents=True, exist_ok=True)
-    args = [fmusim, "--interface-type", "cs", "--stop-time", f"{stop:g}", "--output-interval", "0.1",
+    args = [fmusim, "--interface-type", "cs", "--stop-time", f"{stop:g}", "--output-interval", f"{step:g}",
             "--output-file", folder / "out.csv"]
     for name, value in values.items():
         args += ["--start-value", name, value]
@@ -71,6 +71,7 @@ def _set_values(system_ssp) -> dict[str, dict[str, dict[str, str]]]:
     return out
 
 
+SERVO_FMUS = ("WheelMotors", "GimbalMotors", "TorquePlant")
 CHANGED_OUTPUTS = {("tracking-controller1", "Reference"), ("tracking-controller2", "Reference"),
                    ("sensors-realistic", "Sensors"), ("ipacs-orbit", "Reference"), ("ipacs-battery", "Reference")}
 """(set, FMU) whose outputs alone, with no inputs connected, show the set's values."""
@@ -85,7 +86,10 @@ def test_fmusim_runs_every_fmu_with_every_set(fmus, system_ssp, tmp_path, name):
     fmusim = require_tool("fmusim")
     values = _set_values(system_ssp)[name]
     for component, given in values.items():
-        done, out = _fmusim(fmusim, fmus[component], tmp_path / component, given)
+        # the servo drives of the torque-input sets at their declared 1 ms (they refuse 0.1 s: test_step_bound)
+        servo = name in TORQUE_STEP_SETS and component in SERVO_FMUS
+        done, out = _fmusim(fmusim, fmus[component], tmp_path / component, given,
+                            *((2.0, TORQUE_STEP) if servo else ()))
         assert done.returncode == 0, (component, done.stdout[-1000:], done.stderr[-1000:])
         if (name, component) in CHANGED_OUTPUTS:
             plain, plain_out = _fmusim(fmusim, fmus[component], tmp_path / f"{component}-defaults", {})

@@ -8,6 +8,7 @@ The roles the metrics need ("plant", the power command) come from the system (``
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import re
@@ -321,7 +322,7 @@ class SystemSetup:
         return {name: self.replacements.get(name, f"{archive}!/{self.system.components[name].source}")
                 for name in self.system.components}
 
-    @property
+    @functools.cached_property
     def rates(self) -> dict[str, float]:
         """Component -> communication step [s] the parameter set gives (vscmg.cosim.ssp.read_rates)."""
         if self.parameter_set_name is None:
@@ -331,7 +332,7 @@ class SystemSetup:
         except SspError as exc:
             raise ConfigurationError(str(exc)) from None
 
-    @property
+    @functools.cached_property
     def roles(self) -> Roles:
         """What plays which part (vscmg.roles): as the SSD declares them (its roles annotation), else
         guessed from the FMUs' outputs (an SSP another tool wrote)."""

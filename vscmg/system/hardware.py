@@ -8,8 +8,6 @@ import numpy as np
 
 from vscmg.core.scenarios import SERVO_STEP
 
-TORQUE_STEP = SERVO_STEP
-
 REALISTIC_SENSORS = {
     # tactical-grade fibre-optic gyro (LN-200S class)
     "gyro_arw": 0.07, "gyro_bias_instability": 1.0, "gyro_rrw": 0.01, "gyro_bias_time": 300.0,
@@ -24,7 +22,7 @@ REALISTIC_SENSORS = {
 }
 """The ``sensors-realistic`` values (docs/models.md says which parts they are typical of)."""
 
-TORQUE_SERVOS = {"GimbalMotors.rate_gain": 300.0, "WheelMotors.h_hold": TORQUE_STEP, "GimbalMotors.h_hold": TORQUE_STEP}
+TORQUE_SERVOS = {"GimbalMotors.rate_gain": 300.0, "WheelMotors.h_hold": SERVO_STEP, "GimbalMotors.h_hold": SERVO_STEP}
 """The torque-input system's servos: a 300 1/s gimbal-rate loop (K h = 0.3 at 1 kHz, above the
 nutation frequencies, so it damps them) and the motors told the step before the first one."""
 
@@ -52,7 +50,7 @@ over 20 ms adds ~1e-4 of the 0.1 s step's attitude error, which the filter would
 
 TORQUE_RATES = (("Reference", CONTROL_STEP), ("Controller", CONTROL_STEP), ("Sensors", CONTROL_STEP),
                 ("Disturbance", CONTROL_STEP))
-"""``tracking-torque``: the TorquePlant and the servo drives at 1 kHz (TORQUE_STEP), the rest as
+"""``tracking-torque``: the TorquePlant and the servo drives at 1 kHz (SERVO_STEP), the rest as
 the thesis' 10 Hz loop: ideal sensors sampled when the Controller samples, the Reference's
 pointing and the gravity-gradient torque changing on the orbit's time scale."""
 

@@ -453,25 +453,28 @@ TRACKING_STOP_TIME = 5927.0
 """One orbit of Iridium 25578 [s] (period 5926.8 s), on the 0.1 s grid."""
 
 
-def parameter_set(name: str, n: int = 4) -> dict[str, float | int | str]:
-    """Values of a named scenario parameter set."""
+def _named(name: str) -> ParameterSet:
+    """The shipped set called ``name``; KeyError listing the known ones."""
     for s in SETS:
         if s.name == name:
-            return s.values(n)
+            return s
     raise KeyError(f"unknown parameter set '{name}'; known: {', '.join(PARAMETER_SETS)}")
+
+
+def parameter_set(name: str, n: int = 4) -> dict[str, float | int | str]:
+    """Values of a named scenario parameter set."""
+    return _named(name).values(n)
 
 
 def rates_of(name: str) -> tuple[tuple[str, float], ...]:
     """(component, communication step [s]) of a named set's slower blocks (empty: one rate)."""
-    for s in SETS:
-        if s.name == name:
-            return s.rates
-    raise KeyError(f"unknown parameter set '{name}'; known: {', '.join(PARAMETER_SETS)}")
+    return _named(name).rates
 
 
 def single_rate(name: str, step: float | None = None) -> dict[str, float]:
     """Rates that run every block of set ``name`` at ``step`` (default: its system's step): what
     hosts that step every FMU alike do, to compare with them."""
-    step = (TORQUE_STEP if any(s.name == name and s.variant in TORQUE_VARIANTS for s in SETS) else DEFAULT_STEP) \
-        if step is None else step
-    return {component: step for component, _ in rates_of(name)}
+    s = _named(name)
+    if step is None:
+        step = TORQUE_STEP if s.variant in TORQUE_VARIANTS else DEFAULT_STEP
+    return {component: step for component, _ in s.rates}

@@ -64,7 +64,8 @@ class PowerSystem(WorkbenchSlave):
         io.string("load_table", "parameter", "CSV file (time [s], load power [W]) for load_mode 'table'; relative "
                   "paths: working directory, then the FMU resources", start="")
         io.choice("storage", "State of charge from: flywheels (T_W between the Omega_min and Omega_max energies) "
-                  "or external (the input SOC_storage, e.g. Battery.SOC_usable)", STORAGE_KINDS, start="flywheels")
+                  "or external (the input SOC_storage, e.g. Battery.SOC_usable)", STORAGE_KINDS, start="flywheels",
+                  reads={"flywheels": ("T_W",), "external": ("SOC_storage",)})
         io.real("Omega_min", "parameter", [""], "rad/s", "Lowest usable wheel speed [rad/s] (SOC = 0)",
                 start=20000.0 * RPM, display_unit="rpm")
         io.real("Omega_max", "parameter", [""], "rad/s", "Highest usable wheel speed [rad/s] (SOC = 1)",
@@ -74,7 +75,8 @@ class PowerSystem(WorkbenchSlave):
         io.real("rotor_mass", "parameter", units, "kg", "Unit {i} flywheel rotor mass [kg] (storage-mass "
                 "comparison)", start=DEFAULT_ROTOR_MASS)
         io.choice("taken_from", "What the storage took: storage (its own power P_W, exact energy bookkeeping) or "
-                  "electrical (the wheel motors' P_elec, read with the command)", TAKEN_SOURCES, start="storage")
+                  "electrical (the wheel motors' P_elec, read with the command)", TAKEN_SOURCES, start="storage",
+                  reads={"storage": ("P_W",), "electrical": ("P_elec",)})
         io.real("bus_kp", "parameter", [""], "1/s", "Regulator gain on the bus energy error [1/s]", start=0.1)
         io.real("bus_ki", "parameter", [""], "1/s2", "Regulator gain on the integral of the bus energy error "
                 "[1/s^2]", start=0.0025)
@@ -144,7 +146,11 @@ class PowerSystem(WorkbenchSlave):
         else:
             profile = PowerProfile(np.array(v("load_time")), np.array(v("load_level")), "load")
         if np.any(profile.power < 0.0):
-            raise ParameterError("load_level" if mode == "profile" else "load_table", "loads must not be negative")
+            k = int(np.argmax(profile.power < 0.0))
+            if profile.lines is None:
+                raise ParameterError(f"load_level[{k + 1}]", f"loads must not be negative; got {profile.power[k]:g} W")
+            raise ParameterError("load_table", f"load table '{text}' line {profile.lines[k]}: loads must not be "
+                                               f"negative; got {profile.power[k]:g} W")
         return profile
 
     def initialize(self):

@@ -122,6 +122,16 @@ def test_an_empty_table_is_one_clear_line(fmus, tmp_path, recwarn):
     """numpy's 'Empty input file' warning (its own source path first) came before the error."""
     table = tmp_path / "empty.csv"
     table.write_text("")
-    with Slave(fmus["PowerSystem"]) as ps, pytest.raises(FmuError, match=rf"'load_table': '{table}' is empty"):
+    empty = rf"'load_table': load table '{table}' is empty"
+    with Slave(fmus["PowerSystem"]) as ps, pytest.raises(FmuError, match=empty):
         ps.initialize(0.0, parameters={"load_mode": 3, "load_table": str(table)})
     assert not [w for w in recwarn if "Empty input" in str(w.message)]
+
+
+def test_a_negative_load_names_its_table_line(fmus, tmp_path):
+    """It was blamed on load_level (or load_time[3] for a time error) although the table was the source."""
+    table = tmp_path / "loads.csv"
+    table.write_text("time,P_load\n0,100\n1,-200\n30,0\n")
+    with Slave(fmus["PowerSystem"]) as ps, pytest.raises(FmuError, match=r"'load_table': load table .* line 3: "
+                                                                           r"loads must not be negative; got -200 W"):
+        ps.initialize(0.0, parameters={"load_mode": 3, "load_table": str(table)})

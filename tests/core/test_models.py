@@ -18,10 +18,25 @@ def test_power_profile_from_csv(tmp_path):
     f.write_text("time,power\n0,10\n10,20\n")
     assert PowerProfile.from_csv(str(f))(5.0) == 15.0
     f.write_text("time,power\n0,10\n10,20\n5,30\n")
-    with pytest.raises(ParameterError, match=r"power_time\[3\].*increase"):
+    with pytest.raises(ParameterError, match=r"line 4: time must increase"):
         PowerProfile.from_csv(str(f))
     with pytest.raises(ParameterError, match="cannot read"):
         PowerProfile.from_csv(str(tmp_path / "missing.csv"))
+
+
+@pytest.mark.parametrize("text, message", [
+    ("time,P_ref,P_ref\n0,1,2\n10,3,4\n", r"line 1: the header must name two columns"),
+    ("# note\ntime,power\n0,10\n\n10,abc\n", r"line 5: a value is missing, not a number"),
+    ("0,10\n10,20,30\n", r"line 2: 3 values; it needs two"),
+    ("time,power\n", r"has a header but no rows"),
+    ("0,1\n1,2\n1,3\n", r"line 3: time must increase strictly \(1 s follows 1 s\)"),
+])
+def test_power_table_errors_name_the_file_line(tmp_path, text, message):
+    f = tmp_path / "power.csv"
+    f.write_text(text)
+    with pytest.raises(ParameterError, match=message) as info:
+        PowerProfile.from_csv(str(f))
+    assert info.value.variable == "power_table" and str(f) in str(info.value)
 
 
 def test_regulation_reference():

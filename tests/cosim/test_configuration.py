@@ -134,3 +134,29 @@ def test_fmus_extracted_to_a_kept_folder_are_extracted_once_and_outlive_the_set_
     assert third.fmu_paths["Plant"].is_relative_to(workdir)
     third.close()
     assert not workdir.exists()
+
+
+@pytest.mark.parametrize("parameter_set, assignment, missing", [
+    ("ipacs-orbit", "PowerSystem.storage=2", "SOC_storage"),  # nothing feeds an external storage's SOC
+    ("ipacs-battery", "PowerSystem.storage=1", "T_W"),  # the SOC from flywheels while the battery stores
+    ("ipacs-battery", "PowerSystem.taken_from=2", "P_elec"),
+    ("regulation-controller1", "WheelMotors.drive=2", "u_s_load"),  # a servo drive without its TorquePlant
+])
+def test_a_mode_whose_inputs_the_system_does_not_connect_is_refused(system_ssp, parameter_set, assignment, missing):
+    name, _, value = assignment.partition("=")
+    with pytest.raises(ConfigurationError, match=rf"--set '{name}': {name} = {value} \(\w+\) reads the input "
+                                                 rf"{missing}, which nothing in this system"):
+        SystemSetup(system_ssp, parameter_set, {name: value}).close()
+
+
+def test_the_fmus_declare_the_inputs_their_modes_read(system_ssp, tmp_path):
+    from vscmg.cosim.configuration import mode_inputs
+
+    setup = SystemSetup(system_ssp, "ipacs-orbit")
+    try:
+        declared = mode_inputs(setup.fmu_paths["PowerSystem"])
+        assert ("storage", 2, "external", ("SOC_storage",)) in declared
+        assert ("taken_from", 1, "storage", ("P_W",)) in declared
+        assert mode_inputs(setup.fmu_paths["Controller"]) == []  # no mode of its reads an input conditionally
+    finally:
+        setup.close()

@@ -70,6 +70,56 @@ def read_columns(path: str, parameter: str, what: str, required: tuple[str, ...]
     return col
 
 
+def read_series(path: str, parameter: str, what: str, value: str) -> tuple[np.ndarray, np.ndarray, list[int]]:
+    """(times [s], values, file line of each row) of a two-column CSV file (time, ``value``): an
+    optional header line of two names, '#' lines and blank lines ignored, a UTF-8 byte-order mark
+    accepted, every value finite and the times strictly increasing; ParameterError naming
+    ``parameter``, the file and the line otherwise."""
+    where = f"{what} '{path}'"
+    try:
+        with open(path, encoding="utf-8-sig", newline="") as f:
+            numbered = [(number, [c.strip() for c in row]) for number, row in enumerate(csv.reader(f), start=1)
+                        if row and any(c.strip() for c in row) and not row[0].lstrip().startswith("#")]
+    except OSError as exc:
+        raise ParameterError(parameter, f"cannot read {where}: {exc.strerror}") from None
+    except UnicodeDecodeError as exc:
+        raise ParameterError(parameter, f"{where} is not a text CSV file (byte {exc.start} is not UTF-8)") from None
+    except csv.Error as exc:
+        raise ParameterError(parameter, f"{where} is not a valid CSV file: {exc}") from None
+    if not numbered:
+        raise ParameterError(parameter, f"{where} is empty: it needs rows of time, {value}")
+
+    def numbers(cells: list[str]) -> list[float] | None:
+        try:
+            return [float(c) for c in cells]
+        except ValueError:
+            return None
+
+    if numbers(numbered[0][1]) is None:  # a header line
+        line, names = numbered.pop(0)
+        if len(names) != 2 or len(set(names)) != 2:
+            raise ParameterError(parameter, f"{where} line {line}: the header must name two columns (time, {value}); "
+                                            f"got {', '.join(names)}")
+    if not numbered:
+        raise ParameterError(parameter, f"{where} has a header but no rows of time, {value}")
+    rows, lines = [], []
+    for line, cells in numbered:
+        if len(cells) != 2:
+            raise ParameterError(parameter, f"{where} line {line}: {len(cells)} values; it needs two (time, {value})")
+        row = numbers(cells)
+        if row is None or not all(np.isfinite(row)):
+            raise ParameterError(parameter, f"{where} line {line}: a value is missing, not a number or not finite")
+        rows.append(row)
+        lines.append(line)
+    data = np.array(rows)
+    steps = np.diff(data[:, 0])
+    if np.any(steps <= 0.0):
+        bad = int(np.argmax(steps <= 0.0)) + 1
+        raise ParameterError(parameter, f"{where} line {lines[bad]}: time must increase strictly "
+                                        f"({data[bad, 0]:g} s follows {data[bad - 1, 0]:g} s)")
+    return data[:, 0], data[:, 1], lines
+
+
 TIME_RESOLUTION = 1e-9
 """Relative time resolution of a table: a time this close to its first or last row (relative to
 max(1 s, |t|)) is that row; a run's grid time ``start + k h`` misses an end point by round-off."""

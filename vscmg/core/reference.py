@@ -9,13 +9,12 @@ last point.
 from __future__ import annotations
 
 import bisect
-import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
 from .attitude import check_unit_quaternion
-from .csvfile import check_covers, header_line, read_columns, table_time
+from .csvfile import check_covers, header_line, read_columns, read_series, table_time
 from .errors import ParameterError
 
 ATTITUDE_MODES = ("regulation", "orbit", "table")
@@ -37,6 +36,8 @@ class PowerProfile:
     times: np.ndarray
     power: np.ndarray
     prefix: str = "power"
+    lines: tuple[int, ...] | None = None
+    """Each row's line in the file it was read from (None: not read from a file)."""
 
     def __post_init__(self) -> None:
         t = np.asarray(self.times, dtype=float)
@@ -61,26 +62,12 @@ class PowerProfile:
 
     @classmethod
     def from_csv(cls, path: str, prefix: str = "power") -> PowerProfile:
-        """Read a two-column CSV (time [s], power [W]); a header line is allowed."""
-        table = f"{prefix}_table"
-        try:
-            with warnings.catch_warnings():  # numpy warns of an empty file (with its own path first)
-                warnings.simplefilter("ignore")
-                data = np.genfromtxt(path, delimiter=",", comments="#", dtype=float, encoding="utf-8-sig")
-        except OSError as exc:
-            raise ParameterError(table, f"cannot read '{path}': {exc}") from None
-        except UnicodeDecodeError as exc:
-            raise ParameterError(table, f"'{path}' is not a text CSV file (byte {exc.start} is not "
-                                 "UTF-8)") from None
-        if data.size == 0:
-            raise ParameterError(table, f"'{path}' is empty: it needs rows of time, power")
-        data = np.atleast_2d(data)
-        data = data[~np.all(np.isnan(data), axis=1)]
-        if data.ndim != 2 or data.shape[1] < 2 or data.shape[0] == 0:
-            raise ParameterError(table, f"'{path}' must have two columns: time, power")
-        if np.any(np.isnan(data[:, :2])):
-            raise ParameterError(table, f"'{path}' has a missing or non-numeric value")
-        return cls(data[:, 0], data[:, 1], prefix)
+        """Read a two-column CSV (time [s], power [W]); a header line is allowed.  ``lines`` keeps
+        each row's line in the file, for messages."""
+        times, power, lines = read_series(path, f"{prefix}_table", f"{prefix} table", "power")
+        profile = cls(times, power, prefix)
+        object.__setattr__(profile, "lines", tuple(lines))
+        return profile
 
     def covers(self, start: float, stop: float | None, parameter: str, what: str) -> PowerProfile:
         """This profile, or ParameterError naming ``parameter`` where a table read from a file does

@@ -54,6 +54,36 @@ def _fmi_version(path: Path) -> str | None:
         return None
 
 
+MODE_INPUTS_TOOL = "org.vscmg-workbench.mode-inputs"
+"""The modelDescription VendorAnnotations tool that lists the inputs each choice of a mode
+selector reads (written by vscmg.fmu.model_description)."""
+
+
+def mode_inputs(path: Path) -> list[tuple[str, int, str, tuple[str, ...]]]:
+    """(parameter, value, choice, inputs it reads) an FMU declares (MODE_INPUTS_TOOL); [] where it
+    declares none or its modelDescription cannot be read (that is reported elsewhere)."""
+    import zipfile
+
+    from vscmg.cosim.ssp import parse_xml
+
+    try:
+        with zipfile.ZipFile(path) as z:
+            root = parse_xml(z.read("modelDescription.xml"), str(path))
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile, SspError):
+        return []
+    out = []
+    for tool in root.iterfind("VendorAnnotations/Tool"):
+        if tool.get("name") != MODE_INPUTS_TOOL:
+            continue
+        for reads in tool.iterfind("ModeInputs/Reads"):
+            try:
+                out.append((reads.get("parameter", ""), int(reads.get("value", "")), reads.get("choice", ""),
+                            tuple(reads.get("inputs", "").split())))
+            except ValueError:
+                continue
+    return out
+
+
 def connector_kind(kind: str) -> str:
     """SSP connector type of an FMI type (an Enumeration travels as an Integer)."""
     return "Integer" if kind == "Enumeration" else kind
@@ -183,6 +213,7 @@ class SystemSetup:
             except SspError as exc:
                 raise ConfigurationError(str(exc)) from None
             self.parameters = self._collect_parameters(self.overrides)
+            self._check_mode_inputs()
         except BaseException:
             self.close()
             raise
@@ -255,6 +286,40 @@ class SystemSetup:
             raise ConfigurationError(f"--replace {name}={path}: incompatible with component {name}: {shown}")
         self.descriptions[name] = md
         return path
+
+    def _check_mode_inputs(self) -> None:
+        """Refuse a mode whose inputs nothing in this system connects (PowerSystem.storage =
+        external without a SOC_storage source would run with a state of charge of 0)."""
+        connected = {(comp, connector.split("[")[0]) for comp, connector in self.sources}
+        for name, path in self.fmu_paths.items():
+            if name in self.replacements:
+                declared = mode_inputs(path)
+            else:
+                key = ("mode inputs", ArchiveIdentity.of(self.system.path), self.system.components[name].source)
+                declared = kept(key, lambda path=path: mode_inputs(path), copied=False)
+            if not declared:
+                continue
+            variables = {v.name: v for v in self.descriptions[name].modelVariables}
+            for parameter, code, choice, inputs in declared:
+                if parameter not in variables:
+                    continue
+                value = self.parameters[name].get(parameter, variables[parameter].start)
+                try:
+                    chosen = int(float(value))
+                except (TypeError, ValueError):
+                    continue
+                missing = [i for i in inputs if (name, i) not in connected]
+                if chosen != code or not missing:
+                    continue
+                full = f"{name}.{parameter}"
+                given = (f"--set '{full}'" if full in self.overrides
+                         else f"parameter set '{self.parameter_set_name}'" if self.parameter_set_name else "the FMU")
+                others = [f"{c} ({n})" for p, c, n, i in declared if p == parameter and c != code
+                          and all((name, x) in connected for x in i)]
+                raise ConfigurationError(
+                    f"{given}: {full} = {code} ({choice}) reads the input {', '.join(missing)}, which nothing in "
+                    f"this system ({self.system.structure} of '{self.system.path}') connects, so it would run on the "
+                    f"input's start value" + (f"; this system feeds {full} = {' or '.join(others)}" if others else ""))
 
     def _collect_parameters(self, overrides) -> dict[str, dict[str, object]]:
         """Every parameter value to set, by component: the parameter set's, then the system's own

@@ -1,6 +1,7 @@
 """What pythonfmu does not write into modelDescription.xml, completed from a slave's
 :class:`~.variables.VariableTable`: ``UnitDefinitions``, ``unit``/``displayUnit`` attributes,
-``ModelStructure/Outputs`` dependencies and ``InitialUnknowns``.
+``ModelStructure/Outputs`` dependencies and ``InitialUnknowns``, and the inputs each mode
+selector's choices read (``VendorAnnotations``, tool MODE_INPUTS_TOOL).
 """
 
 from __future__ import annotations
@@ -10,9 +11,13 @@ from xml.etree.ElementTree import Element, SubElement
 from .units import UNIT_FACTORS, UNITS
 from .variables import Signal, VariableTable
 
+MODE_INPUTS_TOOL = "org.vscmg-workbench.mode-inputs"
+"""VendorAnnotations tool whose ``<ModeInputs>`` holds ``<Reads parameter="storage" value="2"
+choice="external" inputs="SOC_storage"/>`` elements: which inputs a mode selector's choice reads."""
+
 
 def complete_model_description(table: VariableTable, root: Element) -> Element:
-    """Add units, output dependencies and InitialUnknowns to pythonfmu's XML."""
+    """Add units, output dependencies, InitialUnknowns and the mode inputs to pythonfmu's XML."""
     variables = root.find("ModelVariables")
     scalars = list(variables)
     index_of_vr = {int(sv.get("valueReference")): k + 1 for k, sv in enumerate(scalars)}
@@ -27,6 +32,7 @@ def complete_model_description(table: VariableTable, root: Element) -> Element:
             if signal.display_unit:
                 real.set("displayUnit", signal.display_unit)
     _insert_unit_definitions(root, sorted(used_units))
+    _insert_mode_inputs(root, table)
 
     structure = root.find("ModelStructure")
     for child in list(structure):
@@ -75,3 +81,21 @@ def _insert_unit_definitions(root: Element, names: list[str]) -> None:
     # FMI 2.0 order: ModelExchange?, CoSimulation?, UnitDefinitions?, TypeDefinitions?, ...
     position = [child.tag for child in root].index("CoSimulation") + 1
     root.insert(position, units)
+
+
+def _insert_mode_inputs(root: Element, table: VariableTable) -> None:
+    mode_inputs = table.mode_inputs
+    if not mode_inputs:
+        return
+    annotations = root.find("VendorAnnotations")
+    if annotations is None:
+        annotations = Element("VendorAnnotations")
+        # FMI 2.0 order: ..., LogCategories?, DefaultExperiment?, VendorAnnotations?, ModelVariables
+        root.insert([child.tag for child in root].index("ModelVariables"), annotations)
+    tool = SubElement(SubElement(annotations, "Tool", name=MODE_INPUTS_TOOL), "ModeInputs")  # a Tool holds one element
+    for parameter, code, choice, inputs in mode_inputs:
+        unknown = [name for name in inputs if table.signals.get(name) is None
+                   or table.signals[name].causality != "input"]
+        if unknown:
+            raise ValueError(f"choice {parameter} = {choice} reads {', '.join(unknown)}, which is not an input")
+        SubElement(tool, "Reads", parameter=parameter, value=str(code), choice=choice, inputs=" ".join(inputs))

@@ -39,7 +39,7 @@ class MotorSlave(WorkbenchSlave):
         io.choice("model", f"{what.capitalize()} motor model", family.choices(), start="ideal")
         io.choice("drive", f"Drive of the {what} motors: 'acceleration' delivers accelerations to the Plant "
                   "(docs/model.md §9), 'servo' torques to the TorquePlant (docs/model.md §16)", DRIVE_MODES,
-                  start="acceleration")
+                  start="acceleration", reads={"servo": (self.LOAD,)})
         declare_family_parameters(io, family)
         io.real("torque_max", "parameter", [""], "N.m", f"Largest {what} motor torque [N m]; 0 = no limit",
                 start=0.0)

@@ -62,6 +62,7 @@ class VariableTable:
         self._compute = compute
         self.signals: dict[str, Signal] = {}
         self._choices: dict[str, tuple[dict[int, str], str]] = {}  # name -> ({code: choice}, "1 = a, 2 = b")
+        self.mode_inputs: list[tuple[str, int, str, tuple[str, ...]]] = []  # (parameter, code, choice, inputs read)
         self.stale = True  # an input or parameter changed since the outputs were computed
         self.params_stale = True  # a parameter changed since ``configure`` ran
         # Every Real variable lives in one flat buffer (signals are views into it), so
@@ -247,14 +248,20 @@ class VariableTable:
         return self._add(Signal(name, causality, "integer", None, [""], values, description, tuple(depends_on)))
 
     def choice(self, name: str, description: str, choices: Sequence[str] | Mapping[int, str],
-               start: str) -> np.ndarray:
+               start: str, reads: Mapping[str, Sequence[str]] | None = None) -> np.ndarray:
         """Declare a model or mode selector as an Integer parameter (other FMI tools reject String
         parameters): code k selects ``choices[k]`` (a mapping: a model family's stable codes) or
         ``choices[k - 1]`` (a sequence).  The description ends with the list,
-        ``Choices: 1 = ideal, 2 = gain``, which is how a master maps names to codes."""
+        ``Choices: 1 = ideal, 2 = gain``, which is how a master maps names to codes.
+        ``reads``: choice -> the inputs that choice reads (declared inputs), written into
+        modelDescription.xml's VendorAnnotations so that a master can refuse a choice whose inputs
+        nothing connects (vscmg.fmu.model_description.MODE_INPUTS_TOOL)."""
         codes = dict(choices) if isinstance(choices, Mapping) else dict(enumerate(choices, start=1))
         listing = ", ".join(f"{k} = {c}" for k, c in sorted(codes.items()))
         self._choices[name] = (codes, listing)
+        for choice, inputs in (reads or {}).items():
+            code = next(k for k, c in codes.items() if c == choice)
+            self.mode_inputs.append((name, code, choice, tuple(inputs)))
         start_code = next(k for k, c in codes.items() if c == start)
         return self.integer(name, "parameter", f"{description}. Choices: {listing}", start=start_code)
 

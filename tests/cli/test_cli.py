@@ -250,3 +250,24 @@ def test_unreadable_results_and_odd_replacements_are_one_line(system_ssp, tmp_pa
         done = in_process(capsys, monkeypatch, tmp_path, *args)
         lines = done.stderr.strip().splitlines()
         assert done.returncode == 2 and len(lines) == 1 and words in lines[0], (args, done.stderr)
+
+
+@pytest.mark.slow
+def test_a_closed_or_full_standard_output_keeps_the_results(system_ssp, tmp_path):
+    """Both ended in a traceback at the final line; a closed descriptor 1 could also have been
+    taken by the first file the command opened."""
+    import os
+
+    args = [sys.executable, "-m", "vscmg", "run", str(system_ssp), "--stop", "2", "--no-plots"]
+    closed = subprocess.run([*args, "--out", "closed"], cwd=tmp_path, stdin=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True, timeout=300, preexec_fn=lambda: os.close(1))
+    assert closed.returncode == 0 and "Traceback" not in closed.stderr, closed.stderr
+    assert (tmp_path / "closed" / "results.npz").is_file()
+    if not os.path.exists("/dev/full"):
+        pytest.skip("no /dev/full on this platform to fill standard output")
+    with open("/dev/full", "w") as full:
+        proc = subprocess.run([*args, "--out", "full"], cwd=tmp_path, stdout=full, stderr=subprocess.PIPE,
+                              text=True, timeout=300)
+    assert proc.returncode == 1 and "Traceback" not in proc.stderr, proc.stderr
+    assert proc.stderr.strip().splitlines()[-1].startswith("vscmg: error: cannot write to standard output")
+    assert (tmp_path / "full" / "results.npz").is_file() and (tmp_path / "full" / "summary.json").is_file()

@@ -75,3 +75,58 @@ def print_progress(done: int, total: int, elapsed: float, stream=sys.stderr) -> 
     else:
         stream.write(text + "\n")
     stream.flush()
+
+
+class StdoutError(OSError):
+    """Standard output could not be written (a full disk, a closed or broken descriptor)."""
+
+
+class _GuardedStdout:
+    """Standard output whose write errors are StdoutError: the command says so in one line instead
+    of a traceback, and keeps what it wrote to files."""
+
+    def __init__(self, stream):
+        self._stream = stream
+
+    def write(self, text: str) -> int:
+        try:
+            return self._stream.write(text)
+        except BrokenPipeError:
+            raise
+        except OSError as exc:
+            raise StdoutError(exc.errno, exc.strerror) from None
+
+    def flush(self) -> None:
+        try:
+            self._stream.flush()
+        except BrokenPipeError:
+            raise
+        except OSError as exc:
+            raise StdoutError(exc.errno, exc.strerror) from None
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
+
+
+def guard_standard_streams() -> None:
+    """Standard descriptors 0-2 that were closed at the start (``vscmg run >&-``) are opened on
+    the null device, so that no file the command opens takes their number (an FMU's or a
+    library's print would go into it) and its lines are dropped; standard output's write errors
+    become StdoutError."""
+    import os
+
+    for fd in (0, 1, 2):
+        try:
+            os.fstat(fd)
+        except OSError:
+            null = os.open(os.devnull, os.O_RDWR)
+            if null != fd:
+                os.dup2(null, fd)
+                os.close(null)
+    if sys.stdout is None:
+        sys.stdout = open(1, "w", closefd=False)  # noqa: SIM115 - the process's own stream
+    if sys.stderr is None:
+        sys.stderr = open(2, "w", closefd=False)  # noqa: SIM115
+    if sys.stdin is None:
+        sys.stdin = open(0, closefd=False)  # noqa: SIM115
+    sys.stdout = _GuardedStdout(sys.stdout)

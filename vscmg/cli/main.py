@@ -470,13 +470,19 @@ def console_main() -> None:
     someone else's FMU cannot replace the status).  A reader that closes the pipe early
     (``vscmg info | head``) ends the command quietly.
     """
+    from vscmg.cli.console import StdoutError, guard_standard_streams
     from vscmg.cosim.pythonfmu_fixes import exit_without_teardown
 
+    guard_standard_streams()
     try:
         code = main()
         sys.stdout.flush()
     except BrokenPipeError:
         code = 141  # 128 + SIGPIPE, as a program killed by the closed pipe would report
+    except StdoutError as exc:
+        print(f"vscmg: error: cannot write to standard output ({exc.strerror}); the files the command wrote "
+              "are kept", file=sys.stderr)
+        code = 1
     exit_without_teardown(code)
 
 

@@ -157,6 +157,6 @@ def exit_without_teardown(code: int) -> None:
     for stream in (sys.stdout, sys.stderr):
         try:
             stream.flush()
-        except (BrokenPipeError, ValueError):
+        except (OSError, ValueError, AttributeError):  # a closed or full stream: nothing more to say there
             pass
     os._exit(code)

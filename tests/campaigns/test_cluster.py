@@ -40,3 +40,22 @@ def test_the_local_cluster_runs_with_its_housekeeping_settings():
 def test_a_malformed_scheduler_address_is_one_clear_error(address):
     with pytest.raises(CampaignError, match="--scheduler"):
         check_scheduler_address(address)
+
+
+@pytest.mark.slow
+def test_a_script_without_the_main_guard_is_told_what_to_write(system_ssp, tmp_path):
+    """Each spawned worker imports the script again and starts a campaign of its own: 161 lines of
+    tracebacks ending in 'Nanny failed to start'."""
+    import subprocess
+    import sys
+
+    (tmp_path / "tiny.toml").write_text('name = "tiny"\n[base]\nstop = 0.5\n[[variant]]\nname = "a"\n')
+    script = tmp_path / "sweep.py"
+    script.write_text("from vscmg import Campaign, load_study\n"
+                      f"Campaign(load_study({str(tmp_path / 'tiny.toml')!r}), {str(system_ssp)!r}, "
+                      f"{str(tmp_path / 'out')!r}).run(workers=1)\n")
+    proc = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 1
+    last = proc.stderr.strip().splitlines()[-1]
+    assert last.startswith("vscmg.errors.CampaignError:") and 'if __name__ == "__main__":' in last
+    assert str(script) in last and len(proc.stderr.splitlines()) < 20, proc.stderr

@@ -7,6 +7,7 @@ from __future__ import annotations
 import logging
 import os
 import signal
+import sys
 from contextlib import contextmanager
 
 from vscmg.errors import CampaignError
@@ -94,15 +95,37 @@ def connect(workers: int | None, scheduler: str | None):
                             f"within {SCHEDULER_TIMEOUT:g} s ({detail})")
     import dask
 
+    if _importing_the_main_script_again():
+        # a worker process re-running a script that starts a campaign without the __main__ guard:
+        # end it quietly; the parent says what to do (below) instead of 281 lines of tracebacks
+        raise SystemExit(1)
     n, _ = worker_count(workers)
     with dask.config.set(LOCAL_CLUSTER_SETTINGS), _workers_ignore_sigint():  # read as each part starts
         # the local processes log nothing below CRITICAL: a failing run reaches the campaign as its
         # outcome (execute_run never raises) or as a lost worker (the run's error), while Dask's
         # ERROR lines come from its own shutdown races (a worker's heartbeat in flight as the cluster
         # closes, at the end of a campaign or after a Ctrl-C: a traceback on the user's terminal)
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
-                               silence_logs=logging.CRITICAL)
+        try:
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
+                                   silence_logs=logging.CRITICAL)
+        except Exception as exc:  # noqa: BLE001 - Dask raises RuntimeError or AssertionError here
+            script = getattr(sys.modules.get("__main__"), "__file__", None)
+            if script and not script.endswith(("vscmg/__main__.py", "bin/vscmg")):
+                raise CampaignError(
+                    f"the local cluster's worker processes did not start ({type(exc).__name__}: {exc}); a script that "
+                    f"runs a campaign must do so under `if __name__ == \"__main__\":` (each worker process imports "
+                    f"'{script}' again)") from None
+            raise CampaignError(f"the local cluster's worker processes did not start ({type(exc).__name__}: "
+                                f"{exc})") from None
         return Client(cluster), cluster
+
+
+def _importing_the_main_script_again() -> bool:
+    """True in a worker process that is still importing the parent's main script (multiprocessing's
+    spawn start: the script's top level runs again there)."""
+    import multiprocessing
+
+    return bool(getattr(multiprocessing.current_process(), "_inheriting", False))
 
 
 @contextmanager

@@ -271,3 +271,14 @@ def test_a_closed_or_full_standard_output_keeps_the_results(system_ssp, tmp_path
     assert proc.returncode == 1 and "Traceback" not in proc.stderr, proc.stderr
     assert proc.stderr.strip().splitlines()[-1].startswith("vscmg: error: cannot write to standard output")
     assert (tmp_path / "full" / "results.npz").is_file() and (tmp_path / "full" / "summary.json").is_file()
+
+
+def test_a_path_is_printed_as_the_user_typed_it_in_an_ascii_locale(tmp_path):
+    """Under LC_ALL=C without UTF-8 mode, 'dür' was printed as 'd\\udcc3\\udcbcr'."""
+    import os
+
+    env = {**os.environ, "LC_ALL": "C", "PYTHONCOERCECLOCALE": "0", "PYTHONUTF8": "0"}
+    proc = subprocess.run([sys.executable, "-m", "vscmg", "run", "dür/none.ssp"], cwd=tmp_path, env=env,
+                          capture_output=True, timeout=120)
+    assert proc.returncode == 2
+    assert b"'d\xc3\xbcr/none.ssp' not found" in proc.stderr and b"\\udc" not in proc.stderr, proc.stderr

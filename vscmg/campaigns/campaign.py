@@ -216,7 +216,7 @@ class Campaign:
             if not path.is_file():
                 continue
             try:
-                old = json.loads(path.read_text())
+                old = json.loads(path.read_text(encoding="utf-8"))
             except (OSError, ValueError):
                 continue
             if old.get("hash") == rec.hash and old.get("status") == "done":
@@ -339,8 +339,8 @@ class Campaign:
         writer = csv.DictWriter(buf, fieldnames=columns, extrasaction="ignore")
         writer.writeheader()
         writer.writerows(rows)
-        write_atomic(self.out / "summary.csv", lambda tmp: Path(tmp).write_text(buf.getvalue()))
-        write_atomic(self.out / "summary.md", lambda tmp: Path(tmp).write_text(self.markdown(rows)))
+        write_atomic(self.out / "summary.csv", lambda tmp: Path(tmp).write_text(buf.getvalue(), encoding="utf-8"))
+        write_atomic(self.out / "summary.md", lambda tmp: Path(tmp).write_text(self.markdown(rows), encoding="utf-8"))
         if self.study.runs is not None:
             self.write_statistics()
 
@@ -351,7 +351,7 @@ class Campaign:
         w.writerow(["metric", "runs", "mean", "std", "p5", "p50", "p95", "min", "max"])
         for m, s in self.statistics().items():
             w.writerow([m, s["runs"], *(s[k] for k in ("mean", "std", "p5", "p50", "p95", "min", "max"))])
-        write_atomic(self.out / "statistics.csv", lambda tmp: Path(tmp).write_text(sbuf.getvalue()))
+        write_atomic(self.out / "statistics.csv", lambda tmp: Path(tmp).write_text(sbuf.getvalue(), encoding="utf-8"))
 
     def statistics(self) -> dict[str, dict]:
         """mean, std and 5/50/95 % percentiles of each numeric metric over the finished runs."""

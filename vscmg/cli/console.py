@@ -129,4 +129,31 @@ def guard_standard_streams() -> None:
         sys.stderr = open(2, "w", closefd=False)  # noqa: SIM115
     if sys.stdin is None:
         sys.stdin = open(0, closefd=False)  # noqa: SIM115
+    _register_users_bytes()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.reconfigure(errors=USERS_BYTES)
+        except (AttributeError, ValueError):  # not a text stream of the io module (a test's capture)
+            pass
     sys.stdout = _GuardedStdout(sys.stdout)
+
+
+USERS_BYTES = "vscmg.users-bytes"
+"""Encoding error handler of the standard streams: a path the user gave in a locale that cannot
+spell it (LC_ALL=C: ASCII) is written back as the bytes the user typed, not as ``\\udcc3``
+escapes; a character of the workbench's own text that the locale lacks (a degree sign) is
+backslash-escaped."""
+
+
+def _register_users_bytes() -> None:
+    import codecs
+
+    def users_bytes(error: UnicodeError):
+        if not isinstance(error, UnicodeEncodeError):
+            raise error
+        chunk = error.object[error.start:error.end]
+        if all("\udc80" <= c <= "\udcff" for c in chunk):  # surrogateescape: the undecodable bytes
+            return bytes(ord(c) - 0xDC00 for c in chunk), error.end
+        return codecs.backslashreplace_errors(error)
+
+    codecs.register_error(USERS_BYTES, users_bytes)

@@ -96,7 +96,7 @@ def _argument(text: str, where: str) -> str:
 def read(path: Path = HEADER) -> Interface:
     """The interface declared in ``path`` (kernels.h)."""
     constants, layouts, functions = {}, {}, {}
-    for number, line in enumerate(path.read_text().splitlines(), start=1):
+    for number, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1):
         where = f"{path.name}:{number}"
         if m := _LAYOUT.match(line):
             layouts[m.group(1)] = _layout(m.group(1), m.group(2))

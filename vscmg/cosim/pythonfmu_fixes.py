@@ -146,7 +146,7 @@ def patch_fmu(fmu: Path) -> None:
 def free_after_failure(unzip_dir: Path) -> bool:
     """Whether the FMU's build configuration says a failed instance may be freed (2 above)."""
     try:
-        config = json.loads((unzip_dir / "resources" / "vscmg_fmu" / "build_config.json").read_text())
+        config = json.loads((unzip_dir / "resources" / "vscmg_fmu" / "build_config.json").read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return False
     return config.get("free_after_failure") is True

@@ -36,11 +36,11 @@ def build_config(resources: str | None, model: str, n: int | None = None) -> dic
     if not resources:
         own = Path(__file__).resolve().parent.parent / "build_config.json"
         if loaded is not None and own.is_file():
-            return json.loads(own.read_text())
+            return json.loads(own.read_text(encoding="utf-8"))
         return {"n": DEFAULT_UNITS if n is None else int(n), "bundle_id": None}
     path = Path(resources) / "vscmg_fmu" / "build_config.json"
     try:
-        own = json.loads(path.read_text())
+        own = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError) as exc:
         raise RuntimeError(f"{model}: cannot read its build configuration '{path}': {exc}") from None
     if own.get("bundle_id") != loaded:

@@ -184,7 +184,7 @@ class OutputFolder:
                 fd = os.open(self._lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o666)
             except FileExistsError:
                 try:
-                    pid = int(self._lock.read_text().strip() or 0)
+                    pid = int(self._lock.read_text(encoding="utf-8").strip() or 0)
                 except (OSError, ValueError):
                     pid = 0
                 if pid and _alive(pid) and pid != os.getpid():

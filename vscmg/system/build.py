@@ -164,7 +164,7 @@ def build_one(model: str, n: int, out: Path) -> Path:
     with tempfile.TemporaryDirectory(prefix=f"vscmg_{components.slave_module(model)}_") as tmp:
         staging = Path(tmp)
         script = staging / f"vscmg_{components.slave_module(model)}.py"
-        script.write_text(_entry_point(model))
+        script.write_text(_entry_point(model), encoding="utf-8")
         bundle = _stage_bundle(staging, model, n, bid)
         # the build imports this bundle, not one an FMU loaded in this process uses (put back after)
         loaded = _set_aside([BUNDLE, script.stem])
@@ -327,7 +327,7 @@ def build_all(out: Path, n: int = 4, models: list[str] | None = None, force: boo
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     stamp_file = out / STAMPS
-    stamps = json.loads(stamp_file.read_text()) if stamp_file.exists() else {}
+    stamps = json.loads(stamp_file.read_text(encoding="utf-8")) if stamp_file.exists() else {}
     result = {}
     for model in models or list(FMUS):
         target = out / f"{model}.fmu"

@@ -17,6 +17,14 @@ AGAINST_THE_SYSTEM = [
     ('[base]\nreplace = { "Sensor" = "x.fmu" }\n', "[base] replace: the system has no component 'Sensor'"),
     ('[montecarlo]\nruns = 2\n[[montecarlo.disperse]]\nparameter = "Plant.nope"\ndistribution = "seed"\n',
      "[[montecarlo.disperse]] parameter: 'Plant.nope' is not a parameter of the system"),
+    ('[montecarlo]\nruns = 2\n[[montecarlo.disperse]]\nparameter = "Sensors.seed"\ndistribution = "normal"\n'
+     'std = 3\n', "parameter 'Sensors.seed' is an Integer parameter: a normal draw would be cut"),
+    # values the FMUs refuse: found by setting the runs up before the first one (vscmg.campaigns.preflight)
+    ('[base]\nparameters = "ipacs-battery"\nstop = 1.0\n[[variant]]\nname = "ok"\n[[variant]]\nname = "neg"\n'
+     'set = { "Battery.capacity" = -5 }\n', "run 'neg' (variant 'neg'): Battery rejected its set-up"),
+    ('[base]\nparameters = "ipacs-battery"\nstop = 1.0\nset = { "Battery.capacity" = 1500 }\n[montecarlo]\n'
+     'runs = 30\n[[montecarlo.disperse]]\nparameter = "Battery.capacity"\ndistribution = "normal"\n'
+     'relative = 0.6\n', "parameter 'capacity': must be positive and finite; got -"),  # the lowest draw
 ]
 
 

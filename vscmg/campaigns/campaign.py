@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from vscmg.campaigns.cluster import connect
+from vscmg.campaigns.preflight import check_values
 from vscmg.campaigns.study import RunSpec, Study, content_hash, expand, file_digest
 from vscmg.results.metrics import SETTLING_THRESHOLD_DEG, fraction_interval
 from vscmg.results.output import write_atomic
@@ -234,7 +235,8 @@ class Campaign:
         self._load_previous()
         todo = self.pending()
         client = cluster = None
-        if todo:  # connected before anything is written: a wrong address writes nothing
+        if todo:  # values tried and connected before anything is written: a bad value writes nothing
+            check_values(self.study.source, [r.spec for r in todo], self.ssp, self.study.dispersions)
             client, cluster = connect(workers, scheduler)
         if on_start is not None:
             on_start(len(todo))

@@ -363,10 +363,18 @@ def check_against_system(study: Study, system, metrics_known: tuple[str, ...]) -
             if component not in system.components:
                 raise StudyError(f"{where}: {label} replace: the system has no component '{component}' "
                                  f"(components: {', '.join(system.components)})")
+    types = {f"{c}.{name}": kind for c, info in system.components.items()
+             for name, (causality, kind) in info.connectors.items() if causality == "parameter"}
     for d in study.dispersions:
         if not known_parameter(d.parameter):
             raise StudyError(f"{where}: [[montecarlo.disperse]] parameter: '{d.parameter}' is not a parameter of "
                              "the system")
+        kinds = {kind for name, kind in types.items() if name == d.parameter or name.startswith(d.parameter + "[")}
+        whole = kinds & {"Integer", "Boolean", "Enumeration"}
+        if whole and d.distribution not in ("seed",):
+            raise StudyError(f"{where}: [[montecarlo.disperse]] parameter '{d.parameter}' is an "
+                             f"{sorted(whole)[0]} parameter: a {d.distribution} draw would be cut to a whole number "
+                             "(disperse a seed with distribution = \"seed\", or give each value a variant)")
     for f in study.figures:
         for signal in f.signals:
             if signal not in outputs:

@@ -15,6 +15,8 @@ AGAINST_THE_SYSTEM = [
     ('[[variant]]\nname = "a"\nscale = { "Plant.I_scx" = 2.0 }\n', "variant 'a' scale: 'Plant.I_scx' is not a "
      "parameter"),
     ('[base]\nreplace = { "Sensor" = "x.fmu" }\n', "[base] replace: the system has no component 'Sensor'"),
+    ('[base]\nreplace = { "Controller" = "nothere.fmu" }\n', "[base] replace: Controller = 'nothere.fmu': file not "
+     "found"),  # it was "cannot write the study's files"
     ('[montecarlo]\nruns = 2\n[[montecarlo.disperse]]\nparameter = "Plant.nope"\ndistribution = "seed"\n',
      "[[montecarlo.disperse]] parameter: 'Plant.nope' is not a parameter of the system"),
     ('[montecarlo]\nruns = 2\n[[montecarlo.disperse]]\nparameter = "Sensors.seed"\ndistribution = "normal"\n'

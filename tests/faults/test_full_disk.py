@@ -80,3 +80,20 @@ def test_leftovers_of_a_killed_run_are_removed_by_the_next_run(command, system_s
     third = command.run("run", system_ssp, "--stop", "5", "--out", out, "--no-plots", "--overwrite")
     assert third.returncode == 0, third.stderr
     assert sorted(p.name for p in out.iterdir()) == ["results.csv", "results.mat", "results.npz", "summary.json"]
+
+
+@pytest.mark.slow
+def test_a_campaign_on_a_full_disk_gives_the_reason_once_for_all_its_runs(command, system_ssp, small_disk):
+    """It printed '0 of 6 runs finished, 6 failed' and each run only 'OSError: [Errno 28]'."""
+    study = command.cwd / "six.toml"
+    study.write_text('name = "six"\noutputs = ["npz", "csv"]\n[base]\nstop = 120.0\n[[variant]]\nname = "a"\n'
+                     '[montecarlo]\nruns = 4\n[[montecarlo.disperse]]\nparameter = "Sensors.seed"\n'
+                     'distribution = "seed"\n')
+    done = command.run("study", study, "--ssp", system_ssp, "--out", small_disk / "six", "-j", "1", "-q")
+    assert done.returncode in (1, 2), done.stderr  # runs failed, or the study's own files could not be written
+    assert "Traceback" not in done.stderr and "Errno" not in done.stderr, done.stderr
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) <= 2, lines
+    assert "no space left on the disk of" in lines[-1].lower() or "No space left on device" in lines[-1], lines
+    if done.returncode == 1:
+        assert lines[-1].startswith("vscmg: 4 run(s) failed: no space left on the disk of "), lines

@@ -18,10 +18,12 @@ Local execution starts a ``distributed.LocalCluster`` with one worker per core;
 from __future__ import annotations
 
 import csv
+import errno
 import io
 import json
 import math
 import os
+import re
 import tempfile
 import time
 import traceback
@@ -96,10 +98,10 @@ def execute_run(spec: RunSpec, ssp: tuple[str, bytes], replace: dict[str, tuple[
     replacements = {comp: str(_materialise(f"{comp}.fmu", digest, data)) for comp, (digest, data) in replace.items()}
     out: dict = {"files": {}, "error": None, "summary": {}}
     master = None
+    # beside the run's folder where it is written in place (one filesystem: the files move in
+    # atomically), else anywhere
+    scratch = None if place is None else Path(place).parent
     try:
-        # beside the run's folder where it is written in place (one filesystem: the files move in
-        # atomically), else anywhere
-        scratch = None if place is None else Path(place).parent
         if scratch is not None:
             scratch.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryDirectory(prefix=".vscmg-run-", dir=scratch) as tmp:
@@ -134,7 +136,13 @@ def execute_run(spec: RunSpec, ssp: tuple[str, bytes], replace: dict[str, tuple[
             else:
                 out["files"] = {p.name: p.read_bytes() for p in made}
     except Exception as exc:  # anything else: record it, the campaign goes on
-        out["error"] = f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}"
+        if isinstance(exc, OSError) and exc.errno == errno.ENOSPC:
+            where = scratch or tempfile.gettempdir()
+            out["error"] = f"no space left on the disk of '{where}' while writing the run's files"
+        else:
+            out["error"] = f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=3)}"
+    if out["error"] and scratch is not None:  # the scratch folder's name is the run's own: say where it was
+        out["error"] = re.sub(re.escape(str(scratch)) + r"/\.vscmg-run-[^/'\s]*", str(scratch), out["error"])
     out["wall_s"] = time.perf_counter() - t0
     return out
 

@@ -359,10 +359,15 @@ def check_against_system(study: Study, system, metrics_known: tuple[str, ...]) -
             for name in table.get(key, {}):
                 if not known_parameter(name):
                     raise StudyError(f"{where}: {label} {key}: '{name}' is not a parameter of the system")
-        for component in table.get("replace", {}):
+        for component, fmu in table.get("replace", {}).items():
             if component not in system.components:
                 raise StudyError(f"{where}: {label} replace: the system has no component '{component}' "
                                  f"(components: {', '.join(system.components)})")
+            path = Path(fmu)
+            if not path.is_file():
+                what = "a folder" if path.is_dir() else "not a regular file" if path.exists() else "file not found"
+                raise StudyError(f"{where}: {label} replace: {component} = '{fmu}': {what} (relative paths are "
+                                 f"from the current folder, '{Path.cwd()}')")
     types = {f"{c}.{name}": kind for c, info in system.components.items()
              for name, (causality, kind) in info.connectors.items() if causality == "parameter"}
     for d in study.dispersions:

@@ -199,7 +199,7 @@ def cmd_study(args, interrupts: Interrupts) -> int:
     from vscmg.results.files import SUMMARY_METRICS
     from vscmg.results.output import OutputFolder
 
-    folder = None
+    folder = campaign = None
     try:
         study = load_study(args.study)
         out = Path(args.out or Path("results") / "studies" / study.name)
@@ -234,8 +234,12 @@ def cmd_study(args, interrupts: Interrupts) -> int:
     except OSError as exc:  # writing the campaign's files (a full disk, a folder made read-only)
         if folder is not None:
             folder.release()
+        records = campaign.records if campaign is not None else []
+        finished = sum(r.status in ("done", "skipped") for r in records)
+        kept = (f" after {finished} of {len(records)} runs; the finished runs are kept: free some space and rerun the "
+                "same command to run the rest" if records else "")
         return _fail(f"cannot write the study's files in '{out}': {exc.strerror or exc}"
-                     + (f" ('{exc.filename}')" if getattr(exc, "filename", None) else ""))
+                     + (f" ('{exc.filename}')" if getattr(exc, "filename", None) else "") + kept)
     folder.release()
     done = sum(r.status in ("done", "skipped") for r in records)
     failed = sum(r.status == "failed" for r in records)

@@ -2,7 +2,13 @@
 
 import pytest
 
-from vscmg.campaigns.cluster import LOCAL_CLUSTER_SETTINGS, check_scheduler_address, connect
+from vscmg.campaigns.cluster import (
+    LOCAL_CLUSTER_SETTINGS,
+    WORKER_CACHE_VARIABLE,
+    check_scheduler_address,
+    close_local,
+    connect,
+)
 from vscmg.errors import CampaignError
 
 
@@ -28,9 +34,17 @@ def test_the_local_cluster_runs_with_its_housekeeping_settings():
         assert scheduler.periodic_callbacks["tick"].callback_time == 1000
         assert scheduler.periodic_callbacks["monitor"].callback_time == 5000
         assert scheduler.monitor.maxlen == LOCAL_CLUSTER_SETTINGS["distributed.admin.system-monitor.log-length"]
+        # Dask's scratch space and the workers' file copies are in the campaign's own folder
+        import os
+
+        caches = set(client.run(lambda: os.environ.get(WORKER_CACHE_VARIABLE)).values())
+        assert caches == {str(cluster.vscmg_scratch / "files")}
+        assert all(str(w.local_directory).startswith(str(cluster.vscmg_scratch))
+                   for w in cluster.workers.values() if getattr(w, "local_directory", None))
     finally:
         client.close()
-        cluster.close()
+        close_local(cluster)
+    assert not cluster.vscmg_scratch.exists()
     # outside the campaign, Dask's own defaults again
     key = "distributed.admin.tick.interval"
     assert _settings_here()[key] != LOCAL_CLUSTER_SETTINGS[key]

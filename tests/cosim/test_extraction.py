@@ -159,3 +159,35 @@ def test_an_entry_removed_before_it_is_leased_is_unpacked_again(fmus, cache, mon
     assert lease is not None and again == folder and os.path.isfile(os.path.join(again, ".complete"))
     assert os.path.isfile(os.path.join(again, "modelDescription.xml"))
     lease.release()
+
+
+def test_the_cache_is_bounded_in_bytes_and_a_large_fmu_is_not_kept(fmus, cache, tmp_path, monkeypatch):
+    """A replacement FMU with a 600 MiB member was kept in the cache: 602 MB for good."""
+    first, lease = extraction.unpacked(_variant(fmus["Sensors"], tmp_path / "v0", b"0"), _needed_here, platform)
+    lease.release()
+    size = int(open(os.path.join(first, ".complete")).read())
+    assert size > 0
+    monkeypatch.setattr(extraction, "CACHE_BYTES", int(1.5 * size))  # room for one entry, not two
+    past = time.time() - 100
+    os.utime(os.path.join(first, ".complete"), (past, past))
+    second, _ = extraction.unpacked(_variant(fmus["Sensors"], tmp_path / "v1", b"1"), _needed_here, platform)
+    assert not os.path.exists(first) and os.path.isdir(second)
+    monkeypatch.setattr(extraction, "CACHE_ENTRY_BYTES", size - 1)
+    third, lease = extraction.unpacked(_variant(fmus["Sensors"], tmp_path / "v2", b"2"), _needed_here, platform)
+    assert lease is None and os.path.dirname(third) != str(cache)  # unpacked afresh, for its instance only
+    shutil.rmtree(third)
+
+
+def test_a_replacement_fmu_with_an_oversized_member_is_refused(system_ssp, tmp_path, monkeypatch):
+    from vscmg.cosim import ssp
+    from vscmg.cosim.configuration import SystemSetup
+    from vscmg.errors import ConfigurationError
+
+    fmu = tmp_path / "Big.fmu"
+    with zipfile.ZipFile(fmu, "w") as z:
+        z.writestr("modelDescription.xml", "<fmiModelDescription/>")
+        z.writestr("resources/blob.bin", b"\0" * (9 * 2**20), compress_type=zipfile.ZIP_DEFLATED)
+    monkeypatch.setattr(ssp, "MAX_MEMBER_BYTES", 8 * 2**20)  # above the SSP's own members
+    with pytest.raises(ConfigurationError, match=r"--replace Controller=.*Big.fmu: member 'resources/blob.bin' "
+                                                 r"expands to 9 MiB, more than the 8 MiB the workbench unpacks"):
+        SystemSetup(system_ssp, None, {}, {"Controller": fmu})

@@ -107,6 +107,7 @@ def test_more_workers_than_cores_are_reduced_and_said(command, system_ssp):
     assert done.returncode == 0, done.stderr
     cores = os.cpu_count()
     assert f"vscmg: warning: --workers 1000 reduced to {cores}, the cores of this machine" in done.stderr
+    assert command.leftovers() == []  # Dask's scratch space and the workers' file copies were removed
 
 
 @pytest.mark.slow

@@ -71,8 +71,10 @@ def test_leftovers_of_a_killed_run_are_removed_by_the_next_run(command, system_s
     proc.communicate()
     left = sorted(p.name for p in out.iterdir())
     assert ".results.spool" in left and any(n.endswith(".background") for n in left), left
+    assert [n for n in command.leftovers() if n.startswith("vscmg-ssp-")], command.leftovers()
     again = command.run("run", system_ssp, "--stop", "5", "--out", out, "--no-plots")
     assert again.returncode == 0, again.stderr
+    assert command.leftovers() == []  # the killed run's extracted FMUs went with the next command
     assert sorted(p.name for p in out.iterdir()) == ["results.csv", "results.mat", "results.npz", "summary.json"]
     # and --overwrite removes them too
     (out / ".results.mat.999999.background").write_text("partial")
@@ -97,3 +99,19 @@ def test_a_campaign_on_a_full_disk_gives_the_reason_once_for_all_its_runs(comman
     assert "no space left on the disk of" in lines[-1].lower() or "No space left on device" in lines[-1], lines
     if done.returncode == 1:
         assert lines[-1].startswith("vscmg: 4 run(s) failed: no space left on the disk of "), lines
+
+
+@pytest.mark.slow
+def test_a_home_that_cannot_be_written_leaves_no_matplotlib_folder(command, system_ssp):
+    import sys
+
+    if not os.path.isdir("/proc/self"):
+        pytest.skip("needs /proc for a HOME that nobody, root included, can create")
+    env = {k: v for k, v in command.env().items() if k not in ("XDG_CONFIG_HOME", "XDG_CACHE_HOME", "MPLCONFIGDIR",
+                                                                "VSCMG_CACHE")}
+    env["HOME"] = "/proc/no-such-home"
+    done = subprocess.run([sys.executable, "-m", "vscmg", "run", str(system_ssp), "--stop", "2", "--out", "run"],
+                          cwd=command.cwd, env=env, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert "Matplotlib created a temporary" not in done.stderr and (command.cwd / "run" / "response.png").is_file()
+    assert command.leftovers() == []

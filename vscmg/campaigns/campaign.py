@@ -33,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vscmg.campaigns.cluster import connect
+from vscmg.campaigns.cluster import WORKER_CACHE_VARIABLE, close_local, connect
 from vscmg.campaigns.preflight import check_values
 from vscmg.campaigns.study import RunSpec, Study, content_hash, expand, file_digest
 from vscmg.results.metrics import SETTLING_THRESHOLD_DEG, fraction_interval
@@ -56,12 +56,11 @@ class RunRecord:
 
 
 # -- worker side ----------------------------------------------------------------------------
-_CACHE = Path(tempfile.gettempdir()) / f"vscmg-worker-{os.getuid() if hasattr(os, 'getuid') else 'user'}"
-
-
 def _materialise(name: str, digest: str, data: bytes) -> Path:
-    """A local copy of a shipped file (by digest, written once per worker machine)."""
-    folder = _CACHE / digest[:24]
+    """A local copy of a shipped file (by digest, written once per worker machine, or per local
+    cluster: WORKER_CACHE_VARIABLE)."""
+    default = Path(tempfile.gettempdir()) / f"vscmg-worker-{os.getuid() if hasattr(os, 'getuid') else 'user'}"
+    folder = Path(os.environ.get(WORKER_CACHE_VARIABLE) or default) / digest[:24]
     path = folder / name
     if not path.is_file():
         folder.mkdir(parents=True, exist_ok=True)
@@ -308,7 +307,7 @@ class Campaign:
             if client is not None:
                 client.close()
             if cluster is not None:
-                cluster.close()
+                close_local(cluster)
         self.write_tables()
         if not (should_stop is not None and should_stop()):
             self.figures()

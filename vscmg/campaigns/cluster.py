@@ -11,6 +11,7 @@ import sys
 from contextlib import contextmanager
 
 from vscmg.errors import CampaignError
+from vscmg.user_cache import temporary_folder
 
 SCHEDULER_TIMEOUT = 5.0
 """Seconds a scheduler gets to answer (a TCP connection first, then Dask's handshake)."""
@@ -100,15 +101,24 @@ def connect(workers: int | None, scheduler: str | None):
         # end it quietly; the parent says what to do (below) instead of 281 lines of tracebacks
         raise SystemExit(1)
     n, _ = worker_count(workers)
-    with dask.config.set(LOCAL_CLUSTER_SETTINGS), _workers_ignore_sigint():  # read as each part starts
+    # Dask's scratch space and the workers' copies of the SSP in one folder of this process's,
+    # removed when the campaign closes the cluster (close_local) or by a later command
+    scratch = temporary_folder("campaign")
+    here = {**LOCAL_CLUSTER_SETTINGS, "temporary-directory": str(scratch)}
+    with dask.config.set(here), _workers_ignore_sigint():  # read as each part starts
         # the local processes log nothing below CRITICAL: a failing run reaches the campaign as its
         # outcome (execute_run never raises) or as a lost worker (the run's error), while Dask's
         # ERROR lines come from its own shutdown races (a worker's heartbeat in flight as the cluster
         # closes, at the end of a campaign or after a Ctrl-C: a traceback on the user's terminal)
         try:
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
-                                   silence_logs=logging.CRITICAL)
+                                   silence_logs=logging.CRITICAL, local_directory=str(scratch),
+                                   env={WORKER_CACHE_VARIABLE: str(scratch / "files")})
+            cluster.vscmg_scratch = scratch
         except Exception as exc:  # noqa: BLE001 - Dask raises RuntimeError or AssertionError here
+            import shutil
+
+            shutil.rmtree(scratch, ignore_errors=True)
             script = getattr(sys.modules.get("__main__"), "__file__", None)
             if script and not script.endswith(("vscmg/__main__.py", "bin/vscmg")):
                 raise CampaignError(
@@ -118,6 +128,21 @@ def connect(workers: int | None, scheduler: str | None):
             raise CampaignError(f"the local cluster's worker processes did not start ({type(exc).__name__}: "
                                 f"{exc})") from None
         return Client(cluster), cluster
+
+
+WORKER_CACHE_VARIABLE = "VSCMG_WORKER_CACHE"
+"""Environment variable naming the folder where a worker keeps its copies of the shipped files
+(default: ``vscmg-worker-<uid>`` in its temporary folder, kept for later campaigns)."""
+
+
+def close_local(cluster) -> None:
+    """Close a local cluster ``connect`` started, and remove its scratch folder."""
+    import shutil
+
+    cluster.close()
+    scratch = getattr(cluster, "vscmg_scratch", None)
+    if scratch is not None:
+        shutil.rmtree(scratch, ignore_errors=True)
 
 
 def _importing_the_main_script_again() -> bool:

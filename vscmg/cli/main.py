@@ -476,8 +476,10 @@ def console_main() -> None:
     """
     from vscmg.cli.console import StdoutError, guard_standard_streams
     from vscmg.cosim.pythonfmu_fixes import exit_without_teardown
+    from vscmg.user_cache import prepare_matplotlib, remove_temporary_folders
 
     guard_standard_streams()
+    prepare_matplotlib()  # here: a figure drawn in a child process then leaves no folder of its own
     try:
         code = main()
         sys.stdout.flush()
@@ -487,6 +489,7 @@ def console_main() -> None:
         print(f"vscmg: error: cannot write to standard output ({exc.strerror}); the files the command wrote "
               "are kept", file=sys.stderr)
         code = 1
+    remove_temporary_folders()  # (the exit below skips atexit)
     exit_without_teardown(code)
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from vscmg.errors import ConfigurationError
+from vscmg.user_cache import temporary_prefix
 
 
 def component_table(system, name: str) -> str:
@@ -19,7 +20,7 @@ def component_table(system, name: str) -> str:
     if name not in system.components:
         raise ConfigurationError(f"'{system.path}' has no component '{name}' "
                                  f"(components: {', '.join(system.components)})")
-    tmp = Path(tempfile.mkdtemp(prefix="vscmg_info_"))
+    tmp = Path(tempfile.mkdtemp(prefix=temporary_prefix("info")))
     try:
         fmu = extract_member(system.path, system.components[name].source, tmp)
         md = read_model_description(str(fmu), validate=False)

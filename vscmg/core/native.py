@@ -71,7 +71,7 @@ def build(directory: str | Path, quiet: bool = True) -> Path | None:
     target = Path(directory) / LIBRARY_NAME
     errors = []
     for cc in compilers():
-        with tempfile.TemporaryDirectory(prefix="vscmg_cc_") as tmp:
+        with tempfile.TemporaryDirectory(prefix=f"vscmg-cc-{os.getpid()}-") as tmp:
             out = Path(tmp) / LIBRARY_NAME
             cmd = [cc, "-O2", "-std=c99", "-fPIC", "-shared", "-o", str(out), str(SOURCE), "-lm"]
             proc = subprocess.run(cmd, capture_output=True, text=True)

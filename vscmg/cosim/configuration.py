@@ -32,6 +32,7 @@ from vscmg.cosim.ssp import (
 )
 from vscmg.errors import ConfigurationError, SspError
 from vscmg.roles import Roles
+from vscmg.user_cache import temporary_prefix
 
 INT32 = (-(2**31), 2**31 - 1)
 """Range of an FMI 2.0 Integer (fmi2Integer is a C int)."""
@@ -82,6 +83,24 @@ def mode_inputs(path: Path) -> list[tuple[str, int, str, tuple[str, ...]]]:
             except ValueError:
                 continue
     return out
+
+
+def _check_member_sizes(where: str, path: Path) -> None:
+    """ConfigurationError where an FMU's member expands to more than MAX_MEMBER_BYTES (what an SSP's
+    members are held to): it would be unpacked for every instance."""
+    import zipfile
+
+    from vscmg.cosim.ssp import MAX_MEMBER_BYTES
+
+    try:
+        with zipfile.ZipFile(path) as z:
+            largest = max(z.infolist(), key=lambda info: info.file_size, default=None)
+    except (OSError, zipfile.BadZipFile):
+        return  # not a zip archive: _describe says so
+    if largest is not None and largest.file_size > MAX_MEMBER_BYTES:
+        raise ConfigurationError(f"{where}: member '{largest.filename}' expands to {largest.file_size / 2**20:.0f} "
+                                 f"MiB, more than the {MAX_MEMBER_BYTES / 2**20:.0f} MiB the workbench unpacks from "
+                                 "an FMU")
 
 
 def connector_kind(kind: str) -> str:
@@ -187,7 +206,7 @@ class SystemSetup:
         self.replacements = {name: str(_resolved(name, p)) for name, p in (replace or {}).items()}
         # (destination component, input) -> (source component, output), one entry per connection
         self.sources = {(dc, di): (sc_, so) for sc_, so, dc, di in self.system.connections}
-        self._tmp = Path(tempfile.mkdtemp(prefix="vscmg_ssp_"))
+        self._tmp = Path(tempfile.mkdtemp(prefix=temporary_prefix("ssp")))
         self._workdir = self._tmp if extract_to is None else Path(extract_to)
         try:
             fmu_paths = {}
@@ -262,6 +281,7 @@ class SystemSetup:
         if not path.is_file():
             kind = "a folder" if path.is_dir() else "not a regular file (a device, a pipe or a socket)"
             raise ConfigurationError(f"--replace {name}={path}: {kind}, not an FMU file")
+        _check_member_sizes(f"--replace {name}={path}", path)
         md = self._describe(name, path, f"--replace {name}={path}")
         variables = {v.name: v for v in md.modelVariables}
         expected_types = {c: connector_kind(t) for c, (_, t) in self.system.components[name].connectors.items()}

@@ -13,7 +13,8 @@ unpacked afresh for each instance into a temporary folder its instance removes, 
 An entry is made in a folder of its own and renamed into place with a ``.complete`` marker
 inside, so a process killed half-way leaves no entry another would use; two processes that
 unpack the same FMU at once both succeed (one rename wins).  At most :data:`CACHE_ENTRIES`
-entries are kept (the least recently used go first), but never one in use: an instance holds a
+entries and :data:`CACHE_BYTES` are kept (the least recently used go first; an FMU larger than
+:data:`CACHE_ENTRY_BYTES` is not kept), but never one in use: an instance holds a
 shared lock on its entry's marker (:class:`Lease`, released when the instance closes or its
 process ends) and pruning removes only entries whose marker it can lock exclusively; an
 instance that finds its entry removed between finding and locking it unpacks it again.
@@ -48,6 +49,11 @@ WORKBENCH_MARK = "resources/vscmg_fmu/build_config.json"
 """The member only FMUs built by the workbench carry (vscmg.system.build)."""
 CACHE_ENTRIES = 64
 """Unpacked FMUs kept in the cache (nine builds of the seven-FMU system and a few more)."""
+CACHE_ENTRY_BYTES = 256 * 2**20
+"""Largest FMU (the uncompressed size of the members it unpacks) kept in the cache; a larger one is
+unpacked afresh for its instance, into a temporary folder the instance removes."""
+CACHE_BYTES = 2 * 2**30
+"""Most bytes the cache keeps, over all entries (the least recently used go first)."""
 COMPLETE = ".complete"
 STALE_S = 3600.0
 """A half-made entry older than this is a killed process's and is removed."""
@@ -106,6 +112,9 @@ def _cached(path: Path, include: Callable[[str], bool], platform: str) -> tuple[
     with zipfile.ZipFile(path) as archive:
         if WORKBENCH_MARK not in archive.namelist():
             return None  # read no further: another tool's FMU may be large
+        size = sum(info.file_size for info in archive.infolist() if include(info.filename))
+    if size > CACHE_ENTRY_BYTES:
+        return None
     with open(path, "rb") as file:
         digest = hashlib.file_digest(file, "sha256").hexdigest()[:32]
     root = cache_folder() / "fmus"
@@ -120,7 +129,7 @@ def _cached(path: Path, include: Callable[[str], bool], platform: str) -> tuple[
     scratch = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=root))
     try:
         extract(str(path), unzipdir=str(scratch), include=include)
-        (scratch / COMPLETE).write_bytes(b"")
+        (scratch / COMPLETE).write_text(str(size), encoding="ascii")  # the entry's size, for _prune
         try:
             os.rename(scratch, folder)
         except OSError:  # another process made it first (or a folder without marker is in the way)
@@ -145,12 +154,21 @@ def _prune(root: Path, keep: Path) -> None:
                 if now - entry.stat().st_mtime > STALE_S:
                     shutil.rmtree(entry, ignore_errors=True)
             elif entry != keep:
-                entries.append(((entry / COMPLETE).stat().st_mtime, entry))
+                marker = entry / COMPLETE
+                text = marker.read_text(encoding="ascii").strip()
+                entries.append((marker.stat().st_mtime, int(text) if text.isdigit() else 0, entry))
         except OSError:  # gone meanwhile, or no marker: not an entry of ours
             continue
-    entries.sort()
-    for _, entry in entries[: max(0, len(entries) + 1 - CACHE_ENTRIES)]:
-        _remove_unused(entry)
+    entries.sort(reverse=True)  # most recently used first: kept while the bounds allow
+    try:
+        text = (keep / COMPLETE).read_text(encoding="ascii").strip()
+        total = int(text) if text.isdigit() else 0
+    except OSError:
+        total = 0
+    for count, (_, size, entry) in enumerate(entries, start=2):
+        total += size
+        if count > CACHE_ENTRIES or total > CACHE_BYTES:
+            _remove_unused(entry)
 
 
 def _remove_unused(entry: Path) -> None:

@@ -19,6 +19,7 @@ from vscmg.cosim.configuration import parse_assignments
 from vscmg.cosim.master import Master, SimulationError
 from vscmg.errors import ConfigurationError
 from vscmg.results.recording import Recorder, Result, SpoolRecorder
+from vscmg.user_cache import temporary_prefix
 
 
 def simulate(master: Master, recorder: Recorder, *, supervised: bool = True, step_timeout: float | None = None,
@@ -84,7 +85,7 @@ def run(
             return master.run(**settings)
         finally:
             master.close()
-    with tempfile.TemporaryDirectory(prefix="vscmg_run_") as tmp:
+    with tempfile.TemporaryDirectory(prefix=temporary_prefix("run")) as tmp:
         recorder = SpoolRecorder(Path(tmp) / "results.spool")
         try:
             result, failed = simulate(master, recorder, step_timeout=step_timeout, **settings)

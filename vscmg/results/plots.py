@@ -6,7 +6,10 @@ import os
 from collections.abc import Callable
 from pathlib import Path
 
-import matplotlib
+from vscmg.user_cache import prepare_matplotlib
+
+prepare_matplotlib()  # before matplotlib reads its configuration folder
+import matplotlib  # noqa: E402
 
 # titles at a fixed height: placed automatically, matplotlib measures every tick label of each panel
 # first (a sixth of a figure's drawing time); no panel has tick labels on top

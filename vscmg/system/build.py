@@ -32,6 +32,7 @@ from vscmg.cosim.pythonfmu_fixes import patch_fmu
 from vscmg.errors import BuildError
 from vscmg.system import workbench
 from vscmg.system.build_options import add_arguments
+from vscmg.user_cache import temporary_prefix
 
 PACKAGE = Path(__file__).resolve().parent.parent
 CORE = PACKAGE / "core"
@@ -139,7 +140,7 @@ def _compile_kernels(directory: Path) -> None:
     runs the Python kernels, a warning says so)."""
     global _COMPILED
     if _COMPILED is None:
-        _COMPILED = tempfile.mkdtemp(prefix="vscmg_kernels_")
+        _COMPILED = tempfile.mkdtemp(prefix=temporary_prefix("kernels"))
         atexit.register(shutil.rmtree, _COMPILED, True)
         native.build(_COMPILED, quiet=False)
     library = Path(_COMPILED) / native.LIBRARY_NAME
@@ -161,7 +162,7 @@ def build_one(model: str, n: int, out: Path) -> Path:
     from pythonfmu.builder import FmuBuilder
 
     bid = bundle_id()
-    with tempfile.TemporaryDirectory(prefix=f"vscmg_{components.slave_module(model)}_") as tmp:
+    with tempfile.TemporaryDirectory(prefix=temporary_prefix(components.slave_module(model))) as tmp:
         staging = Path(tmp)
         script = staging / f"vscmg_{components.slave_module(model)}.py"
         script.write_text(_entry_point(model), encoding="utf-8")
@@ -285,7 +286,7 @@ def add_bytecode(fmu: Path) -> None:
         members = [(info, z.read(info)) for info in z.infolist()]
     names = {info.filename for info, _ in members}
     added = []
-    with tempfile.TemporaryDirectory(prefix="vscmg_pyc_") as tmp:
+    with tempfile.TemporaryDirectory(prefix=temporary_prefix("pyc")) as tmp:
         jobs = []
         for i, (info, data) in enumerate(members):
             if not (info.filename.startswith("resources/") and info.filename.endswith(".py")):

@@ -16,7 +16,7 @@ import pytest
 
 from vscmg.campaigns.campaign import Campaign
 from vscmg.campaigns.study import builtin_studies, expand, load_study
-from vscmg.errors import StudyError
+from vscmg.errors import CampaignError, StudyError
 
 SHORT = """
 name = "short"
@@ -189,12 +189,15 @@ def test_campaign_runs_resumes_and_reruns_what_changed(system_ssp, tmp_path):
 
 @pytest.mark.slow
 def test_a_failing_run_is_recorded_and_the_campaign_goes_on(system_ssp, tmp_path):
-    extra = '[[variant]]\nname = "broken"\nset = { "Controller.k" = -1.0 }\n'
+    # set up and initialised fine (a bad value would stop the study first: test_bad_study), it
+    # diverges in its second step under a 1e308 N m sinusoidal torque
+    extra = ('[[variant]]\nname = "broken"\nset = { "Disturbance.model" = 3, "Disturbance.amplitude[1]" = 1e308, '
+             '"Disturbance.frequency[1]" = 1.0 }\n')
     study = load_study(study_file(tmp_path, SHORT.format(stop=2.0, extra=extra)))
     records = Campaign(study, system_ssp, tmp_path / "out").run(workers=2)
     status = {r.spec.name: r for r in records}
     assert status["baseline"].status == status["k350"].status == "done"
-    assert status["broken"].status == "failed" and "'k'" in status["broken"].error
+    assert status["broken"].status == "failed" and "non-finite" in status["broken"].error
     info = json.loads((tmp_path / "out" / "runs" / "broken" / "run.json").read_text()) if (
         tmp_path / "out" / "runs" / "broken" / "run.json").exists() else None
     assert info is not None and info["status"] == "failed"
@@ -397,19 +400,19 @@ def test_the_settled_fraction_interval_is_the_exact_binomial_one(successes, tria
 def test_a_campaign_run_has_a_step_timeout_unless_the_study_sets_one(system_ssp, tmp_path, monkeypatch):
     """A hung FMU in a study without step_timeout held its worker for ever; every run now gets the
     default (DEFAULT_STEP_TIMEOUT), and a study's own value wins."""
-    from vscmg.campaigns import campaign
+    from vscmg.campaigns import campaign, worker
     from vscmg.cosim import service
 
     seen = []
     real = service.simulate
     monkeypatch.setattr(service, "simulate", lambda *a, step_timeout=None, **k: seen.append(step_timeout) or
                         real(*a, step_timeout=step_timeout, **k))
-    for extra, expected in (("", campaign.DEFAULT_STEP_TIMEOUT), ("step_timeout = 7.5\n", 7.5)):
+    for extra, expected in (("", worker.DEFAULT_STEP_TIMEOUT), ("step_timeout = 7.5\n", 7.5)):
         text = f'name = "timeouts"\nper_run_figures = false\n[base]\nstop = 0.2\n{extra}'
         spec = campaign.Campaign(load_study(study_file(tmp_path, text)), system_ssp, tmp_path / "out").records[0].spec
-        outcome = campaign.execute_run(spec, (campaign.file_digest(system_ssp), system_ssp.read_bytes()), {}, ("npz",))
+        outcome = worker.execute_run(spec, (campaign.file_digest(system_ssp), system_ssp.read_bytes()), {}, ("npz",))
         assert outcome["error"] is None and seen[-1] == expected
-    assert campaign.DEFAULT_STEP_TIMEOUT == 300.0
+    assert worker.DEFAULT_STEP_TIMEOUT == 300.0
 
 
 def test_an_empty_replace_in_a_variant_means_no_replacement(tmp_path):
@@ -429,7 +432,7 @@ def test_an_empty_replace_in_a_variant_means_no_replacement(tmp_path):
 def test_a_study_gives_its_runs_rates_and_a_mode(system_ssp, tmp_path):
     """rates and mode in [base] or a variant reach the run (and its hash only when given: runs made
     before they existed keep theirs)."""
-    from vscmg.campaigns import campaign
+    from vscmg.campaigns import campaign, worker
 
     text = ('name = "rated"\nper_run_figures = false\n[base]\nstop = 1.0\n[[variant]]\nname = "plain"\n'
             '[[variant]]\nname = "slow"\nrates = { Controller = 0.5 }\n'
@@ -439,7 +442,7 @@ def test_a_study_gives_its_runs_rates_and_a_mode(system_ssp, tmp_path):
     assert records["slow"].spec.rates == {"Controller": 0.5} and records["jacobi"].spec.mode == "jacobi"
     assert records["plain"].spec.rates == {} and records["plain"].spec.mode is None
     ssp = (campaign.file_digest(system_ssp), system_ssp.read_bytes())
-    summaries = {name: campaign.execute_run(records[name].spec, ssp, {}, ())["summary"] for name in records}
+    summaries = {name: worker.execute_run(records[name].spec, ssp, {}, ())["summary"] for name in records}
     assert summaries["slow"]["mode"] == "multirate" and summaries["slow"]["rates"] == {"Controller": 0.5}
     assert summaries["jacobi"]["mode"] == "jacobi" and summaries["plain"]["mode"] == "propagate"
     assert len({r.hash for r in records.values()}) == 3
@@ -456,3 +459,28 @@ def test_a_killed_campaigns_scratch_is_removed_by_the_next(system_ssp, tmp_path)
     kept.mkdir()
     c._remove_stale_scratch()
     assert not stale.exists() and kept.is_dir()
+
+
+def test_a_study_from_a_dict_is_checked_like_a_file():
+    study = load_study({"name": "gains", "base": {"stop": 1.0},
+                        "variant": [{"name": f"k{k}", "set": {"Controller.k": k}} for k in (300, 350)]})
+    assert study.name == "gains" and [v["name"] for v in study.variants] == ["k300", "k350"]
+    with pytest.raises(StudyError, match=r"\[\[variant\]\] 1: unknown entry 'nam' \(did you mean 'name'\?\)"):
+        load_study({"variant": [{"nam": "x"}]})
+    with pytest.raises(StudyError, match="load_study takes a built-in study's name, a study file or a dict"):
+        load_study(5)
+
+
+@pytest.mark.parametrize("args, kwargs, words", [
+    (("system.ssp", 5, "out"), {}, "Campaign: ssp must be a path (str or pathlib.Path); got int 5"),
+    (("system.ssp", "system.ssp", None), {}, "Campaign: out must be a path"),
+])
+def test_a_campaign_given_the_wrong_types_says_which_argument(system_ssp, tmp_path, args, kwargs, words):
+    study = {"name": "t", "base": {"stop": 0.5}}
+    with pytest.raises(CampaignError, match=re.escape(words)):
+        Campaign(study, *args[1:], **kwargs)
+    campaign = Campaign(study, system_ssp, tmp_path / "out")
+    for workers in ("two", 0, True):
+        with pytest.raises(CampaignError, match="Campaign.run: workers must be a whole number >= 1 or None"):
+            campaign.run(workers=workers)
+    assert not (tmp_path / "out").exists()

@@ -42,8 +42,10 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import os
 import re
 import tomllib
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -241,18 +243,28 @@ def _tables(where: str, value, header: str) -> list:
     return value
 
 
-def load_study(name_or_file: str | Path) -> Study:
-    """A built-in study by name, or a study file, checked entry by entry against the schema above
-    (StudyError naming the file, the entry and the rule)."""
-    builtin = builtin_studies()
-    path = builtin.get(str(name_or_file)) or Path(name_or_file)
-    if not path.is_file():
-        raise StudyError(f"no study '{name_or_file}': not a file, and the built-in studies are "
-                         f"{', '.join(builtin)}")
-    try:
-        doc = tomllib.loads(path.read_text(encoding="utf-8-sig"))
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
-        raise StudyError(f"study file '{path}': {exc}") from None
+def load_study(source: str | Path | Mapping) -> Study:
+    """A built-in study by name, a study file, or a study's entries as a dict (the TOML file's
+    tables: ``{"name": "k", "variant": [{"name": "a", "set": {"Controller.k": 350}}]}``), checked
+    entry by entry against the schema above (StudyError naming the file, the entry and the rule)."""
+    if isinstance(source, Mapping):
+        doc = dict(source)
+        default_name = "study"
+        path = Path(f"<dict {doc.get('name', default_name)}>")
+    elif isinstance(source, (str, os.PathLike)):
+        builtin = builtin_studies()
+        path = builtin.get(str(source)) or Path(source)
+        default_name = path.stem
+        if not path.is_file():
+            raise StudyError(f"no study '{source}': not a file, and the built-in studies are "
+                             f"{', '.join(builtin)}")
+        try:
+            doc = tomllib.loads(path.read_text(encoding="utf-8-sig"))
+        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+            raise StudyError(f"study file '{path}': {exc}") from None
+    else:
+        raise StudyError(f"load_study takes a built-in study's name, a study file or a dict of its entries; got "
+                         f"{type(source).__name__}")
     where = f"study file '{path}'"
     top = _table(where, doc, TOP_KEYS, f"{where}:")
     base = _table(f"{where}: [base]", doc.get("base", {}), RUN_KEYS)
@@ -266,10 +278,10 @@ def load_study(name_or_file: str | Path) -> Study:
         if v["name"] in names:
             raise StudyError(f"{where}: variant name '{v['name']}' is used twice")
         names.append(v["name"])
-    study = Study(name=top.get("name", path.stem), description=top.get("description", ""), source=path,
+    study = Study(name=top.get("name", default_name), description=top.get("description", ""), source=path,
                   base=base, variants=variants)
     if not re.fullmatch(NAME_PATTERN, study.name) or study.name in (".", ".."):
-        raise StudyError(f"{where}: name: must be a name of letters, digits and _.+- (the file's name '{path.stem}' "
+        raise StudyError(f"{where}: name: must be a name of letters, digits and _.+- (the file's name '{default_name}' "
                          "is used when none is given)")
     if "metrics" in top:
         if not top["metrics"]:

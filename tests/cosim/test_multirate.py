@@ -74,8 +74,8 @@ def test_the_wheels_power_is_the_held_command_of_the_step_before(slow_controller
 def test_rates_are_refused_by_name(system_ssp):
     master = Master(system_ssp)
     try:
-        with pytest.raises(ConfigurationError, match="rate of Controller: a communication step of 0.15 s is not a "
-                                                     "whole multiple of the run's step 0.1 s"):
+        with pytest.raises(ConfigurationError, match=r"rate of Controller \(--rate\): a communication step of 0.15 s "
+                                                     "is not a whole multiple of the run's step 0.1 s"):
             master.multiples(0.1, {"Controller": 0.15})
         with pytest.raises(ConfigurationError, match="rate of 'Thruster': the system has no component 'Thruster'"):
             master.multiples(0.1, {"Thruster": 0.5})
@@ -83,6 +83,13 @@ def test_rates_are_refused_by_name(system_ssp):
             master.multiples(0.1, {"Controller": -0.5})
     finally:
         master.close()
+    hardware = Master(system_ssp, "hardware-realistic")
+    try:  # --step 0.1 on the 1 ms set: it was "the motor is undersized"
+        with pytest.raises(ConfigurationError, match=r"rate of Sensors \(parameter set 'hardware-realistic'\): .* "
+                                                     r"the set's own step is 0.001 s: leave --step out"):
+            hardware.multiples(0.1)
+    finally:
+        hardware.close()
     with pytest.raises(ConfigurationError, match="mode 'propagate' steps every component at the base step; rates were "
                                                  r"given \(Controller every 5 steps\): use mode 'multirate'"):
         run(system_ssp, stop=1.0, rates={"Controller": 0.5}, mode="propagate", supervised=False)

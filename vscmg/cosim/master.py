@@ -142,8 +142,12 @@ class Master:
             ratio = value / step if math.isfinite(value) and value > 0.0 else 0.0
             m = round(ratio)
             if m < 1 or abs(ratio - m) > 1e-9 * ratio:
-                raise ConfigurationError(f"rate of {name}: a communication step of {value:g} s is not a whole multiple "
-                                         f"of the run's step {step:g} s")
+                own = self.setup.system.step
+                origin = ("--rate" if name in (rates or {}) else f"parameter set '{self.setup.parameter_set_name}'")
+                hint = (f"; the set's own step is {own:g} s: leave --step out, or give one that divides "
+                        f"{value:g} s" if origin != "--rate" and own and own != step else "")
+                raise ConfigurationError(f"rate of {name} ({origin}): a communication step of {value:g} s is not a "
+                                         f"whole multiple of the run's step {step:g} s{hint}")
             out[name] = m
         return out
 

@@ -45,3 +45,7 @@ class BuildError(WorkbenchError, RuntimeError):
 
 class PatchError(WorkbenchError, ValueError):
     """The library is not the ELF layout this patch understands."""
+
+
+class Interrupted(WorkbenchError):
+    """The user interrupted a command (SIGINT, SIGTERM) at a point where it writes nothing."""

@@ -282,3 +282,21 @@ def test_a_path_is_printed_as_the_user_typed_it_in_an_ascii_locale(tmp_path):
                           capture_output=True, timeout=120)
     assert proc.returncode == 2
     assert b"'d\xc3\xbcr/none.ssp' not found" in proc.stderr and b"\\udc" not in proc.stderr, proc.stderr
+
+
+@pytest.mark.slow
+def test_a_long_reference_table_stops_at_an_interrupt_and_writes_nothing(system_ssp, tmp_path):
+    """2e6 rows took 70 s, ignored SIGINT and SIGTERM, and wrote the table anyway."""
+    import signal
+    import time
+
+    proc = subprocess.Popen([sys.executable, "-m", "vscmg", "reference-table", str(system_ssp), "-p",
+                             "tracking-controller1", "--stop", "1999", "--step", "0.001", "--out", "big.csv"],
+                            cwd=tmp_path, stderr=subprocess.PIPE, text=True)
+    time.sleep(3.0)  # set up and computing
+    sent = time.monotonic()
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert time.monotonic() - sent < 10.0  # at the next 4096 points, or the next 65536 rows written
+    assert proc.returncode == 130 and err.strip().endswith("vscmg: interrupted (SIGTERM); no table written"), err
+    assert list(tmp_path.iterdir()) == []

@@ -298,14 +298,17 @@ def cmd_compare(args, interrupts: Interrupts) -> int:
 
 def cmd_reference_table(args, interrupts: Interrupts) -> int:
     from vscmg.cosim.configuration import parse_assignments
-    from vscmg.errors import ConfigurationError, OutputError
+    from vscmg.errors import ConfigurationError, Interrupted, OutputError
     from vscmg.results.output import check_file_target
     from vscmg.system.reference_table import export_reference
 
     try:
         out = check_file_target(args.out, overwrite=args.overwrite)
         path = export_reference(args.ssp, out, args.stop, args.step, args.parameters,
-                                parse_assignments(args.set), args.start)
+                                parse_assignments(args.set), args.start, should_stop=interrupts.is_set)
+    except Interrupted:
+        print(f"vscmg: interrupted ({interrupts.received}); no table written", file=sys.stderr)
+        return INTERRUPTED
     except (ConfigurationError, OutputError, ValueError) as exc:
         return _fail(str(exc))
     print(f"wrote {path}")

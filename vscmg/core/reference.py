@@ -9,6 +9,7 @@ last point.
 from __future__ import annotations
 
 import bisect
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -181,12 +182,19 @@ class TableReference:
 
 
 def write_reference_table(path: str, time: np.ndarray, beta_r: np.ndarray, omega_r: np.ndarray,
-                          omega_r_dot: np.ndarray, P_ref: np.ndarray | None = None) -> None:
-    """Write a reference table that ``TableReference.from_csv`` reads back."""
+                          omega_r_dot: np.ndarray, P_ref: np.ndarray | None = None,
+                          between_chunks: Callable[[], None] | None = None) -> None:
+    """Write a reference table that ``TableReference.from_csv`` reads back; ``between_chunks()``
+    is called after every 65536 rows (it may raise to stop the writing: an interrupt)."""
     columns = list(TABLE_COLUMNS) + (["P_ref"] if P_ref is not None else [])
     parts = [time[:, None], beta_r, omega_r, omega_r_dot] + ([P_ref[:, None]] if P_ref is not None else [])
-    np.savetxt(path, np.hstack(parts), delimiter=",", header=header_line(columns).rstrip("\n"), comments="",
-               fmt="%.17g")
+    table = np.hstack(parts)
+    with open(path, "w", encoding="utf-8", newline="") as f:
+        f.write(header_line(columns))
+        for first in range(0, len(table), 65536):
+            np.savetxt(f, table[first:first + 65536], delimiter=",", fmt="%.17g")
+            if between_chunks is not None:
+                between_chunks()
 
 
 @dataclass(frozen=True)

@@ -8,7 +8,7 @@ Reference.table=iridium.csv`` (and ``Reference.power_mode=table`` for its P_ref)
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +17,7 @@ from vscmg.core.reference import write_reference_table
 from vscmg.cosim.fmi import FmuError, Slave
 from vscmg.cosim.master import Master, initialization_message
 from vscmg.cosim.schedule import experiment_grid
-from vscmg.errors import ConfigurationError
+from vscmg.errors import ConfigurationError, Interrupted
 from vscmg.results.output import write_atomic
 
 MAX_ROWS = 2_000_000
@@ -34,8 +34,15 @@ def export_reference(
     overrides: Mapping[str, object] | None = None,
     start: float = 0.0,
     component: str = "Reference",
+    should_stop: Callable[[], bool] | None = None,
 ) -> Path:
-    """Step the system's Reference component alone on [start, stop] and write its table."""
+    """Step the system's Reference component alone on [start, stop] and write its table;
+    Interrupted (nothing written) as soon as ``should_stop()`` is true."""
+
+    def check() -> None:
+        if should_stop is not None and should_stop():
+            raise Interrupted("interrupted: no table written")
+
     grid = experiment_grid(start, stop, step)
     if grid.steps + 1 > MAX_ROWS:
         raise ConfigurationError(f"--stop {grid.stop:g} --step {grid.step:g} is a table of {grid.steps + 1:.3g} rows; "
@@ -58,6 +65,8 @@ def export_reference(
             vrs = ref.value_references(names)
             rows = np.empty((grid.steps + 1, len(names)))
             for k in range(grid.steps + 1):
+                if k % 4096 == 0:
+                    check()
                 if k:
                     ref.do_step(grid.start + (k - 1) * grid.step, grid.step)
                 rows[k] = ref.get_real(vrs)
@@ -65,4 +74,4 @@ def export_reference(
         master.close()
     times = grid.start + grid.step * np.arange(grid.steps + 1)
     return write_atomic(Path(out), lambda tmp: write_reference_table(
-        str(tmp), times, rows[:, :4], rows[:, 4:7], rows[:, 7:10], rows[:, 10]))
+        str(tmp), times, rows[:, :4], rows[:, 4:7], rows[:, 7:10], rows[:, 10], between_chunks=check))

@@ -70,6 +70,13 @@ def test_compare_overlays_runs(system_ssp, tmp_path):
     assert done.returncode == 0, done.stderr
     assert (tmp_path / "cmp" / "compare_response.png").stat().st_size > 10000
     assert (tmp_path / "cmp" / "compare_inputs.png").stat().st_size > 10000
+    # a folder the user named keeps its earlier comparison unless --overwrite
+    before = (tmp_path / "cmp" / "compare_response.png").read_bytes()
+    again = vscmg("compare", "law2", "law1", "--out", "cmp", cwd=tmp_path)
+    assert again.returncode == 2 and "'cmp' already holds results; choose another --out or pass --overwrite" \
+        in again.stderr
+    assert (tmp_path / "cmp" / "compare_response.png").read_bytes() == before
+    assert vscmg("compare", "law2", "law1", "--out", "cmp", "--overwrite", cwd=tmp_path).returncode == 0
     # a run without the Controller's channels (another controller swapped in) is said, not drawn silently
     from numpy.lib import recfunctions
 

@@ -6,6 +6,15 @@ from __future__ import annotations
 import signal
 import sys
 
+INTERRUPTED = 130
+"""Exit status of a command stopped by SIGINT or SIGTERM (results up to then are written)."""
+
+
+def fail(message: str, code: int = 2) -> int:
+    """Print ``vscmg: error: MESSAGE`` as one line on stderr; returns the exit status ``code``."""
+    print(f"vscmg: error: {' '.join(str(message).split())}", file=sys.stderr)
+    return code
+
 
 class Interrupts:
     """SIGINT and SIGTERM only set a flag while a command runs: the master polls it at every

@@ -9,16 +9,13 @@ import sys
 from pathlib import Path
 
 from vscmg import __version__
-from vscmg.cli.console import Interrupts, Progress, print_progress
+from vscmg.cli.console import INTERRUPTED, Interrupts, Progress
+from vscmg.cli.console import fail as _fail
+from vscmg.cli.study import cmd_study
 from vscmg.cli.tables import component_table
 
-INTERRUPTED = 130
-"""Exit status of a command stopped by SIGINT or SIGTERM (results up to then are written)."""
-
-
-def _fail(message: str, code: int = 2) -> int:
-    print(f"vscmg: error: {' '.join(str(message).split())}", file=sys.stderr)
-    return code
+COMPARE_FOLDER = "results/compare"
+COMPARE_FILES = ("compare_response.png", "compare_inputs.png")
 
 
 def _replacements(items: list[str]) -> dict[str, str]:
@@ -173,96 +170,10 @@ def _write_run(result, folder, args, progress: Progress, interrupts: Interrupts,
     progress.done()
 
 
-def _system_for_units(ssp: Path, units: int, out: Path) -> Path:
-    """The SSP for n units: the given one for 4, else built (once) into DIR/.fmus<n>/system.ssp."""
-    if units == 4:
-        return ssp
-    from vscmg.system.build import build_all, build_ssp
-
-    target = out / f".fmus{units}"
-    fmus = build_all(target, n=units, quiet=True)
-    return build_ssp(fmus, target / "system.ssp", n=units, quiet=True)
-
-
 def cmd_build_fmus(args, interrupts: Interrupts) -> int:
     from vscmg.system.build import run
 
     return run(args, Path())
-
-
-def cmd_study(args, interrupts: Interrupts) -> int:
-    from vscmg.campaigns.campaign import Campaign
-    from vscmg.campaigns.cluster import check_scheduler_address, worker_count
-    from vscmg.campaigns.study import check_against_system, load_study
-    from vscmg.cosim.ssp import read_all_structures
-    from vscmg.errors import CampaignError, ConfigurationError, OutputError, SspError, StudyError
-    from vscmg.results.files import SUMMARY_METRICS
-    from vscmg.results.output import OutputFolder
-
-    folder = campaign = None
-    try:
-        study = load_study(args.study)
-        out = Path(args.out or Path("results") / "studies" / study.name)
-        ssp = Path(args.ssp)
-        if not ssp.is_file():
-            return _fail(f"'{ssp}': no such SSP file (build it with: vscmg build-fmus)")
-        system = read_all_structures(ssp)
-        check_against_system(study, system, SUMMARY_METRICS)  # before anything is built or written
-        workers, note = worker_count(args.workers) if not args.scheduler else (None, None)
-        if args.scheduler:
-            check_scheduler_address(args.scheduler)
-        # the folder is this command's while it runs (a second study into it stops here); it may hold
-        # an earlier campaign's runs, which this one continues
-        folder = OutputFolder.claim(out, out, files=(), marker=None)
-        units = {int(v.get("units", study.base.get("units", 4))) for v in study.variants}
-        others = {n: _system_for_units(ssp, n, out) for n in units if n != 4}
-        campaign = Campaign(study, ssp, out, others, checked_system=system)
-        if note:
-            print(f"vscmg: warning: {note}", file=sys.stderr)
-        where = args.scheduler or f"{workers} local workers"
-
-        def started(todo: int) -> None:
-            if not args.quiet:
-                print(f"study {study.name}: {todo} runs into {out} on {where}", file=sys.stderr)
-
-        records = campaign.run(workers=workers, scheduler=args.scheduler, on_start=started,
-                               progress=None if args.quiet else print_progress, should_stop=interrupts.is_set)
-    except (StudyError, SspError, ConfigurationError, CampaignError, OutputError, ValueError) as exc:
-        if folder is not None:
-            folder.abandon()  # the lock, and the folder itself if this command made it and it stayed empty
-        return _fail(str(exc))
-    except OSError as exc:  # writing the campaign's files (a full disk, a folder made read-only)
-        if folder is not None:
-            folder.release()
-        records = campaign.records if campaign is not None else []
-        finished = sum(r.status in ("done", "skipped") for r in records)
-        kept = (f" after {finished} of {len(records)} runs; the finished runs are kept: free some space and rerun the "
-                "same command to run the rest" if records else "")
-        return _fail(f"cannot write the study's files in '{out}': {exc.strerror or exc}"
-                     + (f" ('{exc.filename}')" if getattr(exc, "filename", None) else "") + kept)
-    folder.release()
-    done = sum(r.status in ("done", "skipped") for r in records)
-    failed = sum(r.status == "failed" for r in records)
-    skipped = sum(r.status == "skipped" for r in records)
-    print(f"study {study.name}: {done} of {len(records)} runs finished ({skipped} from an earlier run), {failed} "
-          f"failed; {out / 'summary.csv'}, {out / 'summary.md'}", file=sys.stderr)
-    for reason, names in _failure_reasons(records).items():
-        shown = ", ".join(names[:3]) + (f" and {len(names) - 3} more" if len(names) > 3 else "")
-        print(f"vscmg: {len(names)} run(s) failed: {reason} ({shown})", file=sys.stderr)
-    if interrupts.is_set():
-        print(f"vscmg: interrupted ({interrupts.received}); rerun the same command to continue", file=sys.stderr)
-        return INTERRUPTED
-    return 1 if failed else 0
-
-
-def _failure_reasons(records) -> dict[str, list[str]]:
-    """The failed runs grouped by the first line of their error, most frequent first."""
-    groups: dict[str, list[str]] = {}
-    for rec in records:
-        if rec.status == "failed":
-            reason = (rec.error or "no reason recorded").strip().splitlines()[0][:300]
-            groups.setdefault(reason, []).append(rec.spec.name)
-    return dict(sorted(groups.items(), key=lambda item: -len(item[1])))
 
 
 def cmd_compare(args, interrupts: Interrupts) -> int:
@@ -275,8 +186,11 @@ def cmd_compare(args, interrupts: Interrupts) -> int:
         return _fail(f"--labels needs {len(args.runs)} names, got {len(labels)}")
     try:
         results = [load_result(p) for p in args.runs]
-        folder = OutputFolder.claim(args.out, args.out, overwrite=True,
-                                    files=("compare_response.png", "compare_inputs.png"), marker="")
+        # the default folder is the command's own; a folder the user names keeps earlier figures
+        # unless --overwrite
+        own = args.overwrite or args.out == COMPARE_FOLDER
+        folder = OutputFolder.claim(args.out, args.out, overwrite=own, files=COMPARE_FILES,
+                                    marker="" if own else COMPARE_FILES[0])
     except (FileNotFoundError, OutputError, ValueError, OSError) as exc:
         return _fail(str(exc))
     for label, result in zip(labels, results, strict=True):  # a channel one run lacks is drawn without it
@@ -415,7 +329,10 @@ def build_parser() -> argparse.ArgumentParser:
     compare = sub.add_parser("compare", help="overlay runs channel by channel (thesis Figs. 6.3/6.4)")
     compare.add_argument("runs", nargs="+", metavar="RUN", help="run folders written by 'vscmg run'")
     compare.add_argument("--labels", nargs="+", help="legend names (default: folder names)")
-    compare.add_argument("--out", "-o", default="results/compare", help="output folder (default results/compare)")
+    compare.add_argument("--out", "-o", default=COMPARE_FOLDER, help=f"output folder (default {COMPARE_FOLDER}, "
+                         "whose figures each comparison replaces)")
+    compare.add_argument("--overwrite", action="store_true", help="replace the figures of an earlier comparison in "
+                         "the --out folder")
     compare.set_defaults(func=cmd_compare)
 
     table = sub.add_parser("reference-table", help="write a Reference's output as a table that mode 'table' reads")

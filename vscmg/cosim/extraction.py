@@ -38,7 +38,7 @@ from pathlib import Path
 
 from fmpy import extract
 
-from vscmg.user_cache import cache_folder
+from vscmg.user_cache import cache_folder, temporary_prefix
 
 try:
     import fcntl
@@ -105,7 +105,8 @@ def unpacked(path: Path, include: Callable[[str], bool], platform: str) -> tuple
         if cached is not None:
             folder, lease = cached
             return str(folder), lease
-    return extract(str(path), include=include), None
+    # a folder named by this process: removed by its instance, or by a later command after a kill -9
+    return extract(str(path), unzipdir=tempfile.mkdtemp(prefix=temporary_prefix("fmu")), include=include), None
 
 
 def _cached(path: Path, include: Callable[[str], bool], platform: str) -> tuple[Path, Lease] | None:

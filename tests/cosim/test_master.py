@@ -222,3 +222,18 @@ def test_the_python_api_says_what_it_takes(system_ssp):
         run(system_ssp, stop=0.2, set=5)
     with pytest.raises(TypeError, match="summarize takes the Result of a run .* got dict"):
         summarize({"time": [0.0]})
+
+
+@pytest.mark.parametrize("supervised", [False, True])
+def test_a_python_run_larger_than_memory_is_refused_before_it_starts(system_ssp, supervised):
+    """Supervised, the spool was only held to the disk's free space and then read into memory whole."""
+    import time
+
+    from vscmg.cosim.service import run
+    from vscmg.errors import ConfigurationError
+
+    started = time.monotonic()
+    with pytest.raises(ConfigurationError, match=r"the run would record 30000001 rows x \d+ columns = [\d.]+ GiB, "
+                                                 r"more than the 8 GiB kept in memory"):
+        run(system_ssp, stop=3e6, supervised=supervised)
+    assert time.monotonic() - started < 30.0  # refused at the start, not after hours of stepping

@@ -18,7 +18,7 @@ from vscmg.cosim import supervisor
 from vscmg.cosim.configuration import parse_assignments
 from vscmg.cosim.master import Master, SimulationError
 from vscmg.errors import ConfigurationError
-from vscmg.results.recording import Recorder, Result, SpoolRecorder
+from vscmg.results.recording import MemoryRecorder, Recorder, Result, SpoolRecorder
 from vscmg.user_cache import temporary_prefix
 
 
@@ -86,7 +86,7 @@ def run(
         finally:
             master.close()
     with tempfile.TemporaryDirectory(prefix=temporary_prefix("run")) as tmp:
-        recorder = SpoolRecorder(Path(tmp) / "results.spool")
+        recorder = SpoolRecorder(Path(tmp) / "results.spool", max_bytes=MemoryRecorder.MAX_BYTES)  # read back whole
         try:
             result, failed = simulate(master, recorder, step_timeout=step_timeout, **settings)
             result = Result(np.array(result.data), result.meta)  # in memory: the spool goes with the folder

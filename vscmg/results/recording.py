@@ -108,8 +108,12 @@ class SpoolRecorder(Recorder):
 
     streaming = True
 
-    def __init__(self, path: str | Path, on_open: Callable[[list[str], Path], None] | None = None):
+    def __init__(self, path: str | Path, on_open: Callable[[list[str], Path], None] | None = None,
+                 max_bytes: int | None = None):
+        """``max_bytes``: the most the table may take (a spool read back into memory whole: the
+        Python API's run); None: as much as the disk holds."""
         self.path = Path(path)
+        self.max_bytes = max_bytes
         self._file = None
         self.rows = 0
         self.on_open = on_open  # told (columns, path) once the file exists (vscmg.results.writer follows it)
@@ -117,6 +121,11 @@ class SpoolRecorder(Recorder):
     def open(self, columns: list[str], max_rows: int) -> None:
         super().open(columns, max_rows)
         need = max_rows * len(columns) * 8
+        if self.max_bytes is not None and need > self.max_bytes:
+            raise MemoryError(
+                f"the run would record {max_rows} rows x {len(columns)} columns = {need / 2**30:.1f} GiB, more than "
+                f"the {self.max_bytes / 2**30:.0f} GiB kept in memory; record less often (output interval) or "
+                "spool to disk (vscmg run does)")
         free = shutil.disk_usage(self.path.parent).free
         if need > free:
             from vscmg.results.output import human_size

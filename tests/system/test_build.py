@@ -184,3 +184,13 @@ def test_the_build_leaves_nothing_in_tmpdir(tmp_path):
     assert done.returncode == 0, done.stderr
     assert (tmp_path / "fmus" / "Disturbance.fmu").is_file()
     assert sorted(p.name for p in scratch.iterdir()) == []
+
+
+def test_a_cluster_beyond_the_built_range_is_refused_before_anything_is_written(tmp_path):
+    """--vscmgs 1000000 built the first FMUs, then ended in a traceback from the variable table."""
+    from vscmg.errors import BuildError
+    from vscmg.system.build import MAX_UNITS, build_all
+
+    with pytest.raises(BuildError, match=rf"--vscmgs {MAX_UNITS + 1}: at most {MAX_UNITS} units are built"):
+        build_all(tmp_path / "fmus", n=MAX_UNITS + 1)
+    assert not (tmp_path / "fmus").exists()

@@ -317,11 +317,18 @@ def stamp(model: str, n: int) -> str:
     return _digest(sources, f"n={n};pythonfmu={pythonfmu.__version__};python={sys.implementation.cache_tag}")
 
 
+MAX_UNITS = 64
+"""Most VSCMG units an FMU is built for (nothing is written for more)."""
+
+
 def build_all(out: Path, n: int = 4, models: list[str] | None = None, force: bool = False,
               quiet: bool = False) -> dict[str, Path]:
     """Build (or keep, when up to date) the FMUs; returns model name -> FMU path."""
     if n < 3:
         raise BuildError(f"--vscmgs must be at least 3 for 3-axis control, got {n}")
+    if n > MAX_UNITS:
+        raise BuildError(f"--vscmgs {n}: at most {MAX_UNITS} units are built (clusters fly 4 to 6; each unit adds some "
+                         "30 variables to an FMU, whose count is bounded)")
     for model in models or ():
         if model not in FMUS:
             raise BuildError(f"unknown FMU '{model}'; known: {', '.join(FMUS)}")

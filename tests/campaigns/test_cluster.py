@@ -56,6 +56,13 @@ def test_a_malformed_scheduler_address_is_one_clear_error(address):
         check_scheduler_address(address)
 
 
+@pytest.mark.parametrize("address, expected", [("tcp://10.0.0.2:8786", ("10.0.0.2", 8786)),
+                                               ("127.0.0.1:18786", ("127.0.0.1", 18786)),  # Dask's default scheme
+                                               ("tls://[::1]:8786", ("::1", 8786))])
+def test_the_address_forms_dask_takes_are_taken(address, expected):
+    assert check_scheduler_address(address) == expected
+
+
 @pytest.mark.slow
 def test_a_script_without_the_main_guard_is_told_what_to_write(system_ssp, tmp_path):
     """Each spawned worker imports the script again and starts a campaign of its own: 161 lines of

@@ -30,13 +30,14 @@ def worker_count(requested: int | None) -> tuple[int, str | None]:
 
 
 def check_scheduler_address(address: str) -> tuple[str, int]:
-    """(host, port) of a ``tcp://HOST:PORT`` (or tls://) scheduler address; CampaignError otherwise."""
+    """(host, port) of a scheduler address as Dask takes it: ``tcp://HOST:PORT``, ``tls://HOST:PORT``
+    or ``HOST:PORT`` (TCP); CampaignError otherwise."""
     import re
 
-    m = re.fullmatch(r"(tcp|tls)://(\[[^\]]+\]|[^:/\s]+):(\d{1,5})", address)
+    m = re.fullmatch(r"(?:(tcp|tls)://)?(\[[^\]]+\]|[^:/\s]+):(\d{1,5})", address)
     if not m or not 0 < int(m.group(3)) < 65536:
-        raise CampaignError(f"--scheduler '{address}': not a Dask scheduler address (expected tcp://HOST:PORT, "
-                            "e.g. tcp://127.0.0.1:8786)")
+        raise CampaignError(f"--scheduler '{address}': not a Dask scheduler address (expected tcp://HOST:PORT or "
+                            "HOST:PORT, e.g. tcp://127.0.0.1:8786)")
     return m.group(2).strip("[]"), int(m.group(3))
 
 

@@ -222,6 +222,13 @@ def test_the_python_api_says_what_it_takes(system_ssp):
         run(system_ssp, stop=0.2, set=5)
     with pytest.raises(TypeError, match="summarize takes the Result of a run .* got dict"):
         summarize({"time": [0.0]})
+    for kwargs, words in ((dict(ssp=5), r"ssp= takes the path of an SSP archive, got int 5"),
+                          (dict(replace=["x"]), r"replace= takes a mapping .* got list \['x'\]"),
+                          (dict(rates=[1]), r"rates= takes a mapping .* got list \[1\]")):
+        with pytest.raises(ConfigurationError, match=words):
+            run(**{"ssp": system_ssp, "stop": 0.2, **kwargs})
+    with pytest.raises(ConfigurationError, match="--replace Controller=nothere.fmu: file not found"):
+        run(system_ssp, stop=0.2, replace=["Controller=nothere.fmu"])  # strings, as on the command line
 
 
 @pytest.mark.parametrize("supervised", [False, True])

@@ -8,6 +8,7 @@ Where the platform cannot fork, the run is in this process.
 
 from __future__ import annotations
 
+import os
 import tempfile
 from collections.abc import Callable, Mapping
 from pathlib import Path
@@ -77,6 +78,16 @@ def run(
     else:
         raise ConfigurationError(f"set= takes a mapping {{'Controller.k': 350}} or strings ['Controller.k=350'], "
                                  f"got {type(set).__name__} {set!r:.80}")
+    if not isinstance(ssp, (str, os.PathLike)):
+        raise ConfigurationError(f"ssp= takes the path of an SSP archive, got {type(ssp).__name__} {ssp!r:.60}")
+    if isinstance(replace, (list, tuple)) and all(isinstance(item, str) and "=" in item for item in replace):
+        replace = dict(item.split("=", 1) for item in replace)
+    if replace is not None and not isinstance(replace, Mapping):
+        raise ConfigurationError(f"replace= takes a mapping {{'Controller': 'my.fmu'}} or strings "
+                                 f"['Controller=my.fmu'], got {type(replace).__name__} {replace!r:.80}")
+    if rates is not None and not isinstance(rates, Mapping):
+        raise ConfigurationError(f"rates= takes a mapping {{'Controller': 0.1}} (component: step [s]), got "
+                                 f"{type(rates).__name__} {rates!r:.80}")
     master = Master(ssp, parameters, overrides, replace)
     settings = {"stop_time": stop, "step": step, "output_interval": output_interval, "mode": mode,
                 "progress": progress, "rates": rates, "real_time": real_time}

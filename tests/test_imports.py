@@ -62,3 +62,17 @@ def test_plots_imported_frozen_draw_the_same_figure(tmp_path):
     run_python(draw.format(frozen=False, name="plain"), tmp_path)
     frozen, plain = (tmp_path / "frozen.png").read_bytes(), (tmp_path / "plain.png").read_bytes()
     assert len(frozen) > 10000 and frozen == plain
+
+
+@pytest.mark.slow
+def test_a_single_run_needs_no_dask(system_ssp, tmp_path):
+    """Dask is for campaigns: a run from Python, with its files and figures, imports none of it."""
+    out = run_python(f"""
+        import sys
+        import vscmg
+        from vscmg.results.writer import write_run
+        result = vscmg.run({str(system_ssp)!r}, stop=0.5)
+        write_run(result, {str(tmp_path / 'run')!r}, "short", True)
+        print(sorted(m for m in sys.modules if m.split(".")[0] in ("dask", "distributed")))
+    """, tmp_path)
+    assert out.strip() == "[]"

@@ -21,7 +21,7 @@ def installed(tmp_path_factory) -> Path:
     # a copy of the sources: setuptools writes build/ and *.egg-info into the tree it builds
     ignore = shutil.ignore_patterns("__pycache__", "*.pyc", "_kernels.*", "*.egg-info", "build")
     source.mkdir()
-    for name in ("pyproject.toml", "README.md"):
+    for name in ("pyproject.toml", "README.md", "LICENSE"):
         shutil.copy2(ROOT / name, source / name)
     for name in ("vscmg", "components"):
         shutil.copytree(ROOT / name, source / name, ignore=ignore)
@@ -31,8 +31,14 @@ def installed(tmp_path_factory) -> Path:
     wheel = next(wheels.glob("vscmg_workbench-*.whl"))
     with zipfile.ZipFile(wheel) as z:
         names = set(z.namelist())
+        info = next(n.rsplit("/", 1)[0] for n in names if n.endswith(".dist-info/METADATA"))
+        metadata = z.read(f"{info}/METADATA").decode()
+        license_text = next((z.read(n).decode() for n in names if n.startswith(info) and n.endswith("LICENSE")), "")
     assert {"vscmg/components/plant.py", "vscmg/fmu/slave.py", "vscmg/system/build.py", "vscmg/core/kernels.c",
             "vscmg/campaigns/studies/three-actuators.toml"} <= names
+    # the metadata a user sees with pip show, and the licence the wheel carries
+    assert license_text.startswith("MIT License") and "Classifier: License :: OSI Approved :: MIT License" in metadata
+    assert "Provides-Extra: analysis" in metadata and "Requires-Dist: lxml" in metadata
     done = subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(target),
                            str(wheel)], capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr

@@ -168,6 +168,7 @@ class Campaign:
             self._remove_stale_scratch()
             self.write_tables()
             if not todo:
+                self.write_tables(final=True)
                 self.figures()
                 return self.records
             shipped = {}
@@ -223,7 +224,7 @@ class Campaign:
                 client.close()
             if cluster is not None:
                 close_local(cluster)
-        self.write_tables()
+        self.write_tables(final=True)
         if not (should_stop is not None and should_stop()):
             self.figures()
         return self.records
@@ -244,11 +245,23 @@ class Campaign:
                      lambda tmp: Path(tmp).write_text(json.dumps(info, indent=1, default=str, allow_nan=False)))
 
     # -- tables and figures -------------------------------------------------------------------
+    def parameter_columns(self) -> list[str]:
+        """The parameters the study sets, sweeps or disperses (``Component.variable`` names, in the
+        order they first appear): one column each in the summary tables."""
+        seen: dict[str, None] = {}
+        for rec in self.records:
+            for name in rec.spec.overrides:
+                seen.setdefault(name, None)
+        return list(seen)
+
     def rows(self) -> list[dict]:
         out = []
+        parameters = self.parameter_columns()
         for rec in self.records:
             row = {"run": rec.spec.name, "variant": rec.spec.variant, "status": rec.status,
                    "overrides": rec.spec.describe()}
+            for name in parameters:
+                row[name] = _number_or_text(rec.spec.overrides.get(name, ""))
             for m in self.study.metrics:
                 value = rec.summary.get(m)
                 row[m] = "" if value is None else value
@@ -256,9 +269,25 @@ class Campaign:
             out.append(row)
         return out
 
-    def write_tables(self) -> None:
+    def to_pandas(self):
+        """The summary table as a pandas DataFrame indexed by run: variant, status, one column per
+        parameter the study sets, sweeps or disperses, each metric, the error."""
+        import pandas as pd
+
         rows = self.rows()
-        columns = ["run", "variant", "status", "overrides", *self.study.metrics, "error"]
+        frame = pd.DataFrame(rows, columns=self.table_columns()).set_index("run")
+        for m in self.study.metrics:  # "" marks a missing value in the CSV; here it is NaN or None
+            frame[m] = frame[m].replace("", None)
+        return frame
+
+    def table_columns(self) -> list[str]:
+        return ["run", "variant", "status", "overrides", *self.parameter_columns(), *self.study.metrics, "error"]
+
+    def write_tables(self, final: bool = False) -> None:
+        """summary.csv, summary.md (and statistics.csv); with ``final``, also summary.parquet where
+        pandas and pyarrow are installed (the ``analysis`` extra)."""
+        rows = self.rows()
+        columns = self.table_columns()
         buf = io.StringIO()
         writer = csv.DictWriter(buf, fieldnames=columns, extrasaction="ignore")
         writer.writeheader()
@@ -267,6 +296,9 @@ class Campaign:
         write_atomic(self.out / "summary.md", lambda tmp: Path(tmp).write_text(self.markdown(rows), encoding="utf-8"))
         if self.study.runs is not None:
             self.write_statistics()
+        if final and _parquet_available():
+            frame = self.to_pandas()
+            write_atomic(self.out / "summary.parquet", lambda tmp: frame.to_parquet(tmp, engine="pyarrow"))
 
     def write_statistics(self) -> None:
         """statistics.csv: one row per numeric metric over the finished runs."""
@@ -375,6 +407,21 @@ class Campaign:
                 paths.append(plots.histogram_figure(values, f"{self.study.name}: {len(finished)} runs",
                                                     self.out / "histograms.png"))
         return paths
+
+
+def _number_or_text(text: str):
+    """A parameter's value as the table shows it: a number where it is one, else its text."""
+    try:
+        value = float(text)
+    except (TypeError, ValueError):
+        return text
+    return int(value) if value.is_integer() and "." not in str(text) and "e" not in str(text).lower() else value
+
+
+def _parquet_available() -> bool:
+    import importlib.util
+
+    return all(importlib.util.find_spec(name) is not None for name in ("pandas", "pyarrow"))
 
 
 def _fmt(value) -> str:

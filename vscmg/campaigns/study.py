@@ -211,7 +211,7 @@ RUN_OUTPUTS = ("npz", "mat", "csv", "figures")
 OUTPUTS = _Check(f"an array of {', '.join(RUN_OUTPUTS)} (summary.json is always written)",
                  lambda v: isinstance(v, list) and all(x in RUN_OUTPUTS for x in v), tuple)
 TOP_KEYS = {"name": NAME, "description": TEXT, "per_run_figures": BOOL, "outputs": OUTPUTS, "metrics": STRINGS,
-            "base": None, "variant": None, "montecarlo": None, "figure": None}
+            "base": None, "variant": None, "montecarlo": None, "figure": None, "sweep": None}
 
 
 def _unknown(where: str, table: dict, known) -> None:
@@ -278,6 +278,10 @@ def load_study(source: str | Path | Mapping) -> Study:
         if v["name"] in names:
             raise StudyError(f"{where}: variant name '{v['name']}' is used twice")
         names.append(v["name"])
+    if "sweep" in doc:  # each variant once per point of the sweep (vscmg.campaigns.sweeps)
+        from vscmg.campaigns.sweeps import swept_variants
+
+        variants = swept_variants(where, doc["sweep"], variants, implicit="variant" not in doc)
     study = Study(name=top.get("name", default_name), description=top.get("description", ""), source=path,
                   base=base, variants=variants)
     if not re.fullmatch(NAME_PATTERN, study.name) or study.name in (".", ".."):

@@ -261,6 +261,10 @@ class Master:
             "roles": setup.roles.to_dict(),
             "feedthrough_delay": algorithms.algorithm(mode).feedthrough_delay,
             "rates": {name: m * grid.step for name, m in self._multiples.items() if m != 1},
+            "signals": {"time": {"unit": "s", "description": "Simulation time [s]"},
+                        **{f"{name}.{v.name}": {"unit": v.unit or "", "description": v.description or ""}
+                           for name, md in setup.descriptions.items() for v in md.modelVariables
+                           if v.causality == "output"}},
         }
 
     def _instantiate(self, start_time: float, stop_time: float) -> list[str]:

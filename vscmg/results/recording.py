@@ -9,6 +9,7 @@ in memory, not the table.
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 from collections.abc import Callable
@@ -42,6 +43,56 @@ class Result:
     def vector(self, component: str, base: str, indices) -> np.ndarray:
         """Columns ``component.base[i]`` for i in indices, stacked (rows x len(indices))."""
         return np.column_stack([self.data[f"{component}.{base}[{i}]"] for i in indices])
+
+    def select(self, columns=None) -> list[str]:
+        """The columns named by ``columns`` (None: all but ``time``), in the run's order: each item
+        a column (``Plant.beta[1]``), a signal (``Plant.beta``: its elements) or a component
+        (``Plant``: its outputs); KeyError naming an item that matches nothing."""
+        names = [c for c in self.columns if c != "time"]
+        if columns is None:
+            return names
+        if isinstance(columns, str):
+            columns = [columns]
+        chosen: list[str] = []
+        for item in columns:
+            found = [c for c in names if c == item or c.startswith(item + "[") or c.startswith(item + ".")]
+            if not found:
+                raise KeyError(f"no column, signal or component '{item}' in this result (columns look like "
+                               f"{names[0] if names else 'none'})")
+            chosen.extend(c for c in found if c not in chosen)
+        return [c for c in names if c in chosen]
+
+    def signal_info(self, column: str) -> dict[str, str]:
+        """``{"unit": ..., "description": ...}`` of a column, as its FMU declares it ("" unknown)."""
+        return {"unit": "", "description": "", **self.meta.get("signals", {}).get(column, {})}
+
+    def to_pandas(self, columns=None):
+        """A pandas DataFrame indexed by ``time`` [s], one column per output (``select``); the units
+        and descriptions in ``df.attrs["units"]`` and ``df.attrs["descriptions"]``, the run's
+        parameter set and overrides in ``df.attrs["run"]``."""
+        import pandas as pd
+
+        names = self.select(columns)
+        frame = pd.DataFrame({c: np.asarray(self.data[c]) for c in names},
+                             index=pd.Index(np.asarray(self.data["time"]), name="time"))
+        frame.attrs["units"] = {c: self.signal_info(c)["unit"] for c in names}
+        frame.attrs["descriptions"] = {c: self.signal_info(c)["description"] for c in names}
+        frame.attrs["run"] = {k: self.meta.get(k) for k in ("parameter_set", "overrides", "replacements", "units")}
+        return frame
+
+    def to_xarray(self, columns=None):
+        """An xarray Dataset on the ``time`` coordinate [s], one variable per output (``select``)
+        with its ``units`` and ``description`` attributes; the run's parameter set in its attrs."""
+        import xarray as xr
+
+        names = self.select(columns)
+        time = xr.DataArray(np.asarray(self.data["time"]), dims="time", attrs={"units": "s"})
+        variables = {c: xr.DataArray(np.asarray(self.data[c]), dims="time",
+                                     attrs={"units": self.signal_info(c)["unit"],
+                                            "description": self.signal_info(c)["description"]}) for c in names}
+        return xr.Dataset(variables, coords={"time": time},
+                          attrs={"parameter_set": str(self.meta.get("parameter_set")),
+                                 "overrides": json.dumps(self.meta.get("overrides", {}), default=str)})
 
 
 CHUNK_ROWS = 256

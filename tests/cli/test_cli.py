@@ -141,8 +141,14 @@ def test_explicit_output_folder_is_not_overwritten_silently(system_ssp, tmp_path
 
 
 def test_info_lists_the_system(system_ssp, tmp_path):
-    done = vscmg("info", system_ssp, cwd=tmp_path)
+    done = vscmg("info", system_ssp, "--json", cwd=tmp_path)
     info = json.loads(done.stdout)
+    assert info["parameter_set_descriptions"]["ipacs-battery"].startswith("The ipacs-orbit mission with a 1.5 kWh")
+    readable = vscmg("info", system_ssp, cwd=tmp_path).stdout  # tables a person reads, with the descriptions
+    assert "Parameter sets (vscmg run -p NAME; the default: regulation-controller1)" in readable
+    row = next(line for line in readable.splitlines() if line.strip().startswith("sensors-estimated"))
+    assert row.split()[1] == "estimator.ssd" and "MEKF" in row
+    assert "  spacecraft.I_Ws  Controller, Plant, PowerSystem, TorquePlant, WheelMotors" in readable
     assert info["default_parameter_set"] == "regulation-controller1"
     assert sorted(info["components"]) == sorted(workbench.ALL_COMPONENTS)  # the variants' blocks too
     assert info["system_variants"] == {s.name: f"{s.variant}.ssd" for s in workbench.SETS if s.variant}

@@ -12,7 +12,7 @@ from vscmg import __version__
 from vscmg.cli.console import INTERRUPTED, Interrupts, Progress
 from vscmg.cli.console import fail as _fail
 from vscmg.cli.study import cmd_study
-from vscmg.cli.tables import component_table
+from vscmg.cli.tables import component_table, system_info, system_table
 
 COMPARE_FOLDER = "results/compare"
 COMPARE_FILES = ("compare_response.png", "compare_inputs.png")
@@ -267,21 +267,10 @@ def cmd_info(args, interrupts: Interrupts) -> int:
         except (ConfigurationError, SspError) as exc:
             return _fail(str(exc))
         return 0
-    blocks: dict[str, set[str]] = {}  # the system's own parameters (--set spacecraft.I_Ws[1]=1.4) -> blocks set
-    for name, targets in system.system_parameters.items():
-        blocks.setdefault(name.split("[")[0], set()).update(component for component, _ in targets)
-    info = {
-        "components": {name: {"source": c.source, "connectors": len(c.connectors)}
-                       for name, c in system.components.items()},
-        "connections": len(system.connections),
-        "parameter_sets": list(system.parameter_sets),
-        "default_parameter_set": system.default_parameter_set,
-        "system_variants": {name: member for name, member in system.variants.items()},
-        "system_parameters": {base: sorted(components) for base, components in blocks.items()},
-        "stop_time": system.stop_time,
-        "step": system.step,
-    }
-    print(json.dumps(info, indent=2))
+    if args.json:
+        print(json.dumps(system_info(system), indent=2))
+    else:
+        print(system_table(system))
     return 0
 
 
@@ -375,6 +364,7 @@ def build_parser() -> argparse.ArgumentParser:
     info.add_argument("targets", nargs="*", metavar="[SSP] [COMPONENT]",
                       help="an SSP archive (*.ssp, default system.ssp) and/or a component whose parameters, "
                            "inputs and outputs to list")
+    info.add_argument("--json", action="store_true", help="the system as JSON (for scripts)")
     info.set_defaults(func=cmd_info)
     return parser
 

@@ -51,26 +51,39 @@ class Progress:
     def __init__(self, enabled: bool):
         self.enabled = enabled
         self.last = -1
+        self.shown = False  # something is on the line (the bar or a stage): done() clears it
+        self.started: float | None = None
 
     def __call__(self, done: float, total: float) -> None:
         if not self.enabled:
             return
+        import time
+
+        now = time.monotonic()
+        if self.started is None:
+            self.started = now
         pct = int(100 * done / total)
         if pct != self.last:
             self.last = pct
             bar = "#" * (pct // 4)
-            sys.stderr.write(f"\r[{bar:<25}] {pct:3d}%  t = {done:.1f} / {total:.1f} s")
+            elapsed = now - self.started
+            eta = f"ETA {elapsed / pct * (100 - pct):.0f} s" if pct else "ETA -"
+            sys.stderr.write(f"\r\033[K[{bar:<25}] {pct:3d}%  t = {done:.1f} / {total:.1f} s  "
+                             f"({elapsed:.0f} s, {eta})")
             sys.stderr.flush()
+            self.shown = True
 
     def stage(self, what: str) -> None:
         if self.enabled:
             sys.stderr.write(f"\r\033[K{what} ...")
             sys.stderr.flush()
+            self.shown = True
 
     def done(self) -> None:
-        if self.enabled and self.last >= 0:
+        if self.enabled and self.shown:
             sys.stderr.write("\r\033[K")
             sys.stderr.flush()
+            self.shown = False
 
 
 def print_progress(done: int, total: int, elapsed: float, stream=sys.stderr) -> None:

@@ -124,10 +124,16 @@ def cmd_run(args, interrupts: Interrupts) -> int:
         summary = meta["summary"]
         keys = ("attitude_error_final_deg", "settling_time_s", "peak_gimbal_rate_deg_s",
                 "power_tracking_error_max_W", "momentum_drift_rel", "wall_time_s")
-        shown = ", ".join(f"{k} = {summary[k]:.4g}" if isinstance(summary.get(k), float) else f"{k} = {summary.get(k)}"
-                          for k in keys if k in summary)
+        shown = ", ".join(_shown(k, summary.get(k)) for k in keys if k in summary)
         print(f"wrote {folder.path}: {shown}")
     return 0
+
+
+def _shown(key: str, value) -> str:
+    """One figure of the final line: numbers to 4 digits, a run that did not settle in words."""
+    if key == "settling_time_s" and value is None:
+        return "not settled"
+    return f"{key} = {value:.4g}" if isinstance(value, float) else f"{key} = {value}"
 
 
 def _write_failure(folder, result, exc: OSError, figures: bool) -> str:

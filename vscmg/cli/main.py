@@ -363,6 +363,12 @@ def build_parser() -> argparse.ArgumentParser:
                        "core)")
     study.add_argument("--scheduler", metavar="ADDRESS", help="run on an existing Dask cluster, e.g. "
                        "tcp://host:8786")
+    study.add_argument("--stop", type=float, metavar="T", help="every run's stop time [s], over the study's")
+    study.add_argument("--runs", type=int, metavar="N", help="Monte-Carlo runs per variant, over the study's")
+    study.add_argument("--set", "-s", action="append", metavar="COMP.VAR=VALUE", help="a parameter of every run, "
+                       "over the study's (repeatable)")
+    study.add_argument("--dry-run", action="store_true", help="print the runs, the CPU time they take (from a "
+                       "short probe run of each kind) and what would be written; run nothing")
     study.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
     study.set_defaults(func=cmd_study)
 

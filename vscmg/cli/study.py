@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from vscmg.cli.console import INTERRUPTED, Interrupts, print_progress
+from vscmg.cli.console import INTERRUPTED, Interrupts, StdoutError, print_progress
 from vscmg.cli.console import fail as _fail
 
 
@@ -32,7 +32,7 @@ def cmd_study(args, interrupts: Interrupts) -> int:
 
     folder = campaign = None
     try:
-        study = load_study(args.study)
+        study = with_command_line(load_study(args.study), args)
         out = Path(args.out or Path("results") / "studies" / study.name)
         ssp = Path(args.ssp)
         if not ssp.is_file():
@@ -42,6 +42,8 @@ def cmd_study(args, interrupts: Interrupts) -> int:
         workers, note = worker_count(args.workers) if not args.scheduler else (None, None)
         if args.scheduler:
             check_scheduler_address(args.scheduler)
+        if args.dry_run:
+            return dry_run(study, ssp, out, system, workers, args.scheduler)
         # the folder is this command's while it runs (a second study into it stops here); it may hold
         # an earlier campaign's runs, which this one continues
         folder = OutputFolder.claim(out, out, files=(), marker=None)
@@ -62,6 +64,8 @@ def cmd_study(args, interrupts: Interrupts) -> int:
         if folder is not None:
             folder.abandon()  # the lock, and the folder itself if this command made it and it stayed empty
         return _fail(str(exc))
+    except (BrokenPipeError, StdoutError):
+        raise  # standard output, not the study's files: console_main says so
     except OSError as exc:  # writing the campaign's files (a full disk, a folder made read-only)
         if folder is not None:
             folder.release()
@@ -94,3 +98,120 @@ def _failure_reasons(records) -> dict[str, list[str]]:
             reason = (rec.error or "no reason recorded").strip().splitlines()[0][:300]
             groups.setdefault(reason, []).append(rec.spec.name)
     return dict(sorted(groups.items(), key=lambda item: -len(item[1])))
+
+
+def with_command_line(study, args):
+    """The study with ``--stop``, ``--runs`` and ``--set`` over its own values (every variant)."""
+    import math
+
+    from vscmg.campaigns.study import MAX_RUNS
+    from vscmg.cosim.configuration import parse_assignments
+    from vscmg.errors import StudyError
+
+    if args.stop is not None:
+        if not (math.isfinite(args.stop) and args.stop > 0):
+            raise StudyError(f"--stop must be a positive number of seconds, got {args.stop:g}")
+        for table in (study.base, *study.variants):
+            table["stop"] = float(args.stop)
+    if args.runs is not None:
+        if study.runs is None:
+            raise StudyError(f"--runs: study '{study.name}' has no [montecarlo] table (its runs are its "
+                             f"{len(study.variants)} variants)")
+        if not 1 <= args.runs * len(study.variants) <= MAX_RUNS:
+            raise StudyError(f"--runs must be from 1 to {MAX_RUNS // len(study.variants)} for "
+                             f"{len(study.variants)} variant(s), got {args.runs}")
+        study.runs = args.runs
+    if args.set:
+        values = parse_assignments(args.set)
+        for table in (study.base, *study.variants):
+            table["set"] = {**table.get("set", {}), **values}
+    return study
+
+
+def dry_run(study, ssp: Path, out: Path, system, workers: int | None, scheduler: str | None) -> int:
+    """Print the runs, their CPU time from a short probe run of each kind, and what would be
+    written; nothing is run or written (the probes run in a temporary folder)."""
+    from vscmg.campaigns.campaign import Campaign
+    from vscmg.campaigns.preflight import check_values
+
+    if any(int(v.get("units", study.base.get("units", 4))) != 4 for v in study.variants):
+        print("vscmg: warning: the dry run probes the 4-unit system only; runs of other sizes are estimated "
+              "alike", file=sys.stderr)
+    campaign = Campaign(study, ssp, out, {n: ssp for n in range(3, 65)}, checked_system=system)
+    campaign._load_previous()
+    todo = campaign.pending()
+    check_values(str(study.source), [r.spec for r in todo], {4: ssp} | {n: ssp for n in range(3, 65)},
+                 study.dispersions)
+    kind = (f"{len(study.variants)} variant(s) x {study.runs} Monte-Carlo draws" if study.runs is not None
+            else f"{len(study.variants)} variant(s)")
+    where = scheduler or f"{workers} local workers"
+    print(f"study {study.name}: {len(campaign.records)} runs ({kind}) into {out} on {where}; "
+          f"{len(campaign.records) - len(todo)} done earlier there, {len(todo)} to run")
+    for rec in todo[:10]:
+        what = ", ".join(x for x in (rec.spec.parameters or system.default_parameter_set, rec.spec.describe()) if x)
+        print(f"  {rec.spec.name:<24} {what[:110]}")
+    if len(todo) > 10:
+        print(f"  ... and {len(todo) - 10} more")
+    seconds = estimate_cpu(ssp, [r.spec for r in todo])
+    parallel = workers or 1
+    print(f"estimated CPU time: {_duration(seconds)} (from two short probe runs of each kind); on {parallel} "
+          f"worker(s) about {_duration(seconds / parallel)}" + (" (on a cluster: divided by its workers)"
+                                                                 if scheduler else ""))
+    outputs = ", ".join(study.outputs) or "the summary only"
+    tables = "summary.csv, summary.md, summary.parquet (with pandas and pyarrow)"
+    if study.runs is not None:
+        tables += ", statistics.csv, histograms.png"
+    figures = ", ".join(f"{f.name}.png" for f in study.figures)
+    print(f"writes: {out}/runs/<run>/ (summary.json, run.json; {outputs}), {out}/{{{tables}}}"
+          + (f", the figures {figures}" if figures else ""))
+    return 0
+
+
+PROBE_SECONDS = (2.0, 10.0)
+"""Simulated seconds of the two probe runs of each kind of run in a dry run: their difference
+gives the cost per simulated second, the shorter one the fixed cost."""
+
+
+def estimate_cpu(ssp: Path, specs) -> float:
+    """Seconds of CPU the runs take: per kind of run (parameter set, step, rates, replacements),
+    two probes (PROBE_SECONDS) give the fixed cost (set-up, start) and the cost per simulated
+    second, extrapolated to each run's stop time."""
+    import time
+
+    from vscmg.cosim.service import run
+    from vscmg.cosim.ssp import read_system
+
+    def probe(spec, stop: float) -> float:
+        started = time.perf_counter()
+        run(ssp, spec.parameters, dict(spec.overrides), stop=stop, step=spec.step, replace=spec.replace,
+            mode=spec.mode, rates=spec.rates)
+        return time.perf_counter() - started
+
+    costs: dict[tuple, tuple[float, float]] = {}
+    total = 0.0
+    for spec in specs:
+        system = read_system(ssp, spec.parameters)
+        stop = spec.stop if spec.stop is not None else (system.stop_time or 1000.0)
+        key = (spec.parameters, spec.step, tuple(sorted(spec.rates.items())), tuple(sorted(spec.replace.items())),
+               spec.mode)
+        if key not in costs:
+            step = spec.step or system.step or 0.1
+            short, long = (max(step, round(min(t, stop) / step) * step) for t in PROBE_SECONDS)
+            first = probe(spec, short)
+            if long > short:
+                second = probe(spec, long)
+                per_second = max(second - first, 0.0) / (long - short)
+                costs[key] = (max(first - per_second * short, 0.0), per_second)
+            else:
+                costs[key] = (0.0, first / short)
+        fixed, per_second = costs[key]
+        total += fixed + per_second * stop
+    return total
+
+
+def _duration(seconds: float) -> str:
+    if seconds < 120:
+        return f"{seconds:.0f} s"
+    if seconds < 7200:
+        return f"{seconds / 60:.0f} min"
+    return f"{seconds / 3600:.1f} h"

@@ -6,7 +6,6 @@ from vscmg.campaigns.cluster import (
     LOCAL_CLUSTER_SETTINGS,
     WORKER_CACHE_VARIABLE,
     check_scheduler_address,
-    close_local,
     connect,
 )
 from vscmg.errors import CampaignError
@@ -22,7 +21,8 @@ def _settings_here() -> dict:
 def test_the_local_cluster_runs_with_its_housekeeping_settings():
     """Every part reads the settings as it starts: the worker processes (spawned, so they get them
     only if the cluster passes them on), the scheduler and the client in this process."""
-    client, cluster = connect(2, None)
+    connection = connect(2, None)
+    client, cluster = connection.client, connection.cluster
     try:
         workers = client.run(_settings_here)
         assert len(workers) == 2
@@ -42,8 +42,7 @@ def test_the_local_cluster_runs_with_its_housekeeping_settings():
         assert all(str(w.local_directory).startswith(str(cluster.vscmg_scratch))
                    for w in cluster.workers.values() if getattr(w, "local_directory", None))
     finally:
-        client.close()
-        close_local(cluster)
+        connection.close()
     assert not cluster.vscmg_scratch.exists()
     # outside the campaign, Dask's own defaults again
     key = "distributed.admin.tick.interval"

@@ -245,7 +245,8 @@ def dask_cluster(tmp_path):
     env = {**os.environ}
     try:
         procs.append(subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port),
-                                       "--no-dashboard"], cwd=tmp_path, stdout=subprocess.DEVNULL,
+                                       "--no-dashboard", "--scheduler-file", str(tmp_path / "scheduler.json")],
+                                      cwd=tmp_path, stdout=subprocess.DEVNULL,
                                       stderr=subprocess.DEVNULL, env=env))
         for k in range(2):
             home = tmp_path / f"worker{k}"
@@ -261,7 +262,7 @@ def dask_cluster(tmp_path):
                 if time.time() > deadline:
                     pytest.fail("the two Dask workers did not start")
                 time.sleep(0.2)
-        yield address, [tmp_path / "worker0", tmp_path / "worker1"]
+        yield address, [tmp_path / "worker0", tmp_path / "worker1"], tmp_path / "scheduler.json"
     finally:
         for p in reversed(procs):
             p.send_signal(signal.SIGTERM)
@@ -274,7 +275,7 @@ def dask_cluster(tmp_path):
 
 @pytest.mark.slow
 def test_campaign_on_a_dask_cluster_with_two_workers(system_ssp, tmp_path, dask_cluster):
-    address, homes = dask_cluster
+    address, homes, scheduler_file = dask_cluster
     study = load_study(study_file(tmp_path, MC.format(runs=4, seed=9)))
     records = Campaign(study, system_ssp, tmp_path / "out").run(scheduler=address)
     assert [r.status for r in records] == ["done"] * 4
@@ -283,6 +284,20 @@ def test_campaign_on_a_dask_cluster_with_two_workers(system_ssp, tmp_path, dask_
     # the SSP reached the workers as bytes: each worker that ran something holds its own copy
     copies = [p for home in homes for p in home.rglob("system.ssp")]
     assert copies and all(p.stat().st_size == Path(system_ssp).stat().st_size for p in copies)
+    # the same cluster as a Client of the caller's (left open), and from the scheduler's file on the command line
+    from distributed import Client
+
+    with Client(address) as client:
+        again = Campaign(study, system_ssp, tmp_path / "out-client").run(scheduler=client)
+        assert [r.status for r in again] == ["done"] * 4 and client.status == "running"
+        assert [r.summary["attitude_error_final_deg"] for r in again] == [r.summary["attitude_error_final_deg"]
+                                                                          for r in records]
+    done = subprocess.run([sys.executable, "-m", "vscmg", "study", str(study.source), "--ssp", str(system_ssp),
+                           "--out", str(tmp_path / "out-file"), "--scheduler-file", str(scheduler_file)],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert f"runs into {tmp_path / 'out-file'} on the scheduler of {scheduler_file}" in done.stderr
+    assert "4 of 4 runs finished" in done.stderr
 
 
 @pytest.mark.slow

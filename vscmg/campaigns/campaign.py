@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vscmg.campaigns.cluster import close_local, connect
+from vscmg.campaigns.cluster import connect
 from vscmg.campaigns.preflight import check_values
 from vscmg.campaigns.study import RunSpec, Study, content_hash, expand, file_digest
 from vscmg.campaigns.worker import execute_run
@@ -143,25 +143,28 @@ class Campaign:
     def pending(self) -> list[RunRecord]:
         return [r for r in self.records if r.status not in ("done", "skipped")]
 
-    def run(self, workers: int | None = None, scheduler: str | None = None,
+    def run(self, workers: int | None = None, scheduler=None,
             progress: Callable[[int, int, float], None] | None = None,
             should_stop: Callable[[], bool] | None = None,
-            on_start: Callable[[int], None] | None = None) -> list[RunRecord]:
+            on_start: Callable[..., None] | None = None,
+            scheduler_file: str | os.PathLike | None = None) -> list[RunRecord]:
         """Execute the pending runs, then draw the study's figures; returns every record (stops early,
-        without figures, when ``should_stop()``).  ``on_start(runs to do)`` once the workers are there."""
+        without figures, when ``should_stop()``).  ``scheduler``: an address (``tcp://host:8786``,
+        ``tls://``, ``host:port``), a ``distributed.Client`` or a Dask cluster object (a
+        dask-jobqueue or dask-kubernetes cluster: the caller scales and closes it); or
+        ``scheduler_file``; neither: ``workers`` local processes.  ``on_start(runs to do,
+        dashboard address or None)`` once the workers are there."""
         if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
             raise CampaignError(f"Campaign.run: workers must be a whole number >= 1 or None; got {workers!r:.60}")
-        if scheduler is not None and not isinstance(scheduler, str):
-            raise CampaignError(f"Campaign.run: scheduler must be an address such as 'tcp://host:8786'; got "
-                                f"{type(scheduler).__name__}")
         self._load_previous()
         todo = self.pending()
-        client = cluster = None
+        connection = client = cluster = None
         if todo:  # values tried and connected before anything is written: a bad value writes nothing
             check_values(self.study.source, [r.spec for r in todo], self.ssp, self.study.dispersions)
-            client, cluster = connect(workers, scheduler)
+            connection = connect(workers, scheduler, scheduler_file)
+            client, cluster = connection.client, connection.cluster
         if on_start is not None:
-            on_start(len(todo))
+            on_start(len(todo), connection.dashboard if connection is not None else None)
         try:
             self.out.mkdir(parents=True, exist_ok=True)
             (self.out / RUNS_DIR).mkdir(exist_ok=True)
@@ -220,10 +223,8 @@ class Campaign:
                 if not fut.done():
                     fut.cancel()
         finally:
-            if client is not None:
-                client.close()
-            if cluster is not None:
-                close_local(cluster)
+            if connection is not None:
+                connection.close()
         self.write_tables(final=True)
         if not (should_stop is not None and should_stop()):
             self.figures()
@@ -276,8 +277,17 @@ class Campaign:
 
         rows = self.rows()
         frame = pd.DataFrame(rows, columns=self.table_columns()).set_index("run")
-        for m in self.study.metrics:  # "" marks a missing value in the CSV; here it is NaN or None
-            frame[m] = frame[m].replace("", None)
+        for column in (*self.parameter_columns(), *self.study.metrics):
+            # "" marks a missing value in the CSV; here it is NaN (numbers) or None (text)
+            values = [None if v == "" else v for v in frame[column]]
+            present = [v for v in values if v is not None]
+            if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in present):
+                frame[column] = pd.to_numeric(pd.Series(values, index=frame.index, dtype=object))
+            elif all(isinstance(v, bool) for v in present):
+                frame[column] = pd.Series(values, index=frame.index, dtype="boolean")
+            else:  # text, or text beside numbers: one type for the column
+                frame[column] = pd.Series([None if v is None else str(v) for v in values], index=frame.index,
+                                          dtype=object)
         return frame
 
     def table_columns(self) -> list[str]:
@@ -298,7 +308,13 @@ class Campaign:
             self.write_statistics()
         if final and _parquet_available():
             frame = self.to_pandas()
-            write_atomic(self.out / "summary.parquet", lambda tmp: frame.to_parquet(tmp, engine="pyarrow"))
+            try:
+                write_atomic(self.out / "summary.parquet", lambda tmp: frame.to_parquet(tmp, engine="pyarrow"))
+            except (ValueError, TypeError) as exc:  # pyarrow's type errors: the CSV holds the table
+                import warnings
+
+                warnings.warn(f"summary.parquet not written ({type(exc).__name__}: {exc}); summary.csv has the "
+                              "table", stacklevel=2)
 
     def write_statistics(self) -> None:
         """statistics.csv: one row per numeric metric over the finished runs."""

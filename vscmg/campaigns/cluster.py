@@ -9,6 +9,8 @@ import os
 import signal
 import sys
 from contextlib import contextmanager
+from dataclasses import dataclass
+from typing import Any
 
 from vscmg.errors import CampaignError
 from vscmg.user_cache import temporary_folder
@@ -61,40 +63,55 @@ LOCAL_CLUSTER_SETTINGS = {
 """Dask settings of the local cluster ``vscmg study`` starts (an existing cluster keeps its own)."""
 
 
-def connect(workers: int | None, scheduler: str | None):
-    """(client, local cluster or None): the scheduler at ``scheduler``, or ``workers`` local processes.
-    CampaignError with one line when the scheduler cannot be reached or does not speak Dask."""
-    import socket
+@dataclass
+class Connection:
+    """A campaign's link to its workers: the client, and the local cluster this campaign started
+    (None for an existing cluster).  ``close`` ends what the campaign made, never a client or a
+    cluster the caller gave it."""
 
+    client: Any
+    cluster: Any = None
+    owns_client: bool = True
+
+    @property
+    def dashboard(self) -> str | None:
+        """The Dask dashboard's address, where the scheduler serves one (it needs bokeh)."""
+        import importlib.util
+
+        if self.cluster is not None and importlib.util.find_spec("bokeh") is None:
+            return None
+        try:
+            return self.client.dashboard_link or None
+        except Exception:  # noqa: BLE001 - no dashboard (the scheduler runs without one)
+            return None
+
+    def close(self) -> None:
+        if self.owns_client:
+            self.client.close()
+        if self.cluster is not None:
+            close_local(self.cluster)
+
+
+def connect(workers: int | None, scheduler=None, scheduler_file: str | os.PathLike | None = None) -> Connection:
+    """The campaign's workers: an existing cluster (``scheduler``: an address, a
+    ``distributed.Client`` or a cluster object with ``scheduler_address``; or ``scheduler_file``,
+    the JSON file a Dask scheduler writes), or ``workers`` local processes.  CampaignError with one
+    line when the scheduler cannot be reached, does not speak Dask, or speaks TLS to a plain client
+    (or the reverse)."""
     from distributed import Client, LocalCluster
 
+    if scheduler is not None and not isinstance(scheduler, str):
+        if isinstance(scheduler, Client):
+            return Connection(scheduler, owns_client=False)
+        address = getattr(scheduler, "scheduler_address", None)
+        if not isinstance(address, str):
+            raise CampaignError(f"scheduler: takes an address ('tcp://host:8786'), a distributed.Client or a Dask "
+                                f"cluster object; got {type(scheduler).__name__}")
+        return Connection(Client(scheduler), owns_client=True)
+    if scheduler_file is not None:
+        scheduler = _address_in(scheduler_file)
     if scheduler:
-        host, port = check_scheduler_address(scheduler)
-        try:
-            socket.create_connection((host, port), timeout=SCHEDULER_TIMEOUT).close()
-        except OSError as exc:
-            reason = exc.strerror or type(exc).__name__
-            raise CampaignError(f"--scheduler {scheduler}: cannot connect to {host}:{port} ({reason}); is a Dask "
-                                "scheduler running there?") from None
-        import threading
-
-        outcome: dict = {}
-
-        def attempt():  # in a thread of its own: a peer that never answers the handshake blocks it
-            try:
-                outcome["client"] = Client(scheduler, timeout=f"{SCHEDULER_TIMEOUT:g}s")
-            except BaseException as exc:  # noqa: BLE001 - whatever a non-Dask peer makes the client raise
-                outcome["error"] = exc
-
-        thread = threading.Thread(target=attempt, daemon=True, name="vscmg-connect")
-        thread.start()
-        thread.join(SCHEDULER_TIMEOUT)
-        if "client" in outcome:
-            return outcome["client"], None
-        exc = outcome.get("error")
-        detail = "no answer" if exc is None else f"{type(exc).__name__}: {' '.join(str(exc).split())[:200]}"
-        raise CampaignError(f"--scheduler {scheduler}: {host}:{port} answered, but not as a Dask scheduler "
-                            f"within {SCHEDULER_TIMEOUT:g} s ({detail})")
+        return Connection(_remote_client(scheduler, Client))
     import dask
 
     if _importing_the_main_script_again():
@@ -128,7 +145,94 @@ def connect(workers: int | None, scheduler: str | None):
                     f"'{script}' again)") from None
             raise CampaignError(f"the local cluster's worker processes did not start ({type(exc).__name__}: "
                                 f"{exc})") from None
-        return Client(cluster), cluster
+        return Connection(Client(cluster), cluster)
+
+
+def _address_in(scheduler_file) -> str:
+    """The scheduler address of a Dask scheduler file (``dask scheduler --scheduler-file F``)."""
+    import json
+
+    try:
+        with open(scheduler_file, encoding="utf-8") as f:
+            address = json.load(f).get("address")
+    except OSError as exc:
+        raise CampaignError(f"--scheduler-file '{scheduler_file}': {exc.strerror}") from None
+    except (ValueError, AttributeError):
+        raise CampaignError(f"--scheduler-file '{scheduler_file}': not a Dask scheduler file (JSON with an "
+                            "'address')") from None
+    if not isinstance(address, str):
+        raise CampaignError(f"--scheduler-file '{scheduler_file}': no scheduler 'address' in it")
+    return address
+
+
+def _speaks_tls(host: str, port: int) -> bool:
+    """Whether the peer at host:port answers a TLS handshake (whatever its certificate)."""
+    import socket
+    import ssl
+
+    context = ssl.create_default_context()
+    context.check_hostname = False
+    context.verify_mode = ssl.CERT_NONE
+    try:
+        with socket.create_connection((host, port), timeout=SCHEDULER_TIMEOUT) as raw, \
+                context.wrap_socket(raw, server_hostname=host):
+            return True
+    except ssl.SSLError as exc:
+        # a TLS peer that wants our certificate (mutual TLS) still speaks TLS
+        return "CERTIFICATE" in str(exc).upper() or "ALERT" in str(exc).upper()
+    except OSError:
+        return False
+
+
+def _remote_client(scheduler: str, client_class):
+    """A client of the scheduler at ``scheduler`` (TLS settings from Dask's configuration:
+    ``distributed.comm.tls.*``, docs/studies.md), or CampaignError with one line."""
+    import socket
+    import threading
+
+    host, port = check_scheduler_address(scheduler)
+    try:
+        socket.create_connection((host, port), timeout=SCHEDULER_TIMEOUT).close()
+    except OSError as exc:
+        reason = exc.strerror or type(exc).__name__
+        raise CampaignError(f"--scheduler {scheduler}: cannot connect to {host}:{port} ({reason}); is a Dask "
+                            "scheduler running there?") from None
+    tls = scheduler.startswith("tls://")
+    if tls and not _tls_configured():
+        raise CampaignError(f"--scheduler {scheduler}: a TLS address, and Dask has no TLS settings for this client: "
+                            "set DASK_DISTRIBUTED__COMM__TLS__CA_FILE, DASK_DISTRIBUTED__COMM__TLS__CLIENT__CERT and "
+                            "DASK_DISTRIBUTED__COMM__TLS__CLIENT__KEY (docs/studies.md, 'TLS')")
+    outcome: dict = {}
+
+    def attempt():  # in a thread of its own: a peer that never answers the handshake blocks it
+        try:
+            outcome["client"] = client_class(scheduler, timeout=f"{SCHEDULER_TIMEOUT:g}s")
+        except BaseException as exc:  # noqa: BLE001 - whatever a non-Dask peer makes the client raise
+            outcome["error"] = exc
+
+    thread = threading.Thread(target=attempt, daemon=True, name="vscmg-connect")
+    thread.start()
+    thread.join(SCHEDULER_TIMEOUT)
+    if "client" in outcome:
+        return outcome["client"]
+    if not tls and _speaks_tls(host, port):
+        raise CampaignError(f"--scheduler {scheduler}: the scheduler at {host}:{port} speaks TLS: give "
+                            f"tls://{host}:{port} and Dask's TLS settings (docs/studies.md, 'TLS')")
+    exc = outcome.get("error")
+    detail = "no answer" if exc is None else f"{type(exc).__name__}: {' '.join(str(exc).split())[:200]}"
+    if tls:
+        raise CampaignError(f"--scheduler {scheduler}: no TLS handshake with {host}:{port} within "
+                            f"{SCHEDULER_TIMEOUT:g} s ({detail}): is it a plain tcp:// scheduler, or are the CA and "
+                            "certificates not the cluster's?")
+    raise CampaignError(f"--scheduler {scheduler}: {host}:{port} answered, but not as a Dask scheduler "
+                        f"within {SCHEDULER_TIMEOUT:g} s ({detail})")
+
+
+def _tls_configured() -> bool:
+    import dask
+
+    return bool(dask.config.get("distributed.comm.tls.client.cert", None)
+                or dask.config.get("distributed.comm.tls.ca-file", None))
 
 
 WORKER_CACHE_VARIABLE = "VSCMG_WORKER_CACHE"

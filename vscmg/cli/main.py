@@ -361,8 +361,10 @@ def build_parser() -> argparse.ArgumentParser:
                        "into the same folder skips the finished runs")
     study.add_argument("--workers", "-j", type=int, metavar="N", help="local worker processes (default: one per "
                        "core)")
-    study.add_argument("--scheduler", metavar="ADDRESS", help="run on an existing Dask cluster, e.g. "
-                       "tcp://host:8786")
+    study.add_argument("--scheduler", metavar="ADDRESS", help="run on an existing Dask cluster: tcp://host:8786, "
+                       "host:8786 or tls://host:8786 (TLS settings from Dask's configuration, docs/studies.md)")
+    study.add_argument("--scheduler-file", metavar="FILE", help="run on the Dask cluster whose scheduler wrote FILE "
+                       "(dask scheduler --scheduler-file FILE; what SLURM deployments share)")
     study.add_argument("--stop", type=float, metavar="T", help="every run's stop time [s], over the study's")
     study.add_argument("--runs", type=int, metavar="N", help="Monte-Carlo runs per variant, over the study's")
     study.add_argument("--set", "-s", action="append", metavar="COMP.VAR=VALUE", help="a parameter of every run, "

@@ -39,11 +39,14 @@ def cmd_study(args, interrupts: Interrupts) -> int:
             return _fail(f"'{ssp}': no such SSP file (build it with: vscmg build-fmus)")
         system = read_all_structures(ssp)
         check_against_system(study, system, SUMMARY_METRICS)  # before anything is built or written
-        workers, note = worker_count(args.workers) if not args.scheduler else (None, None)
+        remote = args.scheduler or args.scheduler_file
+        if args.scheduler and args.scheduler_file:
+            raise CampaignError("--scheduler and --scheduler-file name the cluster twice; give one")
+        workers, note = worker_count(args.workers) if not remote else (None, None)
         if args.scheduler:
             check_scheduler_address(args.scheduler)
         if args.dry_run:
-            return dry_run(study, ssp, out, system, workers, args.scheduler)
+            return dry_run(study, ssp, out, system, workers, remote)
         # the folder is this command's while it runs (a second study into it stops here); it may hold
         # an earlier campaign's runs, which this one continues
         folder = OutputFolder.claim(out, out, files=(), marker=None)
@@ -52,14 +55,17 @@ def cmd_study(args, interrupts: Interrupts) -> int:
         campaign = Campaign(study, ssp, out, others, checked_system=system)
         if note:
             print(f"vscmg: warning: {note}", file=sys.stderr)
-        where = args.scheduler or f"{workers} local workers"
+        where = args.scheduler or (f"the scheduler of {args.scheduler_file}" if args.scheduler_file
+                                   else f"{workers} local workers")
 
-        def started(todo: int) -> None:
+        def started(todo: int, dashboard: str | None = None) -> None:
             if not args.quiet:
-                print(f"study {study.name}: {todo} runs into {out} on {where}", file=sys.stderr)
+                print(f"study {study.name}: {todo} runs into {out} on {where}"
+                      + (f"; dashboard: {dashboard}" if dashboard else ""), file=sys.stderr)
 
         records = campaign.run(workers=workers, scheduler=args.scheduler, on_start=started,
-                               progress=None if args.quiet else print_progress, should_stop=interrupts.is_set)
+                               progress=None if args.quiet else print_progress, should_stop=interrupts.is_set,
+                               scheduler_file=args.scheduler_file)
     except (StudyError, SspError, ConfigurationError, CampaignError, OutputError, ValueError) as exc:
         if folder is not None:
             folder.abandon()  # the lock, and the folder itself if this command made it and it stayed empty

@@ -175,8 +175,10 @@ def test_campaign_runs_resumes_and_reruns_what_changed(system_ssp, tmp_path):
         assert {"results.npz", "results.csv", "summary.json", "run.json", "response.png"} <= {p.name for p in
                                                                                                run.iterdir()}
     rows = (out / "summary.csv").read_text().splitlines()
-    assert rows[0].startswith("run,variant,status,overrides,attitude_error_final_deg,settling_time_s")
-    assert rows[2].startswith("k350,k350,done,Controller.k=350.0,")
+    # a column per parameter the study sets (empty where a run keeps the set's value), then the metrics
+    assert rows[0].startswith("run,variant,status,overrides,Controller.k,attitude_error_final_deg,settling_time_s")
+    assert rows[1].startswith("baseline,baseline,done,,,")
+    assert rows[2].startswith("k350,k350,done,Controller.k=350.0,350.0,")
     assert (out / "response.png").is_file() and "| k350 (done) |" in (out / "summary.md").read_text()
     stamp = (out / "runs" / "baseline" / "results.npz").stat().st_mtime_ns
     again = Campaign(study, system_ssp, out).run(workers=2)

@@ -170,3 +170,15 @@ def test_the_drives_legend_is_one_row_above_every_panel(tmp_path, monkeypatch):
     for ax in fig.axes:
         assert box.y0 > ax.get_tightbbox(renderer).y1, "the legend overlaps a panel"
     assert box.y1 <= title.y0 + 1.0, "the legend overlaps the title"
+
+
+def test_a_figure_is_written_in_the_format_its_suffix_names(tmp_path):
+    """x.pdf held PNG bytes."""
+    result = _regulation_like(n=201)
+    assert plots.response_figure(result, tmp_path / "r.pdf").read_bytes()[:5] == b"%PDF-"
+    svg = plots.response_figure(result, tmp_path / "r.svg").read_text(encoding="utf-8")
+    assert "<svg" in svg[:2000]
+    assert plots.response_figure(result, tmp_path / "r.PNG").read_bytes()[:4] == b"\x89PNG"
+    with pytest.raises(ValueError, match=r"'.*r\.jpg': a figure is written as \.png, \.pdf, \.svg; got '\.jpg'"):
+        plots.response_figure(result, tmp_path / "r.jpg")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["r.PNG", "r.pdf", "r.svg"]  # nothing half-written left

@@ -35,11 +35,22 @@ def _figure(*args, figsize: tuple[float, float], **kwargs):
     return fig, fig.subplots(*args, **kwargs)
 
 
+FIGURE_FORMATS = ("png", "pdf", "svg")
+"""The formats a figure is written in, by its file's suffix."""
+
+
 def _save(fig, path: Path) -> Path:
-    """Write the figure under a unique temporary name, then rename (never a half-written PNG)."""
-    # zlib level 1: a sixth of the encoding time of the default 6, files about 15 % larger
-    return write_atomic(Path(path), lambda tmp: fig.savefig(tmp, dpi=110, format="png",
-                                                            pil_kwargs={"compress_level": 1}))
+    """Write the figure in the format its suffix names (PNG, PDF or SVG) under a unique temporary
+    name, then rename (never a half-written file)."""
+    path = Path(path)
+    kind = path.suffix[1:].lower()
+    if kind not in FIGURE_FORMATS:
+        raise ValueError(f"'{path}': a figure is written as {', '.join('.' + f for f in FIGURE_FORMATS)}; "
+                         f"got '{path.suffix or 'no suffix'}'")
+    if kind == "png":  # zlib level 1: a sixth of the encoding time of the default 6, files about 15 % larger
+        return write_atomic(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png",
+                                                          pil_kwargs={"compress_level": 1}))
+    return write_atomic(path, lambda tmp: fig.savefig(tmp, format=kind))
 
 
 MAX_POINTS = 100_000

@@ -137,3 +137,22 @@ def test_an_unstable_rate_gain_is_refused_naming_it():
     with pytest.raises(ParameterError, match="rate_gain"):
         ServoGains(rate_gain=-1.0).check()
     ServoGains(rate_gain=19.0).check(0.1)
+
+
+def test_torque_max_is_held_on_the_current_so_the_books_close_and_the_flag_is_set():
+    """torque_max clipped the torque after the armature: the current was not reduced (0.069 W
+    unbooked) and the step was not flagged."""
+    J = np.array([0.3])
+    motor = GearedDcMotor(J, MotorLimits(torque_max=5.0), {"friction_coulomb": 0.0, "friction_viscous": 0.0})
+    speed, h = np.array([0.2]), 1e-3
+    for k in range(200):
+        demand = np.array([8.0 if k < 100 else -8.0])  # beyond tau_max both ways, driving then braking
+        out = motor.deliver_torque(demand, speed, h, np.zeros(1))
+        motor.advance_torque(demand, speed, h, np.zeros(1))
+        i, v = out.current[0], out.voltage[0]
+        # the torque is the armature's: g(i) i (no friction, no rotor acceleration), whatever limit binds
+        assert out.torque[0] == pytest.approx(motor.axis_gain(out.current, speed)[0] * i, rel=1e-12)
+        assert out.power == pytest.approx(v * i, rel=1e-12)  # P_elec is the current of that torque
+        assert out.saturated[0] == 1.0 and out.shortfall[0] == pytest.approx(abs(demand[0] - out.torque[0]))
+        if k in (99, 199):  # settled: at the limit, not past it
+            assert abs(out.torque[0]) == pytest.approx(5.0, rel=1e-9)

@@ -7,11 +7,11 @@ speed the plant reports at t.  Models (``WHEEL_MOTORS`` / ``GIMBAL_MOTORS``):
 * ``ideal``: a = command; ``gain``: a = g x command (thesis §6.5 "uniform gain");
 * ``dc_motor`` (wheels) and ``geared_dc_motor`` (gimbals): armature
   ``L di/dt = V - R i - k_e w_m`` with ``V = sat(R i_c + k_e w_m, +-V_max)``, the
-  commanded current ``i_c = I_eff a_c / (N eta k_t)`` limited to ``+-i_max`` and the
-  motor speed ``w_m = N x axis speed``.  The armature is linear, so it is integrated
-  exactly over the step (any L/R works at any h):
+  commanded current ``i_c = I_eff a_c / g`` limited to ``+-i_max`` and the
+  motor speed ``w_m = N x axis speed``; the gear gives ``g = N eta k_t`` per ampere.  The
+  armature is linear, so it is integrated exactly over the step (any L/R works at any h):
   ``i(s) = i_ss + (i_0 - i_ss) exp(-s R/L)``, ``i_ss = (V - k_e w_m)/R``, and
-  ``a = (N eta k_t i_mean - tau_f) / I_eff`` with ``I_eff = I_axis + N^2 J_m``
+  ``a = (g i_mean - tau_f) / I_eff`` with ``I_eff = I_axis + N^2 J_m``
   (the rotor inertia reflected through the gear) and friction
   ``tau_f = c sat(w / w_eps) + b w`` (Coulomb c, viscous b, w_eps = 1e-3 rad/s).
   ``P_elec = V i_mean`` per unit.  Wheels: N = 1, eta = 1, J_m = 0.
@@ -22,9 +22,11 @@ every instant of the step: a is cut so that speed + a s stays inside
 
 In a torque-input system (docs/model.md §16) a servo (``drives.Servo``) asks the motor for an axis
 torque instead: ``deliver_torque`` returns what the motor gives over the step (ideal: the
-demand; gain: g x demand; DC: the same armature driven by i_c = demand / (N eta k_t), less
-friction and the torque that accelerates the reflected rotor), limited to tau_max, and which
-units were at a limit (current, voltage or torque) with the shortfall.
+demand; gain: g x demand; DC: the same armature driven by i_c = demand / g, less friction and
+the torque that accelerates the reflected rotor), and which units were at a limit (current,
+voltage or torque) with the shortfall.  The DC models hold tau_max on their current (the current
+the torque limit allows is a current limit beside i_max): the current, the voltage and P_elec
+are those of the torque delivered.
 """
 
 from __future__ import annotations
@@ -157,7 +159,8 @@ class Motor:
         limited = self._limit_torque(demand)
         torque, current, voltage, cut = self._drive(limited, np.asarray(speed, float), h, np.asarray(accel, float),
                                                     advance=False)
-        torque = self._limit_torque(torque)
+        if not self.ELECTRICAL:  # an armature holds tau_max on its current (DcMotor._drive): P_elec is its own
+            torque = self._limit_torque(torque)
         saturated = (cut | (limited != demand)).astype(float)
         shortfall = saturated * np.abs(demand - torque)
         power = float(voltage @ current) if self.ELECTRICAL else float(torque @ speed)
@@ -328,21 +331,30 @@ class DcMotor(Motor):
         p = self.params
         return p["friction_coulomb"] * np.clip(speed / FRICTION_SPEED, -1.0, 1.0) + p["friction_viscous"] * speed
 
+    def axis_gain(self, current, speed) -> np.ndarray:
+        """Axis torque per ampere [N m/A]: N eta k_t, in either power direction (docs/model.md §9;
+        a back-driven gear would give N k_t / eta, which the servo drives do not yet model)."""
+        return np.full(np.shape(current), self.ratio * self.efficiency * self.params["k_t"])
+
     def torque_range(self, speed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         p = self.params
-        gain = self.ratio * self.efficiency * p["k_t"]
-        back_emf = p["k_e"] * self.ratio * np.asarray(speed, float)
+        speed = np.asarray(speed, float)
+        back_emf = p["k_e"] * self.ratio * speed
         high = np.minimum(p["i_max"], (p["V_max"] - back_emf) / p["R"])  # V = R i + k_e w_m <= V_max
         low = np.maximum(-p["i_max"], (-p["V_max"] - back_emf) / p["R"])
-        friction = self.friction(np.asarray(speed, float))
+        friction = self.friction(speed)
         low_t, high_t = super().torque_range(speed)
-        return np.maximum(gain * low - friction, low_t), np.minimum(gain * high - friction, high_t)
+        return (np.maximum(self.axis_gain(low, speed) * low - friction, low_t),
+                np.minimum(self.axis_gain(high, speed) * high - friction, high_t))
 
-    def _armature(self, i_request, speed, h, advance):
-        """(mean current, voltage, limited) over the step for the requested current; with
+    def _armature(self, i_request, speed, h, advance, bounds=None):
+        """(mean current, voltage, limited) over the step for the requested current, held in
+        +-i_max and in ``bounds`` (low, high) where given (the current of the torque limit); with
         ``advance`` the armature current moves to the step's end instead (returns None)."""
         p = self.params
         i_c = np.clip(i_request, -p["i_max"], p["i_max"])
+        if bounds is not None:
+            i_c = np.clip(i_c, bounds[0], bounds[1])
         w_m = self.ratio * speed
         wanted = p["R"] * i_c + p["k_e"] * w_m
         voltage = np.clip(wanted, -p["V_max"], p["V_max"])
@@ -357,22 +369,27 @@ class DcMotor(Motor):
         return i_ss + (i0 - i_ss) * mean_factor, voltage, (i_c != i_request) | (voltage != wanted)
 
     def _accelerate(self, command, speed, h, advance):
-        gain = self.ratio * self.efficiency * self.params["k_t"]  # axis torque per ampere
-        armature = self._armature(self.effective_inertia * command / gain, speed, h, advance)
+        wanted = self.effective_inertia * command  # axis torque; the current has its sign
+        armature = self._armature(wanted / self.axis_gain(wanted, speed), speed, h, advance)
         if advance:
             return None
         i_mean, voltage, _ = armature
-        accel = (gain * i_mean - self.friction(speed)) / self.effective_inertia
+        accel = (self.axis_gain(i_mean, speed) * i_mean - self.friction(speed)) / self.effective_inertia
         return accel, i_mean, voltage
 
     def _drive(self, demand, speed, h, accel, advance):
-        gain = self.ratio * self.efficiency * self.params["k_t"]
         rotor = (self.effective_inertia - self.inertia) * accel  # torque spent on the reflected rotor
-        armature = self._armature((demand + rotor) / gain, speed, h, advance)
+        wanted = demand + rotor
+        bounds = None
+        if self._limits_torque:  # the currents of the axis torques -+tau_max: tau_max held on the current
+            tmax, friction = self.limits.torque_max, self.friction(speed)
+            low, high = friction + rotor - tmax, friction + rotor + tmax
+            bounds = (low / self.axis_gain(low, speed), high / self.axis_gain(high, speed))
+        armature = self._armature(wanted / self.axis_gain(wanted, speed), speed, h, advance, bounds)
         if advance:
             return None
         i_mean, voltage, limited = armature
-        return gain * i_mean - self.friction(speed) - rotor, i_mean, voltage, limited
+        return self.axis_gain(i_mean, speed) * i_mean - self.friction(speed) - rotor, i_mean, voltage, limited
 
     def deliver(self, command, speed, h) -> MotorOutput:
         out = super().deliver(command, speed, h)

@@ -712,7 +712,7 @@ void vscmg_drive(int n, const double *p, double *state, const double *command, c
     const double efficiency = *q++, friction_speed = *q++;
     const double *units = q; /* per unit: inertia, effective inertia */
     const int torque_limited = isfinite(tmax), speed_limited = isfinite(speed_min) || isfinite(speed_max);
-    const double k_axis = ratio * efficiency * k_t; /* axis torque per ampere */
+    const double k_axis = ratio * efficiency * k_t; /* axis torque per ampere (DcMotor.axis_gain) */
     const double x = h * R / L, decay = exp(-x), mean_factor = x > 0.0 ? -expm1(-x) / x : 1.0;
     double *current = state + 3, *reference = state + 3 + n, *reanchor = state + 3 + 2 * n;
     double *o_expected = out, *o_torque = out + n, *o_current = out + 2 * n, *o_voltage = out + 3 * n;
@@ -744,8 +744,14 @@ void vscmg_drive(int n, const double *p, double *state, const double *command, c
             int cut = 0;
             if (model == VSCMG_DRIVE_MODEL_DC) {
                 const double rotor = (I_eff - I) * accel; /* torque spent on the reflected rotor */
-                const double i_request = (limited + rotor) / k_axis;
-                const double i_c = clip(i_request, -i_max, i_max);
+                const double f = drive_friction(model, coulomb, viscous, friction_speed, w);
+                const double wanted_torque = limited + rotor;
+                const double i_request = wanted_torque / k_axis;
+                double i_c = clip(i_request, -i_max, i_max);
+                if (torque_limited) { /* tau_max held on the current (DcMotor._drive) */
+                    const double t_low = f + rotor - tmax, t_high = f + rotor + tmax;
+                    i_c = clip(i_c, t_low / k_axis, t_high / k_axis);
+                }
                 const double w_m = ratio * w;
                 const double wanted = R * i_c + k_e * w_m;
                 voltage = clip(wanted, -V_max, V_max);
@@ -756,12 +762,12 @@ void vscmg_drive(int n, const double *p, double *state, const double *command, c
                     current[j] = i_ss + (i0 - i_ss) * decay;
                 } else {
                     i_mean = i_ss + (i0 - i_ss) * mean_factor;
-                    torque = k_axis * i_mean - drive_friction(model, coulomb, viscous, friction_speed, w) - rotor;
+                    torque = k_axis * i_mean - f - rotor;
                 }
             } else {
                 torque = model == VSCMG_DRIVE_MODEL_GAIN ? gain * limited : limited;
+                if (torque_limited) torque = clip(torque, -tmax, tmax);
             }
-            if (torque_limited) torque = clip(torque, -tmax, tmax);
             saturated = (cut || limited != demand) ? 1.0 : 0.0; /* the same in the step and its advance */
         }
         if (advance) {

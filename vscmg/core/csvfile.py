@@ -21,21 +21,27 @@ def header_line(names: Iterable[str]) -> str:
     return buffer.getvalue()
 
 
-def read_columns(path: str, parameter: str, what: str, required: tuple[str, ...], extra: str = "") -> dict:
-    """Columns of a CSV file with a header line (any order; '#' lines, blank lines and extra columns
-    ignored; a UTF-8 byte-order mark accepted), all finite, with a strictly increasing ``time``
-    column; ParameterError naming ``parameter``, the file and the line otherwise."""
-    where = f"{what} '{path}'"
+def _numbered_rows(path: str, parameter: str, where: str) -> list[tuple[int, list[str]]]:
+    """(line number, cells) of each row of a CSV file that is not blank or a '#' comment (a UTF-8
+    byte-order mark accepted); ParameterError naming ``parameter`` and ``where`` otherwise."""
     try:
         with open(path, encoding="utf-8-sig", newline="") as f:
-            numbered = [(number, row) for number, row in enumerate(csv.reader(f), start=1)
-                        if row and any(c.strip() for c in row) and not row[0].lstrip().startswith("#")]
+            return [(number, row) for number, row in enumerate(csv.reader(f), start=1)
+                    if row and any(c.strip() for c in row) and not row[0].lstrip().startswith("#")]
     except OSError as exc:
         raise ParameterError(parameter, f"cannot read {where}: {exc.strerror}") from None
     except UnicodeDecodeError as exc:
         raise ParameterError(parameter, f"{where} is not a text CSV file (byte {exc.start} is not UTF-8)") from None
     except csv.Error as exc:
         raise ParameterError(parameter, f"{where} is not a valid CSV file: {exc}") from None
+
+
+def read_columns(path: str, parameter: str, what: str, required: tuple[str, ...], extra: str = "") -> dict:
+    """Columns of a CSV file with a header line (any order; '#' lines, blank lines and extra columns
+    ignored; a UTF-8 byte-order mark accepted), all finite, with a strictly increasing ``time``
+    column; ParameterError naming ``parameter``, the file and the line otherwise."""
+    where = f"{what} '{path}'"
+    numbered = _numbered_rows(path, parameter, where)
     if len(numbered) < 3:
         raise ParameterError(parameter, f"{where} needs a header line and at least two rows")
     header = [h.strip() for h in numbered[0][1]]
@@ -76,16 +82,7 @@ def read_series(path: str, parameter: str, what: str, value: str) -> tuple[np.nd
     accepted, every value finite and the times strictly increasing; ParameterError naming
     ``parameter``, the file and the line otherwise."""
     where = f"{what} '{path}'"
-    try:
-        with open(path, encoding="utf-8-sig", newline="") as f:
-            numbered = [(number, [c.strip() for c in row]) for number, row in enumerate(csv.reader(f), start=1)
-                        if row and any(c.strip() for c in row) and not row[0].lstrip().startswith("#")]
-    except OSError as exc:
-        raise ParameterError(parameter, f"cannot read {where}: {exc.strerror}") from None
-    except UnicodeDecodeError as exc:
-        raise ParameterError(parameter, f"{where} is not a text CSV file (byte {exc.start} is not UTF-8)") from None
-    except csv.Error as exc:
-        raise ParameterError(parameter, f"{where} is not a valid CSV file: {exc}") from None
+    numbered = [(number, [c.strip() for c in row]) for number, row in _numbered_rows(path, parameter, where)]
     if not numbered:
         raise ParameterError(parameter, f"{where} is empty: it needs rows of time, {value}")
 

@@ -54,3 +54,9 @@ def test_the_summary_has_a_column_per_swept_parameter(system_ssp, tmp_path):
     frame = campaign.to_pandas()  # before any run: every run pending
     assert list(frame.index) == ["sweep-0", "sweep-1"] and list(frame["Controller.k"]) == [300.0, 350.0]
     assert list(frame["Controller.law"]) == [1, 2] and set(frame["status"]) == {"pending"}
+
+
+def test_a_campaign_shows_its_table_in_jupyter(system_ssp, tmp_path):
+    study = _study({"values": {"Controller.k": [300.0, 350.0]}})
+    page = Campaign(study, system_ssp, tmp_path / "out")._repr_html_()
+    assert "study sweep: 0 of 2 runs finished, 0 failed" in page and "<table" in page and "Controller.k" in page

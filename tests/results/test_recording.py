@@ -37,3 +37,9 @@ def test_to_xarray_has_the_time_coordinate_and_the_attributes(short_run):
     assert ds["time"].attrs["units"] == "s" and ds.sizes["time"] == len(short_run.data)
     assert ds["Plant.omega[1]"].attrs["units"] == "rad/s"
     np.testing.assert_array_equal(ds["Plant.gamma[1]"].values, short_run["Plant.gamma[1]"])
+
+
+def test_a_result_shows_itself_in_jupyter(short_run):
+    page = short_run._repr_html_()
+    assert page.startswith("<div><b>") and "attitude_error_final_deg" in page and "Controller.k=350" in page
+    assert page.count('<img src="data:image/png;base64,') == 1  # the response figure, inline

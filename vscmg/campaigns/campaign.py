@@ -290,6 +290,20 @@ class Campaign:
                                           dtype=object)
         return frame
 
+    def _repr_html_(self) -> str:
+        """Jupyter's view of a campaign: how many runs are done, and its summary table."""
+        import html
+
+        done = sum(r.status in ("done", "skipped") for r in self.records)
+        failed = sum(r.status == "failed" for r in self.records)
+        head = html.escape(f"study {self.study.name}: {done} of {len(self.records)} runs finished, {failed} failed "
+                           f"({self.out})")
+        try:
+            table = self.to_pandas().to_html(max_rows=40)
+        except ImportError:  # without pandas: the Markdown table as text
+            table = f"<pre>{html.escape(self.markdown(self.rows()))}</pre>"
+        return f"<div><b>{head}</b>{table}</div>"
+
     def table_columns(self) -> list[str]:
         return ["run", "variant", "status", "overrides", *self.parameter_columns(), *self.study.metrics, "error"]
 

@@ -89,26 +89,15 @@ def feedthrough_order(components: Mapping[str, Component], sources: Sources) -> 
     for (dc, di), (sc_, _) in sources.items():
         if di in components[dc].feedthrough_inputs and sc_ != dc:
             edges[dc].add(sc_)
-    order, done, active = [], set(), []
+    from graphlib import CycleError, TopologicalSorter
 
-    def visit(n):
-        if n in done:
-            return
-        if n in active:
-            cycle = active[active.index(n):] + [n]
-            raise AlgebraicLoopError(
-                "components form a direct-feedthrough cycle that this master cannot order: "
-                + " -> ".join(cycle))
-        active.append(n)
-        for m in sorted(edges[n]):
-            visit(m)
-        active.pop()
-        done.add(n)
-        order.append(n)
+    try:  # each component after its predecessors (the sources of its feedthrough inputs)
+        return list(TopologicalSorter({name: sorted(edges[name]) for name in components}).static_order())
+    except CycleError as exc:
+        cycle = list(reversed(exc.args[1]))
+        raise AlgebraicLoopError("components form a direct-feedthrough cycle that this master cannot order: "
+                                 + " -> ".join(cycle)) from None
 
-    for name in components:
-        visit(name)
-    return order
 
 def check_cycles(deps: dict[tuple[str, str], set[tuple[str, str]]]) -> None:
     """AlgebraicLoopError naming the variables of a cycle in the variable-level feedthrough graph."""

@@ -147,12 +147,14 @@ class Campaign:
             progress: Callable[[int, int, float], None] | None = None,
             should_stop: Callable[[], bool] | None = None,
             on_start: Callable[..., None] | None = None,
-            scheduler_file: str | os.PathLike | None = None) -> list[RunRecord]:
+            scheduler_file: str | os.PathLike | None = None,
+            cluster_file: str | os.PathLike | None = None) -> list[RunRecord]:
         """Execute the pending runs, then draw the study's figures; returns every record (stops early,
         without figures, when ``should_stop()``).  ``scheduler``: an address (``tcp://host:8786``,
         ``tls://``, ``host:port``), a ``distributed.Client`` or a Dask cluster object (a
         dask-jobqueue or dask-kubernetes cluster: the caller scales and closes it); or
-        ``scheduler_file``; neither: ``workers`` local processes.  ``on_start(runs to do,
+        ``scheduler_file``, or ``cluster_file`` (a deployer the campaign starts, scales and closes:
+        vscmg.campaigns.deployers); none: ``workers`` local processes.  ``on_start(runs to do,
         dashboard address or None)`` once the workers are there."""
         if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
             raise CampaignError(f"Campaign.run: workers must be a whole number >= 1 or None; got {workers!r:.60}")
@@ -161,7 +163,7 @@ class Campaign:
         connection = client = cluster = None
         if todo:  # values tried and connected before anything is written: a bad value writes nothing
             check_values(self.study.source, [r.spec for r in todo], self.ssp, self.study.dispersions)
-            connection = connect(workers, scheduler, scheduler_file)
+            connection = connect(workers, scheduler, scheduler_file, cluster_file)
             client, cluster = connection.client, connection.cluster
         if on_start is not None:
             on_start(len(todo), connection.dashboard if connection is not None else None)

@@ -72,13 +72,15 @@ class Connection:
     client: Any
     cluster: Any = None
     owns_client: bool = True
+    started: Any = None
+    """A cluster the campaign started from a cluster file (closed with the campaign)."""
 
     @property
     def dashboard(self) -> str | None:
         """The Dask dashboard's address, where the scheduler serves one (it needs bokeh)."""
         import importlib.util
 
-        if self.cluster is not None and importlib.util.find_spec("bokeh") is None:
+        if (self.cluster is not None or self.started is not None) and importlib.util.find_spec("bokeh") is None:
             return None
         try:
             return self.client.dashboard_link or None
@@ -90,9 +92,12 @@ class Connection:
             self.client.close()
         if self.cluster is not None:
             close_local(self.cluster)
+        if self.started is not None:
+            self.started.close()
 
 
-def connect(workers: int | None, scheduler=None, scheduler_file: str | os.PathLike | None = None) -> Connection:
+def connect(workers: int | None, scheduler=None, scheduler_file: str | os.PathLike | None = None,
+            cluster_file: str | os.PathLike | None = None) -> Connection:
     """The campaign's workers: an existing cluster (``scheduler``: an address, a
     ``distributed.Client`` or a cluster object with ``scheduler_address``; or ``scheduler_file``,
     the JSON file a Dask scheduler writes), or ``workers`` local processes.  CampaignError with one
@@ -108,6 +113,18 @@ def connect(workers: int | None, scheduler=None, scheduler_file: str | os.PathLi
             raise CampaignError(f"scheduler: takes an address ('tcp://host:8786'), a distributed.Client or a Dask "
                                 f"cluster object; got {type(scheduler).__name__}")
         return Connection(Client(scheduler), owns_client=True)
+    if cluster_file is not None:
+        from vscmg.campaigns.deployers import start_cluster
+
+        spec, cluster = start_cluster(cluster_file)
+        try:
+            client = Client(cluster)
+            client.wait_for_workers(1, timeout=spec.wait)
+        except Exception as exc:  # noqa: BLE001 - the deployer's own errors, or no worker in time
+            cluster.close()
+            raise CampaignError(f"--cluster {cluster_file}: {spec.deployer} gave no worker within {spec.wait:g} s "
+                                f"({type(exc).__name__}: {' '.join(str(exc).split())[:200]})") from None
+        return Connection(client, started=cluster)
     if scheduler_file is not None:
         scheduler = _address_in(scheduler_file)
     if scheduler:

@@ -365,6 +365,8 @@ def build_parser() -> argparse.ArgumentParser:
                        "host:8786 or tls://host:8786 (TLS settings from Dask's configuration, docs/studies.md)")
     study.add_argument("--scheduler-file", metavar="FILE", help="run on the Dask cluster whose scheduler wrote FILE "
                        "(dask scheduler --scheduler-file FILE; what SLURM deployments share)")
+    study.add_argument("--cluster", metavar="FILE", help="start, scale and close the Dask cluster a cluster file "
+                       "names (a deployer such as dask_jobqueue.SLURMCluster and its options; docs/deployment.md)")
     study.add_argument("--stop", type=float, metavar="T", help="every run's stop time [s], over the study's")
     study.add_argument("--runs", type=int, metavar="N", help="Monte-Carlo runs per variant, over the study's")
     study.add_argument("--set", "-s", action="append", metavar="COMP.VAR=VALUE", help="a parameter of every run, "

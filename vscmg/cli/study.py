@@ -39,14 +39,25 @@ def cmd_study(args, interrupts: Interrupts) -> int:
             return _fail(f"'{ssp}': no such SSP file (build it with: vscmg build-fmus)")
         system = read_all_structures(ssp)
         check_against_system(study, system, SUMMARY_METRICS)  # before anything is built or written
-        remote = args.scheduler or args.scheduler_file
-        if args.scheduler and args.scheduler_file:
-            raise CampaignError("--scheduler and --scheduler-file name the cluster twice; give one")
+        remote = args.scheduler or args.scheduler_file or args.cluster
+        if sum(bool(x) for x in (args.scheduler, args.scheduler_file, args.cluster)) > 1:
+            raise CampaignError("--scheduler, --scheduler-file and --cluster each name the cluster; give one")
+        if args.cluster:
+            from vscmg.campaigns.deployers import load_cluster_file
+
+            load_cluster_file(args.cluster)  # checked before anything is built or written
         workers, note = worker_count(args.workers) if not remote else (None, None)
         if args.scheduler:
             check_scheduler_address(args.scheduler)
         if args.dry_run:
-            return dry_run(study, ssp, out, system, workers, remote)
+            code = dry_run(study, ssp, out, system, workers, remote)
+            if args.cluster:
+                from vscmg.campaigns.deployers import job_script
+
+                script = job_script(args.cluster)
+                print(f"the job script each worker is submitted with:\n{script}" if script else
+                      f"{args.cluster}: its deployer has no job script to show")
+            return code
         # the folder is this command's while it runs (a second study into it stops here); it may hold
         # an earlier campaign's runs, which this one continues
         folder = OutputFolder.claim(out, out, files=(), marker=None)
@@ -55,8 +66,8 @@ def cmd_study(args, interrupts: Interrupts) -> int:
         campaign = Campaign(study, ssp, out, others, checked_system=system)
         if note:
             print(f"vscmg: warning: {note}", file=sys.stderr)
-        where = args.scheduler or (f"the scheduler of {args.scheduler_file}" if args.scheduler_file
-                                   else f"{workers} local workers")
+        where = args.scheduler or (f"the scheduler of {args.scheduler_file}" if args.scheduler_file else
+                                   f"the cluster of {args.cluster}" if args.cluster else f"{workers} local workers")
 
         def started(todo: int, dashboard: str | None = None) -> None:
             if not args.quiet:
@@ -65,7 +76,7 @@ def cmd_study(args, interrupts: Interrupts) -> int:
 
         records = campaign.run(workers=workers, scheduler=args.scheduler, on_start=started,
                                progress=None if args.quiet else print_progress, should_stop=interrupts.is_set,
-                               scheduler_file=args.scheduler_file)
+                               scheduler_file=args.scheduler_file, cluster_file=args.cluster)
     except (StudyError, SspError, ConfigurationError, CampaignError, OutputError, ValueError) as exc:
         if folder is not None:
             folder.abandon()  # the lock, and the folder itself if this command made it and it stayed empty

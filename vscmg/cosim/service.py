@@ -20,6 +20,7 @@ from vscmg.cosim.configuration import parse_assignments
 from vscmg.cosim.master import Master, SimulationError
 from vscmg.errors import ConfigurationError
 from vscmg.results.recording import MemoryRecorder, Recorder, Result, SpoolRecorder
+from vscmg.results.view import RunResult
 from vscmg.user_cache import temporary_prefix
 
 
@@ -93,14 +94,15 @@ def run(
                 "progress": progress, "rates": rates, "real_time": real_time}
     if not (supervised and supervisor.available()):
         try:
-            return master.run(**settings)
+            result = master.run(**settings)
+            return RunResult(result.data, result.meta)
         finally:
             master.close()
     with tempfile.TemporaryDirectory(prefix=temporary_prefix("run")) as tmp:
         recorder = SpoolRecorder(Path(tmp) / "results.spool", max_bytes=MemoryRecorder.MAX_BYTES)  # read back whole
         try:
             result, failed = simulate(master, recorder, step_timeout=step_timeout, **settings)
-            result = Result(np.array(result.data), result.meta)  # in memory: the spool goes with the folder
+            result = RunResult(np.array(result.data), result.meta)  # in memory: the spool goes with the folder
         finally:
             master.close()
             recorder.discard()

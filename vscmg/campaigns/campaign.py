@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from vscmg.campaigns.cluster import connect
+from vscmg.campaigns.frames import number_or_text, parquet_available
 from vscmg.campaigns.preflight import check_values
 from vscmg.campaigns.study import RunSpec, Study, content_hash, expand, file_digest
 from vscmg.campaigns.worker import execute_run
@@ -199,7 +200,8 @@ class Campaign:
             t0, done = time.perf_counter(), 0
             last_tables = t0
             pending = set(futures)
-            while pending and not (should_stop is not None and should_stop()):
+            lost: str | None = None  # why the scheduler went away, where it did
+            while pending and not (should_stop is not None and should_stop()) and lost is None:
                 ready = [f for f in pending if f.done()]
                 if not ready:
                     time.sleep(0.1)
@@ -210,6 +212,9 @@ class Campaign:
                     try:
                         outcome = fut.result()
                     except Exception as exc:  # the worker died or the task could not run
+                        if _scheduler_lost(exc, client):  # the run stays pending: a rerun runs it
+                            lost = f"{type(exc).__name__}: {' '.join(str(exc).split())[:160]}"
+                            break
                         outcome = {"files": {}, "summary": {}, "error": f"{type(exc).__name__}: {exc}",
                                    "wall_s": None}
                     fut.release()  # the worker forgets the outcome (its memory stays flat over a campaign)
@@ -224,6 +229,12 @@ class Campaign:
             for fut in futures:
                 if not fut.done():
                     fut.cancel()
+            if lost is not None:
+                self.write_tables()
+                left = sum(r.status == "pending" for r in self.records)
+                raise CampaignError(f"the scheduler went away after {done} of {len(todo)} runs ({lost}); the "
+                                    f"finished runs are kept: with the cluster back, rerun the same command to run "
+                                    f"the {left} others")
         finally:
             if connection is not None:
                 connection.close()
@@ -264,7 +275,7 @@ class Campaign:
             row = {"run": rec.spec.name, "variant": rec.spec.variant, "status": rec.status,
                    "overrides": rec.spec.describe()}
             for name in parameters:
-                row[name] = _number_or_text(rec.spec.overrides.get(name, ""))
+                row[name] = number_or_text(rec.spec.overrides.get(name, ""))
             for m in self.study.metrics:
                 value = rec.summary.get(m)
                 row[m] = "" if value is None else value
@@ -275,22 +286,9 @@ class Campaign:
     def to_pandas(self):
         """The summary table as a pandas DataFrame indexed by run: variant, status, one column per
         parameter the study sets, sweeps or disperses, each metric, the error."""
-        import pandas as pd
+        from vscmg.campaigns.frames import summary_frame
 
-        rows = self.rows()
-        frame = pd.DataFrame(rows, columns=self.table_columns()).set_index("run")
-        for column in (*self.parameter_columns(), *self.study.metrics):
-            # "" marks a missing value in the CSV; here it is NaN (numbers) or None (text)
-            values = [None if v == "" else v for v in frame[column]]
-            present = [v for v in values if v is not None]
-            if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in present):
-                frame[column] = pd.to_numeric(pd.Series(values, index=frame.index, dtype=object))
-            elif all(isinstance(v, bool) for v in present):
-                frame[column] = pd.Series(values, index=frame.index, dtype="boolean")
-            else:  # text, or text beside numbers: one type for the column
-                frame[column] = pd.Series([None if v is None else str(v) for v in values], index=frame.index,
-                                          dtype=object)
-        return frame
+        return summary_frame(self.rows(), self.table_columns(), (*self.parameter_columns(), *self.study.metrics))
 
     def _repr_html_(self) -> str:
         """Jupyter's view of a campaign: how many runs are done, and its summary table."""
@@ -322,7 +320,7 @@ class Campaign:
         write_atomic(self.out / "summary.md", lambda tmp: Path(tmp).write_text(self.markdown(rows), encoding="utf-8"))
         if self.study.runs is not None:
             self.write_statistics()
-        if final and _parquet_available():
+        if final and parquet_available():
             frame = self.to_pandas()
             try:
                 write_atomic(self.out / "summary.parquet", lambda tmp: frame.to_parquet(tmp, engine="pyarrow"))
@@ -441,19 +439,11 @@ class Campaign:
         return paths
 
 
-def _number_or_text(text: str):
-    """A parameter's value as the table shows it: a number where it is one, else its text."""
-    try:
-        value = float(text)
-    except (TypeError, ValueError):
-        return text
-    return int(value) if value.is_integer() and "." not in str(text) and "e" not in str(text).lower() else value
-
-
-def _parquet_available() -> bool:
-    import importlib.util
-
-    return all(importlib.util.find_spec(name) is not None for name in ("pandas", "pyarrow"))
+def _scheduler_lost(exc: Exception, client) -> bool:
+    """Whether a run's future failed because the client lost its scheduler (not the run's doing)."""
+    if "scheduler-connection-lost" in str(exc):
+        return True
+    return getattr(client, "status", "running") not in ("running", "connecting", "newly-created")
 
 
 def _fmt(value) -> str:

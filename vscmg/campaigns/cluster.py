@@ -83,13 +83,22 @@ class Connection:
         if (self.cluster is not None or self.started is not None) and importlib.util.find_spec("bokeh") is None:
             return None
         try:
+            if "dashboard" not in self.client.scheduler_info().get("services", {}):
+                return None  # a scheduler started with --no-dashboard
             return self.client.dashboard_link or None
         except Exception:  # noqa: BLE001 - no dashboard (the scheduler runs without one)
             return None
 
     def close(self) -> None:
         if self.owns_client:
-            self.client.close()
+            # a client whose scheduler went away logs its cancelled reconnection as a traceback
+            quiet = logging.getLogger("distributed.client")
+            level = quiet.level
+            quiet.setLevel(logging.CRITICAL)
+            try:
+                self.client.close()
+            finally:
+                quiet.setLevel(level)
         if self.cluster is not None:
             close_local(self.cluster)
         if self.started is not None:

@@ -24,6 +24,14 @@ def _rows(out):
         return list(csv.DictReader(f))
 
 
+def _cmdline(process) -> str:
+    """A process's command line, "" for one that has ended meanwhile (a finished run's child)."""
+    try:
+        return " ".join(process.cmdline())
+    except psutil.Error:
+        return ""
+
+
 def _study(command, system_ssp, out, *args):
     return command.start("study", command.cwd / "faults.toml", "--ssp", system_ssp, "--out", out, "-q", *args)
 
@@ -37,12 +45,15 @@ def test_a_worker_killed_in_a_run_costs_no_run_and_counts_none_twice(command, sy
     workers = []
     while not workers:  # the spawned worker processes of the local cluster
         assert proc.poll() is None and time.time() < deadline
-        workers = [p for p in psutil.Process(proc.pid).children() if "spawn_main" in " ".join(p.cmdline())]
+        workers = [p for p in psutil.Process(proc.pid).children() if "spawn_main" in _cmdline(p)]
         time.sleep(0.2)
     while not list(out.glob("runs/*/run.json")):  # a run finished: the others are under way
         assert proc.poll() is None and time.time() < deadline
         time.sleep(0.1)
-    workers[0].send_signal(signal.SIGKILL)
+    try:
+        workers[0].send_signal(signal.SIGKILL)
+    except psutil.NoSuchProcess:  # it ended meanwhile: nothing to kill, the outcome is checked the same
+        pass
     _, err = proc.communicate(timeout=300)
     assert proc.returncode == 0, err
     rows = _rows(out)

@@ -18,18 +18,6 @@ COMPARE_FOLDER = "results/compare"
 COMPARE_FILES = ("compare_response.png", "compare_inputs.png")
 
 
-def _replacements(items: list[str]) -> dict[str, str]:
-    out = {}
-    for item in items or []:
-        if "=" not in item:
-            raise ValueError(f"--replace '{item}': expected Component=path/to/file.fmu")
-        name, path = item.split("=", 1)
-        if name.strip() in out:
-            raise ValueError(f"--replace '{item}': {name.strip()} is replaced twice; give it once")
-        out[name.strip()] = path.strip()
-    return out
-
-
 def _rates(items: list[str] | None) -> dict[str, float]:
     """``--rate COMP=STEP`` items; ValueError naming the item that is not one (or repeats a component)."""
     out: dict[str, float] = {}
@@ -54,7 +42,7 @@ def _overrun(t: float, late: float) -> None:
 
 
 def cmd_run(args, interrupts: Interrupts) -> int:
-    from vscmg.cosim.configuration import parse_assignments
+    from vscmg.cosim.configuration import parse_assignments, parse_replacements
     from vscmg.cosim.master import Master
     from vscmg.cosim.service import simulate
     from vscmg.errors import ConfigurationError, OutputError
@@ -66,7 +54,7 @@ def cmd_run(args, interrupts: Interrupts) -> int:
     try:
         try:
             overrides = parse_assignments(args.set)
-            replace = _replacements(args.replace)
+            replace = parse_replacements(args.replace)
             master = Master(args.ssp, args.parameters, overrides, replace)
             master.grid(args.stop, args.step, args.start, args.output_interval)  # checked before the folder
             folder = OutputFolder.claim(args.out, Path("results") / (master.setup.parameter_set_name or "run"),

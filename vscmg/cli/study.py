@@ -154,11 +154,13 @@ def dry_run(study, ssp: Path, out: Path, system, workers: int | None, scheduler:
     if any(int(v.get("units", study.base.get("units", 4))) != 4 for v in study.variants):
         print("vscmg: warning: the dry run probes the 4-unit system only; runs of other sizes are estimated "
               "alike", file=sys.stderr)
-    campaign = Campaign(study, ssp, out, {n: ssp for n in range(3, 65)}, checked_system=system)
+    from vscmg.system.build import MAX_UNITS
+
+    every_size = {n: ssp for n in range(3, MAX_UNITS + 1)}  # probed on the 4-unit system (warned above)
+    campaign = Campaign(study, ssp, out, every_size, checked_system=system)
     campaign._load_previous()
     todo = campaign.pending()
-    check_values(str(study.source), [r.spec for r in todo], {4: ssp} | {n: ssp for n in range(3, 65)},
-                 study.dispersions)
+    check_values(str(study.source), [r.spec for r in todo], every_size, study.dispersions)
     kind = (f"{len(study.variants)} variant(s) x {study.runs} Monte-Carlo draws" if study.runs is not None
             else f"{len(study.variants)} variant(s)")
     where = scheduler or f"{workers} local workers"

@@ -42,17 +42,24 @@ INT32 = (-(2**31), 2**31 - 1)
 
 
 
-def _fmi_version(path: Path) -> str | None:
-    """The fmiVersion an FMU's modelDescription.xml declares, or None where it cannot be read."""
+def _description_root(path: Path):
+    """The root element of an FMU's modelDescription.xml, or None where it cannot be read (what
+    cannot be is reported when fmpy reads the FMU)."""
     import zipfile
 
     from vscmg.cosim.ssp import parse_xml
 
     try:
         with zipfile.ZipFile(path) as z:
-            return parse_xml(z.read("modelDescription.xml"), str(path)).get("fmiVersion")
+            return parse_xml(z.read("modelDescription.xml"), str(path))
     except (OSError, KeyError, ValueError, zipfile.BadZipFile):
         return None
+
+
+def _fmi_version(path: Path) -> str | None:
+    """The fmiVersion an FMU's modelDescription.xml declares, or None where it cannot be read."""
+    root = _description_root(path)
+    return None if root is None else root.get("fmiVersion")
 
 
 MODE_INPUTS_TOOL = "org.vscmg-workbench.mode-inputs"
@@ -63,14 +70,8 @@ selector reads (written by vscmg.fmu.model_description)."""
 def mode_inputs(path: Path) -> list[tuple[str, int, str, tuple[str, ...]]]:
     """(parameter, value, choice, inputs it reads) an FMU declares (MODE_INPUTS_TOOL); [] where it
     declares none or its modelDescription cannot be read (that is reported elsewhere)."""
-    import zipfile
-
-    from vscmg.cosim.ssp import parse_xml
-
-    try:
-        with zipfile.ZipFile(path) as z:
-            root = parse_xml(z.read("modelDescription.xml"), str(path))
-    except (OSError, KeyError, ValueError, zipfile.BadZipFile, SspError):
+    root = _description_root(path)
+    if root is None:
         return []
     out = []
     for tool in root.iterfind("VendorAnnotations/Tool"):
@@ -122,6 +123,20 @@ def parse_assignments(items: list[str] | None) -> dict[str, str]:
             raise ConfigurationError(f"--set '{item}': {name} is set twice ('{result[name]}' and '{value.strip()}'); "
                                      "give it once")
         result[name] = value.strip()
+    return result
+
+
+def parse_replacements(items: list[str] | None) -> dict[str, str]:
+    """``['Controller=my.fmu', ...]`` -> ``{'Controller': 'my.fmu'}`` with clear errors (one
+    replacement a component)."""
+    result: dict[str, str] = {}
+    for item in items or []:
+        if "=" not in item:
+            raise ConfigurationError(f"--replace '{item}': expected Component=path/to/file.fmu")
+        name, path = item.split("=", 1)
+        if name.strip() in result:
+            raise ConfigurationError(f"--replace '{item}': {name.strip()} is replaced twice; give it once")
+        result[name.strip()] = path.strip()
     return result
 
 
@@ -219,7 +234,7 @@ class SystemSetup:
                 except (SspError, OSError) as exc:
                     where = f"extracting '{info.source}' of '{self.system.path}' into '{self._workdir}'"
                     raise ConfigurationError(str(exc) if isinstance(exc, SspError) else f"{where}: {exc}") from None
-            identity = ArchiveIdentity.of(self.system.path)
+            identity = self._identity = ArchiveIdentity.of(self.system.path)
             self.descriptions = {name: self._member_description(name, path, identity)
                                  for name, path in fmu_paths.items()}
             for name, path in (replace or {}).items():
@@ -315,7 +330,7 @@ class SystemSetup:
             if name in self.replacements:
                 declared = mode_inputs(path)
             else:
-                key = ("mode inputs", ArchiveIdentity.of(self.system.path), self.system.components[name].source)
+                key = ("mode inputs", self._identity, self.system.components[name].source)
                 declared = kept(key, lambda path=path: mode_inputs(path), copied=False)
             if not declared:
                 continue

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from vscmg.cosim import supervisor
-from vscmg.cosim.configuration import parse_assignments
+from vscmg.cosim.configuration import parse_assignments, parse_replacements
 from vscmg.cosim.master import Master, SimulationError
 from vscmg.errors import ConfigurationError
 from vscmg.results.recording import MemoryRecorder, Recorder, Result, SpoolRecorder
@@ -82,7 +82,7 @@ def run(
     if not isinstance(ssp, (str, os.PathLike)):
         raise ConfigurationError(f"ssp= takes the path of an SSP archive, got {type(ssp).__name__} {ssp!r:.60}")
     if isinstance(replace, (list, tuple)) and all(isinstance(item, str) and "=" in item for item in replace):
-        replace = dict(item.split("=", 1) for item in replace)
+        replace = parse_replacements(list(replace))
     if replace is not None and not isinstance(replace, Mapping):
         raise ConfigurationError(f"replace= takes a mapping {{'Controller': 'my.fmu'}} or strings "
                                  f"['Controller=my.fmu'], got {type(replace).__name__} {replace!r:.80}")
